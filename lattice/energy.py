@@ -1,0 +1,334 @@
+r"""Energy terms of the Seung–Nelson lattice, with exact gradients and Hessians.
+
+.. math::
+
+    E = \sum_{\rm bonds} \frac{k}{2}(|x_i - x_j| - a)^2
+      + \sum_{\rm hinges} J (1 - n_1\cdot n_2)
+      + \sum_i U_{\rm rim}(x_i) + F z_0
+
+(Seung & Nelson, Phys. Rev. A 38, 1005 (1988); SPEC §2).  Each term is a pure
+function of the (N, 3) positions, vectorised over bonds or hinges; its Hessian comes
+as dense local blocks (B, 6, 6) or (H, 12, 12) that :class:`LatticeEnergy` scatters
+into one sparse matrix over the free degrees of freedom.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.sparse as sp
+
+from .rim import rim_energy, rim_gradient, rim_hessian
+from .scene import Scene
+from .sheet import Sheet
+
+__all__ = ["stretch_energy", "stretch_gradient", "stretch_hessian",
+           "bend_energy", "bend_gradient", "bend_hessian", "LatticeEnergy",
+           "hinge_angles", "triangle_fields"]
+
+
+def _skew(v):
+    """[v]_× for an (M, 3) array: (M, 3, 3) with [v]_× w = v × w."""
+    S = np.zeros(v.shape[:-1] + (3, 3))
+    S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
+    S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
+    S[..., 2, 0], S[..., 2, 1] = -v[..., 1], v[..., 0]
+    return S
+
+
+# --------------------------------------------------------------------- stretching
+def stretch_energy(x, bonds, k, a):
+    """Energy of each bond, (k/2)(r − a)², shape (B,)."""
+    d = x[bonds[:, 1]] - x[bonds[:, 0]]
+    r = np.sqrt(np.einsum("ij,ij->i", d, d))
+    return 0.5 * k * (r - a) ** 2
+
+
+def stretch_gradient(x, bonds, k, a):
+    """Total stretching energy and its gradient (N, 3)."""
+    d = x[bonds[:, 1]] - x[bonds[:, 0]]
+    r = np.sqrt(np.einsum("ij,ij->i", d, d))
+    E = 0.5 * k * np.sum((r - a) ** 2)
+    f = (k * (r - a) / r)[:, None] * d
+    g = np.zeros_like(x)
+    g[:, 0] = np.bincount(bonds[:, 1], f[:, 0], len(x)) - np.bincount(bonds[:, 0], f[:, 0], len(x))
+    g[:, 1] = np.bincount(bonds[:, 1], f[:, 1], len(x)) - np.bincount(bonds[:, 0], f[:, 1], len(x))
+    g[:, 2] = np.bincount(bonds[:, 1], f[:, 2], len(x)) - np.bincount(bonds[:, 0], f[:, 2], len(x))
+    return E, g
+
+
+def stretch_hessian(x, bonds, k, a):
+    """Local Hessians (B, 6, 6) over (x_i, x_j): [[K, −K], [−K, K]],
+    K = k[(1 − a/r) I + (a/r) ê êᵀ]."""
+    d = x[bonds[:, 1]] - x[bonds[:, 0]]
+    r = np.sqrt(np.einsum("ij,ij->i", d, d))
+    e = d / r[:, None]
+    K = k * ((1.0 - a / r)[:, None, None] * np.eye(3) + (a / r)[:, None, None] * e[:, :, None] * e[:, None, :])
+    H = np.empty((len(bonds), 6, 6))
+    H[:, :3, :3] = K
+    H[:, 3:, 3:] = K
+    H[:, :3, 3:] = -K
+    H[:, 3:, :3] = -K
+    return H
+
+
+# ----------------------------------------------------------------------- bending
+def _hinge_geometry(x, hinges):
+    P, Q, U, V = (x[hinges[:, i]] for i in range(4))
+    m1 = np.cross(Q - P, U - P)      # triangle (p, q, u)
+    m2 = np.cross(P - Q, V - Q)      # triangle (q, p, v)
+    s1 = np.sqrt(np.einsum("ij,ij->i", m1, m1))
+    s2 = np.sqrt(np.einsum("ij,ij->i", m2, m2))
+    n1, n2 = m1 / s1[:, None], m2 / s2[:, None]
+    c = np.einsum("ij,ij->i", n1, n2)
+    return P, Q, U, V, n1, n2, s1, s2, c
+
+
+def bend_energy(x, hinges, J):
+    """Energy of each hinge, J(1 − n₁·n₂), shape (H,)."""
+    *_, c = _hinge_geometry(x, hinges)
+    return J * (1.0 - c)
+
+
+def hinge_angles(x, hinges):
+    """Signed dihedral angle of each hinge (rad): positive where the sheet bends
+    towards −z (the sign that makes a cone resting on the rim negative, SPEC §4)."""
+    P, Q, U, V, n1, n2, s1, s2, c = _hinge_geometry(x, hinges)
+    e = Q - P
+    e /= np.linalg.norm(e, axis=1)[:, None]
+    s = np.einsum("ij,ij->i", np.cross(n1, n2), e)
+    return np.arctan2(s, c)
+
+
+def bend_gradient(x, hinges, J):
+    """Total bending energy and its gradient (N, 3)."""
+    P, Q, U, V, n1, n2, s1, s2, c = _hinge_geometry(x, hinges)
+    E = J * np.sum(1.0 - c)
+    g1 = -J * (n2 - c[:, None] * n1) / s1[:, None]     # dE/dm1
+    g2 = -J * (n1 - c[:, None] * n2) / s2[:, None]     # dE/dm2
+    # ∂m/∂a = [c−b]_×, ∂m/∂b = [a−c]_×, ∂m/∂c = [b−a]_× for m = (b−a)×(c−a)
+    parts = (
+        (0, np.cross(g1, U - Q) + np.cross(g2, Q - V)),
+        (1, np.cross(g1, P - U) + np.cross(g2, V - P)),
+        (2, np.cross(g1, Q - P)),
+        (3, np.cross(g2, P - Q)),
+    )
+    g = np.zeros_like(x)
+    n = len(x)
+    for col, f in parts:
+        idx = hinges[:, col]
+        for d in range(3):
+            g[:, d] += np.bincount(idx, f[:, d], n)
+    return E, g
+
+
+def bend_hessian(x, hinges, J):
+    """Local Hessians (H, 12, 12) over the hinge nodes (p, q, u, v)."""
+    P, Q, U, V, n1, n2, s1, s2, c = _hinge_geometry(x, hinges)
+    nh = len(hinges)
+    I3 = np.eye(3)
+    outer = lambda a, b: a[:, :, None] * b[:, None, :]  # noqa: E731
+    g1 = -J * (n2 - c[:, None] * n1) / s1[:, None]
+    g2 = -J * (n1 - c[:, None] * n2) / s2[:, None]
+    sym = outer(n1, n2) + outer(n2, n1)
+    E11 = (J / s1 ** 2)[:, None, None] * (sym + c[:, None, None] * (I3 - 3.0 * outer(n1, n1)))
+    E22 = (J / s2 ** 2)[:, None, None] * (sym + c[:, None, None] * (I3 - 3.0 * outer(n2, n2)))
+    P1 = I3 - outer(n1, n1)
+    P2 = I3 - outer(n2, n2)
+    E12 = (-J / (s1 * s2))[:, None, None] * (P1 @ P2)
+    J1 = np.zeros((nh, 3, 12))
+    J2 = np.zeros((nh, 3, 12))
+    J1[:, :, 0:3], J1[:, :, 3:6], J1[:, :, 6:9] = _skew(U - Q), _skew(P - U), _skew(Q - P)
+    J2[:, :, 3:6], J2[:, :, 0:3], J2[:, :, 9:12] = _skew(V - P), _skew(Q - V), _skew(P - Q)
+    J1t, J2t = J1.transpose(0, 2, 1), J2.transpose(0, 2, 1)
+    cross = J1t @ E12 @ J2
+    H = J1t @ E11 @ J1 + J2t @ E22 @ J2 + cross + cross.transpose(0, 2, 1)
+    # second derivatives of m = a×b + b×c + c×a contracted with g: blocks −[g]_× at
+    # (a,b), (b,c), (c,a) and +[g]_× at the transposed places
+    for g, (ia, ib, ic) in ((g1, (0, 1, 2)), (g2, (1, 0, 3))):
+        S = _skew(g)
+        for r_, c_ in ((ia, ib), (ib, ic), (ic, ia)):
+            H[:, 3 * r_:3 * r_ + 3, 3 * c_:3 * c_ + 3] -= S
+            H[:, 3 * c_:3 * c_ + 3, 3 * r_:3 * r_ + 3] += S
+    return H
+
+
+# ------------------------------------------------------------------ per triangle
+def triangle_fields(sheet: Sheet, x: np.ndarray, k: float, J: float) -> dict:
+    """Per-triangle fields of a configuration: stretching and bending energy density
+    (energy per reference area; a bond or hinge shares its energy equally between its
+    triangles) and the lattice's own total curvature C_t = Σ_e θ_e |e| / (2 A_t)."""
+    T = len(sheet.triangles)
+    area0 = math.sqrt(3.0) / 4.0 * sheet.a ** 2
+    eb = stretch_energy(x, sheet.bonds, k, sheet.a)
+    bt = sheet.bond_tris
+    share = np.where(bt[:, 1] >= 0, 0.5, 1.0)
+    es = np.bincount(bt[:, 0], eb * share, T)
+    two = bt[:, 1] >= 0
+    es += np.bincount(bt[two, 1], eb[two] * 0.5, T)
+    eh = bend_energy(x, sheet.hinges, J)
+    ht = sheet.hinge_tris
+    ebend = np.bincount(ht[:, 0], 0.5 * eh, T) + np.bincount(ht[:, 1], 0.5 * eh, T)
+    theta = hinge_angles(x, sheet.hinges)
+    elen = np.linalg.norm(x[sheet.hinges[:, 1]] - x[sheet.hinges[:, 0]], axis=1)
+    w = 0.5 * theta * elen
+    t = sheet.triangles
+    area = 0.5 * np.linalg.norm(np.cross(x[t[:, 1]] - x[t[:, 0]], x[t[:, 2]] - x[t[:, 0]]), axis=1)
+    curv = (np.bincount(ht[:, 0], w, T) + np.bincount(ht[:, 1], w, T)) / area
+    # boundary triangles miss hinges: their curvature estimate is biased, mark it
+    nh_per_tri = np.bincount(ht.ravel(), minlength=T)
+    curv = np.where(nh_per_tri == 3, curv, np.nan)
+    return {"stretch_density": es / area0, "bend_density": ebend / area0,
+            "curvature_lattice": curv}
+
+
+# ----------------------------------------------------------------- total energy
+class HessianPattern:
+    """Sparsity pattern of the reduced Hessian and where each local entry lands."""
+
+    def __init__(self, sheet: Sheet, free: np.ndarray):
+        N = sheet.n_nodes
+        self.free = free.copy()
+        self.n_full = 3 * N
+        red = -np.ones(3 * N, dtype=np.int64)
+        red[free] = np.arange(int(free.sum()))
+        self.n = int(free.sum())
+        ar3 = np.arange(3)
+        rows, cols = [], []
+        for nodes in (sheet.bonds, sheet.hinges, np.arange(N)[:, None]):
+            dofs = (3 * nodes[:, :, None] + ar3).reshape(len(nodes), -1)
+            m = dofs.shape[1]
+            rows.append(np.broadcast_to(dofs[:, :, None], (len(nodes), m, m)).ravel())
+            cols.append(np.broadcast_to(dofs[:, None, :], (len(nodes), m, m)).ravel())
+        self.sizes = [len(r) for r in rows]
+        rows, cols = np.concatenate(rows), np.concatenate(cols)
+        rr, cc = red[rows], red[cols]
+        self.keep = np.flatnonzero((rr >= 0) & (cc >= 0))
+        key = rr[self.keep] * self.n + cc[self.keep]
+        ukey, self.slot = np.unique(key, return_inverse=True)
+        self.nnz = len(ukey)
+        self.indices = (ukey % self.n).astype(np.int32)
+        r_of = ukey // self.n
+        self.indptr = np.searchsorted(r_of, np.arange(self.n + 1)).astype(np.int32)
+
+    def assemble(self, blocks) -> sp.csr_matrix:
+        vals = np.concatenate([b.ravel() for b in blocks])
+        data = np.bincount(self.slot, vals[self.keep], self.nnz)
+        return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
+
+
+class LatticeEnergy:
+    """Total energy of the sheet as a function of its free coordinates.
+
+    Fixed degrees of freedom: the tip's x and y (the pusher sits on the axis), the
+    tip's z under displacement control (held at ``tip_z``), and the y coordinate of
+    the sheet vertex on +x.  The last removes the rotation about z, an exact symmetry
+    of the scene, so pinning it selects one of equivalent states and biases nothing.
+
+    Parameters
+    ----------
+    sheet, scene
+        Topology and the scene (material, rim, load).
+    tip_z : float, optional
+        Held tip height (displacement control); default −ε R from the scene.
+    force : float, optional
+        Downward tip force (force control); then the tip's z is free.
+    pattern : HessianPattern, optional
+        Reused between load steps with the same fixed set.
+    """
+
+    def __init__(self, sheet: Sheet, scene: Scene, tip_z: float | None = None,
+                 force: float | None = None, pattern: HessianPattern | None = None):
+        self.sheet, self.scene = sheet, scene
+        if tip_z is None and force is None:
+            if scene.control == "displacement":
+                tip_z = -scene.d
+            else:
+                force = scene.F
+        if (tip_z is None) == (force is None):
+            raise ValueError("give exactly one of tip_z (displacement) or force (force control)")
+        self.tip_z, self.force = tip_z, force
+        self.tip = sheet.centre
+        self.pin = sheet.node_at(int(round(scene.Rp / scene.a)), 0)
+        free = np.ones(3 * sheet.n_nodes, dtype=bool)
+        free[3 * self.tip + 0] = free[3 * self.tip + 1] = False
+        if tip_z is not None:
+            free[3 * self.tip + 2] = False
+        free[3 * self.pin + 1] = False
+        self.free = free
+        if pattern is None or not np.array_equal(pattern.free, free):
+            pattern = HessianPattern(sheet, free)
+        self.pattern = pattern
+        self.n = int(free.sum())
+        self.n_fev = self.n_hev = 0
+
+    # -- coordinates -----------------------------------------------------------------
+    def full(self, q: np.ndarray, template: np.ndarray) -> np.ndarray:
+        """(N, 3) positions from free coordinates and a template for the fixed ones."""
+        X = template.reshape(-1).copy()
+        X[self.free] = q
+        X = X.reshape(-1, 3)
+        X[self.tip, :2] = 0.0
+        if self.tip_z is not None:
+            X[self.tip, 2] = self.tip_z
+        return X
+
+    def reduce(self, X: np.ndarray) -> np.ndarray:
+        return X.reshape(-1)[self.free].copy()
+
+    # -- energy ---------------------------------------------------------------------
+    def terms(self, X: np.ndarray) -> dict:
+        s, sh = self.scene, self.sheet
+        e = {
+            "stretch": float(np.sum(stretch_energy(X, sh.bonds, s.k, sh.a))),
+            "bend": float(np.sum(bend_energy(X, sh.hinges, s.J))),
+            "rim": float(np.sum(rim_energy(X, s.R, s.Cp, s.xi))),
+            "load": float(self.force * X[self.tip, 2]) if self.force is not None else 0.0,
+        }
+        e["total"] = e["stretch"] + e["bend"] + e["rim"] + e["load"]
+        return e
+
+    def gradient_full(self, X: np.ndarray):
+        """Energy and gradient (N, 3) over all coordinates, fixed ones included."""
+        s, sh = self.scene, self.sheet
+        Es, gs = stretch_gradient(X, sh.bonds, s.k, sh.a)
+        Eb, gb = bend_gradient(X, sh.hinges, s.J)
+        ur, gr = rim_gradient(X, s.R, s.Cp, s.xi)
+        g = gs + gb + gr
+        E = Es + Eb + float(ur.sum())
+        if self.force is not None:
+            E += self.force * X[self.tip, 2]
+            g[self.tip, 2] += self.force
+        return E, g
+
+    def fun_grad(self, q: np.ndarray, template: np.ndarray):
+        self.n_fev += 1
+        E, g = self.gradient_full(self.full(q, template))
+        return E, g.reshape(-1)[self.free]
+
+    def hessian(self, q: np.ndarray, template: np.ndarray) -> sp.csr_matrix:
+        self.n_hev += 1
+        X = self.full(q, template)
+        s, sh = self.scene, self.sheet
+        return self.pattern.assemble([
+            stretch_hessian(X, sh.bonds, s.k, sh.a),
+            bend_hessian(X, sh.hinges, s.J),
+            rim_hessian(X, s.R, s.Cp, s.xi),
+        ])
+
+    # -- reactions ------------------------------------------------------------------
+    def rim_forces(self, X: np.ndarray) -> np.ndarray:
+        """Force of the rim on each node, −∂U_rim/∂x, shape (N, 3)."""
+        s = self.scene
+        return -rim_gradient(X, s.R, s.Cp, s.xi)[1]
+
+    def tip_force(self, X: np.ndarray) -> float:
+        """Downward force on the tip: the reaction −∂E_int/∂z₀ (displacement control)
+        or the applied force (force control)."""
+        if self.force is not None:
+            return float(self.force)
+        s, sh = self.scene, self.sheet
+        g = stretch_gradient(X, sh.bonds, s.k, sh.a)[1] + bend_gradient(X, sh.hinges, s.J)[1] \
+            + rim_gradient(X, s.R, s.Cp, s.xi)[1]
+        return float(-g[self.tip, 2])

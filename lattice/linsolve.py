@@ -1,0 +1,75 @@
+"""Sparse symmetric factorisation that also says whether the matrix is positive definite.
+
+CHOLMOD (scikit-sparse) when it is installed: a supernodal Cholesky with the symbolic
+analysis done once per sparsity pattern and reused.  Otherwise SuperLU in symmetric
+mode without pivoting, whose U diagonal is the D of an LDLᵀ factorisation, so its
+signs give the inertia (Sylvester) — slower, but the same answers.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+log = logging.getLogger(__name__)
+
+try:  # pragma: no cover - depends on the machine
+    from sksparse.cholmod import CholmodNotPositiveDefiniteError, analyze
+    HAVE_CHOLMOD = True
+except Exception:  # ImportError, or a broken shared library
+    HAVE_CHOLMOD = False
+
+__all__ = ["SPDFactor", "factor_spd", "HAVE_CHOLMOD", "backend"]
+
+
+def backend() -> str:
+    return "cholmod" if HAVE_CHOLMOD else "superlu"
+
+
+class SPDFactor:
+    """A factor of H + shift·I: call it on a vector to solve."""
+
+    def __init__(self, solve, shift):
+        self._solve, self.shift = solve, shift
+
+    def __call__(self, b):
+        return self._solve(b)
+
+
+_symbolic: dict = {}
+
+
+def factor_spd(H: sp.csr_matrix, shift: float = 0.0) -> SPDFactor | None:
+    """Factor H + shift·I (H symmetric); None when it is not positive definite.
+
+    With CHOLMOD the factor is valid until the next call on the same pattern."""
+    H = sp.csr_matrix(H)
+    # a symmetric CSR matrix is its own CSC transpose: no conversion needed
+    H = sp.csc_matrix((H.data, H.indices, H.indptr), shape=H.shape)
+    if HAVE_CHOLMOD:
+        key = (H.shape[0], H.nnz, H.indices.ctypes.data)
+        hit = _symbolic.get(key)
+        if hit is None:
+            f = analyze(H, ordering_method="nesdis")
+            _symbolic.clear()
+            # holding the indices keeps their address from being reused by another pattern
+            _symbolic[key] = (f, H.indices)
+        else:
+            f = hit[0]
+        try:
+            f.cholesky_inplace(H, beta=shift)
+        except CholmodNotPositiveDefiniteError:
+            return None
+        return SPDFactor(f.solve_A, shift)
+    A = H + shift * sp.identity(H.shape[0], format="csc") if shift else H
+    try:
+        lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                       options={"SymmetricMode": True})
+    except RuntimeError:  # exactly singular
+        return None
+    if not np.array_equal(lu.perm_r, lu.perm_c) or np.any(lu.U.diagonal() <= 0):
+        return None
+    return SPDFactor(lu.solve, shift)

@@ -1,0 +1,405 @@
+"""Minimisers on one energy and one convergence criterion.
+
+The criterion certifies an equilibrium, not just a small gradient.  A state is an
+equilibrium when
+
+1. the largest force on a free coordinate, max|∂E/∂q|, is at most ``tol`` (k·a),
+2. the Hessian there is positive definite (a minimum, not a saddle), and
+3. the Newton estimate of the energy still to be released, ½ gᵀH⁻¹g, is at most
+   ``gap_rtol``·|E|.
+
+(3) is what a small gradient alone misses: along the soft mode that sets the width of
+the lifted lobe the Hessian eigenvalue is tiny, so a force of 1e-7 can still hide an
+energy gap of percent size.  All three are checked with one sparse Cholesky
+factorisation, the same for every method; CG and L-BFGS keep going while it fails.
+
+Methods: ``newton`` (shifted Newton with a sparse Cholesky and a backtracking line
+search; the default), ``lbfgs`` (SciPy's L-BFGS-B, restarted while the certificate
+fails) and ``cg`` (Polak–Ribière+ nonlinear conjugate gradient with a strong-Wolfe
+line search: the literature's method, the reference).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import scipy.optimize as so
+
+from .linsolve import factor_spd
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Criterion", "Certificate", "Objective", "MinimizeResult", "certify", "minimize",
+           "METHODS"]
+
+METHODS = ("newton", "lbfgs", "cg")
+
+
+@dataclass(frozen=True)
+class Criterion:
+    """Convergence criterion shared by all methods (see module docstring).
+
+    ``require_minimum`` asks for the smallest Hessian eigenvalue (shift-invert
+    Lanczos on the same factor) to be positive; intermediate continuation steps may
+    drop it and accept any equilibrium.  ``shift`` regularises the factorisation of
+    the certificate so that a numerically singular soft mode cannot fake a gap.
+    """
+
+    tol: float = 1e-10
+    gap_rtol: float = 1e-10
+    require_minimum: bool = True
+    shift: float = 1e-12
+
+    def describe(self) -> str:
+        s = (f"max|force| <= {self.tol:g} k*a, Newton energy gap 0.5 g^T H^-1 g <= "
+             f"{self.gap_rtol:g} |E|")
+        return s + (", smallest Hessian eigenvalue > 0" if self.require_minimum else "")
+
+
+@dataclass(frozen=True)
+class Certificate:
+    ok: bool
+    max_force: float
+    gap: float
+    min_eig: float
+    pd: bool
+    eigvec: np.ndarray | None = None
+
+
+@dataclass
+class Objective:
+    """An energy of the free coordinates with exact derivatives.
+
+    ``fun_grad(q) -> (E, g)``, ``hessian(q) -> sparse``; ``feasible(q) -> bool``
+    rejects trial points that a line search must not accept (a sheet pushed through
+    the rim), ``max_step`` caps the largest coordinate change of one step.
+    """
+
+    fun_grad: Callable
+    hessian: Callable
+    feasible: Callable = lambda q: True
+    max_step: float = math.inf
+
+
+@dataclass
+class MinimizeResult:
+    q: np.ndarray
+    converged: bool
+    method: str
+    message: str
+    energy: float
+    max_force: float
+    gap: float
+    hessian_pd: bool
+    min_eig: float
+    iterations: int
+    n_fev: int
+    n_hev: int
+    n_factor: int
+    time_s: float
+    history: list = field(default_factory=list)
+
+
+def certify(obj: Objective, q, E, g, crit: Criterion) -> Certificate:
+    """The certificate of ``crit`` at q: one factorisation, plus a few shift-invert
+    Lanczos iterations on it when a minimum is required."""
+    import scipy.sparse.linalg as spla
+    fmax = float(np.max(np.abs(g)))
+    H = obj.hessian(q)
+    F = factor_spd(H, crit.shift)
+    if F is None:
+        # not even H + shift is positive definite: a saddle; find its direction
+        F2 = None
+        mu = 1e-10
+        while F2 is None and mu < 1e3:
+            mu *= 10
+            F2 = factor_spd(H, mu)
+        op = spla.LinearOperator(H.shape, matvec=F2, dtype=float)
+        w, v = spla.eigsh(H, k=1, sigma=-mu, which="LM", OPinv=op, tol=1e-8, maxiter=200)
+        return Certificate(False, fmax, math.inf, float(w[0]), False, v[:, 0])
+    gap = 0.5 * float(g @ F(g))
+    lam, vec = math.nan, None
+    if crit.require_minimum:
+        op = spla.LinearOperator(H.shape, matvec=F, dtype=float)
+        try:
+            w, v = spla.eigsh(H, k=1, sigma=-crit.shift, which="LM", OPinv=op, tol=1e-8,
+                              maxiter=200)
+            lam, vec = float(w[0]), v[:, 0]
+        except spla.ArpackNoConvergence:
+            lam = math.nan
+    pd = (lam > 0) if crit.require_minimum else True
+    ok = fmax <= crit.tol and gap <= crit.gap_rtol * abs(E) and (pd or not crit.require_minimum)
+    return Certificate(ok, fmax, gap, lam, bool(pd), vec)
+
+
+def _shifted_factor(H, mu, mu_min, counter):
+    """Factor H + μI, raising μ tenfold until positive definite."""
+    while True:
+        counter[0] += 1
+        F = factor_spd(H, mu)
+        if F is not None:
+            return F, mu
+        mu = max(10.0 * mu, mu_min)
+        if mu > 1e6:
+            raise FloatingPointError("Hessian shift exceeded 1e6: energy is unbounded or NaN")
+
+
+def _escape(obj, q, E, v, max_step):
+    """Step off a saddle along its negative-curvature direction v (both signs tried)."""
+    v = v / np.max(np.abs(v))
+    best = None
+    for sign in (1.0, -1.0):
+        t = sign * max_step
+        while abs(t) > 1e-6:
+            qn = q + t * v
+            if obj.feasible(qn):
+                En, gn = obj.fun_grad(qn)
+                if En < E and (best is None or En < best[1]):
+                    best = (qn, En, gn)
+                    break
+            t *= 0.5
+    return best
+
+
+def newton(obj: Objective, q0, crit: Criterion, max_iter=300, max_time=math.inf,
+           callback=None, max_escapes=3) -> MinimizeResult:
+    """Shifted Newton: solve (H + μI) p = −g with a sparse Cholesky, μ = 0 whenever H is
+    positive definite (then the step is the exact Newton step) and raised tenfold while
+    it is not; Armijo backtracking with feasibility checks.  When the force test passes
+    the certificate decides; at a saddle the iteration steps off along the negative
+    direction (at most ``max_escapes`` times)."""
+    t0 = time.perf_counter()
+    q = np.array(q0, dtype=float)
+    E, g = obj.fun_grad(q)
+    nfev, nhev, nfac = 1, 0, [0]
+    mu, mu_min = 0.0, 1e-8
+    hist = []
+    converged, msg = False, "iteration limit"
+    cert = None
+    escapes = 0
+    it = 0
+    for it in range(1, max_iter + 1):
+        fmax = float(np.max(np.abs(g)))
+        if fmax <= crit.tol:
+            cert = certify(obj, q, E, g, crit)
+            nfac[0] += 1
+            nhev += 1
+            if cert.ok:
+                converged, msg = True, "certified equilibrium"
+                break
+            if not cert.pd and cert.eigvec is not None and escapes < max_escapes:
+                esc = _escape(obj, q, E, cert.eigvec, obj.max_step)
+                escapes += 1
+                if esc is not None:
+                    log.info("saddle (lambda_min=%.3g): stepped off along its mode", cert.min_eig)
+                    q, E, g = esc
+                    continue
+            if not cert.pd:
+                msg = f"equilibrium is a saddle: smallest Hessian eigenvalue {cert.min_eig:.3g}"
+                break
+        H = obj.hessian(q)
+        nhev += 1
+        if mu <= 10.0 * mu_min:
+            mu = 0.0
+        F, mu = _shifted_factor(H, mu, mu_min, nfac)
+        p = -F(g)
+        dec = -float(g @ p)
+        if not np.all(np.isfinite(p)):
+            msg = "non-finite Newton step"
+            break
+        pmax = float(np.max(np.abs(p)))
+        # the step cap is a trust bound, not a failed line search
+        alpha0 = min(1.0, obj.max_step / pmax) if pmax > 0 else 1.0
+        alpha = alpha0
+        slope = -dec
+        accepted = False
+        while alpha > 1e-10 * alpha0:
+            qn = q + alpha * p
+            if obj.feasible(qn):
+                En, gn = obj.fun_grad(qn)
+                nfev += 1
+                # near round-off the energy cannot decide: accept a full PD step that
+                # lowers the largest force
+                if En <= E + 1e-4 * alpha * slope or (
+                        mu == 0.0 and alpha == 1.0 and dec <= 1e-13 * abs(E)
+                        and np.max(np.abs(gn)) < fmax):
+                    accepted = True
+                    break
+            alpha *= 0.5 if alpha > 0.1 * alpha0 else 0.25
+        rec = {"it": it, "E": E, "max_force": fmax, "gap": 0.5 * dec, "mu": mu,
+               "alpha": alpha if accepted else 0.0, "t": time.perf_counter() - t0}
+        hist.append(rec)
+        if callback is not None:
+            callback(rec)
+        if not accepted:
+            mu = max(10.0 * mu, mu_min)
+            continue
+        q, E, g = qn, En, gn
+        # uncut steps relax the shift, cut steps raise it
+        if alpha == alpha0:
+            mu = 0.0 if mu <= mu_min else mu / 10.0
+        else:
+            mu = max(4.0 * mu, mu_min)
+        if time.perf_counter() - t0 > max_time:
+            msg = f"time limit {max_time:g} s"
+            break
+    gap = cert.gap if cert is not None else math.inf
+    pd = cert.pd if cert is not None else False
+    lam = cert.min_eig if cert is not None else math.nan
+    return MinimizeResult(q, converged, "newton", msg, E, float(np.max(np.abs(g))), gap, pd, lam,
+                          it, nfev, nhev, nfac[0], time.perf_counter() - t0, hist)
+
+
+class _Cache:
+    """Remembers the last (q, E, g) so SciPy's separate f and f' calls cost one evaluation."""
+
+    def __init__(self, obj):
+        self.obj, self.q, self.n = obj, None, 0
+
+    def __call__(self, q):
+        if self.q is None or not np.array_equal(q, self.q):
+            self.E, self.g = self.obj.fun_grad(q)
+            self.q = q.copy()
+            self.n += 1
+        return self.E, self.g
+
+
+def _certified_loop(step_run, obj, q0, crit, max_time, t0):
+    """Run a first-order method until its force test passes, then certify; resume
+    from there while the certificate fails.  ``step_run(q, remaining) -> (q, it, hist, msg)``.
+    Returns (q, E, certificate or None, converged, message, iterations, history, n_certify)."""
+    q = q0
+    total_it, hist, ncert = 0, [], 0
+    cert = None
+    while True:
+        remaining = max_time - (time.perf_counter() - t0)
+        q, it, h, msg = step_run(q, remaining)
+        total_it += it
+        hist.extend(h)
+        E, g = obj.fun_grad(q)
+        if float(np.max(np.abs(g))) <= crit.tol:
+            cert = certify(obj, q, E, g, crit)
+            ncert += 1
+            if cert.ok:
+                return q, E, cert, True, "certified equilibrium", total_it, hist, ncert
+            msg = (f"force test passed but energy gap {cert.gap:.3g} > {crit.gap_rtol:g}|E|"
+                   if cert.pd else
+                   f"force test passed at a saddle (smallest eigenvalue {cert.min_eig:.3g})")
+            if it <= 1 or not cert.pd:
+                return q, E, cert, False, msg + "; cannot improve further", total_it, hist, ncert
+        if time.perf_counter() - t0 > max_time or "limit" in msg or "stalled" in msg:
+            return q, E, cert, False, msg, total_it, hist, ncert
+
+
+def _first_order_result(method, obj, out, nfev, t0):
+    q, E, cert, ok, msg, it, hist, ncert = out
+    g = obj.fun_grad(q)[1]
+    return MinimizeResult(q, ok, method, msg, E, float(np.max(np.abs(g))),
+                          cert.gap if cert else math.inf, cert.pd if cert else False,
+                          cert.min_eig if cert else math.nan, it, nfev, ncert, ncert,
+                          time.perf_counter() - t0, hist)
+
+
+def lbfgs(obj: Objective, q0, crit: Criterion, max_iter=200000, max_time=math.inf,
+          callback=None, maxcor=20) -> MinimizeResult:
+    """SciPy L-BFGS-B (no bounds) with ``gtol`` = the force tolerance."""
+    t0 = time.perf_counter()
+    cache = _Cache(obj)
+    state = {"it": 0}
+
+    def run(q, remaining):
+        h = []
+        start = time.perf_counter()
+
+        def cb(intermediate_result):
+            state["it"] += 1
+            rec = {"it": state["it"], "E": float(intermediate_result.fun),
+                   "max_force": float(np.max(np.abs(cache.g))), "t": time.perf_counter() - t0}
+            h.append(rec)
+            if callback is not None:
+                callback(rec)
+            if time.perf_counter() - start > remaining:
+                raise StopIteration
+
+        r = so.minimize(cache, q, jac=True, method="L-BFGS-B", callback=cb,
+                        options={"maxcor": maxcor, "ftol": 0.0, "gtol": crit.tol,
+                                 "maxiter": max_iter, "maxfun": 10 * max_iter, "maxls": 40})
+        msg = str(r.message)
+        if time.perf_counter() - start > remaining:
+            msg = "time limit"
+        elif r.nit >= max_iter:
+            msg = "iteration limit"
+        elif not r.success:
+            msg = "stalled: " + msg
+        return r.x, r.nit, h, msg
+
+    out = _certified_loop(run, obj, np.array(q0, float), crit, max_time, t0)
+    return _first_order_result("lbfgs", obj, out, cache.n, t0)
+
+
+def cg(obj: Objective, q0, crit: Criterion, max_iter=10 ** 7, max_time=math.inf,
+       callback=None) -> MinimizeResult:
+    """Polak–Ribière+ nonlinear conjugate gradient with a strong-Wolfe line search
+    (Nocedal & Wright, Alg. 5.4), restarted along −g when the direction fails to descend."""
+    t0 = time.perf_counter()
+    cache = _Cache(obj)
+    f = lambda q: cache(q)[0]      # noqa: E731
+    fp = lambda q: cache(q)[1]     # noqa: E731
+    state = {"it": 0}
+
+    def run(q, remaining):
+        start = time.perf_counter()
+        h = []
+        E, g = cache(q)
+        d = -g
+        it0 = state["it"]
+        E_old = None
+        while True:
+            fmax = float(np.max(np.abs(g)))
+            if fmax <= crit.tol:
+                return q, state["it"] - it0, h, "force test passed"
+            if state["it"] - it0 >= max_iter:
+                return q, state["it"] - it0, h, "iteration limit"
+            if time.perf_counter() - start > remaining:
+                return q, state["it"] - it0, h, "time limit"
+            gd = float(g @ d)
+            if gd >= 0:
+                d, gd = -g, -float(g @ g)
+            dmax = float(np.max(np.abs(d)))
+            # old_old_fval sets the first trial step from the last decrease (N&W 3.60)
+            alpha, *_rest = so.line_search(f, fp, q, d, gfk=g, old_fval=E, old_old_fval=E_old,
+                                           c2=0.1, amax=obj.max_step / dmax, maxiter=30)
+            if alpha is None:
+                if np.array_equal(d, -g):
+                    return q, state["it"] - it0, h, "stalled: line search failed along -g"
+                d = -g
+                continue
+            qn = q + alpha * d
+            En, gn = cache(qn)
+            beta = max(0.0, float(gn @ (gn - g)) / float(g @ g))
+            d = -gn + beta * d
+            E_old = E
+            q, E, g = qn, En, gn
+            state["it"] += 1
+            rec = {"it": state["it"], "E": E, "max_force": float(np.max(np.abs(g))),
+                   "t": time.perf_counter() - t0}
+            if state["it"] % 10 == 0 or rec["max_force"] <= crit.tol:
+                h.append(rec)
+            if callback is not None and state["it"] % 100 == 0:
+                callback(rec)
+
+    out = _certified_loop(run, obj, np.array(q0, float), crit, max_time, t0)
+    return _first_order_result("cg", obj, out, cache.n, t0)
+
+
+def minimize(obj: Objective, q0, method="newton", crit: Criterion = Criterion(), **kw):
+    """Minimise with one of :data:`METHODS` under the shared criterion."""
+    fn = {"newton": newton, "lbfgs": lbfgs, "cg": cg}.get(method)
+    if fn is None:
+        raise ValueError(f"unknown method {method!r}; choose one of {METHODS}")
+    return fn(obj, q0, crit, **kw)

@@ -1,0 +1,157 @@
+"""The lattice solver's result: the equilibrium, its certificates, and its files."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .scene import Scene
+
+__all__ = ["LatticeResult", "load_result"]
+
+
+@dataclass(frozen=True, eq=False)
+class LatticeResult:
+    """An equilibrium of the lattice d-cone and how far it can be trusted.
+
+    ``converged`` is True only when the minimiser's certificate passed (see
+    :mod:`lattice.minimize`), the tip force balances the total vertical rim force to
+    ``balance_rtol`` and the sheet has not been pushed through the rim.
+    """
+
+    scene: Scene
+    method: str
+    criterion: str
+    converged: bool
+    message: str
+    positions: np.ndarray          # (N, 3) deformed
+    reference: np.ndarray          # (N, 3) flat
+    triangles: np.ndarray          # (T, 3)
+    energy: dict
+    tip_force: float
+    rim_force: np.ndarray          # (N, 3) force of the rim on each node
+    max_force: float
+    energy_gap: float
+    hessian_pd: bool
+    min_eig: float                 # smallest Hessian eigenvalue at the end (NaN if not computed)
+    balance: float                 # |F_tip − Σ F_rim,z| / F_tip
+    lobes: int
+    buckle_azimuth: float
+    lifted_width: float
+    pierced: bool
+    max_curvature_a: float
+    iterations: int
+    n_fev: int
+    n_hev: int
+    n_factor: int
+    time_s: float
+    steps: list = field(default_factory=list)
+    history: list = field(default_factory=list)
+    fields: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
+    eps: float | None = None       # deflection reached (tip depth / R)
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.positions)
+
+    @property
+    def rim_force_total(self) -> float:
+        """Total vertical force of the rim on the sheet."""
+        return float(self.rim_force[:, 2].sum())
+
+    def summary(self) -> dict:
+        """The JSON object printed by ``python -m lattice --json``."""
+        def num(v):
+            return None if v is None or (isinstance(v, float) and not math.isfinite(v)) else v
+        return {
+            "converged": bool(self.converged),
+            "message": self.message,
+            "method": self.method,
+            "criterion": self.criterion,
+            "iterations": int(self.iterations),
+            "n_fev": int(self.n_fev),
+            "n_hev": int(self.n_hev),
+            "n_factor": int(self.n_factor),
+            "time_s": float(self.time_s),
+            "energy": {k: float(v) for k, v in self.energy.items()},
+            "tip_force": float(self.tip_force),
+            "rim_force": self.rim_force_total,
+            "force_balance_rel": num(float(self.balance)),
+            "max_force": float(self.max_force),
+            "energy_gap": num(float(self.energy_gap)),
+            "hessian_pd": bool(self.hessian_pd),
+            "min_eig": num(float(self.min_eig)),
+            "n_nodes": int(self.n_nodes),
+            "lobes": int(self.lobes),
+            "buckle_azimuth": num(float(self.buckle_azimuth)),
+            "lifted_width": num(float(self.lifted_width)),
+            "pierced": bool(self.pierced),
+            "max_curvature_a": num(float(self.max_curvature_a)),
+            "eps": num(self.eps),
+            "continuation_steps": len(self.steps),
+            "warnings": list(self.warnings),
+            "scene": self.scene.to_dict(),
+        }
+
+    # -- files ------------------------------------------------------------------------
+    def save(self, out_dir, stem: str = "lattice") -> dict:
+        """Write ``stem.npz`` (arrays), ``stem.json`` (scene, metadata, steps) and
+        ``stem.vtu`` (ParaView) into ``out_dir``; each file is written atomically."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        paths = {"npz": out / f"{stem}.npz", "json": out / f"{stem}.json", "vtu": out / f"{stem}.vtu"}
+        arrays = {"positions": self.positions, "reference": self.reference,
+                  "triangles": self.triangles, "rim_force": self.rim_force}
+        arrays.update({f"cell_{k}": v for k, v in self.fields.items()})
+        _atomic(paths["npz"], lambda p: np.savez_compressed(p, **arrays), suffix=".npz")
+        meta = self.summary()
+        meta["steps"] = self.steps
+        meta["history"] = self.history[-200:]
+        _atomic(paths["json"], lambda p: Path(p).write_text(json.dumps(meta, indent=1, default=_js)))
+        _atomic(paths["vtu"], lambda p: self.to_meshio().write(p, file_format="vtu"), suffix=".vtu")
+        return {k: str(v) for k, v in paths.items()}
+
+    def to_meshio(self):
+        """The deformed surface as a ``meshio.Mesh`` with the shared field names."""
+        import meshio
+        point_data = {"displacement": self.positions - self.reference,
+                      "rim_force": self.rim_force,
+                      "reference": self.reference}
+        cell_data = {k: [np.nan_to_num(np.asarray(v, float))] for k, v in self.fields.items()}
+        return meshio.Mesh(self.positions, [("triangle", self.triangles)],
+                           point_data=point_data, cell_data=cell_data)
+
+
+def _js(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(type(o))
+
+
+def _atomic(path: Path, write, suffix=""):
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=suffix)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+def load_result(out_dir, stem: str = "lattice") -> dict:
+    """Read back what :meth:`LatticeResult.save` wrote: ``{"meta", "arrays", "scene"}``."""
+    out = Path(out_dir)
+    meta = json.loads((out / f"{stem}.json").read_text())
+    with np.load(out / f"{stem}.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    return {"meta": meta, "arrays": arrays, "scene": Scene.from_dict(meta["scene"])}

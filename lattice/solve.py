@@ -1,0 +1,220 @@
+"""Quasi-static loading of the lattice sheet into the rim: continuation, symmetry
+breaking, and the certified result.
+
+The default protocol (as in the literature) starts from the flat sheet and raises the
+load in small steps, each minimised from the last equilibrium.  While the contact
+with the rim is still axisymmetric, every step's starting state carries a small lift
+of the sheet centred on the chosen buckle azimuth, so that when the cone buckles a
+single lobe forms there.  Steps adapt: they grow after quick convergence and are
+halved after a failure (no certificate, or a sheet pushed through the rim).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+
+import numpy as np
+
+from .energy import LatticeEnergy, triangle_fields
+from .minimize import Criterion, Objective, minimize
+from .result import LatticeResult
+from .rim import contact_pattern, pierced
+from .scene import Scene
+from .sheet import Sheet, hexagon_sheet
+
+log = logging.getLogger(__name__)
+
+__all__ = ["solve", "seed_state", "flat_state", "analyse", "STEP_CRITERION"]
+
+#: intermediate continuation steps are equilibria to this looser criterion
+STEP_CRITERION = Criterion(tol=1e-7, gap_rtol=1e-7, require_minimum=False)
+CURVATURE_WARN = 0.3   # max |C|·a above which the lattice is no continuum sheet
+
+
+def flat_state(sheet: Sheet) -> np.ndarray:
+    return sheet.ref.copy()
+
+
+def seed_state(X: np.ndarray, scene: Scene, amplitude: float, width: float = 0.6) -> np.ndarray:
+    """Add a lift of the sheet centred on the buckle azimuth: ``amplitude``·(ρ/R)·
+    exp(−Δθ²/2w²) on every node (zero at the tip), the shape of a one-lobe buckle."""
+    X = X.copy()
+    rho = np.hypot(X[:, 0], X[:, 1])
+    th = np.arctan2(X[:, 1], X[:, 0]) - scene.buckle_azimuth
+    dth = np.arctan2(np.sin(th), np.cos(th))
+    X[:, 2] += amplitude * (rho / scene.R) * np.exp(-0.5 * (dth / width) ** 2)
+    return X
+
+
+def _cone_predictor(X: np.ndarray, scene: Scene, dz: float, lift: float) -> np.ndarray:
+    """Move the tip down by ``dz`` and the sheet inside the rim with it, as a cone
+    hinged just above the rim; ``lift`` raises everything by a small amount so the
+    flat sheet starts on the rim's side of the plane."""
+    X = X.copy()
+    rho = np.hypot(X[:, 0], X[:, 1])
+    X[:, 2] += -dz * np.clip(1.0 - rho / scene.R, 0.0, None) + lift * np.clip(rho / scene.R, 0.0, 1.0)
+    return X
+
+
+def analyse(energy: LatticeEnergy, X: np.ndarray) -> dict:
+    """Reactions, contact pattern and curvature of a configuration."""
+    sc = energy.scene
+    rim_f = energy.rim_forces(X)
+    F = energy.tip_force(X)
+    Frim = float(rim_f[:, 2].sum())
+    balance = abs(F - Frim) / abs(F) if F != 0 else abs(F - Frim)
+    cp = contact_pattern(X, sc.R, sc.a)
+    fields = triangle_fields(energy.sheet, X, sc.k, sc.J)
+    curv = fields["curvature_lattice"]
+    cmax = float(np.nanmax(np.abs(curv))) * sc.a if np.any(np.isfinite(curv)) else math.nan
+    return {"rim_force": rim_f, "tip_force": F, "rim_total": Frim, "balance": balance,
+            "contact": cp, "pierced": bool(np.any(pierced(X, sc.R))), "fields": fields,
+            "max_curvature_a": cmax, "energy": energy.terms(X)}
+
+
+def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
+          start: LatticeResult | None = None, d_eps: float = 0.01, d_eps_max: float = 0.04,
+          seed: float = 0.2, step_crit: Criterion = STEP_CRITERION, max_time: float = math.inf,
+          step_max_time: float = math.inf, balance_rtol: float = 1e-6, progress=None,
+          sheet: Sheet | None = None) -> LatticeResult:
+    """Load the sheet quasi-statically to the scene's ε (or F) and certify the result.
+
+    Parameters
+    ----------
+    scene : Scene
+        The target scene.
+    method : {"newton", "lbfgs", "cg"}
+        Minimiser for every continuation step.
+    crit : Criterion
+        Criterion of the final state; intermediate steps use ``step_crit``.
+    start : LatticeResult, optional
+        Continue from this equilibrium (same sheet and rim) instead of the flat sheet.
+    d_eps, d_eps_max : float
+        First and largest continuation step in ε (force control: the same fractions
+        of the target force).
+    seed : float
+        Amplitude (lattice units, at ρ = R) of the one-lobe lift added while the rim
+        contact is still axisymmetric; 0 disables symmetry breaking.
+    max_time, step_max_time : float
+        Wall-time caps (s) for the whole path and for one step.
+    progress : callable, optional
+        Called with a dict after every continuation step.
+    """
+    t0 = time.perf_counter()
+    sheet = sheet if sheet is not None else hexagon_sheet(scene.Rp, scene.a)
+    target = scene.eps if scene.control == "displacement" else scene.F
+    if start is not None:
+        X = start.positions.copy()
+        lam = (start.eps / scene.eps if scene.control == "displacement" and scene.eps else
+               (start.tip_force / scene.F if scene.F else 1.0))
+        lam = min(lam, 1.0)
+        buckled = start.lobes >= 1
+    else:
+        X = flat_state(sheet)
+        lam = 0.0
+        buckled = False
+    dlam = d_eps / target if target else 1.0
+    dlam_max = d_eps_max / target if target else 1.0
+    if scene.control == "force":
+        dlam, dlam_max = 0.05, 0.2
+    steps, pattern = [], None
+    X_prev, lam_prev = None, None
+    totals = {"it": 0, "fev": 0, "hev": 0, "fac": 0}
+    last = None
+    warnings: list = []
+    while lam < 1.0 - 1e-12 or last is None:
+        lam_new = min(1.0, lam + dlam) if target else 1.0
+        final = lam_new >= 1.0 - 1e-12
+        if scene.control == "displacement":
+            energy = LatticeEnergy(sheet, scene, tip_z=-lam_new * scene.d, pattern=pattern)
+        else:
+            energy = LatticeEnergy(sheet, scene, force=lam_new * scene.F, pattern=pattern)
+        pattern = energy.pattern
+        # predictor: secant through the last two equilibria, else a cone-shaped push
+        if X_prev is not None and lam_prev is not None and lam > lam_prev:
+            X0 = X + (X - X_prev) * ((lam_new - lam) / (lam - lam_prev))
+        else:
+            dz = (lam_new - lam) * (scene.d if scene.control == "displacement" else 0.005 * scene.R)
+            X0 = _cone_predictor(X, scene, dz, lift=scene.xi if lam == 0.0 else 0.0)
+        if not buckled and seed > 0:
+            X0 = seed_state(X0, scene, seed)
+        if energy.tip_z is not None:
+            X0[energy.tip] = (0.0, 0.0, energy.tip_z)
+        if np.any(pierced(X0, scene.R)):
+            X0 = _cone_predictor(X, scene, (lam_new - lam) * (scene.d or 0.0), 0.0)
+        template = X0
+
+        def feasible(q, energy=energy, template=template):
+            return not np.any(pierced(energy.full(q, template), scene.R))
+
+        obj = Objective(lambda q, e=energy, t=template: e.fun_grad(q, t),
+                        lambda q, e=energy, t=template: e.hessian(q, t),
+                        feasible, max_step=0.5 * scene.a)
+        c = crit if final else step_crit
+        remaining = max_time - (time.perf_counter() - t0)
+        r = minimize(obj, energy.reduce(X0), method, c, max_time=min(step_max_time, remaining))
+        totals["it"] += r.iterations
+        totals["fev"] += r.n_fev
+        totals["hev"] += r.n_hev
+        totals["fac"] += r.n_factor
+        Xn = energy.full(r.q, template)
+        a = analyse(energy, Xn)
+        rec = {"eps": lam_new * scene.eps if scene.eps is not None else None,
+               "load_fraction": lam_new, "converged": r.converged, "message": r.message,
+               "iterations": r.iterations, "energy": a["energy"]["total"],
+               "tip_force": a["tip_force"], "max_force": r.max_force, "gap": r.gap,
+               "lobes": a["contact"].lobes, "pierced": a["pierced"],
+               "time_s": time.perf_counter() - t0}
+        steps.append(rec)
+        if progress is not None:
+            progress(rec)
+        log.info("step %d: eps=%s lobes=%d E=%.10g F=%.6g it=%d %s", len(steps), rec["eps"],
+                 rec["lobes"], rec["energy"], rec["tip_force"], r.iterations, r.message)
+        ok = r.converged and not a["pierced"]
+        out_of_time = time.perf_counter() - t0 > max_time
+        if not ok and not out_of_time and not final:
+            if a["pierced"]:
+                warnings.append(f"sheet pierced the rim at load fraction {lam_new:.4g}; step halved")
+            dlam *= 0.5
+            if dlam * (target or 1.0) < 1e-4:
+                last = (r, energy, Xn, a, lam_new)
+                break
+            continue
+        last = (r, energy, Xn, a, lam_new)
+        if not ok:
+            break
+        X_prev, lam_prev, X, lam = X, lam, Xn, lam_new
+        buckled = buckled or a["contact"].lobes >= 1
+        if r.iterations <= 6:
+            dlam = min(dlam * 1.5, dlam_max)
+    r, energy, Xn, a, lam_end = last
+    cp = a["contact"]
+    if a["pierced"]:
+        warnings.append("the sheet has passed through the rim (nodes outside the rim below its plane)")
+    if cp.lobes != 1:
+        warnings.append(f"contact pattern has {cp.lobes} lifted lobes, not the single-lobe d-cone")
+    if a["max_curvature_a"] > CURVATURE_WARN:
+        warnings.append(f"max |C|·a = {a['max_curvature_a']:.3g} > {CURVATURE_WARN}: the lattice is "
+                        "not a continuum sheet in the core")
+    converged = bool(r.converged and a["balance"] <= balance_rtol and not a["pierced"]
+                     and lam_end >= 1.0 - 1e-12)
+    msg = r.message
+    if r.converged and a["balance"] > balance_rtol:
+        msg += f"; force balance {a['balance']:.2e} > {balance_rtol:g}"
+    if lam_end < 1.0 - 1e-12:
+        msg += f"; continuation stopped at load fraction {lam_end:.4g}"
+    for w in warnings:
+        log.warning(w)
+    eps_reached = -float(Xn[energy.tip, 2]) / scene.R
+    return LatticeResult(
+        scene=scene, method=method, criterion=crit.describe() + f", force balance <= {balance_rtol:g}",
+        converged=converged, message=msg, positions=Xn, reference=sheet.ref.copy(),
+        triangles=sheet.triangles, energy=a["energy"], tip_force=a["tip_force"],
+        rim_force=a["rim_force"], max_force=r.max_force, energy_gap=r.gap, hessian_pd=r.hessian_pd, min_eig=r.min_eig,
+        balance=a["balance"], lobes=cp.lobes, buckle_azimuth=cp.buckle_azimuth,
+        lifted_width=cp.lifted_width, pierced=a["pierced"], max_curvature_a=a["max_curvature_a"],
+        iterations=totals["it"], n_fev=totals["fev"], n_hev=totals["hev"], n_factor=totals["fac"],
+        time_s=time.perf_counter() - t0, steps=steps, history=r.history, fields=a["fields"],
+        warnings=warnings, eps=eps_reached)
