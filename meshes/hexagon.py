@@ -1,0 +1,150 @@
+"""gmsh source of the d-cone sheet: a regular hexagon of side ``Rp`` (one vertex on +x),
+the tip as an embedded node at the origin and the rim circle ρ = R as an embedded curve.
+
+Element size is graded by two distance fields (gmsh ``Distance`` + ``Threshold``):
+
+* from the tip: ``h_tip`` within ``tip_radius``, growing linearly to ``h_far``;
+* from the rim circle: ``h_rim`` within ``rim_band`` of ρ = R (the rim potential has
+  width ξ, so the band must hold the sheet wherever it can touch the ring), growing
+  linearly to ``h_far``.
+
+The background size is the minimum of the two.  Physical groups: ``sheet`` (2-D),
+``rim`` (the embedded circle), ``border`` (the hexagon's edges), ``tip`` (the node at
+the origin).  The mesh is written as a gmsh 4.1 ``.msh`` file; :func:`build` is the
+only entry point and needs nothing but the ``gmsh`` Python API.
+
+Run as a script to build one mesh: ``python meshes/hexagon.py 60 38 --h-rim 0.5 out.msh``.
+"""
+
+from __future__ import annotations
+
+import math
+
+#: bump when the geometry or the size fields change, so cached meshes are rebuilt
+SOURCE_VERSION = 2
+
+
+def build(path, Rp: float, R: float, h_tip: float, h_rim: float, h_far: float,
+          rim_band: float, tip_radius: float, grading: float = 0.25, seed: int = 0) -> None:
+    """Mesh the hexagon and write it to ``path`` (gmsh 4.1 format).
+
+    Parameters
+    ----------
+    Rp, R : float
+        Hexagon side and rim radius (lattice units).
+    h_tip, h_rim, h_far : float
+        Target element sizes at the tip, on the rim band and far from both.
+    rim_band : float
+        Half-width of the band |ρ − R| < rim_band meshed at ``h_rim``.
+    tip_radius : float
+        Radius of the disc around the tip meshed at ``h_tip``.
+    grading : float
+        Growth of the element size per unit distance outside those regions.
+    """
+    import gmsh
+
+    # interruptible=False: gmsh otherwise installs a SIGINT handler, which fails off the
+    # main thread
+    gmsh.initialize(interruptible=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.option.setNumber("Mesh.RandomSeed", seed)
+        gmsh.model.add("hexagon")
+        geo = gmsh.model.geo
+        corners = [geo.addPoint(Rp * math.cos(k * math.pi / 3), Rp * math.sin(k * math.pi / 3), 0.0)
+                   for k in range(6)]
+        edges = [geo.addLine(corners[k], corners[(k + 1) % 6]) for k in range(6)]
+        loop = geo.addCurveLoop(edges)
+        surf = geo.addPlaneSurface([loop])
+        tip = geo.addPoint(0.0, 0.0, 0.0)
+        ring = [geo.addPoint(R * math.cos(k * math.pi / 2), R * math.sin(k * math.pi / 2), 0.0)
+                for k in range(4)]
+        arcs = [geo.addCircleArc(ring[k], tip, ring[(k + 1) % 4]) for k in range(4)]
+        geo.synchronize()
+        gmsh.model.mesh.embed(0, [tip], 2, surf)
+        gmsh.model.mesh.embed(1, arcs, 2, surf)
+
+        f_tip_d = gmsh.model.mesh.field.add("Distance")
+        gmsh.model.mesh.field.setNumbers(f_tip_d, "PointsList", [tip])
+        f_tip = gmsh.model.mesh.field.add("Threshold")
+        gmsh.model.mesh.field.setNumber(f_tip, "InField", f_tip_d)
+        gmsh.model.mesh.field.setNumber(f_tip, "SizeMin", h_tip)
+        gmsh.model.mesh.field.setNumber(f_tip, "SizeMax", h_far)
+        gmsh.model.mesh.field.setNumber(f_tip, "DistMin", tip_radius)
+        gmsh.model.mesh.field.setNumber(f_tip, "DistMax", tip_radius + (h_far - h_tip) / grading)
+
+        f_rim_d = gmsh.model.mesh.field.add("Distance")
+        gmsh.model.mesh.field.setNumbers(f_rim_d, "CurvesList", arcs)
+        gmsh.model.mesh.field.setNumber(f_rim_d, "Sampling", max(200, int(2 * math.pi * R / h_rim / 2)))
+        f_rim = gmsh.model.mesh.field.add("Threshold")
+        gmsh.model.mesh.field.setNumber(f_rim, "InField", f_rim_d)
+        gmsh.model.mesh.field.setNumber(f_rim, "SizeMin", h_rim)
+        gmsh.model.mesh.field.setNumber(f_rim, "SizeMax", h_far)
+        gmsh.model.mesh.field.setNumber(f_rim, "DistMin", rim_band)
+        gmsh.model.mesh.field.setNumber(f_rim, "DistMax", rim_band + (h_far - h_rim) / grading)
+
+        f_min = gmsh.model.mesh.field.add("Min")
+        gmsh.model.mesh.field.setNumbers(f_min, "FieldsList", [f_tip, f_rim])
+        gmsh.model.mesh.field.setAsBackgroundMesh(f_min)
+        for opt in ("Mesh.MeshSizeExtendFromBoundary", "Mesh.MeshSizeFromPoints",
+                    "Mesh.MeshSizeFromCurvature"):
+            gmsh.option.setNumber(opt, 0)
+        gmsh.option.setNumber("Mesh.Algorithm", 6)        # Frontal-Delaunay: good angles
+        gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
+
+        gmsh.model.addPhysicalGroup(2, [surf], name="sheet")
+        gmsh.model.addPhysicalGroup(1, arcs, name="rim")
+        gmsh.model.addPhysicalGroup(1, edges, name="border")
+        gmsh.model.addPhysicalGroup(0, [tip], name="tip")
+        gmsh.model.mesh.generate(2)
+        gmsh.model.mesh.optimize("Laplace2D")
+        gmsh.write(str(path))
+    finally:
+        gmsh.finalize()
+
+
+def build_disk(path, a: float, h: float, seed: int = 0) -> None:
+    """A disc of radius ``a`` with a node at its centre, uniform size ``h`` (for the
+    plate checks).  Physical groups ``sheet``, ``border``, ``tip``."""
+    import gmsh
+
+    gmsh.initialize(interruptible=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.option.setNumber("Mesh.RandomSeed", seed)
+        gmsh.model.add("disk")
+        geo = gmsh.model.geo
+        c = geo.addPoint(0, 0, 0)
+        ring = [geo.addPoint(a * math.cos(k * math.pi / 2), a * math.sin(k * math.pi / 2), 0.0)
+                for k in range(4)]
+        arcs = [geo.addCircleArc(ring[k], c, ring[(k + 1) % 4]) for k in range(4)]
+        surf = geo.addPlaneSurface([geo.addCurveLoop(arcs)])
+        geo.synchronize()
+        gmsh.model.mesh.embed(0, [c], 2, surf)
+        gmsh.option.setNumber("Mesh.MeshSizeMin", h)
+        gmsh.option.setNumber("Mesh.MeshSizeMax", h)
+        gmsh.option.setNumber("Mesh.Algorithm", 6)
+        gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
+        gmsh.model.addPhysicalGroup(2, [surf], name="sheet")
+        gmsh.model.addPhysicalGroup(1, arcs, name="border")
+        gmsh.model.addPhysicalGroup(0, [c], name="tip")
+        gmsh.model.mesh.generate(2)
+        gmsh.write(str(path))
+    finally:
+        gmsh.finalize()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    import argparse
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("Rp", type=float)
+    p.add_argument("R", type=float)
+    p.add_argument("out")
+    p.add_argument("--h-rim", type=float, default=0.5)
+    p.add_argument("--h-tip", type=float, default=0.5)
+    p.add_argument("--h-far", type=float, default=4.0)
+    p.add_argument("--rim-band", type=float, default=1.5)
+    p.add_argument("--tip-radius", type=float, default=2.0)
+    a = p.parse_args()
+    build(a.out, a.Rp, a.R, a.h_tip, a.h_rim, a.h_far, a.rim_band, a.tip_radius)
