@@ -1,0 +1,303 @@
+r"""The Föppl–von Kármán plate energy and its exact derivatives (SPEC §3).
+
+With in-plane displacement u and deflection w of the flat reference X,
+
+.. math::
+
+    e = \operatorname{sym}\nabla u + \tfrac12 \nabla w \otimes \nabla w,
+
+    E_s = \int \frac{Yh}{2(1-\nu^2)}\big[(1-\nu)\, e:e + \nu (\operatorname{tr} e)^2\big]\,dA,
+
+    E_b = \int \tfrac{\kappa}{2} (\Delta w)^2 + \kappa_G \det \nabla\nabla w \; dA,
+
+    E_r = \int U_\mathrm{rim}(X + u, w)\, / A_0 \; dA, \qquad A_0 = \tfrac{\sqrt3}{2} a^2,
+
+where U_rim is the lattice's per-node rim law (:mod:`lattice.rim`) and A₀ the lattice's
+area per node, so that both models feel the same ring.  Optional terms: a tip point force
+F (potential +F·w(0), F downward) and a uniform pressure q (potential −q∫w dA, for the
+plate checks).
+
+Each term is a density of the twelve quadrature-point quantities of
+:mod:`dcone_fem.space`; a density returns its value, gradient (…, 12) and Hessian
+(…, 12, 12) in Q, and the assembly applies the chain rule through the linear tables
+Bu, Bw.  The discrete energy is therefore differentiated exactly; the tests compare
+gradient and Hessian with centred finite differences.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from lattice.rim import rim_energy, rim_gradient, rim_hessian
+
+from .material import Material
+from .space import NQ, QU1, QU2, QW, HessianPattern, PlateSpace
+
+__all__ = ["membrane_density", "bending_density", "rim_density", "RimLaw", "PlateEnergy"]
+
+# indices into Q
+U1, U1X, U1Y, U2, U2X, U2Y, W, WX, WY, WXX, WXY, WYY = range(12)
+
+
+def membrane_density(Q: np.ndarray, mat: Material, order: int = 2):
+    """FvK stretching energy per area and its derivatives in Q (shape (..., 12)).
+
+    Returns (W, g, H, N) with N the membrane stress resultant (N₁₁, N₂₂, N₁₂)."""
+    C = mat.Yh / (2.0 * (1.0 - mat.nu ** 2))
+    nu = mat.nu
+    wx, wy = Q[..., WX], Q[..., WY]
+    e11 = Q[..., U1X] + 0.5 * wx * wx
+    e22 = Q[..., U2Y] + 0.5 * wy * wy
+    e12 = 0.5 * (Q[..., U1Y] + Q[..., U2X]) + 0.5 * wx * wy
+    # W = ½ eᵀ D e in Voigt form (e11, e22, e12)
+    D = 2.0 * C * np.array([[1.0, nu, 0.0], [nu, 1.0, 0.0], [0.0, 0.0, 2.0 * (1.0 - nu)]])
+    e = np.stack([e11, e22, e12], -1)
+    S = e @ D
+    W = 0.5 * np.sum(e * S, -1)
+    N = np.stack([S[..., 0], S[..., 1], 0.5 * S[..., 2]], -1)
+    if order == 0:
+        return W, None, None, N
+    Jm = np.zeros(Q.shape[:-1] + (3, NQ))
+    Jm[..., 0, U1X] = 1.0
+    Jm[..., 0, WX] = wx
+    Jm[..., 1, U2Y] = 1.0
+    Jm[..., 1, WY] = wy
+    Jm[..., 2, U1Y] = 0.5
+    Jm[..., 2, U2X] = 0.5
+    Jm[..., 2, WX] = 0.5 * wy
+    Jm[..., 2, WY] = 0.5 * wx
+    g = np.einsum("...a,...ak->...k", S, Jm)
+    if order == 1:
+        return W, g, None, N
+    H = np.einsum("...ak,ab,...bl->...kl", Jm, D, Jm)
+    H[..., WX, WX] += S[..., 0]
+    H[..., WY, WY] += S[..., 1]
+    H[..., WX, WY] += 0.5 * S[..., 2]
+    H[..., WY, WX] += 0.5 * S[..., 2]
+    return W, g, H, N
+
+
+def bending_density(Q: np.ndarray, mat: Material, order: int = 2):
+    """Bending energy per area (κ/2)(Δw)² + κ_G det∇∇w and its derivatives in Q."""
+    k, kg = mat.kappa, mat.kappa_G
+    a, b, c = Q[..., WXX], Q[..., WXY], Q[..., WYY]
+    W = 0.5 * k * (a + c) ** 2 + kg * (a * c - b * b)
+    if order == 0:
+        return W, None, None
+    g = np.zeros(Q.shape)
+    g[..., WXX] = k * (a + c) + kg * c
+    g[..., WYY] = k * (a + c) + kg * a
+    g[..., WXY] = -2.0 * kg * b
+    if order == 1:
+        return W, g, None
+    H = np.zeros(Q.shape + (NQ,))
+    H[..., WXX, WXX] = H[..., WYY, WYY] = k
+    H[..., WXX, WYY] = H[..., WYY, WXX] = k + kg
+    H[..., WXY, WXY] = -2.0 * kg
+    return W, g, H
+
+
+@dataclass(frozen=True)
+class RimLaw:
+    """The scene's rim (R, Cp, ξ) and the reference area per lattice node A₀."""
+
+    R: float
+    Cp: float
+    xi: float
+    area_per_node: float
+
+    @classmethod
+    def from_scene(cls, scene) -> "RimLaw":
+        return cls(scene.R, scene.Cp, scene.xi, math.sqrt(3.0) / 2.0 * scene.a ** 2)
+
+
+def _deformed(Q, Xq):
+    return np.stack([Xq[..., 0] + Q[..., U1], Xq[..., 1] + Q[..., U2], Q[..., W]], -1)
+
+
+def rim_density(Q: np.ndarray, Xq: np.ndarray, rim: RimLaw, order: int = 2):
+    """Rim energy per reference area U_rim(X + u, w)/A₀ and its derivatives in Q."""
+    shp = Q.shape[:-1]
+    x = _deformed(Q, Xq).reshape(-1, 3)
+    s = 1.0 / rim.area_per_node
+    if order == 0:
+        return s * rim_energy(x, rim.R, rim.Cp, rim.xi).reshape(shp), None, None
+    U, dU = rim_gradient(x, rim.R, rim.Cp, rim.xi)
+    idx = [U1, U2, W]
+    g = np.zeros(shp + (NQ,))
+    g[..., idx] = s * dU.reshape(shp + (3,))
+    if order == 1:
+        return s * U.reshape(shp), g, None
+    H = np.zeros(shp + (NQ, NQ))
+    Hr = s * rim_hessian(x, rim.R, rim.Cp, rim.xi).reshape(shp + (3, 3))
+    for i, a in enumerate(idx):
+        for j, b in enumerate(idx):
+            H[..., a, b] = Hr[..., i, j]
+    return s * U.reshape(shp), g, H
+
+
+class PlateEnergy:
+    """Total energy of the plate on a :class:`PlateSpace` as a function of the free dofs.
+
+    Parameters
+    ----------
+    space : PlateSpace
+    material : Material
+    rim : RimLaw, optional
+        The rim contact; None switches it off.
+    fixed : dict {dof index: value}
+        Dirichlet dofs (held tip, pins, clamped edges).
+    tip_force : float
+        Downward point force on the tip vertex (potential +F·w(0)).
+    pressure : float
+        Uniform pressure in +z (potential −q ∫ w dA).
+    """
+
+    def __init__(self, space: PlateSpace, material: Material, rim: RimLaw | None = None,
+                 fixed: dict | None = None, tip_force: float = 0.0, pressure: float = 0.0,
+                 pattern: HessianPattern | None = None):
+        self.space, self.material, self.rim = space, material, rim
+        self.tip_force_load, self.pressure = float(tip_force), float(pressure)
+        fixed = dict(fixed or {})
+        self.fixed_idx = np.array(sorted(fixed), dtype=np.int64)
+        self.fixed_val = np.array([fixed[i] for i in self.fixed_idx], dtype=float)
+        free = np.ones(space.n, dtype=bool)
+        free[self.fixed_idx] = False
+        self.free = free
+        if pattern is None or not np.array_equal(pattern.free, free):
+            pattern = HessianPattern(space, free)
+        self.pattern = pattern
+        self.n_free = int(free.sum())
+        self.tip_w = int(space.vw[space.tip])
+        self.n_fev = self.n_hev = 0
+
+    # -- dof vectors ------------------------------------------------------------------
+    def full(self, q: np.ndarray) -> np.ndarray:
+        U = np.empty(self.space.n)
+        U[self.free] = q
+        U[self.fixed_idx] = self.fixed_val
+        return U
+
+    def reduce(self, U: np.ndarray) -> np.ndarray:
+        return U[self.free].copy()
+
+    # -- densities --------------------------------------------------------------------
+    def _densities(self, Q, order):
+        sp_ = self.space
+        out = {}
+        Wm, gm, Hm, N = membrane_density(Q, self.material, order)
+        Wb, gb, Hb = bending_density(Q, self.material, order)
+        out["stretch"], out["bend"] = (Wm, gm, Hm), (Wb, gb, Hb)
+        if self.rim is not None:
+            out["rim"] = rim_density(Q, sp_.Xq, self.rim, order)
+        if self.pressure:
+            g = np.zeros(Q.shape) if order else None
+            if order:
+                g[..., W] = -self.pressure
+            H = np.zeros(Q.shape + (NQ,)) if order > 1 else None
+            out["pressure"] = (-self.pressure * Q[..., W], g, H)
+        return out, N
+
+    def terms_full(self, U: np.ndarray) -> dict:
+        """Energy by mechanism for a full dof vector (keys stretch, bend, rim, load, total)."""
+        Q = self.space.quantities(U)
+        dens, _ = self._densities(Q, 0)
+        dx = self.space.dx
+        e = {k: float(np.sum(v[0] * dx)) for k, v in dens.items()}
+        e.setdefault("rim", 0.0)
+        load = self.tip_force_load * U[self.tip_w] + e.pop("pressure", 0.0)
+        e["load"] = load
+        e["total"] = e["stretch"] + e["bend"] + e["rim"] + load
+        return e
+
+    def fun_grad_full(self, U: np.ndarray):
+        """Total energy and its gradient with respect to every dof (fixed ones included)."""
+        sp_ = self.space
+        Q = sp_.quantities(U)
+        dens, _ = self._densities(Q, 1)
+        dx = sp_.dx
+        E = 0.0
+        G = np.zeros(Q.shape)
+        for Wd, gd, _ in dens.values():
+            E += float(np.sum(Wd * dx))
+            G += gd
+        G *= dx[..., None]
+        loc = np.concatenate([np.einsum("eqki,eqk->ei", sp_.Bu, G[..., QU1]),
+                              np.einsum("eqki,eqk->ei", sp_.Bu, G[..., QU2]),
+                              np.einsum("eqki,eqk->ei", sp_.Bw, G[..., QW])], axis=1)
+        g = np.bincount(sp_.edofs.ravel(), loc.ravel(), minlength=sp_.n)
+        E += self.tip_force_load * U[self.tip_w]
+        g[self.tip_w] += self.tip_force_load
+        self.n_fev += 1
+        return E, g
+
+    def element_hessians(self, U: np.ndarray) -> np.ndarray:
+        """Element matrices (E, 18, 18) of the Hessian."""
+        sp_ = self.space
+        Q = sp_.quantities(U)
+        dens, _ = self._densities(Q, 2)
+        H = sum(d[2] for d in dens.values()) * sp_.dx[..., None, None]
+        B = (sp_.Bu, sp_.Bu, sp_.Bw)
+        sl = (QU1, QU2, QW)
+        K = np.zeros((len(sp_.edofs), 18, 18))
+        for a in range(3):
+            for b in range(a, 3):
+                T = np.einsum("eqkl,eqlj->eqkj", H[..., sl[a], sl[b]], B[b])
+                Kab = np.einsum("eqki,eqkj->eij", B[a], T)
+                K[:, 6 * a:6 * a + 6, 6 * b:6 * b + 6] = Kab
+                if b != a:
+                    K[:, 6 * b:6 * b + 6, 6 * a:6 * a + 6] = Kab.transpose(0, 2, 1)
+        return K
+
+    # -- objective on free dofs -------------------------------------------------------
+    def fun_grad(self, q: np.ndarray):
+        E, g = self.fun_grad_full(self.full(q))
+        return E, g[self.free]
+
+    def hessian(self, q: np.ndarray):
+        U = self.full(q)
+        H = self.pattern.assemble(self.element_hessians(U))
+        self.n_hev += 1
+        return H
+
+    # -- reactions and fields ---------------------------------------------------------
+    def reaction(self, U: np.ndarray, dof: int) -> float:
+        """∂E/∂U_dof of the internal energy (no point load): at a held dof, minus the
+        force the constraint exerts along it."""
+        _, g = self.fun_grad_full(U)
+        return float(g[dof] - (self.tip_force_load if dof == self.tip_w else 0.0))
+
+    def rim_forces(self, U: np.ndarray) -> np.ndarray:
+        """Force of the rim on the sheet lumped to vertices (N, 3): −∂U_rim/∂x per area,
+        integrated against the P1 hat functions."""
+        sp_ = self.space
+        if self.rim is None:
+            return np.zeros((len(sp_.mesh.p), 3))
+        Q = sp_.quantities(U)
+        x = _deformed(Q, sp_.Xq).reshape(-1, 3)
+        _, dU = rim_gradient(x, self.rim.R, self.rim.Cp, self.rim.xi)
+        f = -dU.reshape(Q.shape[:-1] + (3,)) / self.rim.area_per_node
+        return sp_.lump_to_vertices(f)
+
+    def fields(self, U: np.ndarray) -> dict:
+        """Per-triangle fields with the lattice's names where they exist.
+
+        ``stretch_density``, ``bend_density``, ``rim_density`` (energy per reference
+        area), ``stress_xx``, ``stress_yy``, ``stress_xy`` (membrane stress resultant
+        N = ∂W/∂e), ``curvature_fem`` = −Δw (sign of SPEC §4: a downward cone counts
+        negative), ``gauss_fem`` = det∇∇w."""
+        sp_ = self.space
+        Q = sp_.quantities(U)
+        Wm, _, _, N = membrane_density(Q, self.material, 0)
+        Wb, _, _ = bending_density(Q, self.material, 0)
+        out = {"stretch_density": sp_.per_triangle(Wm), "bend_density": sp_.per_triangle(Wb)}
+        if self.rim is not None:
+            out["rim_density"] = sp_.per_triangle(rim_density(Q, sp_.Xq, self.rim, 0)[0])
+        for i, k in enumerate(("stress_xx", "stress_yy", "stress_xy")):
+            out[k] = sp_.per_triangle(N[..., i])
+        out["curvature_fem"] = -sp_.per_triangle(Q[..., WXX] + Q[..., WYY])
+        out["gauss_fem"] = sp_.per_triangle(Q[..., WXX] * Q[..., WYY] - Q[..., WXY] ** 2)
+        return out

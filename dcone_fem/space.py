@@ -1,0 +1,170 @@
+"""The discrete space of the plate: in-plane displacement u by P2 Lagrange, deflection w
+by the Morley element, on one scikit-fem mesh and one quadrature rule.
+
+DOF layout of the global vector U (length :attr:`PlateSpace.n`)::
+
+    U = [ u₁ (P2 dofs) | u₂ (P2 dofs) | w (Morley dofs) ]
+
+Morley dofs are the vertex values of w and, per edge, the normal derivative ∂w/∂n at the
+edge midpoint, n the unit normal of scikit-fem's convention: for an interior edge with
+vertices i < j, n = rot₋₉₀(p_i − p_j); on the border, the outward normal.
+
+P2 for u makes sym∇u piecewise linear, the same degree as the Morley ∇w, so the
+membrane strain e = sym∇u + ½∇w⊗∇w can vanish on a nearly developable shape (P1 u
+locks: the sheet then cannot bend without stretching).
+
+At every quadrature point the space hands the energy densities twelve quantities,
+
+    Q = [u₁, ∂ₓu₁, ∂ᵧu₁,  u₂, ∂ₓu₂, ∂ᵧu₂,  w, ∂ₓw, ∂ᵧw, ∂ₓₓw, ∂ₓᵧw, ∂ᵧᵧw],
+
+each linear in the element's 18 local dofs through the tables :attr:`Bu` (for each
+u component) and :attr:`Bw`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = ["PlateSpace", "QU1", "QU2", "QW", "NQ", "ELEMENTS"]
+
+QU1, QU2, QW = slice(0, 3), slice(3, 6), slice(6, 12)
+NQ = 12
+ELEMENTS = ("morley",)
+
+
+class PlateSpace:
+    """Bases, DOF maps and quadrature tables of one mesh.
+
+    Parameters
+    ----------
+    mesh : SheetMesh
+        The checked mesh (``dcone_fem.mesh``).
+    element : str
+        Kirchhoff element for w; only ``"morley"``.
+    intorder : int
+        Quadrature degree (4: exact for the quartic membrane energy of the FvK strain).
+    """
+
+    def __init__(self, mesh, element: str = "morley", intorder: int = 4):
+        from skfem import Basis, ElementTriMorley, ElementTriP1, ElementTriP2
+        if element not in ELEMENTS:
+            raise ValueError(f"unknown element {element!r}; available: {ELEMENTS}")
+        self.mesh, self.element = mesh, element
+        m = mesh.skfem()
+        self.skmesh = m
+        # an ElementGlobal (Morley) instance must not be shared between meshes
+        self.bu = Basis(m, ElementTriP2(), intorder=intorder)
+        self.bw = Basis(m, ElementTriMorley(), intorder=intorder)
+        self.bp1 = Basis(m, ElementTriP1(), intorder=intorder)
+        self.nu_ = self.bu.N
+        self.nw = self.bw.N
+        self.n = 2 * self.nu_ + self.nw
+        self.off_u1, self.off_u2, self.off_w = 0, self.nu_, 2 * self.nu_
+        eu, ew = self.bu.element_dofs.T, self.bw.element_dofs.T   # (E, 6)
+        self.edofs = np.hstack([eu, eu + self.nu_, ew + 2 * self.nu_]).astype(np.int64)  # (E, 18)
+        self.Bu = np.stack([np.stack([b[0].value, b[0].grad[0], b[0].grad[1]], -1)
+                            for b in self.bu.basis], -1)              # (E, Q, 3, 6)
+        self.Bw = np.stack([np.stack([b[0].value, b[0].grad[0], b[0].grad[1], b[0].hess[0, 0],
+                                      b[0].hess[0, 1], b[0].hess[1, 1]], -1)
+                            for b in self.bw.basis], -1)              # (E, Q, 6, 6)
+        self.P1 = np.stack([b[0].value for b in self.bp1.basis], -1)  # (E, Q, 3)
+        self.dx = np.asarray(self.bu.dx)                               # (E, Q) weights
+        xq = self.bu.global_coordinates().value                       # (2, E, Q)
+        self.Xq = np.moveaxis(xq, 0, -1)                               # (E, Q, 2)
+        self.area_t = self.dx.sum(1)                                   # (T,)
+        self.vu = np.asarray(self.bu.nodal_dofs[0])                    # u dof of each vertex
+        self.vw = np.asarray(self.bw.nodal_dofs[0]) + self.off_w       # w dof of each vertex
+        self.fw = np.asarray(self.bw.facet_dofs[0]) + self.off_w       # w dof of each edge
+        self.tip = mesh.tip
+        self._normals = None
+
+    # -- evaluation -------------------------------------------------------------------
+    def quantities(self, U: np.ndarray) -> np.ndarray:
+        """The twelve quantities Q at every quadrature point, shape (E, Q, 12)."""
+        loc = U[self.edofs]                                            # (E, 18)
+        return np.concatenate([np.einsum("eqki,ei->eqk", self.Bu, loc[:, 0:6]),
+                               np.einsum("eqki,ei->eqk", self.Bu, loc[:, 6:12]),
+                               np.einsum("eqki,ei->eqk", self.Bw, loc[:, 12:18])], axis=-1)
+
+    def vertex_positions(self, U: np.ndarray) -> np.ndarray:
+        """Deformed vertex positions (X + u, w), shape (N, 3)."""
+        p = self.mesh.p
+        return np.column_stack([p[:, 0] + U[self.off_u1 + self.vu], p[:, 1] + U[self.off_u2 + self.vu],
+                                U[self.vw]])
+
+    def facet_normals(self) -> np.ndarray:
+        """Unit normal (2, F) of every edge in the Morley dof convention."""
+        if self._normals is None:
+            m = self.skmesh
+            lo, hi = m.p[:, m.facets[0]], m.p[:, m.facets[1]]
+            d = lo - hi
+            n = np.vstack([d[1], -d[0]]) / np.linalg.norm(d, axis=0)
+            bf = m.boundary_facets()
+            mid = 0.5 * (lo[:, bf] + hi[:, bf])
+            # outward on the border: compare with the direction away from the opposite vertex
+            t = m.f2t[0, bf]
+            cen = m.p[:, m.t[:, t]].mean(axis=1)
+            flip = np.sum(n[:, bf] * (mid - cen), 0) < 0
+            n[:, bf[flip]] *= -1
+            self._normals = n
+        return self._normals
+
+    def interpolate_w(self, f, grad_f) -> np.ndarray:
+        """Morley dofs (length nw) of a smooth w: vertex values f(x, y) and the normal
+        derivative grad_f(x, y) · n at edge midpoints."""
+        m = self.skmesh
+        out = np.zeros(self.nw)
+        out[self.bw.nodal_dofs[0]] = f(m.p[0], m.p[1])
+        mid = 0.5 * (m.p[:, m.facets[0]] + m.p[:, m.facets[1]])
+        gx, gy = grad_f(mid[0], mid[1])
+        n = self.facet_normals()
+        out[self.bw.facet_dofs[0]] = gx * n[0] + gy * n[1]
+        return out
+
+    def interpolate_u(self, f) -> np.ndarray:
+        """P2 dofs (length nu) of a scalar in-plane function f(x, y)."""
+        x = self.bu.doflocs
+        return f(x[0], x[1])
+
+    def lump_to_vertices(self, fq: np.ndarray) -> np.ndarray:
+        """Integrate per-quadrature-point densities (E, Q, c) against the P1 hat functions:
+        (N, c) nodal values whose sum is the integral."""
+        loc = np.einsum("eqc,eqa,eq->eac", fq, self.P1, self.dx)
+        N = len(self.mesh.p)
+        t = self.mesh.t
+        out = np.zeros((N, fq.shape[-1]))
+        for a in range(3):
+            np.add.at(out, t[:, a], loc[:, a])
+        return out
+
+    def per_triangle(self, dq: np.ndarray) -> np.ndarray:
+        """Triangle averages of a density given at quadrature points (E, Q)."""
+        return (dq * self.dx).sum(1) / self.area_t
+
+
+class HessianPattern:
+    """Sparsity of the Hessian restricted to the free dofs, and where every local
+    entry of the (E, 18, 18) element matrices lands in its CSR data (built once)."""
+
+    def __init__(self, space: PlateSpace, free: np.ndarray):
+        self.free = free.copy()
+        ridx = -np.ones(space.n, dtype=np.int64)
+        ridx[free] = np.arange(int(free.sum()))
+        nf = int(free.sum())
+        e = space.edofs
+        rows = np.broadcast_to(e[:, :, None], (len(e), 18, 18))
+        cols = np.broadcast_to(e[:, None, :], (len(e), 18, 18))
+        keep = free[rows] & free[cols]
+        rr, cc = ridx[rows[keep]], ridx[cols[keep]]
+        key = rr * nf + cc
+        uniq, inv = np.unique(key, return_inverse=True)
+        self.keep = keep.ravel()
+        self.inv = inv.ravel()
+        self.indices = (uniq % nf).astype(np.int32)
+        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(uniq // nf, minlength=nf))]).astype(np.int32)
+        self.nnz, self.nf = len(uniq), nf
+
+    def assemble(self, K: np.ndarray) -> sp.csr_matrix:
+        data = np.bincount(self.inv, weights=K.reshape(-1)[self.keep], minlength=self.nnz)
+        return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.nf, self.nf))
