@@ -1,0 +1,286 @@
+r"""Take-off points, the opening angle, and the rim-force profile (SPEC §4–5).
+
+The opening angle is the angular separation, across the lifted region, of the two
+azimuths where the sheet leaves the rim.  It is measured three independent ways:
+
+* **rim force** – the positions of the two peaks of the rim force per unit angle.  In
+  the h → 0 limit they are δ-functions at the take-off points (Cerda & Mahadevan,
+  PRL 80, 2358 (1998)); for a finite thickness they are boundary layers whose maxima
+  need not sit exactly where the sheet lifts off.
+* **contact gap** – the height g(θ) of the sheet over the rim ring above its contact
+  level.  The exact solution is C² at take-off, so g ∝ (θ_t − |θ|)³ just inside it;
+  g^{1/3} is fitted by a straight line on each side and extrapolated to zero.  (A plain
+  threshold would be biased inward by (threshold/(Rε|ψ'''|/6))^{1/3}, ≈ 6° for the
+  canonical scene with a 0.05 a threshold.)
+* **curvature** – the collapsed profile C·r/ε leaves its contact value at the
+  take-off generator with a finite slope (φ' jumps there).  The departure is fitted by
+  a straight line where it is 10 %–40 % of the depth of the neighbouring minimum and
+  extrapolated back to the contact level.
+
+Uncertainties: each take-off azimuth carries the half width of the angular bin (the
+resolution) combined in quadrature with the standard error of its fit; the opening
+angle combines the two sides in quadrature.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .profiles import Profile, lifted_centre, ring_gap, wrap
+from .surface import Surface
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Takeoff", "RimForceProfile", "rim_force_profile", "takeoff_from_rim_force",
+           "takeoff_from_gap", "takeoff_from_curvature", "delta_ratio"]
+
+
+@dataclass(frozen=True)
+class Takeoff:
+    """The two take-off azimuths (θ = 0 at the lifted centre; ``minus`` < 0 < ``plus``).
+
+    ``opening`` = plus − minus (rad), ``sigma`` its uncertainty; ``method`` names the
+    measurement.  ``sigma_minus``/``sigma_plus`` are the per-side uncertainties.
+    """
+
+    minus: float
+    plus: float
+    sigma_minus: float
+    sigma_plus: float
+    method: str
+
+    @property
+    def opening(self) -> float:
+        return self.plus - self.minus
+
+    @property
+    def sigma(self) -> float:
+        return math.hypot(self.sigma_minus, self.sigma_plus)
+
+    @property
+    def opening_deg(self) -> float:
+        return math.degrees(self.opening)
+
+    @property
+    def sigma_deg(self) -> float:
+        return math.degrees(self.sigma)
+
+    def as_dict(self) -> dict:
+        return {"method": self.method, "takeoff_rad": [self.minus, self.plus],
+                "sigma_rad": [self.sigma_minus, self.sigma_plus],
+                "opening_angle_deg": self.opening_deg, "sigma_deg": self.sigma_deg}
+
+
+_NAN_TAKEOFF = dict(minus=math.nan, plus=math.nan, sigma_minus=math.nan, sigma_plus=math.nan)
+
+
+@dataclass(frozen=True)
+class RimForceProfile:
+    """Rim force per unit angle f(θ) = dF/dθ (force of the rim on the sheet, normal to the
+    ring: the magnitude of the per-node force), θ = 0 at the lifted centre.
+
+    ``vertical`` is the same for the z component; ``total`` = Σ|f| and ``total_z`` = Σ f_z
+    (= the tip force at equilibrium).
+    """
+
+    theta: np.ndarray
+    per_angle: np.ndarray
+    vertical: np.ndarray
+    total: float
+    total_z: float
+    theta0: float
+
+    @property
+    def dtheta(self) -> float:
+        return float(self.theta[1] - self.theta[0])
+
+
+def rim_force_profile(surface: Surface, theta0: float | None = None,
+                      nbins: int | None = None) -> RimForceProfile:
+    """Bin the rim force on each node by the node's azimuth (default bins ≈ 2a of rim)."""
+    if theta0 is None:
+        theta0 = lifted_centre(surface)
+    sc = surface.scene
+    a = getattr(sc, "a", 1.0)
+    if nbins is None:
+        nbins = int(np.clip(round(2 * math.pi * sc.R / (2.0 * a)), 24, 360))
+    f = surface.rim_force
+    mag = np.linalg.norm(f, axis=1)
+    th = np.arctan2(surface.positions[:, 1], surface.positions[:, 0]) - theta0
+    b = np.floor((wrap(th) + math.pi) / (2 * math.pi) * nbins).astype(int) % nbins
+    dth = 2 * math.pi / nbins
+    per = np.bincount(b, mag, nbins) / dth
+    vert = np.bincount(b, f[:, 2], nbins) / dth
+    centres = -math.pi + (np.arange(nbins) + 0.5) * dth
+    return RimForceProfile(centres, per, vert, float(mag.sum()), float(f[:, 2].sum()), float(theta0))
+
+
+def _smooth(y, width_bins: float):
+    """Circular Gaussian smoothing (σ in bins)."""
+    if width_bins <= 0:
+        return y
+    n = len(y)
+    k = np.arange(n)
+    k = np.minimum(k, n - k)
+    ker = np.exp(-0.5 * (k / width_bins) ** 2)
+    ker /= ker.sum()
+    return np.real(np.fft.ifft(np.fft.fft(y) * np.fft.fft(ker)))
+
+
+def _parabolic_peak(x, y, i):
+    n = len(y)
+    y0, y1, y2 = y[(i - 1) % n], y[i], y[(i + 1) % n]
+    den = y0 - 2 * y1 + y2
+    shift = 0.0 if den == 0 else 0.5 * (y0 - y2) / den
+    return x[i] + float(np.clip(shift, -0.5, 0.5)) * (x[1] - x[0])
+
+
+def takeoff_from_rim_force(prof: RimForceProfile, smooth_bins: float = 1.0,
+                           search: float = 2.2) -> Takeoff:
+    """Take-off points as the rim-force peaks: on each side of θ = 0 the maximum of the
+    (lightly smoothed) profile within |θ| < ``search``, refined by a parabola."""
+    y = _smooth(prof.per_angle, smooth_bins)
+    th = prof.theta
+    half = 0.5 * prof.dtheta
+    out = {}
+    for side, sel in (("minus", (th < 0) & (th > -search)), ("plus", (th > 0) & (th < search))):
+        idx = np.flatnonzero(sel)
+        if len(idx) == 0 or not np.any(y[idx] > 0):
+            return Takeoff(**_NAN_TAKEOFF, method="rim force")
+        i = idx[np.argmax(y[idx])]
+        out[side] = _parabolic_peak(th, y, i)
+    return Takeoff(out["minus"], out["plus"], half, half, "rim force")
+
+
+def _line_zero(x, y):
+    """Zero of the least-squares line y = p₀ + p₁x and its standard error."""
+    A = np.stack([np.ones_like(x), x], axis=1)
+    p, res, *_ = np.linalg.lstsq(A, y, rcond=None)
+    x0 = -p[0] / p[1]
+    dof = len(x) - 2
+    if dof <= 0:
+        return float(x0), 0.0
+    s2 = float(np.sum((A @ p - y) ** 2)) / dof
+    cov = s2 * np.linalg.inv(A.T @ A)
+    # δx0 = −δp0/p1 + p0 δp1/p1²
+    g = np.array([-1.0 / p[1], p[0] / p[1] ** 2])
+    return float(x0), float(math.sqrt(max(g @ cov @ g, 0.0)))
+
+
+def takeoff_from_gap(surface: Surface, theta0: float | None = None, nbins: int | None = None,
+                     lo: float = 0.02, hi: float = 0.3) -> Takeoff:
+    """Take-off points from the contact gap g(θ) = h(θ) − h_c over the rim ring.
+
+    h_c is the median height of the bins with |θ| > π/2 (in contact for any one-lobe
+    d-cone of opening < 180°); on each side g^{1/3} is fitted by a line over the bins with
+    ``lo`` < g/g_max < ``hi`` that are connected to the take-off, and its zero is θ_t.
+    """
+    if theta0 is None:
+        theta0 = lifted_centre(surface)
+    if nbins is None:
+        # fine bins (≈ 0.75 a of rim): the cube-root window is only a few degrees wide
+        nbins = int(np.clip(round(2 * math.pi * surface.scene.R / (0.75 * surface.scene.a)), 48, 720))
+    th_lab, h = ring_gap(surface, nbins)
+    th = wrap(th_lab - theta0)
+    o = np.argsort(th)
+    th, h = th[o], h[o]
+    ok = np.isfinite(h)
+    hc = float(np.median(h[ok & (np.abs(th) > math.pi / 2)]))
+    g = np.where(ok, h - hc, np.nan)
+    gmax = np.nanmax(g)
+    half = 0.5 * float(th[1] - th[0])
+    if not gmax > 0:
+        return Takeoff(**_NAN_TAKEOFF, method="contact gap")
+    out, sig = {}, {}
+    i0 = int(np.nanargmax(np.where(np.abs(th) < math.pi / 2, g, -np.inf)))
+    for side, step in (("minus", -1), ("plus", 1)):
+        # walk from the lifted maximum outwards while the gap is above lo·g_max
+        idx = []
+        i = i0
+        while 0 <= i < len(th) and np.isfinite(g[i]) and g[i] > lo * gmax:
+            if g[i] < hi * gmax:
+                idx.append(i)
+            i += step
+        if len(idx) < 2:
+            # too few points in the window: fall back to the first bin below lo·g_max
+            j = min(max(i, 0), len(th) - 1)
+            out[side], sig[side] = float(th[j]), 2 * half
+            continue
+        idx = np.array(idx)
+        x0, s = _line_zero(th[idx], np.cbrt(g[idx]))
+        out[side], sig[side] = x0, math.hypot(s, half)
+    return Takeoff(out["minus"], out["plus"], sig["minus"], sig["plus"], "contact gap")
+
+
+def takeoff_from_curvature(prof: Profile, lo: float = 0.1, hi: float = 0.4,
+                           use_eff: bool = False) -> Takeoff:
+    """Take-off points where the curvature profile C·r leaves its contact value.
+
+    The contact value c₀ is the median over |θ| > π/2 + 0.3; on each side the deepest
+    minimum m of C·r inside |θ| < π/2 + 0.3 is found, and the bins between it and the
+    contact arc whose departure (c₀ − C·r)/(c₀ − m) lies in [``lo``, ``hi``] are fitted by
+    a line, extrapolated to the contact value.
+    """
+    th, y = prof.theta, prof.Cr
+    ok = np.isfinite(y)
+    far = ok & (np.abs(th) > math.pi / 2 + 0.3)
+    c0 = float(np.median(y[far]))
+    half = 0.5 * prof.dtheta
+    out, sig = {}, {}
+    for side, sgn in (("minus", -1), ("plus", 1)):
+        sel = ok & (sgn * th > 0) & (sgn * th < math.pi / 2 + 0.3)
+        idx = np.flatnonzero(sel)
+        if len(idx) < 3:
+            return Takeoff(**_NAN_TAKEOFF, method="curvature")
+        imin = idx[np.argmin(y[idx])]
+        depth = c0 - y[imin]
+        if depth <= 0:
+            return Takeoff(**_NAN_TAKEOFF, method="curvature")
+        # from the minimum outwards to the contact arc
+        step = sgn
+        i, pick = imin, []
+        while 0 <= i < len(th) and (not ok[i] or (c0 - y[i]) / depth > lo * 0.5):
+            if ok[i]:
+                frac = (c0 - y[i]) / depth
+                if lo <= frac <= hi:
+                    pick.append(i)
+            i += step
+        if len(pick) < 2:
+            j = min(max(i, 0), len(th) - 1)
+            out[side], sig[side] = float(th[j]), 2 * half
+            continue
+        pick = np.array(pick)
+        x0, s = _line_zero(th[pick], y[pick] - c0)
+        out[side], sig[side] = x0, math.hypot(s, half)
+    return Takeoff(out["minus"], out["plus"], sig["minus"], sig["plus"], "curvature")
+
+
+def delta_ratio(prof: RimForceProfile, takeoff: Takeoff, margin: float = 0.3) -> dict:
+    """Force in one take-off peak over the whole uniform part (SPEC §5).
+
+    The uniform level f_u is the median of f(θ) over the contact arc away from the peaks
+    (|θ| beyond each peak by ``margin`` rad); the uniform part is f_u times the contact
+    arc 2π − opening; what the rim carries beyond it, Σ|f| − uniform, is shared by the two
+    peaks.  Exact small-slope value: tan θ_c / (2(π − θ_c)) ≈ 0.693.
+    """
+    th, f = prof.theta, prof.per_angle
+    if not math.isfinite(takeoff.opening):
+        return {"ratio": math.nan, "uniform_level": math.nan, "peak_force": math.nan,
+                "uniform_force": math.nan, "ratio_left": math.nan, "ratio_right": math.nan}
+    far = (th < takeoff.minus - margin) | (th > takeoff.plus + margin)
+    fu = float(np.median(f[far]))
+    contact_arc = 2 * math.pi - takeoff.opening
+    uniform = fu * contact_arc
+    peaks = prof.total - uniform
+    # each side separately: what the bins near the peak carry beyond f_u on the contact side
+    dth = prof.dtheta
+    left = (th < 0) & ~far
+    right = (th > 0) & ~far
+    ex_l = float(np.sum(f[left]) * dth - fu * np.sum(th[left] < takeoff.minus) * dth)
+    ex_r = float(np.sum(f[right]) * dth - fu * np.sum(th[right] > takeoff.plus) * dth)
+    return {"ratio": 0.5 * peaks / uniform, "uniform_level": fu, "peak_force": 0.5 * peaks,
+            "uniform_force": uniform, "ratio_left": ex_l / uniform, "ratio_right": ex_r / uniform}

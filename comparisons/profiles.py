@@ -1,0 +1,145 @@
+r"""Azimuthal profiles of the curvature, C·r and C·r/ε, at fixed distance r from the tip.
+
+r is the 3-D distance of a triangle's centroid from the tip (the generator length of a
+cone, equal to the reference distance for an inextensible sheet), θ its azimuth about
+the z axis measured from the centre of the lifted region θ₀, which is found from the
+solution (:func:`lifted_centre`), never assumed.  For an ideal d-cone (Cerda &
+Mahadevan, PRL 80, 2358 (1998)) C·r depends on θ only, so the profiles at different r
+collapse; on the contact arc C·r/ε is that of the circular cone, −1/sqrt(1+ε²).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from lattice.rim import ring_height
+
+from .curvature import Curvature, triangle_curvature
+from .surface import Surface
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Profile", "lifted_centre", "ring_gap", "azimuthal_profile", "wrap"]
+
+
+def wrap(theta):
+    """Angles folded into (−π, π]."""
+    return np.angle(np.exp(1j * np.asarray(theta, float)))
+
+
+def ring_gap(surface: Surface, nbins: int | None = None):
+    """Height of the sheet over the rim ring, z at ρ = R, per azimuthal bin.
+
+    Returns (θ_bin_centres, height) in the lab azimuth (not shifted); see
+    :func:`lattice.rim.ring_height` for the per-bin line fit.
+    """
+    sc = surface.scene
+    a = getattr(sc, "a", 1.0)
+    if nbins is None:
+        nbins = int(np.clip(round(2 * math.pi * sc.R / (1.5 * a)), 24, 360))
+    h = ring_height(surface.positions, sc.R, nbins, band=2.0 * a)
+    th = -math.pi + (np.arange(nbins) + 0.5) * 2 * math.pi / nbins
+    return th, h
+
+
+def lifted_centre(surface: Surface, nbins: int | None = None) -> float:
+    """Azimuth θ₀ of the centre of the lifted region (rad, lab frame).
+
+    The sheet's height over the rim ring h(θ) is measured per bin (:func:`ring_gap`);
+    the excess over the contact height (10th percentile) weights a circular mean,
+    arg Σ (h − h_c)₊² e^{iθ}.  The square favours the main lobe over small ripples.
+    """
+    th, h = ring_gap(surface, nbins)
+    h = np.where(np.isnan(h), np.nanmin(h), h)
+    ex = np.clip(h - np.percentile(h, 10), 0, None) ** 2
+    if ex.sum() <= 0:
+        log.warning("no lifted region found over the rim; θ₀ = 0")
+        return 0.0
+    return float(np.angle(np.sum(ex * np.exp(1j * th))))
+
+
+@dataclass(frozen=True)
+class Profile:
+    """An azimuthal profile at radius ``r``.
+
+    Attributes
+    ----------
+    r : float
+        Radius (distance from the tip) of the band.
+    theta : (nbins,) bin centres, θ = 0 at the centre of the lifted region.
+    Cr : (nbins,) mean of C·r of the triangles in each bin (NaN where empty).
+    Cr_eps : (nbins,) C·r/ε.
+    count : (nbins,) triangles per bin.
+    eps : float
+    """
+
+    r: float
+    theta: np.ndarray
+    Cr: np.ndarray
+    Cr_eps: np.ndarray
+    count: np.ndarray
+    eps: float
+
+    @property
+    def dtheta(self) -> float:
+        return float(self.theta[1] - self.theta[0])
+
+
+def _bin(theta, values, nbins):
+    b = np.floor((wrap(theta) + math.pi) / (2 * math.pi) * nbins).astype(int) % nbins
+    cnt = np.bincount(b, minlength=nbins)
+    s = np.bincount(b, values, minlength=nbins)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(cnt > 0, s / np.maximum(cnt, 1), np.nan)
+    centres = -math.pi + (np.arange(nbins) + 0.5) * 2 * math.pi / nbins
+    return centres, mean, cnt
+
+
+def azimuthal_profile(surface: Surface, r: float, theta0: float | None = None,
+                      curvature: Curvature | None = None, nbins: int = 120,
+                      band: float | None = None) -> Profile:
+    """C·r versus θ over the triangles with |r_t − r| < ``band`` (default a).
+
+    Parameters
+    ----------
+    r : float
+        Distance from the tip.
+    theta0 : float, optional
+        Lab azimuth of θ = 0; default :func:`lifted_centre`.
+    nbins : int
+        Azimuthal bins over 2π (default 3° each).
+    """
+    if curvature is None:
+        curvature = triangle_curvature(surface)
+    if theta0 is None:
+        theta0 = lifted_centre(surface)
+    a = getattr(surface.scene, "a", 1.0)
+    band = a if band is None else band
+    rt, tht = surface.polar
+    m = (np.abs(rt - r) < band) & np.isfinite(curvature.C)
+    if not m.any():
+        raise ValueError(f"no triangles at r = {r} ± {band}")
+    centres, mean, cnt = _bin(tht[m] - theta0, curvature.C[m] * rt[m], nbins)
+    eps = surface.eps
+    return Profile(r=float(r), theta=centres, Cr=mean, Cr_eps=mean / eps, count=cnt, eps=eps)
+
+
+def collapsed_profile(surface: Surface, r_lo: float, r_hi: float, theta0: float | None = None,
+                      curvature: Curvature | None = None, nbins: int = 120) -> Profile:
+    """C·r versus θ averaged over all triangles with r_lo ≤ r ≤ r_hi (the d-cone collapse)."""
+    if curvature is None:
+        curvature = triangle_curvature(surface)
+    if theta0 is None:
+        theta0 = lifted_centre(surface)
+    rt, tht = surface.polar
+    m = (rt >= r_lo) & (rt <= r_hi) & np.isfinite(curvature.C)
+    centres, mean, cnt = _bin(tht[m] - theta0, curvature.C[m] * rt[m], nbins)
+    eps = surface.eps
+    return Profile(r=0.5 * (r_lo + r_hi), theta=centres, Cr=mean, Cr_eps=mean / eps, count=cnt, eps=eps)
+
+
+__all__.append("collapsed_profile")

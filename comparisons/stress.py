@@ -1,0 +1,167 @@
+r"""In-plane stress per triangle, its polar components, power laws and the force balance.
+
+Lattice (virial stress).  A bond of length ℓ carries the tension t = k(ℓ − a); half of
+each bond belongs to each of its two triangles, so with A the deformed triangle area
+
+.. math::  σ_t = \frac{1}{A_t} \sum_{e ∈ t} \tfrac12\, t_e\, ℓ_e\, \hat e ⊗ \hat e
+
+(3 × 3, tangent to the triangle; force per unit length).  A uniform tension t on the
+equilateral lattice gives σ = (√3 t / a)·1, the continuum value.
+
+FEM.  ``fields["stress"]`` (T, 2, 2), the membrane stress in the reference x–y frame
+(see :mod:`comparisons.surface`).
+
+Polar components use the generator direction r̂ (from the tip, in the tangent plane)
+and θ̂ = n̂ × r̂ for 3-D stresses, the reference radial frame for 2-D ones.  In the
+outer region of a d-cone (Cerda & Mahadevan 1998; Liang & Witten, PRE 71, 016612 (2005))
+σ_θθ ∝ κ/r² and σ_rr ∝ F/r.  The vertical force through the circle of radius r must
+carry the tip force,
+
+.. math::  \oint σ_{rr}\, r \sin β\, dθ = F ,
+
+evaluated as the coarea integral (1/2Δ) ∫_{|r'−r|<Δ} (σ·r̂)_z dA, which includes the
+shear part σ_rθ θ̂_z.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .surface import Surface
+
+log = logging.getLogger(__name__)
+
+__all__ = ["virial_stress", "triangle_stress", "PolarStress", "polar_stress", "radial_profile",
+           "power_law_fit", "force_balance"]
+
+
+def virial_stress(positions: np.ndarray, triangles: np.ndarray, k: float, a: float) -> np.ndarray:
+    """(T, 3, 3) virial stress of the spring lattice (formula in the module doc)."""
+    x = np.asarray(positions, float)
+    t = np.asarray(triangles, np.int64)
+    p = x[t]
+    area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+    sig = np.zeros((len(t), 3, 3))
+    for i in range(3):
+        e = p[:, (i + 1) % 3] - p[:, i]
+        ell = np.linalg.norm(e, axis=1)
+        tension = k * (ell - a)
+        sig += (0.5 * tension / ell)[:, None, None] * e[:, :, None] * e[:, None, :]
+    return sig / area[:, None, None]
+
+
+def triangle_stress(surface: Surface) -> np.ndarray:
+    """The surface's per-triangle stress: ``fields["stress"]`` if given, else (lattice)
+    the virial stress with the scene's k and a."""
+    if "stress" in surface.fields:
+        s = np.asarray(surface.fields["stress"], float)
+        if s.shape[1:] not in ((2, 2), (3, 3)):
+            raise ValueError(f"fields['stress'] must be (T, 2, 2) or (T, 3, 3), got {s.shape}")
+        return s
+    if surface.model != "lattice":
+        raise ValueError(f"model {surface.model!r} gives no fields['stress'] and is not a lattice")
+    sc = surface.scene
+    return virial_stress(surface.positions, surface.triangles, sc.k, sc.a)
+
+
+@dataclass(frozen=True)
+class PolarStress:
+    """Per-triangle polar components (T,) and the vertical traction on circles r = const."""
+
+    r: np.ndarray
+    theta: np.ndarray
+    srr: np.ndarray
+    stt: np.ndarray
+    srt: np.ndarray
+    traction_z: np.ndarray   # (σ·r̂)_z, force per length pulling the inner disc up
+    area: np.ndarray
+
+
+def polar_stress(surface: Surface, stress: np.ndarray | None = None) -> PolarStress:
+    """σ_rr, σ_θθ, σ_rθ and (σ·r̂)_z per triangle."""
+    sig = triangle_stress(surface) if stress is None else np.asarray(stress, float)
+    r, th = surface.polar
+    if sig.shape[1:] == (3, 3):
+        n = surface.normals
+        d = surface.centroids - surface.positions[surface.tip]
+        rh = d - (d * n).sum(1, keepdims=True) * n
+        rh /= np.linalg.norm(rh, axis=1, keepdims=True)
+        thh = np.cross(n, rh)
+        srr = np.einsum("ti,tij,tj->t", rh, sig, rh)
+        stt = np.einsum("ti,tij,tj->t", thh, sig, thh)
+        srt = np.einsum("ti,tij,tj->t", rh, sig, thh)
+        tz = np.einsum("tij,tj->ti", sig, rh)[:, 2]
+        area = surface.areas
+    else:
+        P = surface.reference[surface.triangles]
+        C = P.mean(axis=1)[:, :2] - surface.reference[surface.tip, :2]
+        rh = C / np.linalg.norm(C, axis=1, keepdims=True)
+        thh = np.stack([-rh[:, 1], rh[:, 0]], axis=1)
+        srr = np.einsum("ti,tij,tj->t", rh, sig, rh)
+        stt = np.einsum("ti,tij,tj->t", thh, sig, thh)
+        srt = np.einsum("ti,tij,tj->t", rh, sig, thh)
+        # FvK vertical traction ν_α N_αβ ∂_β w, ∂w from the linear interpolant
+        z = surface.positions[surface.triangles, 2]
+        D = np.stack([P[:, 1, :2] - P[:, 0, :2], P[:, 2, :2] - P[:, 0, :2]], axis=1)
+        dz = np.stack([z[:, 1] - z[:, 0], z[:, 2] - z[:, 0]], axis=1)
+        gw = np.linalg.solve(D, dz[..., None])[..., 0]
+        tz = np.einsum("ti,tij,tj->t", rh, sig, gw)
+        area = 0.5 * np.abs(np.cross(D[:, 0], D[:, 1]))
+    return PolarStress(r, th, srr, stt, srt, tz, area)
+
+
+def radial_profile(ps: PolarStress, edges: np.ndarray, theta_mask=None) -> dict:
+    """Area-weighted azimuthal means of σ_rr and σ_θθ in radial bins ``edges``, and
+    their root mean squares (``*_rms``).
+
+    The mean of σ_θθ over a circle vanishes to leading order (in-plane balance
+    ∂_r(r⟨σ_rr⟩) = ⟨σ_θθ⟩ with ⟨σ_rr⟩ ∝ 1/r), while the type-I stress changes sign with θ,
+    so its power law is fitted on the r.m.s.
+    """
+    edges = np.asarray(edges, float)
+    m = np.ones_like(ps.r, bool) if theta_mask is None else np.asarray(theta_mask, bool)
+    b = np.digitize(ps.r, edges) - 1
+    nb = len(edges) - 1
+    ok = m & (b >= 0) & (b < nb)
+    W = np.bincount(b[ok], ps.area[ok], nb)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        srr = np.bincount(b[ok], (ps.srr * ps.area)[ok], nb) / W
+        stt = np.bincount(b[ok], (ps.stt * ps.area)[ok], nb) / W
+        srr2 = np.bincount(b[ok], (ps.srr ** 2 * ps.area)[ok], nb) / W
+        stt2 = np.bincount(b[ok], (ps.stt ** 2 * ps.area)[ok], nb) / W
+    return {"r": 0.5 * (edges[1:] + edges[:-1]), "srr": srr, "stt": stt,
+            "srr_rms": np.sqrt(srr2), "stt_rms": np.sqrt(stt2), "weight": W}
+
+
+def power_law_fit(r, y) -> dict:
+    """Fit |y| = A r^p by least squares in log–log; returns p, its standard error, A and
+    the sign of y (most of the points)."""
+    r = np.asarray(r, float)
+    y = np.asarray(y, float)
+    ok = np.isfinite(y) & (y != 0) & (r > 0)
+    if ok.sum() < 3:
+        return {"exponent": math.nan, "stderr": math.nan, "prefactor": math.nan, "sign": 0, "n": int(ok.sum())}
+    X = np.stack([np.ones(ok.sum()), np.log(r[ok])], axis=1)
+    Y = np.log(np.abs(y[ok]))
+    p, *_ = np.linalg.lstsq(X, Y, rcond=None)
+    dof = ok.sum() - 2
+    s2 = float(np.sum((X @ p - Y) ** 2)) / max(dof, 1)
+    cov = s2 * np.linalg.inv(X.T @ X)
+    return {"exponent": float(p[1]), "stderr": float(math.sqrt(cov[1, 1])),
+            "prefactor": float(math.exp(p[0])), "sign": int(np.sign(np.median(y[ok]))), "n": int(ok.sum())}
+
+
+def force_balance(surface: Surface, radii, half_width: float | None = None,
+                  ps: PolarStress | None = None) -> dict:
+    """Vertical force through circles of radius r: (1/2Δ) Σ_{|r_t−r|<Δ} (σ·r̂)_z A_t,
+    and its ratio to the tip force."""
+    ps = polar_stress(surface) if ps is None else ps
+    a = getattr(surface.scene, "a", 1.0)
+    dlt = 1.5 * a if half_width is None else half_width
+    radii = np.atleast_1d(np.asarray(radii, float))
+    Fz = np.array([np.sum((ps.traction_z * ps.area)[np.abs(ps.r - r) < dlt]) / (2 * dlt) for r in radii])
+    return {"r": radii, "force": Fz, "ratio": Fz / surface.tip_force}
