@@ -36,6 +36,7 @@ from .surface import Surface
 log = logging.getLogger(__name__)
 
 __all__ = ["Takeoff", "RimForceProfile", "rim_force_profile", "takeoff_from_rim_force",
+           "contact_mask", "contact_lookup", "lifted_arcs",
            "takeoff_from_gap", "takeoff_from_curvature", "delta_ratio"]
 
 
@@ -139,20 +140,66 @@ def _parabolic_peak(x, y, i):
     return x[i] + float(np.clip(shift, -0.5, 0.5)) * (x[1] - x[0])
 
 
+def contact_mask(prof: RimForceProfile, rel: float = 0.05, smooth_bins: float = 1.0) -> np.ndarray:
+    """Bins of the rim-force profile in contact: smoothed f > ``rel``·max f."""
+    y = _smooth(prof.per_angle, smooth_bins)
+    return y > rel * y.max()
+
+
+def contact_lookup(prof: RimForceProfile, margin: float = 0.3, rel: float = 0.05):
+    """A function θ ↦ bool: True where the rim-force profile is in contact at least
+    ``margin`` rad away from any lifted bin (the far contact arc, free of the peaks)."""
+    c = contact_mask(prof, rel)
+    k = int(math.ceil(margin / prof.dtheta))
+    far = c.copy()
+    for s in range(-k, k + 1):
+        far &= np.roll(c, s)
+    nb = len(c)
+
+    def lookup(theta):
+        b = np.floor((wrap(theta) + math.pi) / (2 * math.pi) * nb).astype(int) % nb
+        return far[b]
+    return lookup
+
+
+def lifted_arcs(prof: RimForceProfile, rel: float = 0.05) -> int:
+    """Number of separate arcs without rim force (1 for a d-cone)."""
+    c = contact_mask(prof, rel)
+    if c.all() or not c.any():
+        return 0 if c.all() else -1
+    return int(np.sum(c & ~np.roll(c, 1)))
+
+
 def takeoff_from_rim_force(prof: RimForceProfile, smooth_bins: float = 1.0,
-                           search: float = 2.2) -> Takeoff:
-    """Take-off points as the rim-force peaks: on each side of θ = 0 the maximum of the
-    (lightly smoothed) profile within |θ| < ``search``, refined by a parabola."""
+                           window: float = 0.5, rel: float = 0.05) -> Takeoff:
+    """Take-off points as the rim-force peaks that bound the lifted arc at θ = 0.
+
+    From θ = 0 walk outwards on each side to the first bin in contact (smoothed force
+    above ``rel`` of its maximum); the peak is the maximum of the smoothed profile within
+    ``window`` rad beyond it, refined by a parabola through three bins.
+    """
     y = _smooth(prof.per_angle, smooth_bins)
     th = prof.theta
+    c = y > rel * y.max()
+    nb = len(th)
+    i_mid = int(np.argmin(np.abs(th)))
     half = 0.5 * prof.dtheta
+    if c[i_mid]:
+        log.warning("the rim force does not vanish at θ = 0: no lifted arc there")
+        return Takeoff(**_NAN_TAKEOFF, method="rim force")
     out = {}
-    for side, sel in (("minus", (th < 0) & (th > -search)), ("plus", (th > 0) & (th < search))):
-        idx = np.flatnonzero(sel)
-        if len(idx) == 0 or not np.any(y[idx] > 0):
-            return Takeoff(**_NAN_TAKEOFF, method="rim force")
-        i = idx[np.argmax(y[idx])]
-        out[side] = _parabolic_peak(th, y, i)
+    for side, step in (("minus", -1), ("plus", 1)):
+        i, n = i_mid, 0
+        while not c[i % nb] and n < nb:
+            i += step
+            n += 1
+        k = int(round(window / prof.dtheta))
+        cand = [(i + step * j) % nb for j in range(k + 1)]
+        best = cand[int(np.argmax(y[cand]))]
+        t = _parabolic_peak(th, y, best)
+        # unwrap to the side it belongs to
+        t = t - 2 * math.pi if (step > 0 and t < 0 and n > nb // 2) else t
+        out[side] = t
     return Takeoff(out["minus"], out["plus"], half, half, "rim force")
 
 
@@ -172,11 +219,12 @@ def _line_zero(x, y):
 
 
 def takeoff_from_gap(surface: Surface, theta0: float | None = None, nbins: int | None = None,
-                     lo: float = 0.02, hi: float = 0.3) -> Takeoff:
+                     lo: float = 0.02, hi: float = 0.3, in_contact=None) -> Takeoff:
     """Take-off points from the contact gap g(θ) = h(θ) − h_c over the rim ring.
 
-    h_c is the median height of the bins with |θ| > π/2 (in contact for any one-lobe
-    d-cone of opening < 180°); on each side g^{1/3} is fitted by a line over the bins with
+    h_c is the median height of the bins where ``in_contact(θ)`` (default |θ| > π/2, in
+    contact for any one-lobe d-cone of opening < 180°; :func:`contact_lookup` gives the
+    far contact arc from the rim force); on each side g^{1/3} is fitted by a line over the bins with
     ``lo`` < g/g_max < ``hi`` that are connected to the take-off, and its zero is θ_t.
     """
     if theta0 is None:
@@ -189,7 +237,8 @@ def takeoff_from_gap(surface: Surface, theta0: float | None = None, nbins: int |
     o = np.argsort(th)
     th, h = th[o], h[o]
     ok = np.isfinite(h)
-    hc = float(np.median(h[ok & (np.abs(th) > math.pi / 2)]))
+    base = (np.abs(th) > math.pi / 2) if in_contact is None else in_contact(th)
+    hc = float(np.median(h[ok & base]))
     g = np.where(ok, h - hc, np.nan)
     gmax = np.nanmax(g)
     half = 0.5 * float(th[1] - th[0])
@@ -201,8 +250,8 @@ def takeoff_from_gap(surface: Surface, theta0: float | None = None, nbins: int |
         # walk from the lifted maximum outwards while the gap is above lo·g_max
         idx = []
         i = i0
-        while 0 <= i < len(th) and np.isfinite(g[i]) and g[i] > lo * gmax:
-            if g[i] < hi * gmax:
+        while 0 <= i < len(th) and (not np.isfinite(g[i]) or g[i] > lo * gmax):
+            if np.isfinite(g[i]) and g[i] < hi * gmax:
                 idx.append(i)
             i += step
         if len(idx) < 2:
@@ -217,17 +266,18 @@ def takeoff_from_gap(surface: Surface, theta0: float | None = None, nbins: int |
 
 
 def takeoff_from_curvature(prof: Profile, lo: float = 0.1, hi: float = 0.4,
-                           use_eff: bool = False) -> Takeoff:
+                           in_contact=None) -> Takeoff:
     """Take-off points where the curvature profile C·r leaves its contact value.
 
-    The contact value c₀ is the median over |θ| > π/2 + 0.3; on each side the deepest
+    The contact value c₀ is the median over the bins where ``in_contact(θ)`` (default
+    |θ| > π/2 + 0.3); on each side the deepest
     minimum m of C·r inside |θ| < π/2 + 0.3 is found, and the bins between it and the
     contact arc whose departure (c₀ − C·r)/(c₀ − m) lies in [``lo``, ``hi``] are fitted by
     a line, extrapolated to the contact value.
     """
     th, y = prof.theta, prof.Cr
     ok = np.isfinite(y)
-    far = ok & (np.abs(th) > math.pi / 2 + 0.3)
+    far = ok & ((np.abs(th) > math.pi / 2 + 0.3) if in_contact is None else in_contact(th))
     c0 = float(np.median(y[far]))
     half = 0.5 * prof.dtheta
     out, sig = {}, {}
@@ -262,25 +312,48 @@ def takeoff_from_curvature(prof: Profile, lo: float = 0.1, hi: float = 0.4,
 def delta_ratio(prof: RimForceProfile, takeoff: Takeoff, margin: float = 0.3) -> dict:
     """Force in one take-off peak over the whole uniform part (SPEC §5).
 
-    The uniform level f_u is the median of f(θ) over the contact arc away from the peaks
-    (|θ| beyond each peak by ``margin`` rad); the uniform part is f_u times the contact
-    arc 2π − opening; what the rim carries beyond it, Σ|f| − uniform, is shared by the two
-    peaks.  Exact small-slope value: tan θ_c / (2(π − θ_c)) ≈ 0.693.
+    The uniform level f_u is the median of f(θ) over the far contact arc (in contact and
+    at least ``margin`` rad from any lifted bin, :func:`contact_lookup`); the uniform part
+    is f_u times the contact arc between the peaks, 2π − opening (less any further
+    lifted arcs); what the rim carries beyond it, Σ|f| − uniform, is shared equally by
+    the 2L peaks of the L lifted arcs (L = 1 for a d-cone).  Per side, all the force
+    between θ = 0 and ``margin`` beyond the peak, less f_u·margin, gives
+    ``ratio_left``/``ratio_right``.  Exact small-slope value:
+    tan θ_c / (2(π − θ_c)) ≈ 0.693.
     """
     th, f = prof.theta, prof.per_angle
+    nanres = {"ratio": math.nan, "uniform_level": math.nan, "peak_force": math.nan,
+              "uniform_force": math.nan, "ratio_left": math.nan, "ratio_right": math.nan,
+              "lifted_arcs": 0}
     if not math.isfinite(takeoff.opening):
-        return {"ratio": math.nan, "uniform_level": math.nan, "peak_force": math.nan,
-                "uniform_force": math.nan, "ratio_left": math.nan, "ratio_right": math.nan}
-    far = (th < takeoff.minus - margin) | (th > takeoff.plus + margin)
-    fu = float(np.median(f[far]))
-    contact_arc = 2 * math.pi - takeoff.opening
-    uniform = fu * contact_arc
-    peaks = prof.total - uniform
-    # each side separately: what the bins near the peak carry beyond f_u on the contact side
+        return nanres
+    c = contact_mask(prof)
+    far = contact_lookup(prof, margin)(th)
+    if not far.any():
+        return nanres
     dth = prof.dtheta
-    left = (th < 0) & ~far
-    right = (th > 0) & ~far
-    ex_l = float(np.sum(f[left]) * dth - fu * np.sum(th[left] < takeoff.minus) * dth)
-    ex_r = float(np.sum(f[right]) * dth - fu * np.sum(th[right] > takeoff.plus) * dth)
-    return {"ratio": 0.5 * peaks / uniform, "uniform_level": fu, "peak_force": 0.5 * peaks,
-            "uniform_force": uniform, "ratio_left": ex_l / uniform, "ratio_right": ex_r / uniform}
+    fu = float(np.median(f[far]))
+    # the uniform part spans the contact arc between the peaks (the δ-peaks sit at the
+    # take-off points): 2π − opening, less the widths of any further lifted arcs
+    L = max(lifted_arcs(prof), 1)
+    nb = len(th)
+    free = ~c
+    i_mid = int(np.argmin(np.abs(th)))
+    main = np.zeros(nb, bool)
+    for step in (-1, 1):
+        i = i_mid
+        while free[i % nb] and not main[i % nb]:
+            main[i % nb] = True
+            i += step
+    other = float(np.sum(free & ~main)) * dth
+    uniform = fu * (2 * math.pi - takeoff.opening - other)
+    peaks = (prof.total - uniform) / (2 * L)
+    # per side: all the force from the lifted centre to ``margin`` beyond the peak, less
+    # the uniform level over the contact part of that window
+    near_l = (th < 0) & (th > takeoff.minus - margin)
+    near_r = (th > 0) & (th < takeoff.plus + margin)
+    ex_l = float(np.sum(f[near_l]) * dth - fu * margin)
+    ex_r = float(np.sum(f[near_r]) * dth - fu * margin)
+    return {"ratio": peaks / uniform, "uniform_level": fu, "peak_force": peaks,
+            "uniform_force": uniform, "ratio_left": ex_l / uniform, "ratio_right": ex_r / uniform,
+            "lifted_arcs": L}

@@ -47,19 +47,31 @@ def ring_gap(surface: Surface, nbins: int | None = None):
 
 
 def lifted_centre(surface: Surface, nbins: int | None = None) -> float:
-    """Azimuth θ₀ of the centre of the lifted region (rad, lab frame).
+    """Azimuth θ₀ of the centre of the (highest) lifted region (rad, lab frame).
 
     The sheet's height over the rim ring h(θ) is measured per bin (:func:`ring_gap`);
-    the excess over the contact height (10th percentile) weights a circular mean,
-    arg Σ (h − h_c)₊² e^{iθ}.  The square favours the main lobe over small ripples.
+    the contact height h_c is its 25th percentile.  The lifted arc is the run of bins
+    around the highest one where h − h_c exceeds a quarter of its maximum, and θ₀ is
+    the circular mean of the bins of that arc weighted by (h − h_c).  Only that arc
+    counts, so a state with several lobes still gets the centre of its main one.
     """
     th, h = ring_gap(surface, nbins)
     h = np.where(np.isnan(h), np.nanmin(h), h)
-    ex = np.clip(h - np.percentile(h, 10), 0, None) ** 2
-    if ex.sum() <= 0:
+    ex = h - np.percentile(h, 25)
+    if not ex.max() > 0:
         log.warning("no lifted region found over the rim; θ₀ = 0")
         return 0.0
-    return float(np.angle(np.sum(ex * np.exp(1j * th))))
+    n = len(h)
+    i0 = int(np.argmax(ex))
+    lifted = ex > 0.25 * ex[i0]
+    arc = [i0]
+    for step in (-1, 1):
+        i = (i0 + step) % n
+        while lifted[i] and i != i0 and len(arc) < n:
+            arc.append(i)
+            i = (i + step) % n
+    arc = np.array(sorted(set(arc)))
+    return float(np.angle(np.sum(ex[arc] * np.exp(1j * th[arc]))))
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,323 @@
+"""The main job: solve a d-cone with every model available and compare its opening angle,
+take-off points and rim-force peaks with the exact small-slope solution and experiment.
+
+``python -m comparisons.opening_angle`` solves the canonical scene (SPEC §1).  Options
+set any scene field (``--Rp --R --k --J --h --eps --Cp --xi --buckle-azimuth``), load one
+(``--scene FILE.toml``), choose models (``--models lattice,fem``), print JSON (``--json``),
+write pictures (``--plot DIR``) and ParaView files (``--vtk DIR``).
+
+The CLI is a thin layer over :func:`measure` (one surface → one dict of measurements),
+:func:`solve_model` (scene → surface) and :func:`run` (scene, models → report).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from lattice.scene import PRESETS, Scene, SceneError
+
+from .angles import (contact_lookup, delta_ratio, lifted_arcs, rim_force_profile, takeoff_from_curvature, takeoff_from_gap,
+                     takeoff_from_rim_force)
+from .curvature import triangle_curvature
+from .profiles import collapsed_profile, lifted_centre, ring_gap, wrap
+from .stress import force_balance, polar_stress, power_law_fit, radial_profile
+from .surface import Surface
+from .theory import EXPERIMENT_OPENING_DEG, exact_dcone
+
+log = logging.getLogger(__name__)
+
+__all__ = ["measure", "solve_model", "available_models", "run", "format_table", "main"]
+
+#: r-range of the curvature collapse and of the stress fits, in units of R
+COLLAPSE_RANGE = (0.5, 0.9)
+STRESS_FIT_RANGE = (0.3, 0.8)
+BALANCE_RADII = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
+
+
+# ------------------------------------------------------------------ models
+def _fem_solver():
+    """The FEM solve function if ``dcone_fem`` provides one, else None."""
+    try:
+        import dcone_fem
+    except Exception:  # noqa: BLE001 - any import failure means "not available"
+        return None
+    fn = getattr(dcone_fem, "solve", None)
+    if callable(fn):
+        return fn
+    try:
+        from dcone_fem import solve as mod
+    except Exception:  # noqa: BLE001
+        return None
+    fn = getattr(mod, "solve", None)
+    return fn if callable(fn) else None
+
+
+def available_models() -> list[str]:
+    """Models that can be solved here: the lattice always, the FEM once it exists."""
+    return ["lattice"] + (["fem"] if _fem_solver() is not None else [])
+
+
+def solve_model(scene: Scene, model: str = "lattice", **kw):
+    """Solve ``scene`` with ``model``; returns (result, Surface)."""
+    if model == "lattice":
+        from lattice.solve import solve
+        res = solve(scene, **kw)
+    elif model == "fem":
+        fn = _fem_solver()
+        if fn is None:
+            raise RuntimeError("the FEM model (dcone_fem.solve) is not available")
+        res = fn(scene, **kw)
+    else:
+        raise ValueError(f"unknown model {model!r}; choose from lattice, fem")
+    return res, Surface.from_result(res, model=model)
+
+
+# ------------------------------------------------------------------ measurements
+def _f(v):
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def measure(surface: Surface, curvature=None) -> dict:
+    """Every SPEC §4 measurement of one surface that the opening-angle job reports.
+
+    Returns a JSON-ready dict: opening angle and take-off azimuths by the rim force
+    (main value), the curvature profile and the contact gap, each with its uncertainty;
+    the rim-force peak/uniform ratio; the contact height and effective slope; stress
+    exponents with fit errors and the force balance ratios; max |C|·a.
+    """
+    sc = surface.scene
+    R, a = sc.R, sc.a
+    curv = triangle_curvature(surface) if curvature is None else curvature
+    th0 = lifted_centre(surface)
+    rf = rim_force_profile(surface, th0)
+    t_force = takeoff_from_rim_force(rf)
+    ratio = delta_ratio(rf, t_force)
+    in_contact = contact_lookup(rf)
+    t_gap = takeoff_from_gap(surface, th0, in_contact=in_contact)
+    prof = collapsed_profile(surface, COLLAPSE_RANGE[0] * R, COLLAPSE_RANGE[1] * R, th0, curv)
+    t_curv = takeoff_from_curvature(prof, in_contact=in_contact)
+    # the sheet rests on the rim potential at a height h_c above the rim plane, so the
+    # contact cone's slope is (d + h_c)/R, not ε
+    th, h = ring_gap(surface)
+    hc = float(np.nanmedian(h[in_contact(wrap(th - th0))]))
+    eps = surface.eps
+    eps_eff = eps + hc / R
+    contact = prof.Cr_eps[in_contact(prof.theta)]
+    # stresses
+    ps = polar_stress(surface)
+    edges = np.arange(0.1 * R, 0.95 * R + 1e-9, a)
+    rp = radial_profile(ps, edges)
+    m = (rp["r"] >= STRESS_FIT_RANGE[0] * R) & (rp["r"] <= STRESS_FIT_RANGE[1] * R)
+    fit_rr = power_law_fit(rp["r"][m], rp["srr"][m])
+    fit_tt = power_law_fit(rp["r"][m], rp["stt_rms"][m])
+    fb = force_balance(surface, [f * R for f in BALANCE_RADII], ps=ps)
+    Cabs = np.abs(curv.C[np.isfinite(curv.C)])
+    return {
+        "converged": bool(surface.converged),
+        "time_s": _f(surface.time_s),
+        "tip_force": _f(surface.tip_force),
+        "theta0_rad": th0,
+        "opening_angle_deg": _f(t_force.opening_deg),
+        "opening_angle_sigma_deg": _f(t_force.sigma_deg),
+        "takeoff_rad": [_f(t_force.minus), _f(t_force.plus)],
+        "opening_angle_deg_curvature": _f(t_curv.opening_deg),
+        "opening_angle_sigma_deg_curvature": _f(t_curv.sigma_deg),
+        "takeoff_rad_curvature": [_f(t_curv.minus), _f(t_curv.plus)],
+        "opening_angle_deg_gap": _f(t_gap.opening_deg),
+        "opening_angle_sigma_deg_gap": _f(t_gap.sigma_deg),
+        "takeoff_rad_gap": [_f(t_gap.minus), _f(t_gap.plus)],
+        "delta_ratio": _f(ratio["ratio"]),
+        "delta_ratio_sides": [_f(ratio["ratio_left"]), _f(ratio["ratio_right"])],
+        "lifted_arcs": lifted_arcs(rf),
+        "rim_force_total_z": _f(rf.total_z),
+        "contact_height": _f(hc),
+        "eps": _f(eps),
+        "eps_eff": _f(eps_eff),
+        "contact_Cr_eps": _f(np.nanmedian(contact)),
+        "collapse_range": [COLLAPSE_RANGE[0] * R, COLLAPSE_RANGE[1] * R],
+        "stress_fit_range": [STRESS_FIT_RANGE[0] * R, STRESS_FIT_RANGE[1] * R],
+        "sigma_rr_exponent": _f(fit_rr["exponent"]),
+        "sigma_rr_exponent_err": _f(fit_rr["stderr"]),
+        "sigma_tt_exponent": _f(fit_tt["exponent"]),
+        "sigma_tt_exponent_err": _f(fit_tt["stderr"]),
+        "force_balance_r": [float(v) for v in fb["r"]],
+        "force_balance_ratio": [_f(v) for v in fb["ratio"]],
+        "max_curvature_a": _f(Cabs.max() * a) if Cabs.size else None,
+    }
+
+
+def theory_summary() -> dict:
+    d = exact_dcone()
+    return {"opening_angle_deg": d.opening_angle_deg, "theta_c_rad": d.theta_c, "n": d.n,
+            "delta_ratio": d.delta_ratio, "experiment_opening_angle_deg": EXPERIMENT_OPENING_DEG}
+
+
+def run(scene: Scene, models=("lattice",), keep=False) -> dict:
+    """Solve ``scene`` with each model and measure it.
+
+    Returns the JSON report ``{"scene", "theory", "models": {name: measure(...)}}``; with
+    ``keep`` also ``"_surfaces"`` and ``"_results"`` (not JSON) for plots and files.
+    """
+    report = {"scene": scene.to_dict(), "theory": theory_summary(), "models": {}}
+    surfaces, results = {}, {}
+    for name in models:
+        t0 = time.perf_counter()
+        try:
+            res, surf = solve_model(scene, name)
+        except Exception as e:  # noqa: BLE001 - a failed model is reported, not fatal
+            log.exception("model %s failed", name)
+            report["models"][name] = {"error": f"{type(e).__name__}: {e}", "converged": False,
+                                      "time_s": time.perf_counter() - t0}
+            continue
+        m = measure(surf)
+        if m["time_s"] is None:
+            m["time_s"] = time.perf_counter() - t0
+        m["warnings"] = list(getattr(res, "warnings", []))
+        report["models"][name] = m
+        surfaces[name], results[name] = surf, res
+    if keep:
+        report["_surfaces"], report["_results"] = surfaces, results
+    return report
+
+
+# ------------------------------------------------------------------ output
+def _pm(v, s, fmt="{:.1f}"):
+    if v is None:
+        return "n/a"
+    return (fmt.format(v) + " ± " + fmt.format(s)) if s is not None else fmt.format(v)
+
+
+def _deg(rads):
+    return "n/a" if rads is None or None in rads else ", ".join(f"{math.degrees(v):+.1f}°" for v in rads)
+
+
+def format_table(report: dict) -> str:
+    """A table a physicist reads at a glance: one column per model, then theory and experiment."""
+    th = report["theory"]
+    sc = report["scene"]
+    names = list(report["models"])
+    rows = [("opening angle, rim-force peaks [°]", lambda m: _pm(m.get("opening_angle_deg"), m.get("opening_angle_sigma_deg")),
+             f"{th['opening_angle_deg']:.2f}", f"{th['experiment_opening_angle_deg']:.0f}"),
+            ("opening angle, curvature profile [°]", lambda m: _pm(m.get("opening_angle_deg_curvature"), m.get("opening_angle_sigma_deg_curvature")),
+             f"{th['opening_angle_deg']:.2f}", ""),
+            ("opening angle, contact gap [°]", lambda m: _pm(m.get("opening_angle_deg_gap"), m.get("opening_angle_sigma_deg_gap")),
+             f"{th['opening_angle_deg']:.2f}", ""),
+            ("take-off azimuths, rim force", lambda m: _deg(m.get("takeoff_rad")),
+             f"±{math.degrees(th['theta_c_rad']):.2f}°", ""),
+            ("take-off azimuths, curvature", lambda m: _deg(m.get("takeoff_rad_curvature")), "", ""),
+            ("take-off azimuths, contact gap", lambda m: _deg(m.get("takeoff_rad_gap")), "", ""),
+            ("lifted arcs (rim force)", lambda m: str(m.get("lifted_arcs")), "1", "1"),
+            ("one peak / uniform rim force", lambda m: _pm(m.get("delta_ratio"), None, "{:.3f}"),
+             f"{th['delta_ratio']:.4f}", ""),
+            ("C·r/ε on the contact arc", lambda m: _pm(m.get("contact_Cr_eps"), None, "{:.3f}"), "-1", ""),
+            ("effective slope (d + h_c)/R", lambda m: _pm(m.get("eps_eff"), None, "{:.4f}"), "", ""),
+            ("σ_rr exponent", lambda m: _pm(m.get("sigma_rr_exponent"), m.get("sigma_rr_exponent_err"), "{:.3f}"), "-1", ""),
+            ("σ_θθ exponent (r.m.s.)", lambda m: _pm(m.get("sigma_tt_exponent"), m.get("sigma_tt_exponent_err"), "{:.3f}"), "-2", ""),
+            ("force balance ∮σ_rr r sinβ dθ / F", lambda m: ("n/a" if not m.get("force_balance_ratio") else
+                                                              f"{min(v for v in m['force_balance_ratio'] if v is not None):.3f}…"
+                                                              f"{max(v for v in m['force_balance_ratio'] if v is not None):.3f}"), "1", ""),
+            ("tip force F", lambda m: _pm(m.get("tip_force"), None, "{:.5g}"), "", ""),
+            ("max |C|·a", lambda m: _pm(m.get("max_curvature_a"), None, "{:.3f}"), "", ""),
+            ("converged", lambda m: str(m.get("converged")), "", ""),
+            ("time [s]", lambda m: _pm(m.get("time_s"), None, "{:.1f}"), "", "")]
+    head = ["quantity"] + names + ["exact d-cone", "experiment"]
+    table = []
+    for label, get, theo, expt in rows:
+        cells = [label]
+        for n in names:
+            m = report["models"][n]
+            cells.append(m["error"][:40] if "error" in m else get(m))
+        table.append(cells + [theo, expt])
+    widths = [max(len(str(r[i])) for r in table + [head]) for i in range(len(head))]
+    line = lambda r: "  ".join(str(c).ljust(w) for c, w in zip(r, widths))  # noqa: E731
+    scene_txt = (f"scene: Rp={sc['Rp']:g} R={sc['R']:g} k={sc['k']:g} J={sc['J']:g} "
+                 f"(h={math.sqrt(8 * sc['J'] / sc['k']) * sc.get('a', 1.0):.4g}) "
+                 + (f"eps={sc['eps']:g}" if "eps" in sc else f"F={sc['F']:g}")
+                 + f" Cp={sc['Cp']:g} xi={sc['xi']:g}")
+    notes = [f"exact small-slope d-cone: theta_c = {th['theta_c_rad']:.6f} rad, n = {th['n']:.6f}",
+             "θ = 0 is the centre of the lifted region, found from the solution; ± is the angular "
+             "resolution and fit error"]
+    for n in names:
+        for w in report["models"][n].get("warnings", []):
+            notes.append(f"{n}: {w}")
+    return "\n".join([scene_txt, line(head), line(["-" * w for w in widths])]
+                     + [line(r) for r in table] + [""] + notes)
+
+
+def _scene_from_args(ns) -> Scene:
+    base = Scene.load(ns.scene) if ns.scene else PRESETS["canonical"]
+    ch = {}
+    for key in ("Rp", "R", "k", "J", "eps", "Cp", "xi"):
+        v = getattr(ns, key)
+        if v is not None:
+            ch[key] = v
+    if ns.buckle_azimuth is not None:
+        ch["buckle_azimuth"] = ns.buckle_azimuth
+    if ns.h is not None:
+        if ns.J is not None:
+            raise SceneError("give either --J or --h, not both")
+        ch["h"] = ns.h
+    return base.replace(**ch) if ch else base
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m comparisons.opening_angle", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    for key in ("Rp", "R", "k", "J", "h", "eps", "Cp", "xi"):
+        p.add_argument(f"--{key}", type=float, default=None, help=f"scene field {key}")
+    p.add_argument("--buckle-azimuth", type=float, default=None, dest="buckle_azimuth",
+                   help="azimuth (rad) where the lifted region is seeded")
+    p.add_argument("--scene", type=str, default=None, help="scene TOML file (Scene.load)")
+    p.add_argument("--models", type=str, default=None,
+                   help=f"comma-separated models (default: all available = {','.join(available_models())})")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    p.add_argument("--plot", type=str, default=None, metavar="DIR", help="write PNG figures into DIR")
+    p.add_argument("--vtk", type=str, default=None, metavar="DIR", help="write .vtu surfaces into DIR")
+    p.add_argument("-v", "--verbose", action="store_true", help="log progress")
+    return p
+
+
+def main(argv=None) -> int:
+    ns = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if ns.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        scene = _scene_from_args(ns)
+    except SceneError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    models = available_models() if ns.models is None else [m.strip() for m in ns.models.split(",") if m.strip()]
+    bad = [m for m in models if m not in ("lattice", "fem")]
+    if bad:
+        print(f"error: unknown model(s) {bad}; choose from lattice, fem", file=sys.stderr)
+        return 2
+    report = run(scene, models, keep=bool(ns.plot or ns.vtk))
+    surfaces = report.pop("_surfaces", {})
+    results = report.pop("_results", {})
+    if ns.vtk:
+        from .plots import write_vtk
+        for name, s in surfaces.items():
+            report["models"][name]["vtk"] = write_vtk(s, Path(ns.vtk) / f"dcone_{name}.vtu")
+    if ns.plot:
+        from .plots import make_all
+        for name, s in surfaces.items():
+            report["models"][name]["plots"] = make_all(s, Path(ns.plot), name, result=results.get(name))
+    if ns.json:
+        print(json.dumps(report, indent=1, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
+    else:
+        print(format_table(report))
+    ok = all(m.get("converged") for m in report["models"].values())
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
