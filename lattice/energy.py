@@ -23,6 +23,11 @@ from .rim import rim_energy, rim_gradient, rim_hessian
 from .scene import Scene
 from .sheet import Sheet
 
+try:  # the compiled assembly; the vectorised reference below is used without numba
+    from . import _kernels
+except ImportError:  # pragma: no cover
+    _kernels = None
+
 __all__ = ["stretch_energy", "stretch_gradient", "stretch_hessian",
            "bend_energy", "bend_gradient", "bend_hessian", "LatticeEnergy",
            "hinge_angles", "triangle_fields"]
@@ -201,7 +206,7 @@ class HessianPattern:
             m = dofs.shape[1]
             rows.append(np.broadcast_to(dofs[:, :, None], (len(nodes), m, m)).ravel())
             cols.append(np.broadcast_to(dofs[:, None, :], (len(nodes), m, m)).ravel())
-        self.sizes = [len(r) for r in rows]
+        sizes = [len(r) for r in rows]
         rows, cols = np.concatenate(rows), np.concatenate(cols)
         rr, cc = red[rows], red[cols]
         self.keep = np.flatnonzero((rr >= 0) & (cc >= 0))
@@ -211,11 +216,21 @@ class HessianPattern:
         self.indices = (ukey % self.n).astype(np.int32)
         r_of = ukey // self.n
         self.indptr = np.searchsorted(r_of, np.arange(self.n + 1)).astype(np.int32)
+        # per-element slot maps for the compiled assembly (−1: fixed coordinate)
+        full = -np.ones(len(rows), dtype=np.int64)
+        full[self.keep] = self.slot
+        b0, b1 = sizes[0], sizes[0] + sizes[1]
+        self.slots_bonds = full[:b0].reshape(len(sheet.bonds), 36)
+        self.slots_hinges = full[b0:b1].reshape(len(sheet.hinges), 144)
+        self.slots_nodes = full[b1:].reshape(N, 9)
+
+    def matrix(self, data) -> sp.csr_matrix:
+        return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
 
     def assemble(self, blocks) -> sp.csr_matrix:
+        """Reference assembly from dense local blocks (bonds, hinges, nodes)."""
         vals = np.concatenate([b.ravel() for b in blocks])
-        data = np.bincount(self.slot, vals[self.keep], self.nnz)
-        return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
+        return self.matrix(np.bincount(self.slot, vals[self.keep], self.nnz))
 
 
 class LatticeEnergy:
@@ -308,14 +323,23 @@ class LatticeEnergy:
         return E, g.reshape(-1)[self.free]
 
     def hessian(self, q: np.ndarray, template: np.ndarray) -> sp.csr_matrix:
+        """Exact Hessian over the free coordinates (compiled assembly when numba is
+        available, else the vectorised reference)."""
         self.n_hev += 1
         X = self.full(q, template)
-        s, sh = self.scene, self.sheet
-        return self.pattern.assemble([
-            stretch_hessian(X, sh.bonds, s.k, sh.a),
-            bend_hessian(X, sh.hinges, s.J),
-            rim_hessian(X, s.R, s.Cp, s.xi),
-        ])
+        s, sh, pt = self.scene, self.sheet, self.pattern
+        if _kernels is None:
+            return pt.assemble([
+                stretch_hessian(X, sh.bonds, s.k, sh.a),
+                bend_hessian(X, sh.hinges, s.J),
+                rim_hessian(X, s.R, s.Cp, s.xi),
+            ])
+        data = np.zeros(pt.nnz)
+        _kernels.bond_hessian_scatter(X, sh.bonds, float(s.k), float(sh.a), pt.slots_bonds, data)
+        _kernels.hinge_hessian_scatter(X, sh.hinges, float(s.J), pt.slots_hinges, data)
+        act = np.flatnonzero(X[:, 2] > 0)
+        _kernels.scatter_blocks(rim_hessian(X[act], s.R, s.Cp, s.xi), pt.slots_nodes[act], data)
+        return pt.matrix(data)
 
     # -- reactions ------------------------------------------------------------------
     def rim_forces(self, X: np.ndarray) -> np.ndarray:

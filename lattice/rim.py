@@ -162,7 +162,9 @@ def contact_pattern(x: np.ndarray, R: float, a: float = 1.0, nbins: int | None =
     hr = np.roll(h, -shift)
     peak = [hr[s:e].max() if k else -np.inf for s, e, k in zip(starts, ends, keep)]
     w = int(np.argmax(peak))
-    centre_bin = (starts[w] + ends[w] - 1) / 2.0 + shift
-    az = -math.pi + (centre_bin + 0.5) * 2 * math.pi / nbins
-    az = math.atan2(math.sin(az), math.cos(az))
+    # azimuth: lift-weighted circular mean over the arc, finer than one bin
+    idx = (np.arange(starts[w], ends[w]) + shift) % nbins
+    centres = -math.pi + (idx + 0.5) * 2 * math.pi / nbins
+    wt = h[idx] - thr
+    az = math.atan2(float(np.sum(wt * np.sin(centres))), float(np.sum(wt * np.cos(centres))))
     return ContactPattern(lobes, az, widths[w] * 2 * math.pi / nbins, h, contact)

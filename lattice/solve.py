@@ -26,7 +26,8 @@ from .sheet import Sheet, hexagon_sheet
 
 log = logging.getLogger(__name__)
 
-__all__ = ["solve", "seed_state", "flat_state", "analyse", "STEP_CRITERION"]
+__all__ = ["solve", "seed_state", "flat_state", "developable_state", "scaled_state", "analyse",
+           "STEP_CRITERION"]
 
 #: intermediate continuation steps are equilibria to this looser criterion
 STEP_CRITERION = Criterion(tol=1e-7, gap_rtol=1e-7, require_minimum=False)
@@ -48,6 +49,51 @@ def seed_state(X: np.ndarray, scene: Scene, amplitude: float, width: float = 0.6
     return X
 
 
+def developable_state(sheet: Sheet, scene: Scene, eps: float, gap: float | None = None,
+                      half_width: float = 1.2) -> np.ndarray:
+    """The flat sheet mapped isometrically onto a one-lobe cone with apex at the tip.
+
+    The cone's generators make the angle ψ(θ) with the horizontal: ψ = ψ_c over the
+    contact region, ψ = ψ_c + β(1 + cos(πθ/θ_w))/2 for |θ| < θ_w around the buckle
+    azimuth.  β is fixed so the cone's trace on the unit sphere keeps the length 2π
+    (∫ sqrt(cos²ψ + ψ'²) dθ = 2π), and material azimuths are mapped to θ by that arc
+    length, so every generator and every circle about the tip keeps its length: the
+    state is developable except at the apex.  ψ_c puts the contact region ``gap``
+    above the rim (default ξ).  Such a start leads to the single-lobe d-cone, where a
+    non-developable cone plus noise can end in a three-lobe state (SPEC §2).
+    """
+    from scipy.optimize import brentq
+
+    gap = scene.xi if gap is None else gap
+    d = eps * scene.R
+    psi_c = math.atan((d + gap) / scene.R)
+    th = np.linspace(-math.pi, math.pi, 4097)
+    inside = np.abs(th) < half_width
+    f = np.where(inside, 0.5 * (1 + np.cos(math.pi * th / half_width)), 0.0)
+    df = np.where(inside, -0.5 * math.pi / half_width * np.sin(math.pi * th / half_width), 0.0)
+
+    def arc(beta):
+        psi = psi_c + beta * f
+        ds = np.sqrt(np.cos(psi) ** 2 + (beta * df) ** 2)
+        return np.concatenate([[0.0], np.cumsum(0.5 * (ds[1:] + ds[:-1]) * np.diff(th))])
+
+    beta = brentq(lambda b: arc(b)[-1] - 2 * math.pi, 0.0, 2.0) if eps > 0 else 0.0
+    s = arc(beta) - math.pi          # material azimuth as a function of θ, in [−π, π]
+    psi = psi_c + beta * f
+    X = sheet.ref
+    rho = np.hypot(X[:, 0], X[:, 1])
+    phi = np.arctan2(X[:, 1], X[:, 0]) - scene.buckle_azimuth
+    phi = np.arctan2(np.sin(phi), np.cos(phi))
+    t = np.interp(phi, s, th)
+    p = np.interp(t, th, psi)
+    az = t + scene.buckle_azimuth
+    out = np.empty_like(X)
+    out[:, 0] = rho * np.cos(p) * np.cos(az)
+    out[:, 1] = rho * np.cos(p) * np.sin(az)
+    out[:, 2] = -d + rho * np.sin(p)
+    return out
+
+
 def _cone_predictor(X: np.ndarray, scene: Scene, dz: float, lift: float) -> np.ndarray:
     """Move the tip down by ``dz`` and the sheet inside the rim with it, as a cone
     hinged just above the rim; ``lift`` raises everything by a small amount so the
@@ -56,6 +102,32 @@ def _cone_predictor(X: np.ndarray, scene: Scene, dz: float, lift: float) -> np.n
     rho = np.hypot(X[:, 0], X[:, 1])
     X[:, 2] += -dz * np.clip(1.0 - rho / scene.R, 0.0, None) + lift * np.clip(rho / scene.R, 0.0, 1.0)
     return X
+
+
+def scaled_state(X: np.ndarray, scene: Scene, d_old: float, d_new: float,
+                 gap: float | None = None) -> np.ndarray:
+    """Predict the equilibrium at tip depth ``d_new`` from the one at ``d_old``.
+
+    Every node keeps its distance from the tip and its azimuth while its height above
+    the tip is scaled by (d_new + gap)/(d_old + gap): a cone stays a cone resting on
+    the rim, and the lengths of its generators and (to second order in the slope) of
+    its circles are kept.  A linear extrapolation of positions would instead stretch
+    the sheet at second order, costing energies a thousand times the d-cone's.
+    """
+    gap = scene.xi if gap is None else gap
+    lam = (d_new + gap) / (d_old + gap)
+    v = X.copy()
+    v[:, 2] += d_old
+    r2 = np.einsum("ij,ij->i", v, v)
+    h = np.hypot(v[:, 0], v[:, 1])
+    vz = v[:, 2] * lam
+    h_new = np.sqrt(np.maximum(r2 - vz * vz, 0.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        f = np.where(h > 0, h_new / h, 1.0)
+    out = np.empty_like(X)
+    out[:, 0], out[:, 1] = v[:, 0] * f, v[:, 1] * f
+    out[:, 2] = vz - d_new
+    return out
 
 
 def analyse(energy: LatticeEnergy, X: np.ndarray) -> dict:
@@ -75,7 +147,7 @@ def analyse(energy: LatticeEnergy, X: np.ndarray) -> dict:
 
 
 def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
-          start: LatticeResult | None = None, d_eps: float = 0.01, d_eps_max: float = 0.04,
+          start: LatticeResult | None = None, d_eps: float = 0.05, d_eps_max: float = 0.05,
           seed: float = 0.2, step_crit: Criterion = STEP_CRITERION, max_time: float = math.inf,
           step_max_time: float = math.inf, balance_rtol: float = 1e-6, progress=None,
           sheet: Sheet | None = None) -> LatticeResult:
@@ -135,11 +207,14 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
         # predictor: secant through the last two equilibria, else a cone-shaped push
         if X_prev is not None and lam_prev is not None and lam > lam_prev:
             X0 = X + (X - X_prev) * ((lam_new - lam) / (lam - lam_prev))
+        elif lam == 0.0 and start is None and scene.control == "displacement" and seed > 0:
+            # first step from the flat sheet: its isometric image on a one-lobe cone
+            X0 = developable_state(sheet, scene, lam_new * scene.eps)
         else:
             dz = (lam_new - lam) * (scene.d if scene.control == "displacement" else 0.005 * scene.R)
             X0 = _cone_predictor(X, scene, dz, lift=scene.xi if lam == 0.0 else 0.0)
-        if not buckled and seed > 0:
-            X0 = seed_state(X0, scene, seed)
+            if not buckled and seed > 0:
+                X0 = seed_state(X0, scene, seed)
         if energy.tip_z is not None:
             X0[energy.tip] = (0.0, 0.0, energy.tip_z)
         if np.any(pierced(X0, scene.R)):

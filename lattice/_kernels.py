@@ -1,0 +1,200 @@
+"""Compiled Hessian assembly for the stretching and bending terms (numba).
+
+The formulas are those of :func:`lattice.energy.stretch_hessian` and
+:func:`lattice.energy.bend_hessian` (the tested reference); here they are evaluated
+one bond or hinge at a time and added straight into the CSR data array through a
+precomputed slot map, which avoids the (H, 12, 12) temporaries of the vectorised
+version (≈ 20× faster on the canonical sheet).  ``slots[e, i*m + j]`` is the position
+of local entry (i, j) of element e in the CSR data, or −1 for a fixed coordinate.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, fastmath=False)
+def _skew(v, S):
+    S[0, 0] = 0.0
+    S[0, 1] = -v[2]
+    S[0, 2] = v[1]
+    S[1, 0] = v[2]
+    S[1, 1] = 0.0
+    S[1, 2] = -v[0]
+    S[2, 0] = -v[1]
+    S[2, 1] = v[0]
+    S[2, 2] = 0.0
+
+
+@njit(cache=True)
+def _cross(a, b, out):
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True)
+def bond_hessian_scatter(X, bonds, k, a, slots, data):
+    d = np.empty(3)
+    K = np.empty((3, 3))
+    for b in range(bonds.shape[0]):
+        i, j = bonds[b, 0], bonds[b, 1]
+        for c in range(3):
+            d[c] = X[j, c] - X[i, c]
+        r = np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+        f1 = k * (1.0 - a / r)
+        f2 = k * a / (r * r * r)
+        for s in range(3):
+            for t in range(3):
+                K[s, t] = f2 * d[s] * d[t]
+            K[s, s] += f1
+        for s in range(3):
+            for t in range(3):
+                v = K[s, t]
+                for (bi, bj, sg) in ((0, 0, 1.0), (1, 1, 1.0), (0, 1, -1.0), (1, 0, -1.0)):
+                    sl = slots[b, (3 * bi + s) * 6 + 3 * bj + t]
+                    if sl >= 0:
+                        data[sl] += sg * v
+
+
+@njit(cache=True)
+def hinge_hessian_scatter(X, hinges, J, slots, data):
+    P = np.empty(3)
+    Q = np.empty(3)
+    U = np.empty(3)
+    V = np.empty(3)
+    e1 = np.empty(3)
+    e2 = np.empty(3)
+    m1 = np.empty(3)
+    m2 = np.empty(3)
+    n1 = np.empty(3)
+    n2 = np.empty(3)
+    g1 = np.empty(3)
+    g2 = np.empty(3)
+    E11 = np.empty((3, 3))
+    E22 = np.empty((3, 3))
+    E12 = np.empty((3, 3))
+    P1 = np.empty((3, 3))
+    P2 = np.empty((3, 3))
+    J1 = np.zeros((3, 12))
+    J2 = np.zeros((3, 12))
+    A1 = np.empty((3, 12))
+    A2 = np.empty((3, 12))
+    H = np.empty((12, 12))
+    S = np.empty((3, 3))
+    tmp = np.empty(3)
+    for h in range(hinges.shape[0]):
+        p, q, u, v = hinges[h, 0], hinges[h, 1], hinges[h, 2], hinges[h, 3]
+        for c in range(3):
+            P[c] = X[p, c]
+            Q[c] = X[q, c]
+            U[c] = X[u, c]
+            V[c] = X[v, c]
+        for c in range(3):
+            e1[c] = Q[c] - P[c]
+            e2[c] = U[c] - P[c]
+        _cross(e1, e2, m1)
+        for c in range(3):
+            e1[c] = P[c] - Q[c]
+            e2[c] = V[c] - Q[c]
+        _cross(e1, e2, m2)
+        s1 = np.sqrt(m1[0] ** 2 + m1[1] ** 2 + m1[2] ** 2)
+        s2 = np.sqrt(m2[0] ** 2 + m2[1] ** 2 + m2[2] ** 2)
+        for c in range(3):
+            n1[c] = m1[c] / s1
+            n2[c] = m2[c] / s2
+        cc = n1[0] * n2[0] + n1[1] * n2[1] + n1[2] * n2[2]
+        for c in range(3):
+            g1[c] = -J * (n2[c] - cc * n1[c]) / s1
+            g2[c] = -J * (n1[c] - cc * n2[c]) / s2
+        w1 = J / (s1 * s1)
+        w2 = J / (s2 * s2)
+        for s in range(3):
+            for t in range(3):
+                sym = n1[s] * n2[t] + n2[s] * n1[t]
+                dl = 1.0 if s == t else 0.0
+                E11[s, t] = w1 * (sym + cc * (dl - 3.0 * n1[s] * n1[t]))
+                E22[s, t] = w2 * (sym + cc * (dl - 3.0 * n2[s] * n2[t]))
+                P1[s, t] = dl - n1[s] * n1[t]
+                P2[s, t] = dl - n2[s] * n2[t]
+        w12 = -J / (s1 * s2)
+        for s in range(3):
+            for t in range(3):
+                acc = 0.0
+                for r in range(3):
+                    acc += P1[s, r] * P2[r, t]
+                E12[s, t] = w12 * acc
+        # Jacobians of m1 (triangle p, q, u) and m2 (triangle q, p, v), columns p q u v
+        for c in range(3):
+            tmp[c] = U[c] - Q[c]
+        _skew(tmp, S)
+        J1[:, 0:3] = S
+        for c in range(3):
+            tmp[c] = P[c] - U[c]
+        _skew(tmp, S)
+        J1[:, 3:6] = S
+        for c in range(3):
+            tmp[c] = Q[c] - P[c]
+        _skew(tmp, S)
+        J1[:, 6:9] = S
+        J1[:, 9:12] = 0.0
+        for c in range(3):
+            tmp[c] = Q[c] - V[c]
+        _skew(tmp, S)
+        J2[:, 0:3] = S
+        for c in range(3):
+            tmp[c] = V[c] - P[c]
+        _skew(tmp, S)
+        J2[:, 3:6] = S
+        J2[:, 6:9] = 0.0
+        for c in range(3):
+            tmp[c] = P[c] - Q[c]
+        _skew(tmp, S)
+        J2[:, 9:12] = S
+        # A1 = E11 J1 + E12 J2, A2 = E22 J2 + E12ᵀ J1 ; H = J1ᵀ A1 + J2ᵀ A2
+        for s in range(3):
+            for col in range(12):
+                a1 = 0.0
+                a2 = 0.0
+                for r in range(3):
+                    a1 += E11[s, r] * J1[r, col] + E12[s, r] * J2[r, col]
+                    a2 += E22[s, r] * J2[r, col] + E12[r, s] * J1[r, col]
+                A1[s, col] = a1
+                A2[s, col] = a2
+        for row in range(12):
+            for col in range(12):
+                acc = 0.0
+                for r in range(3):
+                    acc += J1[r, row] * A1[r, col] + J2[r, row] * A2[r, col]
+                H[row, col] = acc
+        # second derivatives of m = a×b + b×c + c×a contracted with g
+        for tri in range(2):
+            if tri == 0:
+                ia, ib, ic = 0, 1, 2
+                _skew(g1, S)
+            else:
+                ia, ib, ic = 1, 0, 3
+                _skew(g2, S)
+            for (r_, c_) in ((ia, ib), (ib, ic), (ic, ia)):
+                for s in range(3):
+                    for t in range(3):
+                        H[3 * r_ + s, 3 * c_ + t] -= S[s, t]
+                        H[3 * c_ + s, 3 * r_ + t] += S[s, t]
+        for row in range(12):
+            for col in range(12):
+                sl = slots[h, row * 12 + col]
+                if sl >= 0:
+                    data[sl] += H[row, col]
+
+
+@njit(cache=True)
+def scatter_blocks(blocks, slots, data):
+    """Add dense local blocks (n, m, m) into the CSR data through their slots."""
+    n, m = blocks.shape[0], blocks.shape[1]
+    for e in range(n):
+        for i in range(m):
+            for j in range(m):
+                sl = slots[e, i * m + j]
+                if sl >= 0:
+                    data[sl] += blocks[e, i, j]
