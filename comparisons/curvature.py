@@ -13,6 +13,13 @@ determinant.  (Slope terms b₂, b₃ are O(a·C) in this frame, so the Hessian 
 the second fundamental form to O(a²C³).)  The lattice model is that of Seung & Nelson
 (PRA 38, 1005 (1988)); the fit is the one SPEC §4 prescribes for both models.
 
+Accuracy (tests/test_comparisons_curvature.py): on surfaces of constant curvature the
+error is O(a²C²) (sphere of radius 40 on the unit lattice: 0.03 %).  Where C varies the
+6-point interpolant's Hessian is that of a point off the centroid, so a single triangle
+errs at first order, O(a|∇C|/C) (a cone: ≈ 0.6 a/r); the error has opposite signs on the
+point-reflected stencils of up and down triangles, so averages over a band (the
+profiles) are second-order accurate again (< 1 % at r ≥ 6a on a cone).
+
 Sign (SPEC §4): w is measured along the **downward** normal, so a circular cone
 z = −d + ε r resting on the rim has C·r/ε = −1/sqrt(1+ε²) (−1 at small slope) and
 the centre of the lifted region of a d-cone is large and positive.  Boundary triangles
