@@ -9,7 +9,9 @@ azimuths where the sheet leaves the rim.  It is measured three independent ways:
   need not sit exactly where the sheet lifts off.
 * **contact gap** – the height g(θ) of the sheet over the rim ring above its contact
   level.  The exact solution is C² at take-off, so g ∝ (θ_t − |θ|)³ just inside it;
-  g^{1/3} is fitted by a straight line on each side and extrapolated to zero.  (A plain
+  g^{1/3} is fitted by a straight line on each side, over 1 %–10 % of the largest
+  gap, and extrapolated to zero (on the exact solution this window errs outward by
+  0.7° per side: the cubic law holds only close to take-off).  (A plain
   threshold would be biased inward by (threshold/(Rε|ψ'''|/6))^{1/3}, ≈ 6° for the
   canonical scene with a 0.05 a threshold.)
 * **curvature** – the collapsed profile C·r/ε leaves its contact value at the
@@ -140,13 +142,20 @@ def _parabolic_peak(x, y, i):
     return x[i] + float(np.clip(shift, -0.5, 0.5)) * (x[1] - x[0])
 
 
-def contact_mask(prof: RimForceProfile, rel: float = 0.05, smooth_bins: float = 1.0) -> np.ndarray:
-    """Bins of the rim-force profile in contact: smoothed f > ``rel``·max f."""
+def _typical(y):
+    """Typical contact level of a force profile: the median of the bins above 1 % of the
+    maximum (robust to sharp take-off peaks and to exact zeros on lifted arcs)."""
+    return float(np.median(y[y > 0.01 * y.max()])) if y.max() > 0 else 0.0
+
+
+def contact_mask(prof: RimForceProfile, rel: float = 0.2, smooth_bins: float = 1.0) -> np.ndarray:
+    """Bins of the rim-force profile in contact: smoothed f above ``rel`` times the
+    typical contact level."""
     y = _smooth(prof.per_angle, smooth_bins)
-    return y > rel * y.max()
+    return y > rel * _typical(y)
 
 
-def contact_lookup(prof: RimForceProfile, margin: float = 0.3, rel: float = 0.05):
+def contact_lookup(prof: RimForceProfile, margin: float = 0.3, rel: float = 0.2):
     """A function θ ↦ bool: True where the rim-force profile is in contact at least
     ``margin`` rad away from any lifted bin (the far contact arc, free of the peaks)."""
     c = contact_mask(prof, rel)
@@ -162,7 +171,7 @@ def contact_lookup(prof: RimForceProfile, margin: float = 0.3, rel: float = 0.05
     return lookup
 
 
-def lifted_arcs(prof: RimForceProfile, rel: float = 0.05) -> int:
+def lifted_arcs(prof: RimForceProfile, rel: float = 0.2) -> int:
     """Number of separate arcs without rim force (1 for a d-cone)."""
     c = contact_mask(prof, rel)
     if c.all() or not c.any():
@@ -171,16 +180,16 @@ def lifted_arcs(prof: RimForceProfile, rel: float = 0.05) -> int:
 
 
 def takeoff_from_rim_force(prof: RimForceProfile, smooth_bins: float = 1.0,
-                           window: float = 0.5, rel: float = 0.05) -> Takeoff:
+                           window: float = 0.5, rel: float = 0.2) -> Takeoff:
     """Take-off points as the rim-force peaks that bound the lifted arc at θ = 0.
 
     From θ = 0 walk outwards on each side to the first bin in contact (smoothed force
-    above ``rel`` of its maximum); the peak is the maximum of the smoothed profile within
+    above ``rel`` of the typical contact level, :func:`contact_mask`); the peak is the maximum of the smoothed profile within
     ``window`` rad beyond it, refined by a parabola through three bins.
     """
     y = _smooth(prof.per_angle, smooth_bins)
     th = prof.theta
-    c = y > rel * y.max()
+    c = y > rel * _typical(y)
     nb = len(th)
     i_mid = int(np.argmin(np.abs(th)))
     half = 0.5 * prof.dtheta
@@ -219,7 +228,7 @@ def _line_zero(x, y):
 
 
 def takeoff_from_gap(surface: Surface, theta0: float | None = None, nbins: int | None = None,
-                     lo: float = 0.02, hi: float = 0.3, in_contact=None) -> Takeoff:
+                     lo: float = 0.01, hi: float = 0.1, in_contact=None) -> Takeoff:
     """Take-off points from the contact gap g(θ) = h(θ) − h_c over the rim ring.
 
     h_c is the median height of the bins where ``in_contact(θ)`` (default |θ| > π/2, in
@@ -312,7 +321,7 @@ def takeoff_from_curvature(prof: Profile, lo: float = 0.1, hi: float = 0.4,
 def delta_ratio(prof: RimForceProfile, takeoff: Takeoff, margin: float = 0.3) -> dict:
     """Force in one take-off peak over the whole uniform part (SPEC §5).
 
-    The uniform level f_u is the median of f(θ) over the far contact arc (in contact and
+    The uniform level f_u is the mean of f(θ) over the far contact arc (in contact and
     at least ``margin`` rad from any lifted bin, :func:`contact_lookup`); the uniform part
     is f_u times the contact arc between the peaks, 2π − opening (less any further
     lifted arcs); what the rim carries beyond it, Σ|f| − uniform, is shared equally by
@@ -332,7 +341,7 @@ def delta_ratio(prof: RimForceProfile, takeoff: Takeoff, margin: float = 0.3) ->
     if not far.any():
         return nanres
     dth = prof.dtheta
-    fu = float(np.median(f[far]))
+    fu = float(np.mean(f[far]))
     # the uniform part spans the contact arc between the peaks (the δ-peaks sit at the
     # take-off points): 2π − opening, less the widths of any further lifted arcs
     L = max(lifted_arcs(prof), 1)
@@ -341,7 +350,7 @@ def delta_ratio(prof: RimForceProfile, takeoff: Takeoff, margin: float = 0.3) ->
     i_mid = int(np.argmin(np.abs(th)))
     main = np.zeros(nb, bool)
     for step in (-1, 1):
-        i = i_mid
+        i = i_mid if step < 0 else i_mid + 1
         while free[i % nb] and not main[i % nb]:
             main[i % nb] = True
             i += step

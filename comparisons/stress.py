@@ -19,8 +19,9 @@ carry the tip force,
 
 .. math::  \oint σ_{rr}\, r \sin β\, dθ = F ,
 
-evaluated as the coarea integral (1/2Δ) ∫_{|r'−r|<Δ} (σ·r̂)_z dA, which includes the
-shear part σ_rθ θ̂_z.
+evaluated as the coarea integral ∫ (σ·r̂)_z w(r' − r) dA with a unit hat window w; it
+includes the shear part σ_rθ θ̂_z.  Only membrane forces are counted: the bending
+shear, ~κ/r² per length, is left out (it is what remains at small r).
 """
 
 from __future__ import annotations
@@ -157,11 +158,17 @@ def power_law_fit(r, y) -> dict:
 
 def force_balance(surface: Surface, radii, half_width: float | None = None,
                   ps: PolarStress | None = None) -> dict:
-    """Vertical force through circles of radius r: (1/2Δ) Σ_{|r_t−r|<Δ} (σ·r̂)_z A_t,
-    and its ratio to the tip force."""
+    """Vertical force through circles of radius r, Σ_t (σ·r̂)_z A_t w(r_t − r), and its
+    ratio to the tip force.
+
+    w is the unit-integral hat of half width Δ (default 2a), (1 − |u|/Δ)/Δ: by the coarea
+    formula Σ A w → ∮ ds, and the smooth window keeps the lattice's moiré out (a sharp
+    annulus of the same width scatters by ~5 %).
+    """
     ps = polar_stress(surface) if ps is None else ps
     a = getattr(surface.scene, "a", 1.0)
-    dlt = 1.5 * a if half_width is None else half_width
+    dlt = 2.0 * a if half_width is None else half_width
     radii = np.atleast_1d(np.asarray(radii, float))
-    Fz = np.array([np.sum((ps.traction_z * ps.area)[np.abs(ps.r - r) < dlt]) / (2 * dlt) for r in radii])
+    ta = ps.traction_z * ps.area
+    Fz = np.array([np.sum(ta * np.clip(1.0 - np.abs(ps.r - r) / dlt, 0.0, None)) / dlt for r in radii])
     return {"r": radii, "force": Fz, "ratio": Fz / surface.tip_force}
