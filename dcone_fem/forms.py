@@ -72,7 +72,7 @@ def membrane_density(Q: np.ndarray, mat: Material, order: int = 2):
     g = np.einsum("...a,...ak->...k", S, Jm)
     if order == 1:
         return W, g, None, N
-    H = np.einsum("...ak,ab,...bl->...kl", Jm, D, Jm)
+    H = np.swapaxes(Jm, -1, -2) @ (D @ Jm)
     H[..., WX, WX] += S[..., 0]
     H[..., WY, WY] += S[..., 1]
     H[..., WX, WY] += 0.5 * S[..., 2]
@@ -235,18 +235,37 @@ class PlateEnergy:
         return E, g
 
     def element_hessians(self, U: np.ndarray) -> np.ndarray:
-        """Element matrices (E, 18, 18) of the Hessian."""
+        """Element matrices (E, 18, 18) of the Hessian.
+
+        Each density's Hessian touches only a few of the twelve quantities (membrane:
+        the six first derivatives; bending: the three second derivatives, constant; rim:
+        the three values), so they are summed into one (E, Q, 12, 12) array in place."""
         sp_ = self.space
         Q = sp_.quantities(U)
-        dens, _ = self._densities(Q, 2)
-        H = sum(d[2] for d in dens.values()) * sp_.dx[..., None, None]
+        ne, nq = sp_.dx.shape
+        H = np.zeros((ne, nq, NQ, NQ))
+        gi = np.array([U1X, U1Y, U2X, U2Y, WX, WY])
+        _, _, Hm, _ = membrane_density(Q[..., :], self.material, 2)
+        H[..., gi[:, None], gi[None, :]] = Hm[..., gi[:, None], gi[None, :]]
+        _, _, Hb = bending_density(Q[:1, :1], self.material, 2)
+        hi = np.array([WXX, WXY, WYY])
+        H[..., hi[:, None], hi[None, :]] += Hb[0, 0][hi[:, None], hi[None, :]]
+        if self.rim is not None:
+            x = _deformed(Q, sp_.Xq).reshape(-1, 3)
+            act = np.flatnonzero(x[:, 2] > 0)       # the rim law is zero below its plane
+            Hr = np.zeros((len(x), 3, 3))
+            Hr[act] = rim_hessian(x[act], self.rim.R, self.rim.Cp, self.rim.xi) / self.rim.area_per_node
+            vi = np.array([U1, U2, W])
+            H[..., vi[:, None], vi[None, :]] += Hr.reshape(ne, nq, 3, 3)
+        H *= sp_.dx[..., None, None]
         B = (sp_.Bu, sp_.Bu, sp_.Bw)
         sl = (QU1, QU2, QW)
-        K = np.zeros((len(sp_.edofs), 18, 18))
+        K = np.zeros((ne, 18, 18))
         for a in range(3):
+            Ba = np.swapaxes(B[a].reshape(ne, -1, 6), 1, 2)          # (E, 6, Q·k)
             for b in range(a, 3):
-                T = np.einsum("eqkl,eqlj->eqkj", H[..., sl[a], sl[b]], B[b])
-                Kab = np.einsum("eqki,eqkj->eij", B[a], T)
+                T = np.matmul(H[..., sl[a], sl[b]], B[b])              # (E, Q, k, 6)
+                Kab = np.matmul(Ba, T.reshape(ne, -1, 6))
                 K[:, 6 * a:6 * a + 6, 6 * b:6 * b + 6] = Kab
                 if b != a:
                     K[:, 6 * b:6 * b + 6, 6 * a:6 * a + 6] = Kab.transpose(0, 2, 1)

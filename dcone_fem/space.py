@@ -63,14 +63,14 @@ class PlateSpace:
         self.off_u1, self.off_u2, self.off_w = 0, self.nu_, 2 * self.nu_
         eu, ew = self.bu.element_dofs.T, self.bw.element_dofs.T   # (E, 6)
         self.edofs = np.hstack([eu, eu + self.nu_, ew + 2 * self.nu_]).astype(np.int64)  # (E, 18)
-        self.Bu = np.stack([np.stack([b[0].value, b[0].grad[0], b[0].grad[1]], -1)
+        self.Bu = np.stack([np.stack([np.asarray(b[0]), b[0].grad[0], b[0].grad[1]], -1)
                             for b in self.bu.basis], -1)              # (E, Q, 3, 6)
-        self.Bw = np.stack([np.stack([b[0].value, b[0].grad[0], b[0].grad[1], b[0].hess[0, 0],
+        self.Bw = np.stack([np.stack([np.asarray(b[0]), b[0].grad[0], b[0].grad[1], b[0].hess[0, 0],
                                       b[0].hess[0, 1], b[0].hess[1, 1]], -1)
                             for b in self.bw.basis], -1)              # (E, Q, 6, 6)
-        self.P1 = np.stack([b[0].value for b in self.bp1.basis], -1)  # (E, Q, 3)
+        self.P1 = np.stack([np.asarray(b[0]) for b in self.bp1.basis], -1)  # (E, Q, 3)
         self.dx = np.asarray(self.bu.dx)                               # (E, Q) weights
-        xq = self.bu.global_coordinates().value                       # (2, E, Q)
+        xq = np.asarray(self.bu.global_coordinates())                      # (2, E, Q)
         self.Xq = np.moveaxis(xq, 0, -1)                               # (E, Q, 2)
         self.area_t = self.dx.sum(1)                                   # (T,)
         self.vu = np.asarray(self.bu.nodal_dofs[0])                    # u dof of each vertex

@@ -1,0 +1,161 @@
+"""The FEM solver's result: the equilibrium on the vertex-level P1 surface, its
+certificate and its files (same attribute and field names as ``lattice.result``)."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from lattice.scene import Scene
+
+__all__ = ["FemResult", "load_result"]
+
+
+@dataclass(frozen=True, eq=False)
+class FemResult:
+    """An equilibrium of the FvK plate d-cone.
+
+    ``positions``/``reference``/``triangles`` are the mesh vertices and triangles (the
+    Morley edge dofs and the P2 edge nodes are not part of the surface).  ``converged``
+    is True only when Newton's certificate passed at the final load, the tip force
+    balances the vertical rim force to ``balance_rtol`` and the sheet has not been
+    pushed through the rim.
+    """
+
+    scene: Scene
+    converged: bool
+    message: str
+    positions: np.ndarray          # (N, 3) deformed vertices (X + u, w)
+    reference: np.ndarray          # (N, 3) flat vertices
+    triangles: np.ndarray          # (T, 3)
+    tip_force: float               # downward force on the tip (positive)
+    rim_force: np.ndarray          # (N, 3) rim force lumped to vertices
+    energy: dict                   # stretch, bend, rim, load, total
+    lobes: int
+    buckle_azimuth: float
+    lifted_width: float
+    pierced: bool
+    iterations: int
+    time_s: float
+    element: str = "morley"
+    mesh_size: float = math.nan
+    n_dofs: int = 0
+    criterion: str = ""
+    max_force: float = math.nan
+    energy_gap: float = math.nan
+    min_eig: float = math.nan
+    hessian_pd: bool = False
+    balance: float = math.nan
+    max_slope: float = math.nan
+    eps: float | None = None
+    material: dict = field(default_factory=dict)
+    mesh: dict = field(default_factory=dict)
+    steps: list = field(default_factory=list)
+    fields: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
+    dofs: np.ndarray | None = None  # the full FEM dof vector (for restarts)
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.positions)
+
+    @property
+    def rim_force_total(self) -> float:
+        return float(self.rim_force[:, 2].sum())
+
+    def summary(self) -> dict:
+        """The JSON object printed by ``python -m dcone_fem --json``."""
+        def num(v):
+            return None if v is None or (isinstance(v, float) and not math.isfinite(v)) else v
+        return {
+            "converged": bool(self.converged),
+            "message": self.message,
+            "method": "newton",
+            "element": self.element,
+            "criterion": self.criterion,
+            "iterations": int(self.iterations),
+            "time_s": float(self.time_s),
+            "energy": {k: float(v) for k, v in self.energy.items()},
+            "tip_force": float(self.tip_force),
+            "rim_force": self.rim_force_total,
+            "force_balance_rel": num(float(self.balance)),
+            "max_force": num(float(self.max_force)),
+            "energy_gap": num(float(self.energy_gap)),
+            "hessian_pd": bool(self.hessian_pd),
+            "min_eig": num(float(self.min_eig)),
+            "n_nodes": int(self.n_nodes),
+            "n_dofs": int(self.n_dofs),
+            "mesh_size": num(float(self.mesh_size)),
+            "mesh": self.mesh,
+            "lobes": int(self.lobes),
+            "buckle_azimuth": num(float(self.buckle_azimuth)),
+            "lifted_width": num(float(self.lifted_width)),
+            "lifted_width_deg": num(math.degrees(self.lifted_width)) if math.isfinite(self.lifted_width) else None,
+            "pierced": bool(self.pierced),
+            "max_slope": num(float(self.max_slope)),
+            "eps": num(self.eps),
+            "continuation_steps": len(self.steps),
+            "material": self.material,
+            "warnings": list(self.warnings),
+            "scene": self.scene.to_dict(),
+        }
+
+    def save(self, out_dir, stem: str = "fem") -> dict:
+        """Write ``stem.npz``, ``stem.json`` and ``stem.vtu`` into ``out_dir`` atomically."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        paths = {"npz": out / f"{stem}.npz", "json": out / f"{stem}.json", "vtu": out / f"{stem}.vtu"}
+        arrays = {"positions": self.positions, "reference": self.reference,
+                  "triangles": self.triangles, "rim_force": self.rim_force}
+        if self.dofs is not None:
+            arrays["dofs"] = self.dofs
+        arrays.update({f"cell_{k}": v for k, v in self.fields.items()})
+        _atomic(paths["npz"], lambda p: np.savez_compressed(p, **arrays), suffix=".npz")
+        meta = self.summary()
+        meta["steps"] = self.steps
+        _atomic(paths["json"], lambda p: Path(p).write_text(json.dumps(meta, indent=1, default=_js)))
+        _atomic(paths["vtu"], lambda p: self.to_meshio().write(p, file_format="vtu"), suffix=".vtu")
+        return {k: str(v) for k, v in paths.items()}
+
+    def to_meshio(self):
+        """The deformed surface as a ``meshio.Mesh`` with the field names of the lattice."""
+        import meshio
+        point_data = {"displacement": self.positions - self.reference,
+                      "rim_force": self.rim_force, "reference": self.reference}
+        cell_data = {k: [np.nan_to_num(np.asarray(v, float))] for k, v in self.fields.items()}
+        return meshio.Mesh(self.positions, [("triangle", self.triangles)],
+                           point_data=point_data, cell_data=cell_data)
+
+
+def _js(o):
+    if isinstance(o, (np.floating, np.integer, np.bool_)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(type(o))
+
+
+def _atomic(path: Path, write, suffix=""):
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=suffix)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+def load_result(out_dir, stem: str = "fem") -> dict:
+    """Read back what :meth:`FemResult.save` wrote: ``{"meta", "arrays", "scene"}``."""
+    out = Path(out_dir)
+    meta = json.loads((out / f"{stem}.json").read_text())
+    with np.load(out / f"{stem}.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    return {"meta": meta, "arrays": arrays, "scene": Scene.from_dict(meta["scene"])}

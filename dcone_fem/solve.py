@@ -1,0 +1,250 @@
+"""Quasi-static loading of the FvK plate into the rim: continuation in ε, symmetry
+breaking, Newton with a globalisation, and the certified result.
+
+Protocol (the lattice's, :mod:`lattice.solve`): the flat sheet starts a rim width ξ
+above the rim plane (the rim potential acts only for z > 0); the tip is lowered in
+steps of ε, each step started from a predictor (a cone-shaped push on the first step,
+then the secant through the last two equilibria) and minimised by shifted Newton with
+an Armijo line search (:func:`lattice.minimize.newton`: the shift makes the step a
+descent direction when the Hessian is indefinite, as it is while the cone buckles).
+Until the contact pattern shows a lifted lobe, every predictor carries the lattice's
+one-lobe seed (:func:`lattice.solve.seed_state`) at ``scene.buckle_azimuth``.  Steps
+grow after quick convergence and are halved after a failure.
+
+Fixed dofs: u(0) = 0 (the pusher sits on the axis), the tangential u₂ of the hexagon
+vertex on +x (removes the rotation about z, a symmetry of the scene), and w(0) = −λd
+under displacement control.  Under force control w(0) is free and loaded by λF.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+
+import numpy as np
+
+from lattice.minimize import Criterion, Objective, minimize
+from lattice.rim import contact_pattern, pierced
+from lattice.scene import Scene
+from lattice.solve import seed_state
+
+from .forms import PlateEnergy, RimLaw
+from .material import Material, material_for_scene
+from .mesh import hexagon_mesh, spec_for_scene
+from .result import FemResult
+from .space import PlateSpace
+
+log = logging.getLogger(__name__)
+
+__all__ = ["solve", "DconeProblem", "FINAL_CRITERION", "STEP_CRITERION", "SLOPE_WARN"]
+
+#: final state: largest gradient component (energy per dof unit) and Newton energy gap
+FINAL_CRITERION = Criterion(tol=1e-8, gap_rtol=1e-10, require_minimum=True)
+STEP_CRITERION = Criterion(tol=1e-6, gap_rtol=1e-8, require_minimum=False)
+#: FvK is a small-slope theory: warn when max|∇w| exceeds this
+SLOPE_WARN = 0.3
+
+
+class DconeProblem:
+    """The d-cone on one mesh: space, material, rim, constraints, initial states."""
+
+    def __init__(self, scene: Scene, mesh_size: float = 0.5, element: str = "morley",
+                 material: Material | None = None, mesh=None):
+        self.scene = scene
+        self.mesh_size = mesh_size
+        self.mesh = mesh if mesh is not None else hexagon_mesh(spec_for_scene(scene, mesh_size))
+        self.space = PlateSpace(self.mesh, element)
+        self.material = material if material is not None else material_for_scene(scene)
+        self.rim = RimLaw.from_scene(scene)
+        sp_ = self.space
+        p = self.mesh.p
+        self.pin = int(np.argmin(np.hypot(p[:, 0] - scene.Rp, p[:, 1])))
+        tip = self.mesh.tip
+        self.fixed_base = {int(sp_.off_u1 + sp_.vu[tip]): 0.0, int(sp_.off_u2 + sp_.vu[tip]): 0.0,
+                           int(sp_.off_u2 + sp_.vu[self.pin]): 0.0}
+        self.tip_w = int(sp_.vw[tip])
+        self._pattern = {}
+
+    def energy(self, lam: float) -> PlateEnergy:
+        """The energy at load fraction ``lam`` (tip held at −λd, or force λF)."""
+        sc = self.scene
+        fixed = dict(self.fixed_base)
+        force = 0.0
+        if sc.control == "displacement":
+            fixed[self.tip_w] = -lam * sc.d
+        else:
+            force = lam * sc.F
+        key = sc.control
+        e = PlateEnergy(self.space, self.material, rim=self.rim, fixed=fixed, tip_force=force,
+                        pattern=self._pattern.get(key))
+        self._pattern[key] = e.pattern
+        return e
+
+    def add_w(self, U: np.ndarray, f) -> np.ndarray:
+        """U plus the deflection f(x, y) (Morley dofs by interpolation; ∇f by centred
+        differences, exact enough for a predictor)."""
+        h = 1e-6
+        g = lambda x, y: ((f(x + h, y) - f(x - h, y)) / (2 * h),   # noqa: E731
+                          (f(x, y + h) - f(x, y - h)) / (2 * h))
+        U = U.copy()
+        U[self.space.off_w:] += self.space.interpolate_w(f, g)
+        return U
+
+    def cone_push(self, U, dz, lift):
+        """Lower the sheet inside the rim by ``dz``·(1 − ρ/R) and raise it by ``lift``·min(ρ/R, 1)."""
+        R = self.scene.R
+        def f(x, y):
+            r = np.hypot(x, y)
+            return -dz * np.clip(1 - r / R, 0, None) + lift * np.clip(r / R, 0, 1)
+        return self.add_w(U, f)
+
+    def seed(self, U, amplitude):
+        """The lattice's one-lobe lift at the buckle azimuth (:func:`lattice.solve.seed_state`)."""
+        sc = self.scene
+
+        def f(x, y):
+            X = np.column_stack([np.ravel(x), np.ravel(y), np.zeros(np.size(x))])
+            return (seed_state(X, sc, amplitude)[:, 2]).reshape(np.shape(x))
+        return self.add_w(U, f)
+
+    def vertices(self, U):
+        return self.space.vertex_positions(U)
+
+    def max_slope(self, U) -> float:
+        Q = self.space.quantities(U)
+        return float(np.sqrt(Q[..., 7] ** 2 + Q[..., 8] ** 2).max())
+
+
+def solve(scene: Scene, mesh_size: float = 0.5, element: str = "morley",
+          crit: Criterion = FINAL_CRITERION, step_crit: Criterion = STEP_CRITERION,
+          d_eps: float = 0.01, d_eps_max: float = 0.04, seed: float = 0.2,
+          max_time: float = math.inf, balance_rtol: float = 1e-5, progress=None,
+          problem: DconeProblem | None = None, material: Material | None = None) -> FemResult:
+    """Load the plate to the scene's ε (or F) and certify the result.
+
+    Parameters
+    ----------
+    scene : Scene
+    mesh_size : float
+        Element size on the rim band and at the tip (lattice units); see
+        :func:`dcone_fem.mesh.spec_for_scene`.
+    element : str
+        Kirchhoff element for w (``"morley"``).
+    crit, step_crit : Criterion
+        Criterion of the final state and of intermediate steps (lattice.minimize).
+    d_eps, d_eps_max : float
+        First and largest continuation step in ε (force control: fractions 0.05, 0.2).
+    seed : float
+        Amplitude of the one-lobe lift (lattice units at ρ = R); 0 disables it.
+    max_time : float
+        Wall-time cap (s) of the whole path.
+    balance_rtol : float
+        Largest accepted |F_tip − ΣF_rim,z| / F_tip.
+    """
+    t0 = time.perf_counter()
+    pb = problem if problem is not None else DconeProblem(scene, mesh_size, element, material)
+    sp_ = pb.space
+    sc = scene
+    target = sc.eps if sc.control == "displacement" else sc.F
+    U = np.zeros(sp_.n)
+    lam = 0.0
+    if sc.control == "displacement":
+        dlam = d_eps / target if target else 1.0
+        dlam_max = d_eps_max / target if target else 1.0
+    else:
+        dlam, dlam_max = 0.05, 0.2
+    buckled = False
+    U_prev = lam_prev = None
+    steps, warnings = [], []
+    total_it = 0
+    last = None
+    while lam < 1.0 - 1e-12 or last is None:
+        lam_new = min(1.0, lam + dlam) if target else 1.0
+        final = lam_new >= 1.0 - 1e-12
+        energy = pb.energy(lam_new)
+        if U_prev is not None and lam > lam_prev:
+            U0 = U + (U - U_prev) * ((lam_new - lam) / (lam - lam_prev))
+        else:
+            dz = (lam_new - lam) * (sc.d if sc.control == "displacement" else 0.005 * sc.R)
+            U0 = pb.cone_push(U, dz, lift=sc.xi if lam == 0.0 else 0.0)
+        if not buckled and seed > 0:
+            U0 = pb.seed(U0, seed)
+        U0[energy.fixed_idx] = energy.fixed_val
+        if np.any(pierced(pb.vertices(U0), sc.R)):
+            U0 = pb.cone_push(U, (lam_new - lam) * (sc.d or 0.0), 0.0)
+            U0[energy.fixed_idx] = energy.fixed_val
+
+        def feasible(q, energy=energy):
+            return not np.any(pierced(pb.vertices(energy.full(q)), sc.R))
+
+        obj = Objective(energy.fun_grad, energy.hessian, feasible, max_step=0.5 * sc.a)
+        c = crit if final else step_crit
+        remaining = max_time - (time.perf_counter() - t0)
+        r = minimize(obj, energy.reduce(U0), "newton", c, max_time=remaining)
+        total_it += r.iterations
+        Un = energy.full(r.q)
+        X = pb.vertices(Un)
+        cp = contact_pattern(X, sc.R, sc.a)
+        is_pierced = bool(np.any(pierced(X, sc.R)))
+        F_tip = -energy.reaction(Un, pb.tip_w) if sc.control == "displacement" else lam_new * sc.F
+        rec = {"eps": lam_new * sc.eps if sc.eps is not None else None, "load_fraction": lam_new,
+               "converged": r.converged, "message": r.message, "iterations": r.iterations,
+               "energy": r.energy, "tip_force": F_tip, "max_force": r.max_force, "gap": r.gap,
+               "lobes": cp.lobes, "lifted_width": cp.lifted_width, "pierced": is_pierced,
+               "time_s": time.perf_counter() - t0}
+        steps.append(rec)
+        if progress is not None:
+            progress(rec)
+        log.info("step %d: eps=%s lobes=%d E=%.10g F=%.6g it=%d %s (%.1fs)", len(steps), rec["eps"],
+                 cp.lobes, r.energy, F_tip, r.iterations, r.message, rec["time_s"])
+        ok = r.converged and not is_pierced
+        out_of_time = time.perf_counter() - t0 > max_time
+        last = (r, energy, Un, lam_new, cp, is_pierced, F_tip)
+        if not ok and not out_of_time and not final:
+            if is_pierced:
+                warnings.append(f"sheet pierced the rim at load fraction {lam_new:.4g}; step halved")
+            dlam *= 0.5
+            if dlam * (target or 1.0) < 1e-4:
+                break
+            continue
+        if not ok:
+            break
+        U_prev, lam_prev, U, lam = U, lam, Un, lam_new
+        buckled = buckled or cp.lobes >= 1
+        if r.iterations <= 8:
+            dlam = min(dlam * 1.5, dlam_max)
+    r, energy, Un, lam_end, cp, is_pierced, F_tip = last
+    X = pb.vertices(Un)
+    rim_f = energy.rim_forces(Un)
+    F_rim = float(rim_f[:, 2].sum())
+    balance = abs(F_tip - F_rim) / abs(F_tip) if F_tip else abs(F_rim)
+    slope = pb.max_slope(Un)
+    if is_pierced:
+        warnings.append("the sheet has passed through the rim (vertices outside the rim below its plane)")
+    if cp.lobes != 1:
+        warnings.append(f"contact pattern has {cp.lobes} lifted lobes, not the single-lobe d-cone")
+    if slope > SLOPE_WARN:
+        warnings.append(f"max |grad w| = {slope:.3g} > {SLOPE_WARN}: FvK (small-slope) is outside "
+                        "its range; expect it to depart from the lattice")
+    converged = bool(r.converged and balance <= balance_rtol and not is_pierced
+                     and lam_end >= 1.0 - 1e-12)
+    msg = r.message
+    if r.converged and balance > balance_rtol:
+        msg += f"; force balance {balance:.2e} > {balance_rtol:g}"
+    if lam_end < 1.0 - 1e-12:
+        msg += f"; continuation stopped at load fraction {lam_end:.4g}"
+    for w in warnings:
+        log.warning(w)
+    ref = np.column_stack([pb.mesh.p, np.zeros(len(pb.mesh.p))])
+    eps_reached = -float(X[pb.mesh.tip, 2]) / sc.R
+    return FemResult(
+        scene=sc, converged=converged, message=msg, positions=X, reference=ref,
+        triangles=pb.mesh.t.copy(), tip_force=float(F_tip), rim_force=rim_f,
+        energy=energy.terms_full(Un), lobes=cp.lobes, buckle_azimuth=cp.buckle_azimuth,
+        lifted_width=cp.lifted_width, pierced=is_pierced, iterations=total_it,
+        time_s=time.perf_counter() - t0, element=element, mesh_size=pb.mesh_size,
+        n_dofs=int(energy.n_free), criterion=crit.describe() + f", force balance <= {balance_rtol:g}",
+        max_force=r.max_force, energy_gap=r.gap, min_eig=r.min_eig, hessian_pd=r.hessian_pd,
+        balance=balance, max_slope=slope, eps=eps_reached, material=pb.material.to_dict(),
+        mesh=pb.mesh.quality(), steps=steps, fields=energy.fields(Un), warnings=warnings, dofs=Un)

@@ -1,0 +1,71 @@
+"""FvK energy terms: exact gradient and Hessian (centred differences), Morley dof
+convention, and the closed-form membrane energy of a homogeneous strain."""
+
+import numpy as np
+import pytest
+
+from dcone_fem.forms import PlateEnergy, RimLaw
+from dcone_fem.material import Material, plate_material
+from dcone_fem.mesh import disk_mesh
+from dcone_fem.space import PlateSpace
+
+
+@pytest.fixture(scope="module")
+def space(tmp_path_factory):
+    return PlateSpace(disk_mesh(1.0, 0.35, cache_dir=tmp_path_factory.mktemp("c")))
+
+
+def test_morley_interpolation_reproduces_quadratics(space):
+    f = lambda x, y: 1 + 2 * x - y + 0.3 * x * x - 0.7 * x * y + 0.2 * y * y   # noqa: E731
+    gf = lambda x, y: (2 + 0.6 * x - 0.7 * y, -1 - 0.7 * x + 0.4 * y)          # noqa: E731
+    U = np.zeros(space.n)
+    U[space.off_w:] = space.interpolate_w(f, gf)
+    Q = space.quantities(U)
+    X = space.Xq
+    assert np.abs(Q[..., 6] - f(X[..., 0], X[..., 1])).max() < 1e-12
+    assert np.abs(Q[..., 8] - gf(X[..., 0], X[..., 1])[1]).max() < 1e-12
+    assert np.allclose(Q[..., 9:12], [0.6, -0.7, 0.4])
+
+
+def test_gradient_and_hessian_match_finite_differences(space):
+    mat = Material(kappa=0.01, kappa_G=-0.012, Yh=1.2, nu=1 / 3)
+    rim = RimLaw(R=0.6, Cp=1e-3, xi=0.2, area_per_node=np.sqrt(3) / 2)
+    en = PlateEnergy(space, mat, rim=rim, fixed={int(space.vw[space.tip]): -0.1}, tip_force=0.0,
+                     pressure=0.3)
+    rng = np.random.default_rng(1)
+    U = 0.05 * rng.normal(size=space.n)
+    U[space.vw] += 0.05          # put part of the sheet on the rim's side of its plane
+    q = en.reduce(U)
+    E0, g = en.fun_grad(q)
+    v = rng.normal(size=q.size)
+    h = 1e-6
+    (Ep, gp), (Em, gm) = en.fun_grad(q + h * v), en.fun_grad(q - h * v)
+    assert abs((Ep - Em) / (2 * h) - g @ v) <= 1e-6 * abs(g @ v)
+    H = en.hessian(q)
+    assert abs(H - H.T).max() < 1e-12 * abs(H).max()
+    assert np.abs((gp - gm) / (2 * h) - H @ v).max() <= 1e-6 * np.abs(H @ v).max()
+    assert en.terms_full(en.full(q))["rim"] > 0
+
+
+def test_homogeneous_stretch_energy(space):
+    # u = (e x, e y): biaxial strain e, energy density Yh e²/(1−ν)
+    mat = plate_material(2.0, 0.1, 0.3)
+    en = PlateEnergy(space, mat)
+    e = 1e-3
+    U = np.zeros(space.n)
+    U[:space.nu_] = space.interpolate_u(lambda x, y: e * x)
+    U[space.nu_:2 * space.nu_] = space.interpolate_u(lambda x, y: e * y)
+    terms = en.terms_full(U)
+    area = space.area_t.sum()
+    assert terms["stretch"] == pytest.approx(mat.Yh * e * e / (1 - mat.nu) * area, rel=1e-12)
+    assert terms["bend"] == 0.0
+
+
+def test_pure_bending_energy_and_gauss_term(space):
+    # w = (x² + y²)/2: Δw = 2, det = 1 → density 2κ + κ_G
+    mat = Material(kappa=0.3, kappa_G=-0.1, Yh=1.0, nu=0.3)
+    en = PlateEnergy(space, mat)
+    U = np.zeros(space.n)
+    U[space.off_w:] = space.interpolate_w(lambda x, y: 0.5 * (x * x + y * y), lambda x, y: (x, y))
+    area = space.area_t.sum()
+    assert en.terms_full(U)["bend"] == pytest.approx((2 * 0.3 - 0.1) * area, rel=1e-12)
