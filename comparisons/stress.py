@@ -111,31 +111,38 @@ def polar_stress(surface: Surface, stress: np.ndarray | None = None) -> PolarStr
         dz = np.stack([z[:, 1] - z[:, 0], z[:, 2] - z[:, 0]], axis=1)
         gw = np.linalg.solve(D, dz[..., None])[..., 0]
         tz = np.einsum("ti,tij,tj->t", rh, sig, gw)
-        area = 0.5 * np.abs(np.cross(D[:, 0], D[:, 1]))
+        area = 0.5 * np.abs(D[:, 0, 0] * D[:, 1, 1] - D[:, 0, 1] * D[:, 1, 0])
     return PolarStress(r, th, srr, stt, srt, tz, area)
 
 
-def radial_profile(ps: PolarStress, edges: np.ndarray, theta_mask=None) -> dict:
-    """Area-weighted azimuthal means of σ_rr and σ_θθ in radial bins ``edges``, and
-    their root mean squares (``*_rms``).
+def radial_profile(ps: PolarStress, edges: np.ndarray, theta_mask=None, window: float = 2.0) -> dict:
+    """Area-weighted azimuthal means of σ_rr and σ_θθ at the bin centres of ``edges``,
+    and their root mean squares (``*_rms``).
 
-    The mean of σ_θθ over a circle vanishes to leading order (in-plane balance
-    ∂_r(r⟨σ_rr⟩) = ⟨σ_θθ⟩ with ⟨σ_rr⟩ ∝ 1/r), while the type-I stress changes sign with θ,
-    so its power law is fitted on the r.m.s.
+    Each centre r₀ weighs triangles with the hat (1 − |r − r₀|/Δ)₊, Δ = ``window`` bin
+    widths: sharp annuli on a lattice alias its moiré into the profile.  The mean of σ_θθ
+    over a circle vanishes to leading order (in-plane balance ∂_r(r⟨σ_rr⟩) = ⟨σ_θθ⟩
+    with ⟨σ_rr⟩ ∝ 1/r), while the type-I stress changes sign with θ, so its power law is
+    fitted on the r.m.s.
     """
     edges = np.asarray(edges, float)
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    dlt = window * float(np.mean(np.diff(edges)))
     m = np.ones_like(ps.r, bool) if theta_mask is None else np.asarray(theta_mask, bool)
-    b = np.digitize(ps.r, edges) - 1
-    nb = len(edges) - 1
-    ok = m & (b >= 0) & (b < nb)
-    W = np.bincount(b[ok], ps.area[ok], nb)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        srr = np.bincount(b[ok], (ps.srr * ps.area)[ok], nb) / W
-        stt = np.bincount(b[ok], (ps.stt * ps.area)[ok], nb) / W
-        srr2 = np.bincount(b[ok], (ps.srr ** 2 * ps.area)[ok], nb) / W
-        stt2 = np.bincount(b[ok], (ps.stt ** 2 * ps.area)[ok], nb) / W
-    return {"r": 0.5 * (edges[1:] + edges[:-1]), "srr": srr, "stt": stt,
-            "srr_rms": np.sqrt(srr2), "stt_rms": np.sqrt(stt2), "weight": W}
+    r, A = ps.r[m], ps.area[m]
+    out = {k: np.full(len(centres), np.nan) for k in ("srr", "stt", "srr_rms", "stt_rms", "weight")}
+    for i, r0 in enumerate(centres):
+        w = A * np.clip(1.0 - np.abs(r - r0) / dlt, 0.0, None)
+        W = w.sum()
+        out["weight"][i] = W
+        if W <= 0:
+            continue
+        out["srr"][i] = np.sum(w * ps.srr[m]) / W
+        out["stt"][i] = np.sum(w * ps.stt[m]) / W
+        out["srr_rms"][i] = math.sqrt(np.sum(w * ps.srr[m] ** 2) / W)
+        out["stt_rms"][i] = math.sqrt(np.sum(w * ps.stt[m] ** 2) / W)
+    out["r"] = centres
+    return out
 
 
 def power_law_fit(r, y) -> dict:
