@@ -1,0 +1,83 @@
+"""One small lattice d-cone end to end: solve, measure, the CLI's JSON, plots and files."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from comparisons import opening_angle as job
+from comparisons.surface import Surface
+from lattice.scene import PRESETS
+
+
+@pytest.fixture(scope="module")
+def solved():
+    res, surf = job.solve_model(PRESETS["small"], "lattice")
+    return res, surf
+
+
+def test_surface_from_lattice_result(solved):
+    res, surf = solved
+    assert surf.model == "lattice"
+    assert surf.positions.shape == res.positions.shape and surf.triangles.shape == res.triangles.shape
+    assert surf.positions[surf.tip, 2] == pytest.approx(-PRESETS["small"].d)
+    assert surf.rim_force[:, 2].sum() == pytest.approx(surf.tip_force, rel=1e-5)
+
+
+def test_small_scene_measurements(solved):
+    res, surf = solved
+    m = job.measure(surf)
+    assert m["converged"] and m["lifted_arcs"] == 1
+    # the three opening-angle measures are finite, and rim force and gap agree within
+    # their resolution plus a few degrees on this thick, small sheet (R/h ≈ 84)
+    for key in ("opening_angle_deg", "opening_angle_deg_gap", "opening_angle_deg_curvature"):
+        assert 60 < m[key] < 180, (key, m[key])
+    assert abs(m["opening_angle_deg"] - m["opening_angle_deg_gap"]) < 15
+    # the lifted region is symmetric about the centre found from the solution
+    t = m["takeoff_rad"]
+    assert abs(t[0] + t[1]) < math.radians(8)
+    # membrane force balance: the tip force crosses every circle (bending shear left out)
+    assert all(0.85 < v < 1.1 for v in m["force_balance_ratio"])
+    assert m["sigma_rr_exponent"] < 0 and m["delta_ratio"] > 0
+    json.dumps(m)
+
+
+def test_cli_json_table_and_files(solved, monkeypatch, tmp_path, capsys):
+    res, surf = solved
+    monkeypatch.setattr(job, "solve_model", lambda scene, model="lattice", **kw: (res, surf))
+    argv = ["--Rp", "20", "--R", "13", "--J", "0.003", "--models", "lattice", "--json",
+            "--vtk", str(tmp_path / "vtk")]
+    assert job.main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) == {"scene", "theory", "models"}
+    lat = out["models"]["lattice"]
+    for key in ("opening_angle_deg", "opening_angle_deg_curvature", "takeoff_rad", "delta_ratio",
+                "tip_force", "converged", "time_s"):
+        assert key in lat
+    assert out["theory"]["opening_angle_deg"] == pytest.approx(138.985, abs=1e-3)
+    assert out["theory"]["delta_ratio"] == pytest.approx(0.693093, abs=1e-6)
+    assert (tmp_path / "vtk" / "dcone_lattice.vtu").exists()
+    import meshio
+    mesh = meshio.read(tmp_path / "vtk" / "dcone_lattice.vtu")
+    assert "curvature" in mesh.cell_data and "stress_rr" in mesh.cell_data
+    assert job.main(["--Rp", "20", "--R", "13", "--J", "0.003", "--models", "lattice"]) == 0
+    table = capsys.readouterr().out
+    assert "opening angle, rim-force peaks" in table and "138.99" in table and "130" in table
+
+
+def test_cli_rejects_bad_input(capsys):
+    assert job.main(["--R", "100"]) == 2
+    assert "rim radius" in capsys.readouterr().err
+    assert job.main(["--models", "abaqus"]) == 2
+
+
+def test_plots(solved, tmp_path):
+    from comparisons.plots import make_all
+    res, surf = solved
+    paths = make_all(surf, tmp_path, "lattice", result=res, with_eps_series=False)
+    names = {p.rsplit("/", 1)[-1] for p in paths}
+    assert {"profile_lattice.png", "rim_force_lattice.png", "stress_lattice.png",
+            "dcone_3d_lattice.png"} <= names
+    for p in paths:
+        assert (tmp_path / p.rsplit("/", 1)[-1]).stat().st_size > 1000
