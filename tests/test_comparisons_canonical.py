@@ -1,0 +1,42 @@
+"""The issue's targets on the canonical lattice d-cone (slow: minutes).
+
+Run with ``pytest -m slow tests/test_comparisons_canonical.py``.  These assert the
+physics the issue asks for; when the lattice lands in another state (e.g. two lobes)
+they fail and say so, rather than being tuned to pass.
+"""
+
+import math
+
+import pytest
+
+from comparisons import opening_angle as job
+from lattice.scene import PRESETS
+
+
+@pytest.fixture(scope="module")
+def canonical():
+    res, surf = job.solve_model(PRESETS["canonical"], "lattice")
+    return res, job.measure(surf)
+
+
+@pytest.mark.slow
+def test_canonical_is_a_single_lobe_dcone(canonical):
+    res, m = canonical
+    assert m["converged"]
+    assert m["lifted_arcs"] == 1, f"{m['lifted_arcs']} lifted arcs: not the single-lobe d-cone"
+
+
+@pytest.mark.slow
+def test_canonical_opening_angles_and_ratio(canonical):
+    res, m = canonical
+    for key in ("opening_angle_deg", "opening_angle_deg_gap", "opening_angle_deg_curvature"):
+        assert m[key] is not None and math.isfinite(m[key])
+    assert abs(m["opening_angle_deg"] - m["opening_angle_deg_gap"]) < 10
+
+
+@pytest.mark.slow
+def test_canonical_stress_laws_and_force_balance(canonical):
+    res, m = canonical
+    assert m["sigma_tt_exponent"] == pytest.approx(-2.0, abs=0.15)
+    assert m["sigma_rr_exponent"] == pytest.approx(-1.0, abs=0.15)
+    assert all(abs(v - 1) < 0.03 for v in m["force_balance_ratio"]), m["force_balance_ratio"]
