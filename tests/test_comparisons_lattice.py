@@ -3,11 +3,9 @@
 import json
 import math
 
-import numpy as np
 import pytest
 
 from comparisons import opening_angle as job
-from comparisons.surface import Surface
 from lattice.scene import PRESETS
 
 
