@@ -155,7 +155,7 @@ def contact_mask(prof: RimForceProfile, rel: float = 0.2, smooth_bins: float = 1
     return y > rel * _typical(y)
 
 
-def contact_lookup(prof: RimForceProfile, margin: float = 0.3, rel: float = 0.2):
+def contact_lookup(prof: RimForceProfile, margin: float = 0.4, rel: float = 0.2):
     """A function θ ↦ bool: True where the rim-force profile is in contact at least
     ``margin`` rad away from any lifted bin (the far contact arc, free of the peaks)."""
     c = contact_mask(prof, rel)
@@ -318,11 +318,11 @@ def takeoff_from_curvature(prof: Profile, lo: float = 0.1, hi: float = 0.4,
     return Takeoff(out["minus"], out["plus"], sig["minus"], sig["plus"], "curvature")
 
 
-def delta_ratio(prof: RimForceProfile, takeoff: Takeoff, margin: float = 0.3) -> dict:
+def delta_ratio(prof: RimForceProfile, takeoff: Takeoff, margin: float = 0.4) -> dict:
     """Force in one take-off peak over the whole uniform part (SPEC §5).
 
-    The uniform level f_u is the mean of f(θ) over the far contact arc (in contact and
-    at least ``margin`` rad from any lifted bin, :func:`contact_lookup`); the uniform part
+    The uniform level f_u is the mean of f(θ) over the far contact arc (in contact, at
+    least ``margin`` rad from any lifted bin, :func:`contact_lookup`, and from the peaks); the uniform part
     is f_u times the contact arc between the peaks, 2π − opening (less any further
     lifted arcs); what the rim carries beyond it, Σ|f| − uniform, is shared equally by
     the 2L peaks of the L lifted arcs (L = 1 for a d-cone).  Per side, all the force
@@ -338,6 +338,8 @@ def delta_ratio(prof: RimForceProfile, takeoff: Takeoff, margin: float = 0.3) ->
         return nanres
     c = contact_mask(prof)
     far = contact_lookup(prof, margin)(th)
+    # and away from the measured peaks of the main lobe
+    far &= (th < takeoff.minus - margin) | (th > takeoff.plus + margin)
     if not far.any():
         return nanres
     dth = prof.dtheta
