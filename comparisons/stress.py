@@ -56,12 +56,20 @@ def virial_stress(positions: np.ndarray, triangles: np.ndarray, k: float, a: flo
 
 
 def triangle_stress(surface: Surface) -> np.ndarray:
-    """The surface's per-triangle stress: ``fields["stress"]`` if given, else (lattice)
-    the virial stress with the scene's k and a."""
+    """The surface's per-triangle stress: ``fields["stress"]`` if given, else the
+    components ``stress_xx``, ``stress_yy``, ``stress_xy`` (reference frame, as
+    ``dcone_fem`` writes them), else (lattice) the virial stress with the scene's k, a."""
     if "stress" in surface.fields:
         s = np.asarray(surface.fields["stress"], float)
         if s.shape[1:] not in ((2, 2), (3, 3)):
             raise ValueError(f"fields['stress'] must be (T, 2, 2) or (T, 3, 3), got {s.shape}")
+        return s
+    if all(k in surface.fields for k in ("stress_xx", "stress_yy", "stress_xy")):
+        # the FEM's componentwise form of the same contract
+        f = surface.fields
+        s = np.empty((len(surface.triangles), 2, 2))
+        s[:, 0, 0], s[:, 1, 1] = f["stress_xx"], f["stress_yy"]
+        s[:, 0, 1] = s[:, 1, 0] = f["stress_xy"]
         return s
     if surface.model != "lattice":
         raise ValueError(f"model {surface.model!r} gives no fields['stress'] and is not a lattice")

@@ -22,7 +22,8 @@ attribute         shape       meaning
 Per-triangle stress contract.  ``fields["stress"]``, when present, is the in-plane
 membrane (Cauchy, force per unit length) stress, either (T, 2, 2) in the reference
 x–y frame (the FEM: σ from the membrane strain e = sym∇u + ½∇w⊗∇w) or (T, 3, 3) in
-the deformed 3-D frame, tangent to the triangle.  Without it, for ``model="lattice"``
+the deformed 3-D frame, tangent to the triangle; equivalently the three (T,) fields
+``stress_xx``, ``stress_yy``, ``stress_xy`` in the reference frame.  Without them, for ``model="lattice"``
 :func:`comparisons.stress.triangle_stress` computes the virial stress from the spring
 tensions (needs the scene's ``k`` and ``a``).
 """
