@@ -121,6 +121,14 @@ def measure(surface: Surface, curvature=None) -> dict:
     fit_tt = power_law_fit(rp["r"][m], rp["stt_rms"][m])
     fb = force_balance(surface, [f * R for f in BALANCE_RADII], ps=ps)
     Cabs = np.abs(curv.C[np.isfinite(curv.C)])
+    # a model's own curvature (FEM: −Δw) against the common fit, SPEC §4
+    own = {}
+    for key in ("curvature_fem", "curvature_lattice"):
+        if key in surface.fields:
+            c_own = np.asarray(surface.fields[key], float)   # same sign convention (SPEC §4)
+            ok = np.isfinite(c_own) & np.isfinite(curv.C)
+            if ok.any():
+                own[key] = _f(np.median(np.abs(c_own[ok] - curv.C[ok])) / np.median(np.abs(curv.C[ok])))
     return {
         "converged": bool(surface.converged),
         "time_s": _f(surface.time_s),
@@ -152,6 +160,7 @@ def measure(surface: Surface, curvature=None) -> dict:
         "force_balance_r": [float(v) for v in fb["r"]],
         "force_balance_ratio": [_f(v) for v in fb["ratio"]],
         "max_curvature_a": _f(Cabs.max() * a) if Cabs.size else None,
+        "own_curvature_rel_diff": own,
     }
 
 
@@ -226,6 +235,8 @@ def format_table(report: dict) -> str:
                                                               f"{min(v for v in m['force_balance_ratio'] if v is not None):.3f}…"
                                                               f"{max(v for v in m['force_balance_ratio'] if v is not None):.3f}"), "1", ""),
             ("tip force F", lambda m: _pm(m.get("tip_force"), None, "{:.5g}"), "", ""),
+            ("model's own C vs the fit (median rel. diff.)", lambda m: ", ".join(
+                f"{v:.3g}" for v in (m.get("own_curvature_rel_diff") or {}).values() if v is not None) or "n/a", "", ""),
             ("max |C|·a", lambda m: _pm(m.get("max_curvature_a"), None, "{:.3f}"), "", ""),
             ("converged", lambda m: str(m.get("converged")), "", ""),
             ("time [s]", lambda m: _pm(m.get("time_s"), None, "{:.1f}"), "", "")]
