@@ -24,6 +24,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -293,6 +294,9 @@ def _certified_loop(step_run, obj, q0, crit, max_time, t0):
             if it <= 1 or not cert.pd:
                 return q, E, cert, False, msg + "; cannot improve further", total_it, hist, ncert
         if time.perf_counter() - t0 > max_time or "limit" in msg or "stalled" in msg:
+            # report how far from certified the state is, even though it failed
+            cert = certify(obj, q, E, g, crit)
+            ncert += 1
             return q, E, cert, False, msg, total_it, hist, ncert
 
 
@@ -372,8 +376,10 @@ def cg(obj: Objective, q0, crit: Criterion, max_iter=10 ** 7, max_time=math.inf,
                 d, gd = -g, -float(g @ g)
             dmax = float(np.max(np.abs(d)))
             # old_old_fval sets the first trial step from the last decrease (N&W 3.60)
-            alpha, *_rest = so.line_search(f, fp, q, d, gfk=g, old_fval=E, old_old_fval=E_old,
-                                           c2=0.1, amax=obj.max_step / dmax, maxiter=30)
+            with warnings.catch_warnings():  # a failed search is handled below
+                warnings.simplefilter("ignore", RuntimeWarning)
+                alpha, *_rest = so.line_search(f, fp, q, d, gfk=g, old_fval=E, old_old_fval=E_old,
+                                               c2=0.1, amax=obj.max_step / dmax, maxiter=30)
             if alpha is None:
                 if np.array_equal(d, -g):
                     return q, state["it"] - it0, h, "stalled: line search failed along -g"

@@ -176,6 +176,19 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
     """
     t0 = time.perf_counter()
     sheet = sheet if sheet is not None else hexagon_sheet(scene.Rp, scene.a)
+    if scene.control == "force" and start is None:
+        # follow the load in displacement control until the tip force brackets F, then
+        # hold F: the d-cone's F(ε) rises monotonically, so this lands on its branch
+        eps, prev = 0.0, None
+        while True:
+            eps = min(eps + d_eps, 0.45)
+            prev = solve(scene.replace(eps=eps), method, step_crit, start=prev, d_eps=d_eps,
+                         d_eps_max=d_eps_max, seed=seed, step_crit=step_crit,
+                         max_time=max_time - (time.perf_counter() - t0), sheet=sheet,
+                         balance_rtol=math.inf)
+            if not prev.converged or prev.tip_force >= scene.F or eps >= 0.45:
+                break
+        start = prev
     target = scene.eps if scene.control == "displacement" else scene.F
     if start is not None:
         X = start.positions.copy()
@@ -221,8 +234,12 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
             X0 = _cone_predictor(X, scene, (lam_new - lam) * (scene.d or 0.0), 0.0)
         template = X0
 
-        def feasible(q, energy=energy, template=template):
-            return not np.any(pierced(energy.full(q, template), scene.R))
+        blocked = [0]
+
+        def feasible(q, energy=energy, template=template, blocked=blocked):
+            ok = not np.any(pierced(energy.full(q, template), scene.R))
+            blocked[0] += not ok
+            return ok
 
         obj = Objective(lambda q, e=energy, t=template: e.fun_grad(q, t),
                         lambda q, e=energy, t=template: e.hessian(q, t),
@@ -236,6 +253,10 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
         totals["fac"] += r.n_factor
         Xn = energy.full(r.q, template)
         a = analyse(energy, Xn)
+        # a minimiser that failed while its line searches were being stopped at the rim
+        # is pushing the sheet through it: the rim cannot hold this load
+        if not r.converged and blocked[0] > 0:
+            a["pierced"] = True
         rec = {"eps": lam_new * scene.eps if scene.eps is not None else None,
                "load_fraction": lam_new, "converged": r.converged, "message": r.message,
                "iterations": r.iterations, "energy": a["energy"]["total"],
@@ -249,9 +270,13 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
                  rec["lobes"], rec["energy"], rec["tip_force"], r.iterations, r.message)
         ok = r.converged and not a["pierced"]
         out_of_time = time.perf_counter() - t0 > max_time
+        if a["pierced"]:
+            # a finite barrier that gave way: more load will not help, less is a new scene
+            warnings.append(f"the rim gave way at load fraction {lam_new:.4g} "
+                            f"(eps = {rec['eps']}); the rim potential cannot hold this load")
+            last = (r, energy, Xn, a, lam_new)
+            break
         if not ok and not out_of_time and not final:
-            if a["pierced"]:
-                warnings.append(f"sheet pierced the rim at load fraction {lam_new:.4g}; step halved")
             dlam *= 0.5
             if dlam * (target or 1.0) < 1e-4:
                 last = (r, energy, Xn, a, lam_new)

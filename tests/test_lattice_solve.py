@@ -1,0 +1,138 @@
+"""The lattice solver on small scenes: certified single-lobe d-cones, force balance,
+the lattice's symmetry, the three minimisers, load control, and its failures."""
+
+import json
+import math
+
+import meshio
+import numpy as np
+import pytest
+
+from lattice.__main__ import main as lattice_main
+from lattice.minimize import Criterion
+from lattice.rim import contact_pattern
+from lattice.scene import PRESETS, Scene
+from lattice.solve import developable_state, solve
+from lattice.sheet import hexagon_sheet
+
+SMALL = PRESETS["small"]            # Rp = 20, R = 13, J = 0.003, eps = 0.15
+TINY = Scene(Rp=12, R=8, J=0.004, eps=0.12)
+
+
+@pytest.fixture(scope="module")
+def small():
+    return solve(SMALL)
+
+
+def test_small_scene_is_a_certified_single_lobe_dcone(small):
+    r = small
+    assert r.converged, r.message
+    assert r.max_force <= 1e-10
+    assert r.energy_gap <= 1e-10 * r.energy["total"]
+    assert r.min_eig > 0 and r.hessian_pd
+    # vertical force balance: the tip force is carried by the rim alone
+    assert r.balance < 1e-6
+    assert r.tip_force > 0 and r.rim_force_total == pytest.approx(r.tip_force, rel=1e-6)
+    assert r.lobes == 1 and not r.pierced
+    # the buckle forms where it was seeded (+x), within one azimuthal bin
+    assert abs(r.buckle_azimuth) < 2 * math.pi / 27
+    # partial contact: part of the rim carries the sheet, part is lifted
+    cp = contact_pattern(r.positions, SMALL.R)
+    assert 0.2 < cp.contact.mean() < 0.95
+    # the tip sits where it is held
+    assert r.positions[hexagon_sheet(SMALL.Rp).centre, 2] == pytest.approx(-SMALL.d, abs=1e-12)
+    assert r.eps == pytest.approx(SMALL.eps, rel=1e-12)
+
+
+def test_lattice_symmetry_rotates_the_solution(small):
+    """A lobe seeded at the next hexagon vertex (60°) is the same d-cone rotated: same
+    energy and force to round-off level of the certificate."""
+    r60 = solve(SMALL.replace(buckle_azimuth=math.pi / 3))
+    assert r60.converged and r60.lobes == 1
+    assert abs(r60.buckle_azimuth - math.pi / 3) < 2 * math.pi / 27
+    assert r60.energy["total"] == pytest.approx(small.energy["total"], rel=1e-8)
+    assert r60.tip_force == pytest.approx(small.tip_force, rel=1e-6)
+
+
+def test_methods_agree_on_the_same_state():
+    """Newton, L-BFGS and CG from the same start under the same criterion: those that
+    converge agree on the energy to 1e-8; one that does not says so."""
+    sc = Scene(Rp=8, R=5, J=0.005, eps=0.12)
+    crit = Criterion(tol=1e-9, gap_rtol=1e-9)
+    results = {m: solve(sc, method=m, crit=crit, d_eps=0.12, max_time=60)
+               for m in ("newton", "lbfgs", "cg")}
+    newton = results["newton"]
+    assert newton.converged and newton.lobes == 1
+    assert results["lbfgs"].converged
+    for m, r in results.items():
+        assert r.lobes == newton.lobes
+        if r.converged:
+            assert r.energy["total"] == pytest.approx(newton.energy["total"], rel=1e-8), m
+        else:
+            assert r.message and r.max_force > crit.tol or r.energy_gap > crit.gap_rtol * r.energy["total"]
+        # a non-converged result still reports how far it is from certified
+        assert math.isfinite(r.energy_gap)
+
+
+def test_force_control_reproduces_displacement_control():
+    rd = solve(TINY)
+    rf = solve(TINY.replace(F=rd.tip_force))
+    assert rd.converged and rf.converged and rf.lobes == 1
+    assert rf.eps == pytest.approx(TINY.eps, rel=1e-6)
+    assert rf.energy["total"] - rf.energy["load"] == pytest.approx(rd.energy["total"], rel=1e-8)
+
+
+def test_a_rim_too_weak_is_reported_as_pierced():
+    r = solve(SMALL.replace(Cp=1e-9))
+    assert r.pierced and not r.converged
+    assert any("rim" in w for w in r.warnings)
+
+
+def test_developable_start_keeps_lengths():
+    sh = hexagon_sheet(20)
+    sc = SMALL
+    X = developable_state(sh, sc, 0.15)
+    d = np.linalg.norm(X[sh.bonds[:, 1]] - X[sh.bonds[:, 0]], axis=1)
+    rho = np.hypot(*sh.ref[sh.bonds].mean(axis=1)[:, :2].T)
+    far = rho > 5
+    # away from the apex the map is an isometry up to the lattice's discreteness
+    assert np.max(np.abs(d[far] - 1.0)) < 0.02
+    cp = contact_pattern(X, sc.R)
+    assert cp.lobes == 1 and abs(cp.buckle_azimuth) < 0.25
+
+
+def test_contact_pattern_counts_lobes():
+    th = np.linspace(-math.pi, math.pi, 4000, endpoint=False)
+    for n in (1, 2, 3):
+        rho = np.full_like(th, 20.0)
+        lift = 5 * np.clip(np.cos(n * th), 0.3, None) - 1.5
+        x = np.stack([rho * np.cos(th), rho * np.sin(th), 0.8 + lift], axis=1)
+        cp = contact_pattern(x, 20.0)
+        assert cp.lobes == n
+    cone = np.stack([20 * np.cos(th), 20 * np.sin(th), np.full_like(th, 0.8)], axis=1)
+    assert contact_pattern(cone, 20.0).lobes == 0
+
+
+def test_cli_writes_files_and_json(tmp_path, capsys):
+    code = lattice_main(["--Rp", "12", "--R", "8", "--J", "0.004", "--eps", "0.12", "--json", "-q",
+                         "--out", str(tmp_path)])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0 and out["converged"]
+    for key in ("converged", "method", "iterations", "time_s", "energy", "tip_force", "rim_force",
+                "max_force", "n_nodes", "lobes", "buckle_azimuth", "pierced", "max_curvature_a"):
+        assert key in out
+    assert set(out["energy"]) >= {"stretch", "bend", "rim", "total"}
+    assert out["rim_force"] == pytest.approx(out["tip_force"], rel=1e-6)
+    m = meshio.read(tmp_path / "lattice.vtu")
+    assert m.points.shape == (out["n_nodes"], 3)
+    assert {"displacement", "rim_force"} <= set(m.point_data)
+    assert {"stretch_density", "bend_density"} <= set(m.cell_data)
+    z = np.load(tmp_path / "lattice.npz")
+    assert np.allclose(z["positions"], m.points)
+    meta = json.loads((tmp_path / "lattice.json").read_text())
+    assert Scene.from_dict(meta["scene"]) == TINY
+
+
+def test_cli_rejects_bad_scene(capsys):
+    assert lattice_main(["--R", "70", "--json"]) == 2
+    assert "rim radius" in capsys.readouterr().err
