@@ -118,7 +118,13 @@ def measure(surface: Surface, curvature=None) -> dict:
     rp = radial_profile(ps, edges)
     m = (rp["r"] >= STRESS_FIT_RANGE[0] * R) & (rp["r"] <= STRESS_FIT_RANGE[1] * R)
     fit_rr = power_law_fit(rp["r"][m], rp["srr"][m])
-    fit_tt = power_law_fit(rp["r"][m], rp["stt_rms"][m])
+    # type I σ_θθ ∝ κ/r² balances the normal force where the rim does not push: fit it
+    # on the central half of the lifted arc (its mean over all θ vanishes, see stress.py)
+    half_lift = 0.5 * min(abs(t_gap.minus), abs(t_gap.plus)) if math.isfinite(t_gap.opening) else 0.5
+    free = np.abs(wrap(ps.theta - th0)) < half_lift
+    rpf = radial_profile(ps, edges, free)
+    fit_tt = power_law_fit(rpf["r"][m], rpf["stt"][m])
+    fit_tt_rms = power_law_fit(rp["r"][m], rp["stt_rms"][m])
     fb = force_balance(surface, [f * R for f in BALANCE_RADII], ps=ps)
     Cabs = np.abs(curv.C[np.isfinite(curv.C)])
     # a model's own curvature (FEM: −Δw) against the common fit, SPEC §4
@@ -157,6 +163,10 @@ def measure(surface: Surface, curvature=None) -> dict:
         "sigma_rr_exponent_err": _f(fit_rr["stderr"]),
         "sigma_tt_exponent": _f(fit_tt["exponent"]),
         "sigma_tt_exponent_err": _f(fit_tt["stderr"]),
+        "sigma_tt_sign": fit_tt["sign"],
+        "sigma_tt_sector_rad": half_lift,
+        "sigma_tt_exponent_rms_all": _f(fit_tt_rms["exponent"]),
+        "sigma_tt_exponent_rms_all_err": _f(fit_tt_rms["stderr"]),
         "force_balance_r": [float(v) for v in fb["r"]],
         "force_balance_ratio": [_f(v) for v in fb["ratio"]],
         "max_curvature_a": _f(Cabs.max() * a) if Cabs.size else None,
@@ -230,7 +240,9 @@ def format_table(report: dict) -> str:
             ("C·r/ε on the contact arc", lambda m: _pm(m.get("contact_Cr_eps"), None, "{:.3f}"), "-1", ""),
             ("effective slope (d + h_c)/R", lambda m: _pm(m.get("eps_eff"), None, "{:.4f}"), "", ""),
             ("σ_rr exponent", lambda m: _pm(m.get("sigma_rr_exponent"), m.get("sigma_rr_exponent_err"), "{:.3f}"), "-1", ""),
-            ("σ_θθ exponent (r.m.s.)", lambda m: _pm(m.get("sigma_tt_exponent"), m.get("sigma_tt_exponent_err"), "{:.3f}"), "-2", ""),
+            ("σ_θθ exponent (lifted centre)", lambda m: _pm(m.get("sigma_tt_exponent"), m.get("sigma_tt_exponent_err"), "{:.3f}"), "-2", ""),
+            ("σ_θθ exponent (r.m.s. over all θ)", lambda m: _pm(m.get("sigma_tt_exponent_rms_all"), m.get("sigma_tt_exponent_rms_all_err"), "{:.3f}"), "", ""),
+            ("stress fit range r [a]", lambda m: "{:.1f}…{:.1f}".format(*m["stress_fit_range"]), "", ""),
             ("force balance ∮σ_rr r sinβ dθ / F", lambda m: ("n/a" if not m.get("force_balance_ratio") else
                                                               f"{min(v for v in m['force_balance_ratio'] if v is not None):.3f}…"
                                                               f"{max(v for v in m['force_balance_ratio'] if v is not None):.3f}"), "1", ""),

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .angles import contact_lookup, rim_force_profile, takeoff_from_rim_force
+from .angles import contact_lookup, rim_force_profile, takeoff_from_gap, takeoff_from_rim_force
 from .curvature import triangle_curvature
 from .profiles import azimuthal_profile, collapsed_profile, lifted_centre, ring_gap, wrap
 from .stress import polar_stress, power_law_fit, radial_profile
@@ -172,17 +172,25 @@ def plot_rim_force(surface: Surface, out, name: str = "lattice") -> str:
 
 
 def plot_stress(surface: Surface, out, name: str = "lattice", fit_range=(0.3, 0.8)) -> str:
-    """σ_rr (azimuthal mean) and σ_θθ (r.m.s.) versus r, log–log, with power-law fits."""
+    """σ_rr (azimuthal mean), σ_θθ (mean over the central lifted arc, where the rim does
+    not push, and r.m.s. over all θ) versus r, log–log, with power-law fits."""
     plt = _plt()
     R, a = surface.scene.R, surface.scene.a
     ps = polar_stress(surface)
-    rp = radial_profile(ps, np.arange(0.05 * R, 1.3 * R, a))
+    th0 = lifted_centre(surface)
+    tg = takeoff_from_gap(surface, th0)
+    half = 0.5 * min(abs(tg.minus), abs(tg.plus)) if math.isfinite(tg.opening) else 0.5
+    edges = np.arange(0.05 * R, 1.3 * R, a)
+    rp = radial_profile(ps, edges)
+    rpf = radial_profile(ps, edges, np.abs(wrap(ps.theta - th0)) < half)
     m = (rp["r"] >= fit_range[0] * R) & (rp["r"] <= fit_range[1] * R)
     fig, ax = plt.subplots(figsize=(6, 4.5))
-    for key, lab, col in (("srr", "σ_rr (mean over θ)", "C0"), ("stt_rms", "σ_θθ (r.m.s. over θ)", "C3")):
-        y = np.abs(rp[key])
-        ax.loglog(rp["r"], y, "o", ms=3, color=col, label=lab)
-        f = power_law_fit(rp["r"][m], rp[key][m])
+    for prof, key, lab, col in ((rp, "srr", "σ_rr (mean over θ)", "C0"),
+                                (rpf, "stt", f"|σ_θθ| (mean over |θ| < {math.degrees(half):.0f}°, lifted)", "C3"),
+                                (rp, "stt_rms", "σ_θθ (r.m.s. over all θ)", "C2")):
+        y = np.abs(prof[key])
+        ax.loglog(prof["r"], y, "o", ms=3, color=col, label=lab)
+        f = power_law_fit(prof["r"][m], prof[key][m])
         if math.isfinite(f["exponent"]):
             rr = rp["r"][m]
             ax.loglog(rr, f["prefactor"] * rr ** f["exponent"], "-", color=col,
