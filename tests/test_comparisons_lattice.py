@@ -79,3 +79,16 @@ def test_plots(solved, tmp_path):
             "dcone_3d_lattice.png"} <= names
     for p in paths:
         assert (tmp_path / p.rsplit("/", 1)[-1]).stat().st_size > 1000
+
+
+@pytest.mark.slow
+def test_fem_small_scene_through_the_same_measurements():
+    """The FEM result converts to the same surface and every measurement runs on it."""
+    fem = pytest.importorskip("dcone_fem.solve")
+    res = fem.solve(PRESETS["small"], mesh_size=1.0)
+    surf = job.Surface.from_result(res, model="fem")
+    m = job.measure(surf)
+    assert m["converged"]
+    assert m["rim_force_total_z"] == pytest.approx(m["tip_force"], rel=1e-4)
+    assert m["opening_angle_deg"] is not None and m["sigma_rr_exponent"] is not None
+    assert "curvature_fem" in m["own_curvature_rel_diff"]
