@@ -184,8 +184,9 @@ def takeoff_from_rim_force(prof: RimForceProfile, smooth_bins: float = 1.0,
     """Take-off points as the rim-force peaks that bound the lifted arc at θ = 0.
 
     From θ = 0 walk outwards on each side to the first bin in contact (smoothed force
-    above ``rel`` of the typical contact level, :func:`contact_mask`); the peak is the maximum of the smoothed profile within
-    ``window`` rad beyond it, refined by a parabola through three bins.
+    above ``rel`` of the typical contact level, :func:`contact_mask`); the peak is the
+    maximum of the smoothed profile within ``window`` rad beyond it, refined by a
+    parabola through three bins.
     """
     y = _smooth(prof.per_angle, smooth_bins)
     th = prof.theta
@@ -206,8 +207,11 @@ def takeoff_from_rim_force(prof: RimForceProfile, smooth_bins: float = 1.0,
         cand = [(i + step * j) % nb for j in range(k + 1)]
         best = cand[int(np.argmax(y[cand]))]
         t = _parabolic_peak(th, y, best)
-        # unwrap to the side it belongs to
-        t = t - 2 * math.pi if (step > 0 and t < 0 and n > nb // 2) else t
+        # a lifted arc wider than π puts a peak past ±π: unwrap it to its own side
+        if step > 0 and t < 0:
+            t += 2 * math.pi
+        elif step < 0 and t > 0:
+            t -= 2 * math.pi
         out[side] = t
     return Takeoff(out["minus"], out["plus"], half, half, "rim force")
 
