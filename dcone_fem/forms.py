@@ -192,7 +192,9 @@ class PlateEnergy:
         Wb, gb, Hb = bending_density(Q, self.material, order)
         out["stretch"], out["bend"] = (Wm, gm, Hm), (Wb, gb, Hb)
         if self.rim is not None:
-            out["rim"] = rim_density(Q, sp_.Xq, self.rim, order)
+            m = sp_.rim_std[:, None]
+            Wr, gr, Hr_ = rim_density(Q, sp_.Xq, self.rim, min(order, 1))
+            out["rim"] = (Wr * m, None if gr is None else gr * m[..., None], None)
         if self.pressure:
             g = np.zeros(Q.shape) if order else None
             if order:
@@ -208,6 +210,8 @@ class PlateEnergy:
         dx = self.space.dx
         e = {k: float(np.sum(v[0] * dx)) for k, v in dens.items()}
         e.setdefault("rim", 0.0)
+        if self.rim is not None and len(self.space.rim_elems):
+            e["rim"] += self._rim_band(U, 0)
         load = self.tip_force_load * U[self.tip_w] + e.pop("pressure", 0.0)
         e["load"] = load
         e["total"] = e["stretch"] + e["bend"] + e["rim"] + load
@@ -228,14 +232,26 @@ class PlateEnergy:
         loc = np.concatenate([np.einsum("eqki,eqk->ei", sp_.Bu, G[..., QU1]),
                               np.einsum("eqki,eqk->ei", sp_.Bu, G[..., QU2]),
                               np.einsum("eqki,eqk->ei", sp_.Bw, G[..., QW])], axis=1)
+        if self.rim is not None and len(sp_.rim_elems):
+            Er, gr = self._rim_band(U, 1)
+            E += Er
+            loc[sp_.rim_elems] += gr
         g = np.bincount(sp_.edofs.ravel(), loc.ravel(), minlength=sp_.n)
         E += self.tip_force_load * U[self.tip_w]
         g[self.tip_w] += self.tip_force_load
         self.n_fev += 1
         return E, g
 
-    def element_hessians(self, U: np.ndarray) -> np.ndarray:
+    def element_hessians(self, U: np.ndarray, convex: bool = False) -> np.ndarray:
         """Element matrices (E, 18, 18) of the Hessian.
+
+        ``convex=True`` gives the modified Hessian used for Newton steps far from a
+        minimum: at every quadrature point the two non-convex pieces are replaced by
+        their positive semidefinite parts — the membrane's geometric stiffness N (a
+        compressive N is what makes the sheet buckle; cf. tension-field theory) and the
+        3×3 Hessian of the rim law (concave near the top of the ring).  The elastic
+        stiffness is untouched, so with the rigid modes pinned the result is positive
+        definite.
 
         Each density's Hessian touches only a few of the twelve quantities (membrane:
         the six first derivatives; bending: the three second derivatives, constant; rim:
@@ -245,7 +261,25 @@ class PlateEnergy:
         ne, nq = sp_.dx.shape
         H = np.zeros((ne, nq, NQ, NQ))
         gi = np.array([U1X, U1Y, U2X, U2Y, WX, WY])
-        _, _, Hm, _ = membrane_density(Q[..., :], self.material, 2)
+        _, _, Hm, N = membrane_density(Q[..., :], self.material, 2)
+        if convex:
+            # remove the geometric term N and put back its PSD part (2×2 eigen-clip)
+            a, b, c = N[..., 0], N[..., 2], N[..., 1]
+            m, r = 0.5 * (a + c), np.hypot(0.5 * (a - c), b)
+            l1, l2 = m + r, m - r
+            # projector onto the first eigenvector: (N − l2 I)/(l1 − l2)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                P11 = np.where(r > 0, (a - l2) / (2 * r), 1.0)
+                P12 = np.where(r > 0, b / (2 * r), 0.0)
+                P22 = np.where(r > 0, (c - l2) / (2 * r), 0.0)
+            l1p, l2p = np.maximum(l1, 0), np.maximum(l2, 0)
+            N11 = l1p * P11 + l2p * (1 - P11)
+            N12 = (l1p - l2p) * P12
+            N22 = l1p * P22 + l2p * (1 - P22)
+            Hm[..., WX, WX] += N11 - a
+            Hm[..., WY, WY] += N22 - c
+            Hm[..., WX, WY] += N12 - b
+            Hm[..., WY, WX] += N12 - b
         H[..., gi[:, None], gi[None, :]] = Hm[..., gi[:, None], gi[None, :]]
         _, _, Hb = bending_density(Q[:1, :1], self.material, 2)
         hi = np.array([WXX, WXY, WYY])
@@ -255,8 +289,11 @@ class PlateEnergy:
             act = np.flatnonzero(x[:, 2] > 0)       # the rim law is zero below its plane
             Hr = np.zeros((len(x), 3, 3))
             Hr[act] = rim_hessian(x[act], self.rim.R, self.rim.Cp, self.rim.xi) / self.rim.area_per_node
+            if convex and len(act):
+                lam, V = np.linalg.eigh(Hr[act])
+                Hr[act] = np.einsum("mij,mj,mkj->mik", V, np.maximum(lam, 0.0), V)
             vi = np.array([U1, U2, W])
-            H[..., vi[:, None], vi[None, :]] += Hr.reshape(ne, nq, 3, 3)
+            H[..., vi[:, None], vi[None, :]] += Hr.reshape(ne, nq, 3, 3) * sp_.rim_std[:, None, None, None]
         H *= sp_.dx[..., None, None]
         B = (sp_.Bu, sp_.Bu, sp_.Bw)
         sl = (QU1, QU2, QW)
@@ -269,6 +306,39 @@ class PlateEnergy:
                 K[:, 6 * a:6 * a + 6, 6 * b:6 * b + 6] = Kab
                 if b != a:
                     K[:, 6 * b:6 * b + 6, 6 * a:6 * a + 6] = Kab.transpose(0, 2, 1)
+        if self.rim is not None and len(sp_.rim_elems):
+            K[sp_.rim_elems] += self._rim_band(U, 2, convex)
+        return K
+
+    def _rim_band(self, U, order, convex=False):
+        """Rim term on the rim-band elements with their high-degree rule: the energy
+        (order 0), (energy, local gradients (Er, 18)) (order 1) or local Hessians
+        (Er, 18, 18) (order 2)."""
+        sp_, rim = self.space, self.rim
+        x = sp_.rim_positions(U)
+        shp = x.shape[:2]
+        flat = x.reshape(-1, 3)
+        s = 1.0 / rim.area_per_node
+        dx = sp_.rim_dx
+        if order == 0:
+            return s * float(np.sum(rim_energy(flat, rim.R, rim.Cp, rim.xi).reshape(shp) * dx))
+        B = (sp_.Ru, sp_.Ru, sp_.Rw)
+        if order == 1:
+            Uq, dU = rim_gradient(flat, rim.R, rim.Cp, rim.xi)
+            G = s * dU.reshape(shp + (3,)) * dx[..., None]
+            loc = np.concatenate([np.einsum("eqi,eq->ei", B[a], G[..., a]) for a in range(3)], 1)
+            return s * float(np.sum(Uq.reshape(shp) * dx)), loc
+        act = np.flatnonzero(flat[:, 2] > 0)
+        Hr = np.zeros((len(flat), 3, 3))
+        Hr[act] = rim_hessian(flat[act], rim.R, rim.Cp, rim.xi)
+        if convex and len(act):
+            lam, V = np.linalg.eigh(Hr[act])
+            Hr[act] = np.einsum("mij,mj,mkj->mik", V, np.maximum(lam, 0.0), V)
+        Hr = s * Hr.reshape(shp + (3, 3)) * dx[..., None, None]
+        K = np.zeros((shp[0], 18, 18))
+        for a in range(3):
+            for b in range(3):
+                K[:, 6 * a:6 * a + 6, 6 * b:6 * b + 6] = np.einsum("eqi,eq,eqj->eij", B[a], Hr[..., a, b], B[b])
         return K
 
     # -- objective on free dofs -------------------------------------------------------
@@ -276,9 +346,9 @@ class PlateEnergy:
         E, g = self.fun_grad_full(self.full(q))
         return E, g[self.free]
 
-    def hessian(self, q: np.ndarray):
+    def hessian(self, q: np.ndarray, convex: bool = False):
         U = self.full(q)
-        H = self.pattern.assemble(self.element_hessians(U))
+        H = self.pattern.assemble(self.element_hessians(U, convex))
         self.n_hev += 1
         return H
 
@@ -298,8 +368,17 @@ class PlateEnergy:
         Q = sp_.quantities(U)
         x = _deformed(Q, sp_.Xq).reshape(-1, 3)
         _, dU = rim_gradient(x, self.rim.R, self.rim.Cp, self.rim.xi)
-        f = -dU.reshape(Q.shape[:-1] + (3,)) / self.rim.area_per_node
-        return sp_.lump_to_vertices(f)
+        f = -dU.reshape(Q.shape[:-1] + (3,)) / self.rim.area_per_node * sp_.rim_std[:, None, None]
+        out = sp_.lump_to_vertices(f)
+        if len(sp_.rim_elems):
+            xb = sp_.rim_positions(U)
+            _, dUb = rim_gradient(xb.reshape(-1, 3), self.rim.R, self.rim.Cp, self.rim.xi)
+            fb = -dUb.reshape(xb.shape) / self.rim.area_per_node
+            loc = np.einsum("eqc,eqa,eq->eac", fb, sp_.rim_P1, sp_.rim_dx)
+            t = sp_.mesh.t[sp_.rim_elems]
+            for a in range(3):
+                np.add.at(out, t[:, a], loc[:, a])
+        return out
 
     def fields(self, U: np.ndarray) -> dict:
         """Per-triangle fields with the lattice's names where they exist.
@@ -314,7 +393,12 @@ class PlateEnergy:
         Wb, _, _ = bending_density(Q, self.material, 0)
         out = {"stretch_density": sp_.per_triangle(Wm), "bend_density": sp_.per_triangle(Wb)}
         if self.rim is not None:
-            out["rim_density"] = sp_.per_triangle(rim_density(Q, sp_.Xq, self.rim, 0)[0])
+            rd = sp_.per_triangle(rim_density(Q, sp_.Xq, self.rim, 0)[0]) * sp_.rim_std
+            if len(sp_.rim_elems):
+                xb = sp_.rim_positions(U)
+                ub = rim_energy(xb.reshape(-1, 3), self.rim.R, self.rim.Cp, self.rim.xi).reshape(xb.shape[:2])
+                rd[sp_.rim_elems] = (ub * sp_.rim_dx).sum(1) / sp_.area_t[sp_.rim_elems] / self.rim.area_per_node
+            out["rim_density"] = rd
         for i, k in enumerate(("stress_xx", "stress_yy", "stress_xy")):
             out[k] = sp_.per_triangle(N[..., i])
         out["curvature_fem"] = -sp_.per_triangle(Q[..., WXX] + Q[..., WYY])

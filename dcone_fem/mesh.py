@@ -158,7 +158,8 @@ def load_mesh(path, expected_area: float | None = None, area_rtol: float = 1e-10
     if not path.exists():
         raise MeshError(f"mesh file {path} does not exist")
     try:
-        m = meshio.read(path)
+        with _quiet_stdout():   # meshio's gmsh reader prints a blank line
+            m = meshio.read(path)
     except Exception as e:  # meshio raises a zoo of types on malformed input
         raise MeshError(f"cannot read mesh file {path}: {e}") from None
     names = {k: (int(v[0]), int(v[1])) for k, v in m.field_data.items()}
@@ -219,6 +220,24 @@ def load_mesh(path, expected_area: float | None = None, area_rtol: float = 1e-10
     return SheetMesh(p=p, t=t, tip=tip, groups=tuple(sorted(names)), path=str(path))
 
 
+class _quiet_stdout:
+    """Silence stdout while gmsh or meshio run: both print to it (gmsh to the C stdout
+    even with General.Terminal = 0), which would corrupt a CLI's JSON output."""
+
+    def __enter__(self):
+        import sys
+        sys.stdout.flush()
+        self.saved = os.dup(1)
+        self.null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(self.null, 1)
+
+    def __exit__(self, *exc):
+        os.dup2(self.saved, 1)
+        os.close(self.saved)
+        os.close(self.null)
+        return False
+
+
 def _cached(name: str, build, cache_dir) -> Path:
     cache = Path(cache_dir if cache_dir is not None else CACHE_DIR)
     cache.mkdir(parents=True, exist_ok=True)
@@ -227,7 +246,8 @@ def _cached(name: str, build, cache_dir) -> Path:
         fd, tmp = tempfile.mkstemp(dir=cache, prefix=".tmp.", suffix=".msh")
         os.close(fd)
         try:
-            build(tmp)
+            with _quiet_stdout():
+                build(tmp)
             os.replace(tmp, path)
         finally:
             if os.path.exists(tmp):

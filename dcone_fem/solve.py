@@ -24,7 +24,7 @@ import time
 
 import numpy as np
 
-from lattice.minimize import Criterion, Objective, minimize
+from lattice.minimize import Criterion, Objective
 from lattice.rim import contact_pattern, pierced
 from lattice.scene import Scene
 from lattice.solve import seed_state
@@ -32,6 +32,7 @@ from lattice.solve import seed_state
 from .forms import PlateEnergy, RimLaw
 from .material import Material, material_for_scene
 from .mesh import hexagon_mesh, spec_for_scene
+from .newton import newton
 from .result import FemResult
 from .space import PlateSpace
 
@@ -54,7 +55,8 @@ class DconeProblem:
         self.scene = scene
         self.mesh_size = mesh_size
         self.mesh = mesh if mesh is not None else hexagon_mesh(spec_for_scene(scene, mesh_size))
-        self.space = PlateSpace(self.mesh, element)
+        # rim-band quadrature wherever the deformed sheet can come within ~3ξ of the ring
+        self.space = PlateSpace(self.mesh, element, rim_band=(scene.R, 3.0 * scene.xi + 2.0 * scene.a))
         self.material = material if material is not None else material_for_scene(scene)
         self.rim = RimLaw.from_scene(scene)
         sp_ = self.space
@@ -108,6 +110,52 @@ class DconeProblem:
             return (seed_state(X, sc, amplitude)[:, 2]).reshape(np.shape(x))
         return self.add_w(U, f)
 
+    def developable_cone(self, eps: float, lift: float, half_width: float = 1.2) -> np.ndarray:
+        """A length-preserving one-lobe cone at deflection ``eps``, lifted by ``lift``.
+
+        w = −εR + r ψ(θ) + lift, ψ = ε + A cos²(πΔθ/2φ) on the lifted arc |Δθ| < φ
+        (Δθ from the buckle azimuth) and ε elsewhere, with A fixed by small-slope
+        inextensibility ∫(ψ'² − ψ²) dθ = 0; u is the in-plane field that makes the FvK
+        strain vanish: u_r = −½ r ψ², u_θ = r χ(θ), χ' = ½(ψ² − ψ'²).  The literature
+        (SPEC §2) saw a non-developable start end in a three-lobe state and a
+        developable one-lobe start reach the single-lobe d-cone."""
+        sc, sp_ = self.scene, self.space
+        phi = half_width
+        ig, igg, igp = phi, 0.75 * phi, math.pi ** 2 / (4 * phi)      # ∫g, ∫g², ∫g'²
+        c = igp - igg
+        A = (2 * eps * ig + math.sqrt(4 * eps ** 2 * ig ** 2 + 8 * math.pi * eps ** 2 * c)) / (2 * c)
+        th = np.linspace(-math.pi, math.pi, 4097)
+        inside = np.abs(th) < phi
+        g = np.where(inside, np.cos(math.pi * th / (2 * phi)) ** 2, 0.0)
+        gp = np.where(inside, -(math.pi / (2 * phi)) * np.sin(math.pi * th / phi), 0.0)
+        psi, psip = eps + A * g, A * gp
+        chi = np.concatenate([[0.0], np.cumsum(0.5 * ((psi ** 2 - psip ** 2)[1:] + (psi ** 2 - psip ** 2)[:-1])
+                                               * np.diff(th) * 0.5)])
+        chi -= np.interp(0.0, th, chi)
+
+        def local(x, y):
+            r = np.hypot(x, y)
+            t = np.arctan2(y, x)
+            dt = np.arctan2(np.sin(t - sc.buckle_azimuth), np.cos(t - sc.buckle_azimuth))
+            return r, t, dt
+
+        def w(x, y):
+            r, _, dt = local(x, y)
+            return -eps * sc.R + r * np.interp(dt, th, psi) + lift
+
+        def uxy(x, y):
+            r, t, dt = local(x, y)
+            ur = -0.5 * r * np.interp(dt, th, psi) ** 2
+            ut = r * np.interp(dt, th, chi)
+            return ur * np.cos(t) - ut * np.sin(t), ur * np.sin(t) + ut * np.cos(t)
+
+        U = np.zeros(sp_.n)
+        U[:sp_.nu_] = sp_.interpolate_u(lambda x, y: uxy(x, y)[0])
+        U[sp_.nu_:2 * sp_.nu_] = sp_.interpolate_u(lambda x, y: uxy(x, y)[1])
+        # the pin removes rotation: rotate the guess so that the pinned dof is zero
+        U = self.add_w(U, w)
+        return U
+
     def vertices(self, U):
         return self.space.vertex_positions(U)
 
@@ -120,7 +168,8 @@ def solve(scene: Scene, mesh_size: float = 0.5, element: str = "morley",
           crit: Criterion = FINAL_CRITERION, step_crit: Criterion = STEP_CRITERION,
           d_eps: float = 0.01, d_eps_max: float = 0.04, seed: float = 0.2,
           max_time: float = math.inf, balance_rtol: float = 1e-5, progress=None,
-          problem: DconeProblem | None = None, material: Material | None = None) -> FemResult:
+          problem: DconeProblem | None = None, material: Material | None = None,
+          start: str = "developable", eps_start: float = 0.05) -> FemResult:
     """Load the plate to the scene's ε (or F) and certify the result.
 
     Parameters
@@ -136,7 +185,14 @@ def solve(scene: Scene, mesh_size: float = 0.5, element: str = "morley",
     d_eps, d_eps_max : float
         First and largest continuation step in ε (force control: fractions 0.05, 0.2).
     seed : float
-        Amplitude of the one-lobe lift (lattice units at ρ = R); 0 disables it.
+        Amplitude of the one-lobe lift (lattice units at ρ = R) of the ``"flat"`` start;
+        0 disables it.
+    start : {"developable", "flat"}
+        ``"developable"`` (displacement control only): the first step is a
+        length-preserving one-lobe cone at ε = min(ε, ``eps_start``) lifted by ξ
+        (:meth:`DconeProblem.developable_cone`), then continuation.  ``"flat"``: the
+        lattice's protocol, the flat sheet lifted by ξ with the one-lobe seed until a
+        lobe forms (on the canonical scene it ended in a three-lobe state).
     max_time : float
         Wall-time cap (s) of the whole path.
     balance_rtol : float
@@ -155,6 +211,12 @@ def solve(scene: Scene, mesh_size: float = 0.5, element: str = "morley",
     else:
         dlam, dlam_max = 0.05, 0.2
     buckled = False
+    developable = start == "developable" and sc.control == "displacement" and bool(target)
+    if start not in ("developable", "flat"):
+        raise ValueError(f"unknown start {start!r}: 'developable' or 'flat'")
+    if developable:
+        dlam = min(1.0, eps_start / target)
+        buckled = True
     U_prev = lam_prev = None
     steps, warnings = [], []
     total_it = 0
@@ -165,6 +227,8 @@ def solve(scene: Scene, mesh_size: float = 0.5, element: str = "morley",
         energy = pb.energy(lam_new)
         if U_prev is not None and lam > lam_prev:
             U0 = U + (U - U_prev) * ((lam_new - lam) / (lam - lam_prev))
+        elif developable and lam == 0.0:
+            U0 = pb.developable_cone(lam_new * sc.eps, sc.xi)
         else:
             dz = (lam_new - lam) * (sc.d if sc.control == "displacement" else 0.005 * sc.R)
             U0 = pb.cone_push(U, dz, lift=sc.xi if lam == 0.0 else 0.0)
@@ -181,7 +245,8 @@ def solve(scene: Scene, mesh_size: float = 0.5, element: str = "morley",
         obj = Objective(energy.fun_grad, energy.hessian, feasible, max_step=0.5 * sc.a)
         c = crit if final else step_crit
         remaining = max_time - (time.perf_counter() - t0)
-        r = minimize(obj, energy.reduce(U0), "newton", c, max_time=remaining)
+        r = newton(obj, energy.reduce(U0), c, hessian_convex=lambda q, e=energy: e.hessian(q, True),
+                   max_time=remaining)
         total_it += r.iterations
         Un = energy.full(r.q)
         X = pb.vertices(Un)

@@ -44,9 +44,15 @@ class PlateSpace:
         Kirchhoff element for w; only ``"morley"``.
     intorder : int
         Quadrature degree (4: exact for the quartic membrane energy of the FvK strain).
+    rim_band : (R, halfwidth), optional
+        Elements with a vertex within ``halfwidth`` of the circle ρ = R get a second,
+        high-degree quadrature (``rim_intorder``) for the rim term: the rim law is a ring
+        of width ξ, comparable to the elements, and a low-order rule makes the discrete
+        energy corrugated (the sheet then slides over quadrature points, not over a ring).
     """
 
-    def __init__(self, mesh, element: str = "morley", intorder: int = 4):
+    def __init__(self, mesh, element: str = "morley", intorder: int = 4, rim_band=None,
+                 rim_intorder: int = 12):
         from skfem import Basis, ElementTriMorley, ElementTriP1, ElementTriP2
         if element not in ELEMENTS:
             raise ValueError(f"unknown element {element!r}; available: {ELEMENTS}")
@@ -78,6 +84,26 @@ class PlateSpace:
         self.fw = np.asarray(self.bw.facet_dofs[0]) + self.off_w       # w dof of each edge
         self.tip = mesh.tip
         self._normals = None
+        E = len(mesh.t)
+        self.rim_std = np.ones(E, dtype=bool)      # elements whose rim term uses the basic rule
+        self.rim_elems = np.zeros(0, dtype=np.int64)
+        if rim_band is not None:
+            R, hw = rim_band
+            rho = np.hypot(mesh.p[:, 0], mesh.p[:, 1])[mesh.t]
+            band = np.flatnonzero(np.any(np.abs(rho - R) < hw, axis=1)
+                                  | ((rho.min(1) < R) & (rho.max(1) > R)))
+            if len(band):
+                self.rim_elems = band
+                self.rim_std[band] = False
+                ru = Basis(m, ElementTriP2(), intorder=rim_intorder, elements=band)
+                rw = Basis(m, ElementTriMorley(), intorder=rim_intorder, elements=band)
+                self.Ru = np.stack([np.asarray(b[0]) for b in ru.basis], -1)   # (Er, Qr, 6)
+                self.Rw = np.stack([np.asarray(b[0]) for b in rw.basis], -1)
+                self.rim_dx = np.asarray(ru.dx)
+                self.rim_Xq = np.moveaxis(np.asarray(ru.global_coordinates()), 0, -1)
+                self.rim_P1 = np.stack([np.asarray(b[0]) for b in
+                                        Basis(m, ElementTriP1(), intorder=rim_intorder,
+                                              elements=band).basis], -1)
 
     # -- evaluation -------------------------------------------------------------------
     def quantities(self, U: np.ndarray) -> np.ndarray:
@@ -86,6 +112,13 @@ class PlateSpace:
         return np.concatenate([np.einsum("eqki,ei->eqk", self.Bu, loc[:, 0:6]),
                                np.einsum("eqki,ei->eqk", self.Bu, loc[:, 6:12]),
                                np.einsum("eqki,ei->eqk", self.Bw, loc[:, 12:18])], axis=-1)
+
+    def rim_positions(self, U: np.ndarray) -> np.ndarray:
+        """Deformed positions (X + u, w) at the rim-band quadrature points (Er, Qr, 3)."""
+        loc = U[self.edofs[self.rim_elems]]
+        return np.stack([self.rim_Xq[..., 0] + np.einsum("eqi,ei->eq", self.Ru, loc[:, 0:6]),
+                         self.rim_Xq[..., 1] + np.einsum("eqi,ei->eq", self.Ru, loc[:, 6:12]),
+                         np.einsum("eqi,ei->eq", self.Rw, loc[:, 12:18])], -1)
 
     def vertex_positions(self, U: np.ndarray) -> np.ndarray:
         """Deformed vertex positions (X + u, w), shape (N, 3)."""

@@ -12,7 +12,8 @@ from dcone_fem.space import PlateSpace
 
 @pytest.fixture(scope="module")
 def space(tmp_path_factory):
-    return PlateSpace(disk_mesh(1.0, 0.35, cache_dir=tmp_path_factory.mktemp("c")))
+    return PlateSpace(disk_mesh(1.0, 0.35, cache_dir=tmp_path_factory.mktemp("c")),
+                      rim_band=(0.6, 0.2))
 
 
 def test_morley_interpolation_reproduces_quadratics(space):
@@ -41,6 +42,7 @@ def test_gradient_and_hessian_match_finite_differences(space):
     h = 1e-6
     (Ep, gp), (Em, gm) = en.fun_grad(q + h * v), en.fun_grad(q - h * v)
     assert abs((Ep - Em) / (2 * h) - g @ v) <= 1e-6 * abs(g @ v)
+    assert len(space.rim_elems) > 0 and not space.rim_std.all()
     H = en.hessian(q)
     assert abs(H - H.T).max() < 1e-12 * abs(H).max()
     assert np.abs((gp - gm) / (2 * h) - H @ v).max() <= 1e-6 * np.abs(H @ v).max()
@@ -69,3 +71,20 @@ def test_pure_bending_energy_and_gauss_term(space):
     U[space.off_w:] = space.interpolate_w(lambda x, y: 0.5 * (x * x + y * y), lambda x, y: (x, y))
     area = space.area_t.sum()
     assert en.terms_full(U)["bend"] == pytest.approx((2 * 0.3 - 0.1) * area, rel=1e-12)
+
+
+def test_convexified_hessian_is_positive_semidefinite_part(space):
+    # at a compressed, buckled state the exact Hessian is indefinite, the modified one is not
+    import scipy.sparse.linalg as spla
+    mat = Material(kappa=1e-4, kappa_G=-1e-4, Yh=1.0, nu=1 / 3)
+    en = PlateEnergy(space, mat, fixed={i: 0.0 for i in range(2 * space.nu_)} |
+                     {int(space.vw[space.tip]): 0.0})
+    U = np.zeros(space.n)
+    U[:space.nu_] = space.interpolate_u(lambda x, y: -0.05 * x)      # uniform compression
+    U[space.nu_:2 * space.nu_] = space.interpolate_u(lambda x, y: -0.05 * y)
+    fixed = {i: U[i] for i in range(2 * space.nu_)} | {int(space.vw[space.tip]): 0.0}
+    en = PlateEnergy(space, mat, fixed=fixed)
+    q = en.reduce(U)
+    lo_exact = spla.eigsh(en.hessian(q), k=1, which="SA")[0][0]
+    lo_conv = spla.eigsh(en.hessian(q, convex=True), k=1, which="SA")[0][0]
+    assert lo_exact < 0 < lo_conv + 1e-12

@@ -1,0 +1,87 @@
+"""The FEM d-cone solver on a tiny scene: the result contract, force balance, files, CLI."""
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+from dcone_fem.__main__ import main
+from dcone_fem.result import FemResult, load_result
+from dcone_fem.solve import solve
+from lattice.scene import PRESETS, Scene
+
+# small enough that ε = 0.03 stays axisymmetric (no lobe): a quick, exact-contract check
+TINY = Scene(Rp=12.0, R=8.0, J=0.003, eps=0.03)
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    return solve(TINY, mesh_size=1.0, start="flat")
+
+
+def test_converged_with_force_balance(tiny):
+    assert tiny.converged, tiny.message
+    assert tiny.tip_force > 0
+    # vertical balance: the rim carries the tip force
+    assert tiny.rim_force[:, 2].sum() == pytest.approx(tiny.tip_force, rel=1e-5)
+    assert not tiny.pierced
+    assert tiny.positions[np.argmin(np.hypot(*tiny.reference[:, :2].T)), 2] == pytest.approx(-TINY.d)
+
+
+def test_result_contract(tiny):
+    assert dataclasses.is_dataclass(tiny) and isinstance(tiny, FemResult)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        tiny.converged = False
+    N, T = len(tiny.reference), len(tiny.triangles)
+    assert tiny.positions.shape == tiny.rim_force.shape == (N, 3)
+    assert tiny.triangles.shape == (T, 3) and tiny.triangles.max() < N
+    assert set(tiny.energy) >= {"stretch", "bend", "rim", "total"}
+    assert tiny.energy["total"] == pytest.approx(tiny.energy["stretch"] + tiny.energy["bend"]
+                                                 + tiny.energy["rim"] + tiny.energy["load"])
+    for k in ("stretch_density", "bend_density"):
+        assert tiny.fields[k].shape == (T,)
+    s = tiny.summary()
+    for k in ("converged", "iterations", "time_s", "energy", "tip_force", "n_dofs", "lobes"):
+        assert k in s
+    json.dumps(s)
+
+
+def test_energy_densities_integrate_to_energies(tiny):
+    from dcone_fem.mesh import _signed_areas
+    A = _signed_areas(tiny.reference[:, :2], tiny.triangles)
+    assert np.sum(tiny.fields["stretch_density"] * A) == pytest.approx(tiny.energy["stretch"], rel=1e-10)
+    assert np.sum(tiny.fields["bend_density"] * A) == pytest.approx(tiny.energy["bend"], rel=1e-10)
+
+
+def test_save_round_trip(tiny, tmp_path):
+    import meshio
+    paths = tiny.save(tmp_path)
+    back = load_result(tmp_path)
+    assert np.allclose(back["arrays"]["positions"], tiny.positions)
+    assert back["scene"] == TINY
+    m = meshio.read(paths["vtu"])
+    assert {"displacement", "rim_force"} <= set(m.point_data)
+    assert "stretch_density" in m.cell_data
+
+
+def test_cli_json(capsys, tmp_path):
+    rc = main(["--Rp", "12", "--R", "8", "--J", "0.003", "--eps", "0.03", "--mesh-size", "1.0",
+               "--start", "flat", "--json", "--out", str(tmp_path)])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["converged"]
+    assert (tmp_path / "fem.vtu").exists()
+
+
+def test_cli_bad_scene(capsys):
+    assert main(["--R", "100"]) == 1
+    assert "rim radius" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_canonical_single_lobe():
+    r = solve(PRESETS["canonical"], mesh_size=1.0)
+    assert r.converged, r.message
+    assert r.lobes == 1
+    assert abs(math.remainder(r.buckle_azimuth - 0.0, 2 * math.pi)) < 0.3
