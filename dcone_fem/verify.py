@@ -15,6 +15,10 @@
   K₁ = 5.33/(1−ν²), K₂ = 2.6/(1−ν²) (Roark's Formulas, Table 11.11 case 10a; derived
   from Way 1934).  Roark's fit is an approximation good to a few per cent, so the check
   is stated against a 5 % tolerance; the small-load end must match the linear plate.
+  The same case is also compared with the exact axisymmetric von Kármán solution (the
+  problem Way solved by power series), computed here by collocation of the radial ODEs
+  (:func:`axisymmetric_vonkarman`, scipy ``solve_bvp``, tolerance 1e-8): it differs from
+  Roark's fit by 1–5 % at w₀/t ≈ 1–2, and the FEM converges to it.
 
 The checks use the same :class:`~dcone_fem.forms.PlateEnergy` as the d-cone (rim off).
 """
@@ -93,6 +97,35 @@ def roark_deflection(load: float, nu: float) -> float:
     return float(np.real(r[np.argmin(np.abs(np.imag(r)))]))
 
 
+def axisymmetric_vonkarman(load: float, nu: float = 0.3) -> float:
+    """w₀/t of the clamped, in-plane-held FvK disc under the pressure parameter
+    q a⁴/(E t⁴), from the radial equations (a = t = E = 1, φ = w', u radial):
+
+    D(φ'' + φ'/r − φ/r²) = N_r φ + q r/2,
+    u'' = (1−ν)(u/r − u' − φ²/2)/r − φφ' − ν u'/r + ν u/r²,   (r N_r)' = N_θ,
+
+    φ = u = 0 at r = 0 (started at r = 1e-6) and at r = 1."""
+    from scipy.integrate import quad, solve_bvp
+    q, D, C = load, 1.0 / (12 * (1 - nu ** 2)), 1.0 / (1 - nu ** 2)
+    r0 = 1e-6
+
+    def f(r, y):
+        phi, dphi, u, du = y
+        Nr = C * (du + 0.5 * phi ** 2 + nu * u / r)
+        d2phi = (Nr * phi + q * r / 2) / D - dphi / r + phi / r ** 2
+        d2u = (1 - nu) * (u / r - du - 0.5 * phi ** 2) / r - phi * dphi - nu * du / r + nu * u / r ** 2
+        return np.vstack([dphi, d2phi, du, d2u])
+
+    r = np.linspace(r0, 1.0, 400)
+    phi = 0.3 * q * r * (1 - r * r) / (16 * D)
+    sol = solve_bvp(f, lambda ya, yb: np.array([ya[0], ya[2], yb[0], yb[2]]), r,
+                    np.vstack([phi, np.gradient(phi, r), 0 * r, 0 * r]), tol=1e-8, max_nodes=200000)
+    if sol.status != 0:
+        raise RuntimeError(f"axisymmetric von Karman BVP failed: {sol.message}")
+    # pressure q pushes +z here, so w₀ = −∫φ dr > 0 with w(1) = 0
+    return -quad(lambda x: sol.sol(x)[0], r0, 1.0, limit=200)[0]
+
+
 def large_deflection_plate(h: float, loads=(2.0, 10.0, 30.0), a: float = 10.0, t: float = 1.0,
                            E: float = 1.0, nu: float = 0.3) -> list:
     """Clamped, in-plane-held FvK disc under uniform pressure; w₀/t per load parameter
@@ -115,10 +148,15 @@ def large_deflection_plate(h: float, loads=(2.0, 10.0, 30.0), a: float = 10.0, t
         U = en.full(r.q)
         w0 = U[sp_.vw[sp_.tip]] / t
         ref = roark_deflection(L, nu)
+        exact = axisymmetric_vonkarman(L, nu)
         out.append({"name": f"clamped_pressure_vonKarman_w0_over_t[qa4/Et4={L:g}]",
                     "computed": float(w0), "reference": ref, "rel_error": float(abs(w0 - ref) / ref),
                     "mesh_size": h, "linear_w0_over_t": L * (1 - nu * nu) / ROARK_K1,
                     "reference_source": "Roark's fit K1=5.33/(1-nu^2), K2=2.6/(1-nu^2)"})
+        out.append({"name": f"clamped_pressure_vonKarman_w0_over_t_exact[qa4/Et4={L:g}]",
+                    "computed": float(w0), "reference": exact,
+                    "rel_error": float(abs(w0 - exact) / exact), "mesh_size": h,
+                    "reference_source": "axisymmetric FvK ODEs by collocation (solve_bvp)"})
     return out
 
 
@@ -127,7 +165,7 @@ def convergence_rate(hs, errors) -> float:
     return float(np.polyfit(np.log(hs), np.log(errors), 1)[0])
 
 
-def run_checks(hs=(0.1, 0.05, 0.025), large_h: float = 0.05) -> list:
+def run_checks(hs=(0.1, 0.05, 0.025), large_h: float = 0.025) -> list:
     """All checks of SPEC §6 (see module docstring) as a list of dicts."""
     out = []
     for support in ("clamped", "simply_supported"):
@@ -145,7 +183,7 @@ def main(argv=None) -> int:
     p.add_argument("--json", action="store_true", help="print the JSON list")
     p.add_argument("--mesh-sizes", type=float, nargs=3, default=(0.1, 0.05, 0.025),
                    help="three disc mesh sizes (radius 1) for the point-load checks")
-    p.add_argument("--large-mesh-size", type=float, default=0.05,
+    p.add_argument("--large-mesh-size", type=float, default=0.025,
                    help="mesh size / radius of the von Karman check")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)

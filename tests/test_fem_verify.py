@@ -19,9 +19,20 @@ def test_point_load_plate_converges_at_morley_rate(support):
     assert errs[-1] < 0.025
 
 
+def test_axisymmetric_reference_is_linear_at_small_load():
+    assert verify.axisymmetric_vonkarman(0.01) == pytest.approx(0.01 * 0.91 / 5.333, rel=1e-3)
+
+
+def test_large_deflection_converges_to_exact_axisymmetric_solution():
+    coarse = verify.large_deflection_plate(0.1, loads=(10.0,))[1]
+    fine = verify.large_deflection_plate(0.05, loads=(10.0,))[1]
+    assert fine["rel_error"] < coarse["rel_error"] < 0.04
+    assert fine["rel_error"] < 0.01
+
+
 def test_large_deflection_against_roark():
     rows = verify.large_deflection_plate(0.1, loads=(1.0, 10.0))
-    small, large = rows
+    small, large = rows[0], rows[2]
     # small load: the linear plate; large: Roark's fit, good to a few per cent
     assert small["computed"] == pytest.approx(small["linear_w0_over_t"], rel=0.03)
     assert small["rel_error"] < 0.03
