@@ -1,0 +1,20 @@
+"""dcone_fem: the d-cone as a Föppl–von Kármán plate by FEM (SPEC §3).
+
+Same scene (:class:`lattice.scene.Scene`) and rim law (:mod:`lattice.rim`) as the
+lattice; in-plane u by P2 Lagrange, deflection w by the Morley element (scikit-fem) on
+gmsh hexagon meshes (``meshes/hexagon.py``).  Files, one concept each:
+
+``mesh``      gmsh meshes: cache, loading, validation
+``space``     dof layout, quadrature tables, interpolation
+``material``  plate constants from the lattice calibration
+``forms``     FvK energy densities, exact gradient and Hessian assembly
+``newton``    Newton with a convexified Hessian and the lattice's certificate
+``solve``     continuation in ε, one-lobe start, the certified :class:`FemResult`
+``result``    :class:`FemResult` and its files
+``verify``    SPEC §6 plate checks (``python -m dcone_fem.verify --json``)
+"""
+
+from .result import FemResult, load_result
+from .solve import DconeProblem, solve
+
+__all__ = ["solve", "DconeProblem", "FemResult", "load_result"]
