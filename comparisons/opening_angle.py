@@ -110,7 +110,7 @@ def measure(surface: Surface, curvature=None) -> dict:
     th, h = ring_gap(surface)
     hc = float(np.nanmedian(h[in_contact(wrap(th - th0))]))
     eps = surface.eps
-    eps_eff = eps + hc / R
+    eps_eff = eps + hc / R     # as profiles.effective_eps, with the force-based contact arc
     contact = prof.Cr_eps[in_contact(prof.theta)]
     # stresses
     ps = polar_stress(surface)

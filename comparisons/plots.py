@@ -18,7 +18,7 @@ import numpy as np
 
 from .angles import contact_lookup, rim_force_profile, takeoff_from_gap, takeoff_from_rim_force
 from .curvature import triangle_curvature
-from .profiles import azimuthal_profile, collapsed_profile, lifted_centre, ring_gap, wrap
+from .profiles import azimuthal_profile, collapsed_profile, effective_eps, lifted_centre, ring_gap, wrap
 from .stress import polar_stress, power_law_fit, radial_profile
 from .surface import Surface
 from .theory import exact_dcone, extrapolate_eps0
@@ -113,28 +113,35 @@ def eps_series(scene, model: str = "lattice", result=None, eps=EPS_SERIES) -> di
 
 def plot_eps_series(surfaces: dict, out, name: str = "lattice") -> str:
     """Collapsed profiles C·r/ε at ε = 0.10, 0.15, 0.20 and their ε → 0 extrapolation
-    (basis 1, ε², ε⁴) against the exact solution."""
+    (basis 1, ε², ε⁴) against the exact solution; left normalised by the nominal ε = d/R,
+    right by the slope ε_eff = (d + h_c)/R of the cone resting on the rim potential (the
+    contact height h_c makes ε_eff/ε = 1 + h_c/(εR) grow as ε → 0, which biases the
+    nominal extrapolation)."""
     plt = _plt()
     dc = exact_dcone()
     eps = np.array(sorted(surfaces))
-    profs = []
-    fig, ax = plt.subplots(figsize=(7, 4.2))
-    for e in eps:
-        s = surfaces[e]
-        R = s.scene.R
-        p = collapsed_profile(s, 0.5 * R, 0.9 * R)
-        profs.append(p.Cr_eps)
-        ax.plot(np.degrees(p.theta), p.Cr_eps, ".-", ms=2, lw=0.7, label=f"ε = {e:.2f}")
-    if len(eps) >= 3:
-        a0 = extrapolate_eps0(eps, np.array(profs))
-        ax.plot(np.degrees(p.theta), a0, "r-", lw=1.5, label="extrapolated to ε → 0")
     tt = np.linspace(-math.pi, math.pi, 2001)
-    ax.plot(np.degrees(tt), dc.curvature_profile(tt), "k-", lw=1.5, label="exact d-cone")
-    ax.set_xlabel("θ (deg)")
-    ax.set_ylabel("C·r / ε  (r from 0.5R to 0.9R)")
-    ax.set_xlim(-180, 180)
-    ax.legend(fontsize=7)
-    ax.set_title(f"{name}: profiles at three ε and the ε → 0 limit")
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), sharey=True)
+    for ax, eff in zip(axes, (False, True)):
+        profs, ee = [], []
+        for e in eps:
+            s = surfaces[e]
+            R = s.scene.R
+            p = collapsed_profile(s, 0.5 * R, 0.9 * R)
+            norm = effective_eps(s) if eff else s.eps
+            profs.append(p.Cr / norm)
+            ee.append(norm)
+            ax.plot(np.degrees(p.theta), p.Cr / norm, ".-", ms=2, lw=0.7,
+                    label=f"ε = {e:.2f}" + (f" (ε_eff = {norm:.3f})" if eff else ""))
+        if len(eps) >= 3:
+            a0 = extrapolate_eps0(np.array(ee), np.array(profs))
+            ax.plot(np.degrees(p.theta), a0, "r-", lw=1.5, label="extrapolated to ε → 0")
+        ax.plot(np.degrees(tt), dc.curvature_profile(tt), "k-", lw=1.5, label="exact d-cone")
+        ax.set_xlabel("θ (deg)")
+        ax.set_xlim(-180, 180)
+        ax.legend(fontsize=7)
+        ax.set_title(f"{name}: C·r/" + ("ε_eff, extrapolated in ε_eff" if eff else "ε, extrapolated in ε"))
+    axes[0].set_ylabel("C·r / ε  (r from 0.5R to 0.9R)")
     fig.tight_layout()
     path = Path(out) / f"eps_extrapolation_{name}.png"
     fig.savefig(path, dpi=130)

@@ -23,7 +23,7 @@ from .surface import Surface
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Profile", "lifted_centre", "ring_gap", "azimuthal_profile", "wrap"]
+__all__ = ["Profile", "lifted_centre", "ring_gap", "azimuthal_profile", "wrap", "effective_eps"]
 
 
 def wrap(theta):
@@ -72,6 +72,16 @@ def lifted_centre(surface: Surface, nbins: int | None = None) -> float:
             i = (i + step) % n
     arc = np.array(sorted(set(arc)))
     return float(np.angle(np.sum(ex[arc] * np.exp(1j * th[arc]))))
+
+
+def effective_eps(surface: Surface, theta0: float | None = None) -> float:
+    """Slope (d + h_c)/R of the cone that actually rests on the rim: the sheet floats on
+    the rim potential at the contact height h_c (median ring height over |θ| > π/2 from
+    the lifted centre), not on z = 0."""
+    th0 = lifted_centre(surface) if theta0 is None else theta0
+    th, h = ring_gap(surface)
+    hc = float(np.nanmedian(h[np.abs(wrap(th - th0)) > math.pi / 2]))
+    return surface.eps + hc / surface.scene.R
 
 
 @dataclass(frozen=True)
