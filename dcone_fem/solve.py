@@ -42,7 +42,7 @@ __all__ = ["solve", "DconeProblem", "FINAL_CRITERION", "STEP_CRITERION", "SLOPE_
 
 #: final state: largest gradient component (energy per dof unit) and Newton energy gap
 FINAL_CRITERION = Criterion(tol=1e-8, gap_rtol=1e-10, require_minimum=True)
-STEP_CRITERION = Criterion(tol=1e-6, gap_rtol=1e-8, require_minimum=False)
+STEP_CRITERION = Criterion(tol=1e-6, gap_rtol=1e-7, require_minimum=False)
 #: FvK is a small-slope theory: warn when max|∇w| exceeds this
 SLOPE_WARN = 0.3
 
