@@ -81,7 +81,10 @@ def test_cli_bad_scene(capsys):
 
 @pytest.mark.slow
 def test_canonical_single_lobe():
+    # ~6 min on 2 cores.  The lobe is seeded at +x; on the hexagon it drifts by ~25°
+    # along the near-zero pattern-rotation mode before it is certified.
     r = solve(PRESETS["canonical"], mesh_size=1.0)
     assert r.converged, r.message
-    assert r.lobes == 1
-    assert abs(math.remainder(r.buckle_azimuth - 0.0, 2 * math.pi)) < 0.3
+    assert r.lobes == 1 and not r.pierced
+    assert abs(math.remainder(r.buckle_azimuth, 2 * math.pi)) < math.pi / 3
+    assert r.rim_force[:, 2].sum() == pytest.approx(r.tip_force, rel=1e-5)
