@@ -13,6 +13,7 @@ import argparse
 import json
 import logging
 import sys
+import time
 
 from .cli_args import add_scene_arguments, scene_from_args
 from .minimize import METHODS, Criterion
@@ -30,6 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="largest Newton energy gap allowed, relative to |E|")
     s.add_argument("--d-eps", type=float, default=0.05, help="continuation step in eps")
     s.add_argument("--seed", type=float, default=0.2, help="one-lobe seed amplitude (a)")
+    s.add_argument("--start", metavar="DIR", help="continue from the equilibrium saved in DIR")
     s.add_argument("--max-time", type=float, default=float("inf"), help="wall-time cap (s)")
     o = p.add_argument_group("output")
     o.add_argument("--json", action="store_true", help="print one JSON object")
@@ -55,9 +57,22 @@ def main(argv=None) -> int:
                   f"lobes={rec['lobes']} it={rec['iterations']} {rec['message']} "
                   f"[{rec['time_s']:.1f} s]", file=sys.stderr, flush=True)
 
+    last = [time.perf_counter()]
+
+    def on_iteration(rec):
+        # a heartbeat for long runs (CG takes hours on the canonical sheet)
+        if not args.quiet and time.perf_counter() - last[0] > 10.0:
+            last[0] = time.perf_counter()
+            print(f"    iteration {rec['it']}: E={rec['E']:.12g} max force {rec['max_force']:.2e}",
+                  file=sys.stderr, flush=True)
+
     crit = Criterion(tol=args.tol, gap_rtol=args.gap_rtol)
-    r = solve(scene, method=args.method, crit=crit, d_eps=args.d_eps, seed=args.seed,
-              max_time=args.max_time, progress=progress)
+    start = None
+    if args.start:
+        from .result import load_state
+        start = load_state(args.start)
+    r = solve(scene, method=args.method, crit=crit, d_eps=args.d_eps, seed=args.seed, start=start,
+              max_time=args.max_time, progress=progress, on_iteration=on_iteration)
     out = r.summary()
     if args.out:
         out["files"] = r.save(args.out)

@@ -13,7 +13,7 @@ import numpy as np
 
 from .scene import Scene
 
-__all__ = ["LatticeResult", "load_result"]
+__all__ = ["LatticeResult", "SavedState", "load_result", "load_state"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,6 +146,24 @@ def _atomic(path: Path, write, suffix=""):
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)
+
+
+@dataclass(frozen=True)
+class SavedState:
+    """An equilibrium read back from files: enough to continue a load path from it."""
+
+    scene: Scene
+    positions: np.ndarray
+    eps: float | None
+    tip_force: float
+    lobes: int
+
+
+def load_state(out_dir, stem: str = "lattice") -> SavedState:
+    """The state written by :meth:`LatticeResult.save`, to pass as ``solve(start=...)``."""
+    d = load_result(out_dir, stem)
+    m = d["meta"]
+    return SavedState(d["scene"], d["arrays"]["positions"], m.get("eps"), m["tip_force"], m["lobes"])
 
 
 def load_result(out_dir, stem: str = "lattice") -> dict:

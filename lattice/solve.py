@@ -150,7 +150,7 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
           start: LatticeResult | None = None, d_eps: float = 0.05, d_eps_max: float = 0.05,
           seed: float = 0.2, step_crit: Criterion = STEP_CRITERION, max_time: float = math.inf,
           step_max_time: float = math.inf, balance_rtol: float = 1e-6, progress=None,
-          sheet: Sheet | None = None) -> LatticeResult:
+          sheet: Sheet | None = None, on_iteration=None) -> LatticeResult:
     """Load the sheet quasi-statically to the scene's ε (or F) and certify the result.
 
     Parameters
@@ -173,6 +173,8 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
         Wall-time caps (s) for the whole path and for one step.
     progress : callable, optional
         Called with a dict after every continuation step.
+    on_iteration : callable, optional
+        Passed to the minimiser: called with a dict (iteration, energy, largest force).
     """
     t0 = time.perf_counter()
     sheet = sheet if sheet is not None else hexagon_sheet(scene.Rp, scene.a)
@@ -246,7 +248,8 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
                         feasible, max_step=0.5 * scene.a)
         c = crit if final else step_crit
         remaining = max_time - (time.perf_counter() - t0)
-        r = minimize(obj, energy.reduce(X0), method, c, max_time=min(step_max_time, remaining))
+        r = minimize(obj, energy.reduce(X0), method, c, max_time=min(step_max_time, remaining),
+                     callback=on_iteration)
         totals["it"] += r.iterations
         totals["fev"] += r.n_fev
         totals["hev"] += r.n_hev

@@ -1,0 +1,112 @@
+"""``python -m lattice.bench``: the minimisers on the canonical scene, same criterion.
+
+Each method runs in its own process (so its peak memory is its own) the full default
+protocol: the flat sheet loaded to ε = 0.15 by continuation, every step minimised by
+that method, the last one to the shared certified criterion.  Methods that cannot
+certify within the wall-time cap are reported with how far they got (largest force,
+Newton energy gap).  Times are ratios to the conjugate-gradient reference measured in
+the same run.  Not a test: timings depend on the machine and its load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+
+from .minimize import METHODS
+
+
+def run_one(method: str, cap: float, tol: float, extra=()) -> dict:
+    cmd = [sys.executable, "-m", "lattice", "--json", "-q", "--method", method,
+           "--tol", str(tol), "--max-time", str(cap), *extra]
+    t0 = time.perf_counter()
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    out = p.stdout.read()
+    _, status, usage = os.wait4(p.pid, 0)
+    wall = time.perf_counter() - t0
+    try:
+        res = json.loads(out)
+    except json.JSONDecodeError:
+        res = {"converged": False, "message": f"process failed (status {status})"}
+    res["wall_s"] = wall
+    res["peak_rss_mb"] = usage.ru_maxrss / 1024.0
+    return res
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    from .linsolve import backend
+    return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, sparse Cholesky: {backend()}"
+
+
+def table(rows: dict, ref: str = "cg") -> str:
+    t_ref = rows.get(ref, {}).get("time_s")
+    head = (f"{'method':8} {'converged':9} {'time_s':>8} {'x CG':>7} {'f+g evals':>9} {'energy':>18} "
+            f"{'tip_force':>12} {'max_force':>9} {'gap/E':>8} {'lobes':>5} {'peak_MB':>7}")
+    lines = [head, "-" * len(head)]
+    for m, r in rows.items():
+        e = r.get("energy", {}).get("total", float("nan"))
+        gap = r.get("energy_gap")
+        gap_rel = gap / abs(e) if gap is not None and e else float("nan")
+        ratio = (r["time_s"] / t_ref) if t_ref and "time_s" in r else float("nan")
+        lines.append(f"{m:8} {str(r.get('converged')):9} {r.get('time_s', float('nan')):8.1f} "
+                     f"{ratio:7.3f} {r.get('n_fev', 0):9d} {e:18.12g} {r.get('tip_force', float('nan')):12.8g} "
+                     f"{r.get('max_force', float('nan')):9.1e} {gap_rel:8.1e} {r.get('lobes', -9):5d} "
+                     f"{r.get('peak_rss_mb', float('nan')):7.0f}")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m lattice.bench", description=__doc__.split("\n")[0])
+    p.add_argument("--methods", default=",".join(METHODS))
+    p.add_argument("--cap", type=float, default=600.0, help="wall-time cap per method (s)")
+    p.add_argument("--tol", type=float, default=1e-10, help="force tolerance of the criterion")
+    p.add_argument("--json", action="store_true")
+    args, extra = p.parse_known_args(argv)
+    methods = args.methods.split(",")
+    rows = {}
+    for m in methods:
+        print(f"full path: {m} (cap {args.cap:g} s) ...", file=sys.stderr, flush=True)
+        rows[m] = run_one(m, args.cap, args.tol, extra)
+    # the same state for every method: the last step from Newton's eps = 0.10 equilibrium
+    with tempfile.TemporaryDirectory() as tmp:
+        print("common start: newton to eps = 0.10 ...", file=sys.stderr, flush=True)
+        run_one("newton", args.cap, args.tol, [*extra, "--eps", "0.10", "--out", tmp])
+        last = {}
+        for m in methods:
+            print(f"last step: {m} (cap {args.cap:g} s) ...", file=sys.stderr, flush=True)
+            last[m] = run_one(m, args.cap, args.tol, [*extra, "--start", tmp])
+    if args.json:
+        print(json.dumps({"machine": machine(), "tol": args.tol, "cap_s": args.cap,
+                          "full_path": rows, "last_step": last}, indent=1))
+        return 0
+    print(f"{machine()}\ncriterion: largest force {args.tol:g} k a, energy gap 1e-10 |E|, "
+          f"min eigenvalue > 0, force balance 1e-6; cap {args.cap:g} s per method")
+    for title, rs in (("full path: flat sheet -> eps = 0.15 (canonical scene)", rows),
+                      ("same state: eps = 0.10 equilibrium -> eps = 0.15", last)):
+        print(f"\n{title}")
+        print(table(rs))
+        ne = rs.get("newton", {}).get("energy", {}).get("total")
+        for m, r in rs.items():
+            e = r.get("energy", {}).get("total")
+            de = f"; energy - newton's = {(e - ne) / abs(ne):+.2e} rel." if ne and e and m != "newton" else ""
+            print(f"  {m}: {r.get('message')}{de}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
