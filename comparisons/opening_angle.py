@@ -28,7 +28,7 @@ from .angles import (contact_lookup, delta_ratio, lifted_arcs, rim_force_profile
                      takeoff_from_rim_force)
 from .curvature import triangle_curvature
 from .profiles import collapsed_profile, lifted_centre, ring_gap, wrap
-from .stress import force_balance, polar_stress, power_law_fit, radial_profile
+from .stress import force_balance, lattice_cut_forces, polar_stress, power_law_fit, radial_profile
 from .surface import Surface
 from .theory import EXPERIMENT_OPENING_DEG, exact_dcone
 
@@ -126,6 +126,7 @@ def measure(surface: Surface, curvature=None) -> dict:
     fit_tt = power_law_fit(rpf["r"][m], rpf["stt"][m])
     fit_tt_rms = power_law_fit(rp["r"][m], rp["stt_rms"][m])
     fb = force_balance(surface, [f * R for f in BALANCE_RADII], ps=ps)
+    cut = lattice_cut_forces(surface, fb["r"]) if surface.model == "lattice" else None
     Cabs = np.abs(curv.C[np.isfinite(curv.C)])
     # a model's own curvature (FEM: −Δw) against the common fit, SPEC §4
     own = {}
@@ -169,6 +170,8 @@ def measure(surface: Surface, curvature=None) -> dict:
         "sigma_tt_exponent_rms_all_err": _f(fit_tt_rms["stderr"]),
         "force_balance_r": [float(v) for v in fb["r"]],
         "force_balance_ratio": [_f(v) for v in fb["ratio"]],
+        "cut_force_springs_ratio": None if cut is None else [_f(v) for v in cut["springs_ratio"]],
+        "cut_force_hinges_ratio": None if cut is None else [_f(v) for v in cut["hinges_ratio"]],
         "max_curvature_a": _f(Cabs.max() * a) if Cabs.size else None,
         "own_curvature_rel_diff": own,
     }
@@ -246,6 +249,9 @@ def format_table(report: dict) -> str:
             ("force balance ∮σ_rr r sinβ dθ / F", lambda m: ("n/a" if not m.get("force_balance_ratio") else
                                                               f"{min(v for v in m['force_balance_ratio'] if v is not None):.3f}…"
                                                               f"{max(v for v in m['force_balance_ratio'] if v is not None):.3f}"), "1", ""),
+            ("lattice cut: springs / F, hinges / F", lambda m: "n/a" if not m.get("cut_force_springs_ratio") else
+             f"{min(m['cut_force_springs_ratio']):.3f}…{max(m['cut_force_springs_ratio']):.3f}, "
+             f"{min(m['cut_force_hinges_ratio']):.3f}…{max(m['cut_force_hinges_ratio']):.3f}", "1, 0", ""),
             ("tip force F", lambda m: _pm(m.get("tip_force"), None, "{:.5g}"), "", ""),
             ("model's own C vs the fit (median rel. diff.)", lambda m: ", ".join(
                 f"{v:.3g}" for v in (m.get("own_curvature_rel_diff") or {}).values() if v is not None) or "n/a", "", ""),

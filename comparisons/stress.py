@@ -37,6 +37,7 @@ from .surface import Surface
 log = logging.getLogger(__name__)
 
 __all__ = ["virial_stress", "triangle_stress", "PolarStress", "polar_stress", "radial_profile",
+           "lattice_cut_forces",
            "power_law_fit", "force_balance"]
 
 
@@ -187,3 +188,32 @@ def force_balance(surface: Surface, radii, half_width: float | None = None,
     ta = ps.traction_z * ps.area
     Fz = np.array([np.sum(ta * np.clip(1.0 - np.abs(ps.r - r) / dlt, 0.0, None)) / dlt for r in radii])
     return {"r": radii, "force": Fz, "ratio": Fz / surface.tip_force}
+
+
+def lattice_cut_forces(surface: Surface, radii) -> dict:
+    """Lattice only: the vertical force the outer sheet exerts on the disc of nodes with
+    r < r₀, split into springs and hinges.
+
+    With E_s, E_b the stretching and bending energies, the internal force on the inner
+    node set I is −Σ_{i∈I} ∂E/∂x_i (elements wholly inside cancel), so
+
+    .. math::  F_s(r_0) = −Σ_{i∈I} ∂E_s/∂z_i ,\\qquad F_b(r_0) = −Σ_{i∈I} ∂E_b/∂z_i ,
+
+    and at equilibrium F_s + F_b = F (no rim force inside the rim).  F_s is the exact
+    membrane force through the cut (what ∮ σ_rr r sin β dθ estimates); F_b is the
+    bending shear, O(κ ε/r), which the membrane balance leaves out.
+    """
+    from lattice.energy import bend_gradient, stretch_gradient
+    from lattice.sheet import topology
+
+    sc = surface.scene
+    x = surface.positions
+    bonds, _, hinges, _ = topology(surface.triangles, surface.n_nodes)
+    _, gs = stretch_gradient(x, bonds, sc.k, sc.a)
+    _, gb = bend_gradient(x, hinges, sc.J)
+    r = np.linalg.norm(x - x[surface.tip], axis=1)
+    radii = np.atleast_1d(np.asarray(radii, float))
+    Fs = np.array([-gs[r < r0, 2].sum() for r0 in radii])
+    Fb = np.array([-gb[r < r0, 2].sum() for r0 in radii])
+    F = surface.tip_force
+    return {"r": radii, "springs": Fs, "hinges": Fb, "springs_ratio": Fs / F, "hinges_ratio": Fb / F}

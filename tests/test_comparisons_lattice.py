@@ -38,6 +38,10 @@ def test_small_scene_measurements(solved):
     # membrane force balance: the tip force crosses every circle (bending shear left out)
     assert all(0.85 < v < 1.1 for v in m["force_balance_ratio"])
     assert m["sigma_rr_exponent"] < 0 and m["delta_ratio"] > 0
+    # the exact cut: springs + hinges carry F; the virial-stress balance is the springs' part
+    for fs, fh, fv in zip(m["cut_force_springs_ratio"], m["cut_force_hinges_ratio"], m["force_balance_ratio"]):
+        assert fs + fh == pytest.approx(1.0, abs=1e-5)
+        assert fv == pytest.approx(fs, abs=0.05)   # canonical: within 0.6 %; this sheet is 13 a across
     json.dumps(m)
 
 
