@@ -40,3 +40,13 @@ def test_canonical_stress_laws_and_force_balance(canonical):
     assert m["sigma_tt_exponent"] == pytest.approx(-2.0, abs=0.15)
     assert m["sigma_rr_exponent"] == pytest.approx(-1.0, abs=0.15)
     assert all(abs(v - 1) < 0.03 for v in m["force_balance_ratio"]), m["force_balance_ratio"]
+
+
+@pytest.mark.slow
+def test_canonical_membrane_balance_is_the_spring_cut(canonical):
+    """The virial-stress balance measures the springs' share of the exact cut force; the
+    rest is carried by the hinges (bending shear), so springs + hinges = F."""
+    res, m = canonical
+    for fs, fh, fv in zip(m["cut_force_springs_ratio"], m["cut_force_hinges_ratio"], m["force_balance_ratio"]):
+        assert fs + fh == pytest.approx(1.0, abs=1e-5)
+        assert fv == pytest.approx(fs, abs=0.01)
