@@ -2,11 +2,13 @@
 breaking, and the certified result.
 
 The default protocol (as in the literature) starts from the flat sheet and raises the
-load in small steps, each minimised from the last equilibrium.  While the contact
-with the rim is still axisymmetric, every step's starting state carries a small lift
-of the sheet centred on the chosen buckle azimuth, so that when the cone buckles a
-single lobe forms there.  Steps adapt: they grow after quick convergence and are
-halved after a failure (no certificate, or a sheet pushed through the rim).
+load in steps, each minimised from the last equilibrium.  The first step maps the flat
+sheet isometrically onto a one-lobe cone around the chosen buckle azimuth
+(:func:`developable_state`): that is the symmetry breaking.  Later steps start from the
+secant extrapolation of the last two equilibria (tried and measured: extrapolations
+that keep lengths, by rescaling the cone or by carrying the relaxation over to a new
+developable cone, cost 4-6x more Newton iterations on the canonical scene).  A step
+that fails to certify is halved; a rim that gives way ends the path, reported.
 """
 
 from __future__ import annotations
@@ -26,8 +28,7 @@ from .sheet import Sheet, hexagon_sheet
 
 log = logging.getLogger(__name__)
 
-__all__ = ["solve", "seed_state", "flat_state", "developable_state", "scaled_state", "analyse",
-           "STEP_CRITERION"]
+__all__ = ["solve", "seed_state", "flat_state", "developable_state", "analyse", "STEP_CRITERION"]
 
 #: intermediate continuation steps are equilibria to this looser criterion
 STEP_CRITERION = Criterion(tol=1e-7, gap_rtol=1e-7, require_minimum=False)
@@ -102,32 +103,6 @@ def _cone_predictor(X: np.ndarray, scene: Scene, dz: float, lift: float) -> np.n
     rho = np.hypot(X[:, 0], X[:, 1])
     X[:, 2] += -dz * np.clip(1.0 - rho / scene.R, 0.0, None) + lift * np.clip(rho / scene.R, 0.0, 1.0)
     return X
-
-
-def scaled_state(X: np.ndarray, scene: Scene, d_old: float, d_new: float,
-                 gap: float | None = None) -> np.ndarray:
-    """Predict the equilibrium at tip depth ``d_new`` from the one at ``d_old``.
-
-    Every node keeps its distance from the tip and its azimuth while its height above
-    the tip is scaled by (d_new + gap)/(d_old + gap): a cone stays a cone resting on
-    the rim, and the lengths of its generators and (to second order in the slope) of
-    its circles are kept.  A linear extrapolation of positions would instead stretch
-    the sheet at second order, costing energies a thousand times the d-cone's.
-    """
-    gap = scene.xi if gap is None else gap
-    lam = (d_new + gap) / (d_old + gap)
-    v = X.copy()
-    v[:, 2] += d_old
-    r2 = np.einsum("ij,ij->i", v, v)
-    h = np.hypot(v[:, 0], v[:, 1])
-    vz = v[:, 2] * lam
-    h_new = np.sqrt(np.maximum(r2 - vz * vz, 0.0))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        f = np.where(h > 0, h_new / h, 1.0)
-    out = np.empty_like(X)
-    out[:, 0], out[:, 1] = v[:, 0] * f, v[:, 1] * f
-    out[:, 2] = vz - d_new
-    return out
 
 
 def analyse(energy: LatticeEnergy, X: np.ndarray) -> dict:
