@@ -34,7 +34,7 @@ from .material import Material, material_for_scene
 from .mesh import hexagon_mesh, spec_for_scene
 from .newton import newton
 from .result import FemResult
-from .space import PlateSpace
+from .space import PlateSpace, prolong
 
 log = logging.getLogger(__name__)
 
@@ -169,7 +169,8 @@ def solve(scene: Scene, mesh_size: float = 0.5, element: str = "morley",
           d_eps: float = 0.01, d_eps_max: float = 0.04, seed: float = 0.2,
           max_time: float = math.inf, balance_rtol: float = 1e-5, progress=None,
           problem: DconeProblem | None = None, material: Material | None = None,
-          start: str = "developable", eps_start: float = 0.05) -> FemResult:
+          start: str = "developable", eps_start: float = 0.05,
+          initial: FemResult | None = None) -> FemResult:
     """Load the plate to the scene's ε (or F) and certify the result.
 
     Parameters
@@ -193,6 +194,10 @@ def solve(scene: Scene, mesh_size: float = 0.5, element: str = "morley",
         (:meth:`DconeProblem.developable_cone`), then continuation.  ``"flat"``: the
         lattice's protocol, the flat sheet lifted by ξ with the one-lobe seed until a
         lobe forms (on the canonical scene it ended in a three-lobe state).
+    initial : FemResult, optional
+        An equilibrium of the same scene on another mesh: its dofs are transferred
+        (:func:`dcone_fem.space.prolong`) and Newton starts from them at the full load
+        (a mesh-refinement restart; no continuation).
     max_time : float
         Wall-time cap (s) of the whole path.
     balance_rtol : float
@@ -217,6 +222,13 @@ def solve(scene: Scene, mesh_size: float = 0.5, element: str = "morley",
     if developable:
         dlam = min(1.0, eps_start / target)
         buckled = True
+    U_init = None
+    if initial is not None:
+        if initial.dofs is None or initial.scene != sc:
+            raise ValueError("initial must be a FemResult of the same scene, with its dofs")
+        src = DconeProblem(sc, initial.mesh_size, initial.element, pb.material)
+        U_init = prolong(initial.dofs, src.space, sp_)
+        developable, buckled, dlam = False, True, 1.0
     U_prev = lam_prev = None
     steps, warnings = [], []
     total_it = 0
@@ -227,6 +239,8 @@ def solve(scene: Scene, mesh_size: float = 0.5, element: str = "morley",
         energy = pb.energy(lam_new)
         if U_prev is not None and lam > lam_prev:
             U0 = U + (U - U_prev) * ((lam_new - lam) / (lam - lam_prev))
+        elif U_init is not None and lam == 0.0:
+            U0 = U_init.copy()
         elif developable and lam == 0.0:
             U0 = pb.developable_cone(lam_new * sc.eps, sc.xi)
         else:

@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["PlateSpace", "QU1", "QU2", "QW", "NQ", "ELEMENTS"]
+__all__ = ["PlateSpace", "HessianPattern", "prolong", "QU1", "QU2", "QW", "NQ", "ELEMENTS"]
 
 QU1, QU2, QW = slice(0, 3), slice(3, 6), slice(6, 12)
 NQ = 12
@@ -201,3 +201,44 @@ class HessianPattern:
     def assemble(self, K: np.ndarray) -> sp.csr_matrix:
         data = np.bincount(self.inv, weights=K.reshape(-1)[self.keep], minlength=self.nnz)
         return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.nf, self.nf))
+
+
+def _grad_at(basis, dofs, x):
+    """∇ of a field of ``basis`` at points x (2, n), each from the element that holds it
+    (the Morley gradient jumps across edges, so no finite differences)."""
+    cells = basis.mesh.element_finder(mapping=basis.mapping)(*x)
+    pts = basis.mapping.invF(x[:, :, np.newaxis], tind=cells)
+    g = np.zeros((2, x.shape[1]))
+    for k in range(basis.Nbfun):
+        phi = basis.elem.gbasis(basis.mapping, pts, k, tind=cells)[0]
+        g += dofs[basis.element_dofs[k, cells]] * np.asarray(phi.grad)[:, :, 0]
+    return g[0], g[1]
+
+
+def prolong(U: np.ndarray, src: PlateSpace, dst: PlateSpace) -> np.ndarray:
+    """Transfer a dof vector from ``src`` to ``dst`` (another mesh of the same domain):
+    u and w evaluated at the destination's P2 nodes and vertices, ∂ₙw from the source
+    element's gradient at the destination's edge midpoints.  Used to restart Newton on a
+    refined mesh from a coarse equilibrium.  Both meshes must cover the same polygon
+    (two hexagon meshes do; two polygonal discs do not)."""
+    Uu1, Uu2, Uw = U[:src.nu_], U[src.nu_:2 * src.nu_], U[src.off_w:]
+    out = np.zeros(dst.n)
+
+    def probes(basis, x):
+        # the sheet is star-shaped about the tip: pulling border points in by 1e-9 keeps
+        # them inside the other mesh despite round-off
+        return basis.probes(x * (1.0 - 1e-9))
+
+    x = dst.bu.doflocs
+    Pu = probes(src.bu, x)
+    out[:dst.nu_] = Pu @ Uu1
+    out[dst.nu_:2 * dst.nu_] = Pu @ Uu2
+    m = dst.skmesh
+    w = np.zeros(dst.nw)
+    w[dst.bw.nodal_dofs[0]] = probes(src.bw, m.p) @ Uw
+    mid = 0.5 * (m.p[:, m.facets[0]] + m.p[:, m.facets[1]]) * (1.0 - 1e-9)
+    gx, gy = _grad_at(src.bw, Uw, mid)
+    n = dst.facet_normals()
+    w[dst.bw.facet_dofs[0]] = gx * n[0] + gy * n[1]
+    out[dst.off_w:] = w
+    return out
