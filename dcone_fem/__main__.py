@@ -49,6 +49,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--start", choices=("developable", "flat"), default="developable",
                    help="first state: a length-preserving one-lobe cone, or the flat sheet "
                         "with the lattice's one-lobe seed")
+    p.add_argument("--from", dest="from_dir", metavar="DIR",
+                   help="restart from fem.npz/fem.json in DIR (same scene, another mesh): "
+                        "transfer its dofs and solve at the full load")
     p.add_argument("--max-time", type=float, default=float("inf"), help="wall-time cap (s)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--out", metavar="DIR", help="write fem.npz, fem.json, fem.vtu here")
@@ -62,9 +65,19 @@ def main(argv=None) -> int:
                         format="%(levelname)s %(name)s: %(message)s")
     try:
         scene = scene_from_args(args)
+        initial = None
+        if args.from_dir:
+            import types
+            from .result import load_result
+            prev = load_result(args.from_dir)
+            if "dofs" not in prev["arrays"]:
+                raise ValueError(f"{args.from_dir}/fem.npz holds no dofs to restart from")
+            initial = types.SimpleNamespace(dofs=prev["arrays"]["dofs"], scene=prev["scene"],
+                                            mesh_size=prev["meta"]["mesh_size"],
+                                            element=prev["meta"]["element"])
         res = solve(scene, mesh_size=args.mesh_size, element=args.element, max_time=args.max_time,
-                    start=args.start)
-    except (SceneError, MeshError, ValueError) as e:
+                    start=args.start, initial=initial)
+    except (SceneError, MeshError, ValueError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
     s = res.summary()

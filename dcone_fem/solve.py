@@ -194,7 +194,7 @@ def solve(scene: Scene, mesh_size: float = 0.5, element: str = "morley",
         (:meth:`DconeProblem.developable_cone`), then continuation.  ``"flat"``: the
         lattice's protocol, the flat sheet lifted by ξ with the one-lobe seed until a
         lobe forms (on the canonical scene it ended in a three-lobe state).
-    initial : FemResult, optional
+    initial : FemResult (or any object with dofs, scene, mesh_size, element), optional
         An equilibrium of the same scene on another mesh: its dofs are transferred
         (:func:`dcone_fem.space.prolong`) and Newton starts from them at the full load
         (a mesh-refinement restart; no continuation).
