@@ -27,7 +27,7 @@ from typing import Callable
 import numpy as np
 
 from lattice.linsolve import factor_spd
-from lattice.minimize import Criterion, MinimizeResult, Objective, certify
+from lattice.minimize import Criterion, MinimizeResult, Objective, certify, escape_saddle
 
 log = logging.getLogger(__name__)
 
@@ -40,23 +40,6 @@ def _diag_positions(H):
     if len(pos) != H.shape[0]:
         raise ValueError("Hessian pattern lacks diagonal entries")
     return pos
-
-
-def _escape(obj, q, E, v, max_step):
-    """Step off a saddle along its negative-curvature direction v (both signs tried)."""
-    v = v / np.max(np.abs(v))
-    best = None
-    for sign in (1.0, -1.0):
-        t = sign * max_step
-        while abs(t) > 1e-6:
-            qn = q + t * v
-            if obj.feasible(qn):
-                En, gn = obj.fun_grad(qn)
-                if En < E and (best is None or En < best[1]):
-                    best = (qn, En, gn)
-                    break
-            t *= 0.5
-    return best
 
 
 def _factor(H, mu_start=0.0):
@@ -100,7 +83,7 @@ def newton(obj: Objective, q0, crit: Criterion, hessian_convex: Callable | None 
                 break
             if not cert.pd and cert.eigvec is not None and escapes < max_escapes:
                 escapes += 1
-                esc = _escape(obj, q, E, cert.eigvec, obj.max_step)
+                esc = escape_saddle(obj, q, E, cert.eigvec, obj.max_step)
                 if esc is not None:
                     log.info("saddle (lambda_min=%.3g): stepped off along its mode", cert.min_eig)
                     q, E, g = esc

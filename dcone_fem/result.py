@@ -3,15 +3,12 @@ certificate and its files (same attribute and field names as ``lattice.result``)
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
+from lattice.files import read_result_files, surface_mesh, write_result_files
 from lattice.scene import Scene
 
 __all__ = ["FemResult", "load_result"]
@@ -107,55 +104,23 @@ class FemResult:
         }
 
     def save(self, out_dir, stem: str = "fem") -> dict:
-        """Write ``stem.npz``, ``stem.json`` and ``stem.vtu`` into ``out_dir`` atomically."""
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        paths = {"npz": out / f"{stem}.npz", "json": out / f"{stem}.json", "vtu": out / f"{stem}.vtu"}
+        """Write ``stem.npz``, ``stem.json`` and ``stem.vtu`` into ``out_dir`` atomically
+        (:mod:`lattice.files`, the same writer as the lattice's)."""
         arrays = {"positions": self.positions, "reference": self.reference,
                   "triangles": self.triangles, "rim_force": self.rim_force}
         if self.dofs is not None:
             arrays["dofs"] = self.dofs
         arrays.update({f"cell_{k}": v for k, v in self.fields.items()})
-        _atomic(paths["npz"], lambda p: np.savez_compressed(p, **arrays), suffix=".npz")
         meta = self.summary()
         meta["steps"] = self.steps
-        _atomic(paths["json"], lambda p: Path(p).write_text(json.dumps(meta, indent=1, default=_js)))
-        _atomic(paths["vtu"], lambda p: self.to_meshio().write(p, file_format="vtu"), suffix=".vtu")
-        return {k: str(v) for k, v in paths.items()}
+        return write_result_files(out_dir, stem, arrays, meta, self.to_meshio())
 
     def to_meshio(self):
         """The deformed surface as a ``meshio.Mesh`` with the field names of the lattice."""
-        import meshio
-        point_data = {"displacement": self.positions - self.reference,
-                      "rim_force": self.rim_force, "reference": self.reference}
-        cell_data = {k: [np.nan_to_num(np.asarray(v, float))] for k, v in self.fields.items()}
-        return meshio.Mesh(self.positions, [("triangle", self.triangles)],
-                           point_data=point_data, cell_data=cell_data)
-
-
-def _js(o):
-    if isinstance(o, (np.floating, np.integer, np.bool_)):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(type(o))
-
-
-def _atomic(path: Path, write, suffix=""):
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=suffix)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+        return surface_mesh(self.positions, self.reference, self.triangles, self.rim_force,
+                            self.fields)
 
 
 def load_result(out_dir, stem: str = "fem") -> dict:
     """Read back what :meth:`FemResult.save` wrote: ``{"meta", "arrays", "scene"}``."""
-    out = Path(out_dir)
-    meta = json.loads((out / f"{stem}.json").read_text())
-    with np.load(out / f"{stem}.npz") as z:
-        arrays = {k: z[k] for k in z.files}
-    return {"meta": meta, "arrays": arrays, "scene": Scene.from_dict(meta["scene"])}
+    return read_result_files(out_dir, stem)

@@ -36,7 +36,7 @@ from .linsolve import factor_spd
 log = logging.getLogger(__name__)
 
 __all__ = ["Criterion", "Certificate", "Objective", "MinimizeResult", "certify", "minimize",
-           "METHODS"]
+           "escape_saddle", "METHODS"]
 
 METHODS = ("newton", "lbfgs", "cg")
 
@@ -113,6 +113,9 @@ def certify(obj: Objective, q, E, g, crit: Criterion) -> Certificate:
     fmax = float(np.max(np.abs(g)))
     H = obj.hessian(q)
     F = factor_spd(H, crit.shift)
+    if F is None and not crit.require_minimum:
+        # any equilibrium will do (an intermediate load step): the force test decides
+        return Certificate(fmax <= crit.tol, fmax, math.nan, math.nan, False)
     if F is None:
         # not even H + shift is positive definite: a saddle; find its direction
         F2 = None
@@ -150,7 +153,7 @@ def _shifted_factor(H, mu, mu_min, counter):
             raise FloatingPointError("Hessian shift exceeded 1e6: energy is unbounded or NaN")
 
 
-def _escape(obj, q, E, v, max_step):
+def escape_saddle(obj, q, E, v, max_step):
     """Step off a saddle along its negative-curvature direction v (both signs tried)."""
     v = v / np.max(np.abs(v))
     best = None
@@ -191,10 +194,11 @@ def newton(obj: Objective, q0, crit: Criterion, max_iter=300, max_time=math.inf,
             nfac[0] += 1
             nhev += 1
             if cert.ok:
-                converged, msg = True, "certified equilibrium"
+                converged = True
+                msg = "certified equilibrium" if cert.pd else "equilibrium (force test; minimum not required)"
                 break
             if not cert.pd and cert.eigvec is not None and escapes < max_escapes:
-                esc = _escape(obj, q, E, cert.eigvec, obj.max_step)
+                esc = escape_saddle(obj, q, E, cert.eigvec, obj.max_step)
                 escapes += 1
                 if esc is not None:
                     log.info("saddle (lambda_min=%.3g): stepped off along its mode", cert.min_eig)

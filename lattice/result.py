@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
+from .files import read_result_files, surface_mesh, write_result_files
 from .scene import Scene
 
 __all__ = ["LatticeResult", "SavedState", "load_result", "load_state"]
@@ -103,49 +100,19 @@ class LatticeResult:
     # -- files ------------------------------------------------------------------------
     def save(self, out_dir, stem: str = "lattice") -> dict:
         """Write ``stem.npz`` (arrays), ``stem.json`` (scene, metadata, steps) and
-        ``stem.vtu`` (ParaView) into ``out_dir``; each file is written atomically."""
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        paths = {"npz": out / f"{stem}.npz", "json": out / f"{stem}.json", "vtu": out / f"{stem}.vtu"}
+        ``stem.vtu`` (ParaView) into ``out_dir`` (:mod:`lattice.files`)."""
         arrays = {"positions": self.positions, "reference": self.reference,
                   "triangles": self.triangles, "rim_force": self.rim_force}
         arrays.update({f"cell_{k}": v for k, v in self.fields.items()})
-        _atomic(paths["npz"], lambda p: np.savez_compressed(p, **arrays), suffix=".npz")
         meta = self.summary()
         meta["steps"] = self.steps
         meta["history"] = self.history[-200:]
-        _atomic(paths["json"], lambda p: Path(p).write_text(json.dumps(meta, indent=1, default=_js)))
-        _atomic(paths["vtu"], lambda p: self.to_meshio().write(p, file_format="vtu"), suffix=".vtu")
-        return {k: str(v) for k, v in paths.items()}
+        return write_result_files(out_dir, stem, arrays, meta, self.to_meshio())
 
     def to_meshio(self):
         """The deformed surface as a ``meshio.Mesh`` with the shared field names."""
-        import meshio
-        point_data = {"displacement": self.positions - self.reference,
-                      "rim_force": self.rim_force,
-                      "reference": self.reference}
-        cell_data = {k: [np.nan_to_num(np.asarray(v, float))] for k, v in self.fields.items()}
-        return meshio.Mesh(self.positions, [("triangle", self.triangles)],
-                           point_data=point_data, cell_data=cell_data)
-
-
-def _js(o):
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(type(o))
-
-
-def _atomic(path: Path, write, suffix=""):
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=suffix)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+        return surface_mesh(self.positions, self.reference, self.triangles, self.rim_force,
+                            self.fields)
 
 
 @dataclass(frozen=True)
@@ -168,8 +135,4 @@ def load_state(out_dir, stem: str = "lattice") -> SavedState:
 
 def load_result(out_dir, stem: str = "lattice") -> dict:
     """Read back what :meth:`LatticeResult.save` wrote: ``{"meta", "arrays", "scene"}``."""
-    out = Path(out_dir)
-    meta = json.loads((out / f"{stem}.json").read_text())
-    with np.load(out / f"{stem}.npz") as z:
-        arrays = {k: z[k] for k in z.files}
-    return {"meta": meta, "arrays": arrays, "scene": Scene.from_dict(meta["scene"])}
+    return read_result_files(out_dir, stem)
