@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lattice.files import read_result_files, surface_mesh, write_result_files
+from lattice.files import json_number, read_result_files, surface_mesh, write_result_files
 from lattice.scene import Scene
 
 __all__ = ["FemResult", "load_result"]
@@ -68,8 +68,7 @@ class FemResult:
 
     def summary(self) -> dict:
         """The JSON object printed by ``python -m dcone_fem --json``."""
-        def num(v):
-            return None if v is None or (isinstance(v, float) and not math.isfinite(v)) else v
+        num = json_number
         return {
             "converged": bool(self.converged),
             "message": self.message,

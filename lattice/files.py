@@ -10,6 +10,7 @@ so an interrupted run never leaves a half-written result.
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -18,7 +19,12 @@ import numpy as np
 
 from .scene import Scene
 
-__all__ = ["surface_mesh", "write_result_files", "read_result_files"]
+__all__ = ["json_number", "surface_mesh", "write_result_files", "read_result_files"]
+
+
+def json_number(v):
+    """A number for JSON: None for a missing or non-finite value (JSON has no NaN)."""
+    return None if v is None or (isinstance(v, float) and not math.isfinite(v)) else v
 
 
 def _js(o):

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .files import read_result_files, surface_mesh, write_result_files
+from .files import json_number, read_result_files, surface_mesh, write_result_files
 from .scene import Scene
 
 __all__ = ["LatticeResult", "SavedState", "load_result", "load_state"]
@@ -65,8 +64,7 @@ class LatticeResult:
 
     def summary(self) -> dict:
         """The JSON object printed by ``python -m lattice --json``."""
-        def num(v):
-            return None if v is None or (isinstance(v, float) and not math.isfinite(v)) else v
+        num = json_number
         return {
             "converged": bool(self.converged),
             "message": self.message,
