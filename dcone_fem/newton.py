@@ -27,7 +27,8 @@ from typing import Callable
 import numpy as np
 
 from lattice.linsolve import factor_spd
-from lattice.minimize import Criterion, MinimizeResult, Objective, certify, escape_saddle
+from lattice.minimize import (Criterion, MinimizeResult, Objective, certify_or_escape,
+                              saddle_message)
 
 log = logging.getLogger(__name__)
 
@@ -76,20 +77,17 @@ def newton(obj: Objective, q0, crit: Criterion, hessian_convex: Callable | None 
     for it in range(1, max_iter + 1):
         fmax = float(np.max(np.abs(g)))
         if fmax <= crit.tol:
-            cert = certify(obj, q, E, g, crit)
+            cert, esc, tried = certify_or_escape(obj, q, E, g, crit, escapes < max_escapes)
             nfac += 1
+            escapes += tried
             if cert.ok:
                 converged, msg = True, "certified equilibrium"
                 break
-            if not cert.pd and cert.eigvec is not None and escapes < max_escapes:
-                escapes += 1
-                esc = escape_saddle(obj, q, E, cert.eigvec, obj.max_step)
-                if esc is not None:
-                    log.info("saddle (lambda_min=%.3g): stepped off along its mode", cert.min_eig)
-                    q, E, g = esc
-                    continue
+            if esc is not None:
+                q, E, g = esc
+                continue
             if not cert.pd:
-                msg = f"equilibrium is a saddle: smallest Hessian eigenvalue {cert.min_eig:.3g}"
+                msg = saddle_message(cert)
                 break
         kind = "exact"
         H = obj.hessian(q)

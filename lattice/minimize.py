@@ -36,7 +36,7 @@ from .linsolve import factor_spd
 log = logging.getLogger(__name__)
 
 __all__ = ["Criterion", "Certificate", "Objective", "MinimizeResult", "certify", "minimize",
-           "escape_saddle", "METHODS"]
+           "escape_saddle", "certify_or_escape", "saddle_message", "METHODS"]
 
 METHODS = ("newton", "lbfgs", "cg")
 
@@ -141,6 +141,24 @@ def certify(obj: Objective, q, E, g, crit: Criterion) -> Certificate:
     return Certificate(ok, fmax, gap, lam, bool(pd), vec)
 
 
+def certify_or_escape(obj: Objective, q, E, g, crit: Criterion, may_escape: bool):
+    """At a point that passes the force test: its certificate, and where it is a saddle
+    (and ``may_escape``), the state after stepping off along the negative mode.
+
+    Returns ``(cert, escaped, attempted)``; ``escaped`` is ``(q, E, g)`` or None."""
+    cert = certify(obj, q, E, g, crit)
+    if cert.ok or cert.pd or cert.eigvec is None or not may_escape:
+        return cert, None, False
+    esc = escape_saddle(obj, q, E, cert.eigvec, obj.max_step)
+    if esc is not None:
+        log.info("saddle (lambda_min=%.3g): stepped off along its mode", cert.min_eig)
+    return cert, esc, True
+
+
+def saddle_message(cert: Certificate) -> str:
+    return f"equilibrium is a saddle: smallest Hessian eigenvalue {cert.min_eig:.3g}"
+
+
 def _shifted_factor(H, mu, mu_min, counter):
     """Factor H + μI, raising μ tenfold until positive definite."""
     while True:
@@ -190,22 +208,19 @@ def newton(obj: Objective, q0, crit: Criterion, max_iter=300, max_time=math.inf,
     for it in range(1, max_iter + 1):
         fmax = float(np.max(np.abs(g)))
         if fmax <= crit.tol:
-            cert = certify(obj, q, E, g, crit)
+            cert, esc, tried = certify_or_escape(obj, q, E, g, crit, escapes < max_escapes)
             nfac[0] += 1
             nhev += 1
+            escapes += tried
             if cert.ok:
                 converged = True
                 msg = "certified equilibrium" if cert.pd else "equilibrium (force test; minimum not required)"
                 break
-            if not cert.pd and cert.eigvec is not None and escapes < max_escapes:
-                esc = escape_saddle(obj, q, E, cert.eigvec, obj.max_step)
-                escapes += 1
-                if esc is not None:
-                    log.info("saddle (lambda_min=%.3g): stepped off along its mode", cert.min_eig)
-                    q, E, g = esc
-                    continue
+            if esc is not None:
+                q, E, g = esc
+                continue
             if not cert.pd:
-                msg = f"equilibrium is a saddle: smallest Hessian eigenvalue {cert.min_eig:.3g}"
+                msg = saddle_message(cert)
                 break
         H = obj.hessian(q)
         nhev += 1
