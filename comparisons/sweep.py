@@ -1,0 +1,499 @@
+"""Parameter sweeps as continuation chains, run in parallel and stored as they are found.
+
+A sweep is a list of :class:`Chain` s.  A chain is a list of scenes solved in sequence,
+each started from the equilibrium of the one before (``lattice.solve.solve(scene,
+start=previous)`` loads from the previous state to the scene's ε); the first is loaded
+from the flat sheet.  A hysteresis chain goes up through a list of parameter values and
+back down through the same values (:func:`continuation_chain`), so every value but the
+turning point has two equilibria reached from opposite sides.
+
+Chains run in parallel on dask.distributed, each chain sequentially on one worker: a
+:class:`~distributed.LocalCluster` by default, or an existing cluster given by its
+scheduler address (every worker must see the store directory, e.g. a shared file
+system).  ``scheduler="serial"`` runs the chains one after the other in this process.
+
+Store.  Every equilibrium is written as soon as it is found, one file per scene,
+``<store>/<key>.npz`` (arrays and a JSON metadata string), written to a temporary name
+and renamed (``os.replace``), so an interrupted sweep leaves only whole files.  The key
+is a hash of the scene's content, the model, the solver settings, **and the key of the
+equilibrium it was continued from**: the same scene reached from two sides of a
+hysteresis loop is two stored states, and a scene whose path changed is a new one.  A
+rerun recomputes only the scenes without a file: an interrupted chain resumes from its
+last stored equilibrium, and a sweep whose files all exist computes nothing (and starts
+no cluster).  A scene that failed to converge is stored too (``converged`` false), the
+rest of its chain is skipped and reported; ``retry_failed=True`` solves it again.
+The store does not know about code changes: delete it (or use a new one) after changing
+the solver.  A continued solve that fails is retried through the scene halfway between
+(up to three halvings, :func:`_solve_continued`); the file records how many ``substeps``
+it took, and the key stays that of the chain's scene.
+
+Progress is shown per chain and in total, read from the store by the client (so it works
+the same for local and remote workers).
+
+CLI::
+
+    python -m comparisons.sweep SWEEP.json --store DIR [--scheduler ADDR | --serial]
+                                [--workers N] [--retry-failed]
+
+where SWEEP.json is ``{"chains": [{"name": ..., "model": "lattice", "settings": {...},
+"scenes": [{scene fields}, ...]}, ...]}`` (:meth:`Chain.to_dict`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import logging
+import math
+import os
+import socket
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from lattice.files import _atomic
+from lattice.scene import Scene
+
+from .surface import Surface
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Chain", "StoredResult", "Store", "scene_key", "chain_keys", "continuation_chain",
+           "run_chain", "run_sweep", "chain_results", "SweepReport", "main"]
+
+MODELS = ("lattice", "fem")
+
+
+def _canonical(obj) -> str:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), default=float)
+
+
+def scene_key(scene: Scene, model: str = "lattice", settings: dict | None = None,
+              start: str | None = None) -> str:
+    """Hash of the scene's content, the model, the solver settings and the key of the
+    equilibrium the solve starts from (None: the flat sheet)."""
+    payload = {"scene": {k: float(v) for k, v in scene.to_dict().items()}, "model": model,
+               "settings": settings or {}, "start": start}
+    return hashlib.sha256(_canonical(payload).encode()).hexdigest()[:24]
+
+
+@dataclass(frozen=True)
+class Chain:
+    """Scenes solved in sequence, each continued from the previous equilibrium.
+
+    ``settings`` are keyword arguments of the model's solve function (JSON values only,
+    e.g. ``{"method": "newton"}``); they are part of every key.
+    """
+
+    name: str
+    scenes: tuple
+    model: str = "lattice"
+    settings: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        object.__setattr__(self, "scenes", tuple(self.scenes))
+        if not self.scenes:
+            raise ValueError(f"chain {self.name!r} has no scenes")
+        if self.model not in MODELS:
+            raise ValueError(f"chain {self.name!r}: unknown model {self.model!r}; choose from {MODELS}")
+        for s in self.scenes:
+            if not isinstance(s, Scene):
+                raise TypeError(f"chain {self.name!r}: {s!r} is not a Scene")
+        if self.model == "lattice":
+            rp = {s.Rp for s in self.scenes}
+            if len(rp) > 1 or len({s.a for s in self.scenes}) > 1:
+                raise ValueError(f"chain {self.name!r}: a lattice chain continues on one sheet; "
+                                 f"it has the sheet sizes Rp = {sorted(rp)}")
+        _canonical(self.settings)   # must be JSON
+
+    def keys(self) -> list[str]:
+        return chain_keys(self)
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "model": self.model, "settings": self.settings,
+                "scenes": [s.to_dict() for s in self.scenes]}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Chain":
+        return cls(name=d["name"], model=d.get("model", "lattice"), settings=d.get("settings", {}),
+                   scenes=tuple(Scene.from_dict(s) for s in d["scenes"]))
+
+
+def chain_keys(chain: Chain) -> list[str]:
+    """The key of every scene of ``chain``, each chained to the one before."""
+    keys, prev = [], None
+    for s in chain.scenes:
+        prev = scene_key(s, chain.model, chain.settings, prev)
+        keys.append(prev)
+    return keys
+
+
+def continuation_chain(base: Scene, param: str, values, name: str | None = None,
+                       hysteresis: bool = True, **chain_kw) -> Chain:
+    """The chain through ``base.replace(param=v)`` for v in ``values``; with
+    ``hysteresis`` it then comes back down through the same values (the turning value
+    is not repeated)."""
+    vals = list(values)
+    path = vals + (vals[-2::-1] if hysteresis else [])
+    scenes = tuple(base.replace(**{param: v}) for v in path)
+    return Chain(name=name or f"{param}", scenes=scenes, **chain_kw)
+
+
+# ------------------------------------------------------------------------ store
+@dataclass(frozen=True, eq=False)
+class StoredResult:
+    """An equilibrium read back from the store.
+
+    It has the attributes :meth:`Surface.from_result` reads and those
+    ``lattice.solve.solve(start=...)`` needs (positions, eps, tip_force, lobes).
+    ``meta`` holds the solver's summary, the key, the start key, the chain and timing.
+    """
+
+    scene: Scene
+    model: str
+    positions: np.ndarray
+    reference: np.ndarray
+    triangles: np.ndarray
+    rim_force: np.ndarray
+    tip_force: float
+    converged: bool
+    eps: float | None
+    lobes: int
+    time_s: float
+    fields: dict
+    meta: dict
+
+    @property
+    def key(self) -> str:
+        return self.meta["key"]
+
+    def surface(self) -> Surface:
+        return Surface.from_result(self, model=self.model)
+
+
+def _summary(result) -> dict:
+    fn = getattr(result, "summary", None)
+    if callable(fn):
+        try:
+            return fn()
+        except Exception as e:  # noqa: BLE001 - the summary is informative only
+            log.warning("result summary failed: %s", e)
+    return {}
+
+
+class Store:
+    """One ``.npz`` per equilibrium in a directory, keyed by :func:`scene_key`."""
+
+    def __init__(self, root):
+        self.root = Path(root)
+        self.root.mkdir(parents=True, exist_ok=True)
+
+    def path(self, key: str) -> Path:
+        return self.root / f"{key}.npz"
+
+    def has(self, key: str) -> bool:
+        return self.path(key).exists()
+
+    def keys(self) -> set[str]:
+        return {p.stem for p in self.root.glob("*.npz") if not p.name.startswith(".")}
+
+    def save(self, key: str, result, model: str, extra: dict | None = None) -> Path:
+        """Write ``result`` (a solver result) atomically under ``key``."""
+        arrays = {"positions": np.asarray(result.positions, float),
+                  "reference": np.asarray(result.reference, float),
+                  "triangles": np.asarray(result.triangles, np.int64),
+                  "rim_force": np.asarray(result.rim_force, float)}
+        for k, v in (getattr(result, "fields", None) or {}).items():
+            arrays[f"field_{k}"] = np.asarray(v)
+        eps = getattr(result, "eps", None)
+        meta = {"key": key, "model": model, "scene": result.scene.to_dict(),
+                "converged": bool(result.converged), "message": str(getattr(result, "message", "")),
+                "tip_force": float(result.tip_force),
+                "eps": None if eps is None or not math.isfinite(eps) else float(eps),
+                "lobes": int(getattr(result, "lobes", -1)),
+                "time_s": float(getattr(result, "time_s", math.nan)),
+                "max_curvature_a": float(getattr(result, "max_curvature_a", math.nan)),
+                "warnings": list(getattr(result, "warnings", []) or []),
+                "summary": _summary(result), **(extra or {})}
+        arrays["meta"] = np.array(_canonical(meta))
+        path = self.path(key)
+        _atomic(path, lambda p: np.savez_compressed(p, **arrays), suffix=".npz")
+        return path
+
+    def meta(self, key: str) -> dict:
+        with np.load(self.path(key)) as z:
+            return json.loads(str(z["meta"]))
+
+    def load(self, key: str) -> StoredResult:
+        with np.load(self.path(key)) as z:
+            arrays = {k: z[k] for k in z.files}
+        meta = json.loads(str(arrays.pop("meta")))
+        fields = {k[6:]: v for k, v in arrays.items() if k.startswith("field_")}
+        return StoredResult(scene=Scene.from_dict(meta["scene"]), model=meta["model"],
+                            positions=arrays["positions"], reference=arrays["reference"],
+                            triangles=arrays["triangles"], rim_force=arrays["rim_force"],
+                            tip_force=meta["tip_force"], converged=meta["converged"],
+                            eps=meta["eps"], lobes=meta["lobes"], time_s=meta["time_s"],
+                            fields=fields, meta=meta)
+
+    def delete(self, key: str) -> None:
+        self.path(key).unlink(missing_ok=True)
+
+
+# ------------------------------------------------------------------------ running
+def _solve(model: str, scene: Scene, start, settings: dict):
+    """One solve; the lattice continues from ``start``, the FEM starts afresh (its
+    continuation from a stored state is not supported: use chains of one scene)."""
+    if model == "lattice":
+        from lattice.solve import solve
+        return solve(scene, start=start, **settings)
+    from dcone_fem.solve import solve
+    if start is not None:
+        raise ValueError("FEM chains cannot continue from a stored equilibrium; "
+                         "give one scene per FEM chain")
+    return solve(scene, **settings)
+
+
+def _midway(a: Scene, b: Scene) -> Scene:
+    """The scene halfway between two scenes of one sheet (every number averaged)."""
+    da, db = a.to_dict(), b.to_dict()
+    mid = {k: 0.5 * (da[k] + db[k]) if k in db and da[k] != db[k] else da[k] for k in da}
+    return Scene.from_dict(mid)
+
+
+def _solve_continued(model: str, scene: Scene, start, settings: dict, depth: int = 0,
+                     max_depth: int = 3):
+    """:func:`_solve`, and where a continued solve fails (not pierced) go through the
+    scene halfway between the start's and this one first, up to ``max_depth`` halvings.
+
+    A change of J or R at full load is one Newton solve from the old state; on the
+    canonical sheet a 5 % step in h converges in ~6 iterations and an 18 % step did not
+    in 300, so too large a step is split rather than lost.  Returns (result, substeps).
+    """
+    r = _solve(model, scene, start, settings)
+    if r.converged or start is None or depth >= max_depth or getattr(r, "pierced", False):
+        return r, 0
+    if start.scene.Rp != scene.Rp or start.scene == scene:
+        return r, 0
+    log.info("continued solve failed (%s); splitting the step", getattr(r, "message", ""))
+    rm, n1 = _solve_continued(model, _midway(start.scene, scene), start, settings, depth + 1, max_depth)
+    if not rm.converged:
+        return r, n1 + 1
+    r2, n2 = _solve_continued(model, scene, rm, settings, depth + 1, max_depth)
+    return r2, n1 + n2 + 1
+
+
+def run_chain(chain: Chain, store_dir, retry_failed: bool = False, on_solved=None) -> list[dict]:
+    """Solve the scenes of ``chain`` that have no stored file, in order, each from the
+    previous equilibrium, storing each as it is found.
+
+    Returns one record per scene: ``key``, ``status`` (``"stored"``: found in the store,
+    ``"computed"``, ``"failed"``: computed and not converged, ``"skipped"``: after a
+    failure), ``converged``, ``time_s``, ``cpu_s``.  ``on_solved(index, record)`` is
+    called after each computed scene.
+    """
+    from threadpoolctl import threadpool_limits
+
+    store = Store(store_dir)
+    keys = chain_keys(chain)
+    out: list[dict] = []
+    prev = None           # loaded previous equilibrium (None: not loaded / flat start)
+    failed = False
+    with threadpool_limits(1):
+        for i, (scene, key) in enumerate(zip(chain.scenes, keys)):
+            rec = {"chain": chain.name, "index": i, "key": key}
+            if failed:
+                out.append({**rec, "status": "skipped", "converged": False})
+                continue
+            if store.has(key):
+                m = store.meta(key)
+                if m["converged"] or not retry_failed:
+                    out.append({**rec, "status": "stored", "converged": m["converged"],
+                                "time_s": m.get("solve_wall_s", m["time_s"]),
+                                "cpu_s": m.get("solve_cpu_s", math.nan)})
+                    prev = None
+                    failed = not m["converged"]
+                    continue
+            if i > 0 and prev is None:
+                prev = store.load(keys[i - 1])
+            t0, c0 = time.perf_counter(), time.process_time()
+            result, substeps = _solve_continued(chain.model, scene, prev if i > 0 else None,
+                                                chain.settings)
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+            store.save(key, result, chain.model, extra={
+                "chain": chain.name, "index": i, "start": keys[i - 1] if i > 0 else None,
+                "substeps": substeps,
+                "settings": chain.settings, "solve_wall_s": wall, "solve_cpu_s": cpu,
+                "host": socket.gethostname(), "pid": os.getpid(), "finished": time.time()})
+            ok = bool(result.converged)
+            r = {**rec, "status": "computed" if ok else "failed", "converged": ok,
+                 "time_s": wall, "cpu_s": cpu}
+            if not ok:
+                log.warning("chain %s: scene %d did not converge (%s); the rest of the chain is "
+                            "skipped", chain.name, i, getattr(result, "message", ""))
+                failed = True
+            out.append(r)
+            if on_solved is not None:
+                on_solved(i, r)
+            prev = result
+    return out
+
+
+@dataclass
+class SweepReport:
+    """What a sweep did: per-scene records, counts and times."""
+
+    records: list
+    wall_s: float
+    cpu_s: float                    # CPU time of the solves (summed over workers)
+
+    def count(self, status: str) -> int:
+        return sum(r["status"] == status for r in self.records)
+
+    @property
+    def computed(self) -> int:
+        return self.count("computed") + self.count("failed")
+
+    def summary(self) -> str:
+        return (f"{len(self.records)} scenes: {self.count('computed')} computed, "
+                f"{self.count('stored')} already stored, {self.count('failed')} failed, "
+                f"{self.count('skipped')} skipped; wall {self.wall_s:.1f} s, "
+                f"solver CPU {self.cpu_s:.1f} s")
+
+
+def _progress_line(chains, keys, store: Store, t0: float) -> str:
+    have = store.keys()
+    parts, done, total = [], 0, 0
+    for c, ks in zip(chains, keys):
+        n = sum(k in have for k in ks)
+        parts.append(f"{c.name} {n}/{len(ks)}")
+        done += n
+        total += len(ks)
+    return f"[{time.perf_counter() - t0:7.1f} s] total {done}/{total} | " + ", ".join(parts)
+
+
+def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 2,
+              retry_failed: bool = False, progress=None, poll: float = 2.0) -> SweepReport:
+    """Run every chain (in parallel on dask.distributed, each chain sequential).
+
+    Parameters
+    ----------
+    chains : list of Chain
+    store_dir : path of the store (shared by all workers)
+    scheduler : None (a LocalCluster of ``n_workers`` single-threaded processes), a
+        scheduler address ``"tcp://host:port"``, or ``"serial"`` (this process).
+    progress : callable(str), optional
+        Receives a progress line (per chain and total) when the store changes.
+    """
+    chains = list(chains)
+    names = [c.name for c in chains]
+    if len(set(names)) != len(names):
+        raise ValueError(f"chain names must be unique: {names}")
+    store = Store(store_dir)
+    keys = [chain_keys(c) for c in chains]
+    t0 = time.perf_counter()
+    say = progress or (lambda line: log.info(line))
+
+    def todo(c, ks):
+        for k in ks:
+            if not store.has(k):
+                return True
+            if retry_failed and not store.meta(k)["converged"]:
+                return True
+        return False
+
+    pending = [c for c, ks in zip(chains, keys) if todo(c, ks)]
+    records: list = []
+    done_records = {c.name: None for c in chains}
+    if pending and scheduler == "serial":
+        for c in pending:
+            done_records[c.name] = run_chain(
+                c, store.root, retry_failed,
+                on_solved=lambda i, r: say(_progress_line(chains, keys, store, t0)))
+    elif pending:
+        from dask.distributed import Client, LocalCluster
+        cluster = None
+        if scheduler is None:
+            cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=":0")
+            client = Client(cluster)
+        else:
+            client = Client(scheduler)
+        try:
+            futs = {client.submit(run_chain, c, str(store.root.resolve()), retry_failed,
+                                  pure=False, key=f"chain-{c.name}-{chain_keys(c)[-1][:8]}"): c
+                    for c in pending}
+            last = ""
+            remaining = set(futs)
+            while remaining:
+                ready = [f for f in remaining if f.done()]
+                for f in ready:
+                    remaining.discard(f)
+                    done_records[futs[f].name] = f.result()   # re-raises a worker's error
+                line = _progress_line(chains, keys, store, t0)
+                if line.split("|", 1)[1] != last:
+                    say(line)
+                    last = line.split("|", 1)[1]
+                if remaining:
+                    time.sleep(poll)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    for c, ks in zip(chains, keys):
+        recs = done_records[c.name]
+        if recs is None:    # nothing to do: every scene stored
+            recs = [{"chain": c.name, "index": i, "key": k, "status": "stored",
+                     "converged": store.meta(k)["converged"]} for i, k in enumerate(ks)]
+        records.extend(recs)
+    cpu = sum(r.get("cpu_s", 0.0) for r in records if r["status"] in ("computed", "failed"))
+    rep = SweepReport(records, time.perf_counter() - t0, cpu)
+    say(_progress_line(chains, keys, store, t0))
+    say(rep.summary())
+    return rep
+
+
+def chain_results(chain: Chain, store_dir) -> list:
+    """The stored equilibria of ``chain`` in order (None where missing)."""
+    store = Store(store_dir)
+    return [store.load(k) if store.has(k) else None for k in chain_keys(chain)]
+
+
+# ------------------------------------------------------------------------ CLI
+def load_sweep(path) -> list[Chain]:
+    data = json.loads(Path(path).read_text())
+    return [Chain.from_dict(c) for c in data["chains"]]
+
+
+def save_sweep(chains, path) -> None:
+    Path(path).write_text(json.dumps({"chains": [c.to_dict() for c in chains]}, indent=1))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m comparisons.sweep", description=__doc__.split("\n\n")[0])
+    p.add_argument("sweep", help="sweep description (JSON: {'chains': [...]})")
+    p.add_argument("--store", required=True, help="directory of the stored equilibria")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--scheduler", help="address of an existing dask scheduler (tcp://host:port)")
+    g.add_argument("--serial", action="store_true", help="run the chains in this process")
+    p.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
+    p.add_argument("--retry-failed", action="store_true", help="solve stored failures again")
+    return p
+
+
+def main(argv=None) -> int:
+    ns = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.WARNING)
+    chains = load_sweep(ns.sweep)
+    rep = run_sweep(chains, ns.store, scheduler="serial" if ns.serial else ns.scheduler,
+                    n_workers=ns.workers, retry_failed=ns.retry_failed,
+                    progress=lambda s: print(s, flush=True))
+    return 0 if rep.count("failed") == 0 and rep.count("skipped") == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,146 @@
+"""Sweep runner: keys, atomic store, resume after an interruption, a rerun computes nothing.
+
+Tiny lattice scenes (Rp = 8, 217 nodes, well under a second each) keep this fast; the
+physics asserted is that a chain resumed from its stored equilibria ends in the same
+equilibria as one run without interruption (continuation from a file loses nothing).
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from comparisons import sweep as sw
+from comparisons.sweep import Chain, Store, chain_keys, continuation_chain, run_chain, run_sweep
+from lattice.scene import Scene
+
+TINY = Scene(Rp=8.0, R=5.0, J=0.003, eps=0.10)
+
+
+def tiny_chain(name="h", values=(0.155, 0.13), hysteresis=True):
+    return continuation_chain(TINY, "h", values, name=name, hysteresis=hysteresis)
+
+
+def test_keys_follow_content_settings_and_path():
+    c = tiny_chain()
+    assert [s.h for s in c.scenes] == pytest.approx([0.155, 0.13, 0.155])
+    k = chain_keys(c)
+    assert k == chain_keys(tiny_chain())                       # deterministic
+    assert len(set(k)) == 3                                    # up and down 0.155 differ: path
+    assert sw.scene_key(c.scenes[0]) == k[0]
+    assert sw.scene_key(c.scenes[0], settings={"method": "lbfgs"}) != k[0]
+    assert sw.scene_key(c.scenes[0], model="fem") != k[0]
+    assert sw.scene_key(c.scenes[0].replace(eps=0.11)) != k[0]
+    with pytest.raises(ValueError, match="one sheet"):
+        Chain("bad", (TINY, TINY.replace(Rp=9.0)))
+    with pytest.raises(ValueError, match="unknown model"):
+        Chain("bad", (TINY,), model="spring")
+
+
+def test_store_round_trip_and_continuation_from_file(tmp_path):
+    from lattice.solve import solve
+    r = solve(TINY)
+    store = Store(tmp_path)
+    store.save("k0", r, "lattice")
+    back = store.load("k0")
+    np.testing.assert_array_equal(back.positions, r.positions)
+    np.testing.assert_array_equal(back.triangles, r.triangles)
+    assert back.tip_force == r.tip_force and back.converged and back.lobes == r.lobes
+    assert set(back.fields) == set(r.fields)
+    surf = back.surface()
+    assert surf.model == "lattice" and surf.tip_force == r.tip_force
+    nxt = TINY.replace(h=0.13)
+    a, b = solve(nxt, start=r), solve(nxt, start=back)
+    assert a.converged and b.converged
+    # both are equilibria to the solver criterion (forces <= 1e-8): positions agree to far below a
+    np.testing.assert_allclose(b.positions, a.positions, atol=1e-7)
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]   # no temp files left
+
+
+def test_interrupted_chain_resumes_and_rerun_computes_nothing(tmp_path, monkeypatch):
+    chain = tiny_chain()
+    ref = run_chain(chain, tmp_path / "ref")
+    assert [r["status"] for r in ref] == ["computed"] * 3
+
+    calls = {"n": 0}
+    real = sw._solve
+
+    def interrupted(*a, **k):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt("simulated interruption")
+        return real(*a, **k)
+
+    monkeypatch.setattr(sw, "_solve", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_chain(chain, tmp_path / "run")
+    store = Store(tmp_path / "run")
+    keys = chain_keys(chain)
+    assert store.keys() == {keys[0]}                # the first equilibrium was kept
+    monkeypatch.setattr(sw, "_solve", real)
+
+    rep = run_sweep([chain], tmp_path / "run", scheduler="serial")
+    assert [r["status"] for r in rep.records] == ["stored", "computed", "computed"]
+    for k in keys:                                 # resumed = uninterrupted
+        np.testing.assert_allclose(store.load(k).positions, Store(tmp_path / "ref").load(k).positions,
+                                   atol=1e-7)
+    mtimes = {k: os.stat(store.path(k)).st_mtime_ns for k in keys}
+
+    def boom(*a, **k):
+        raise AssertionError("a rerun must not solve anything")
+
+    monkeypatch.setattr(sw, "_solve", boom)
+    rep2 = run_sweep([chain], tmp_path / "run", scheduler="serial")
+    assert rep2.computed == 0 and rep2.count("stored") == 3
+    assert {k: os.stat(store.path(k)).st_mtime_ns for k in keys} == mtimes
+
+
+def test_failure_is_stored_and_stops_the_chain(tmp_path, monkeypatch):
+    # a rim too weak to hold the tip: the sheet passes through it and the solve fails
+    weak = continuation_chain(TINY.replace(Cp=1e-9), "eps", (0.10, 0.2), name="weak", hysteresis=False)
+    recs = run_chain(weak, tmp_path)
+    assert recs[0]["status"] == "failed" and recs[1]["status"] == "skipped"
+    assert not Store(tmp_path).meta(chain_keys(weak)[0])["converged"]
+    again = run_chain(weak, tmp_path)              # stored failure: not recomputed
+    assert again[0]["status"] == "stored" and again[1]["status"] == "skipped"
+
+
+def test_local_cluster_runs_chains_in_parallel(tmp_path):
+    chains = [tiny_chain("h-up-down"), continuation_chain(TINY, "R", (5.0, 4.8), name="R", hysteresis=False)]
+    lines = []
+    rep = run_sweep(chains, tmp_path, n_workers=2, progress=lines.append, poll=0.2)
+    assert rep.count("computed") == 5, rep.records
+    assert any("total 5/5" in s for s in lines) and any("R 2/2" in s for s in lines)
+    pids = {Store(tmp_path).meta(k)["pid"] for c in chains for k in chain_keys(c)}
+    assert os.getpid() not in pids                  # solved on the workers
+    rep2 = run_sweep(chains, tmp_path, n_workers=2)
+    assert rep2.computed == 0
+
+
+def test_cli_killed_mid_chain_leaves_whole_files_and_resumes(tmp_path):
+    chain = continuation_chain(TINY, "h", (0.155, 0.14, 0.13, 0.12), name="h", hysteresis=False)
+    spec = tmp_path / "sweep.json"
+    sw.save_sweep([chain], spec)
+    store = tmp_path / "store"
+    cmd = [sys.executable, "-m", "comparisons.sweep", str(spec), "--store", str(store), "--serial"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    t0 = time.time()
+    while time.time() - t0 < 120 and not (store.exists() and list(store.glob("[!.]*.npz"))):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    st = Store(store)
+    have = st.keys()
+    assert have, "the first equilibrium should have been stored before the kill"
+    for k in have:                                  # every file that exists is whole
+        assert st.load(k).converged
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert f"{len(have)} already stored" in out.stdout
+    assert st.keys() >= set(chain_keys(chain))
+    assert json.loads(spec.read_text())["chains"][0]["name"] == "h"
