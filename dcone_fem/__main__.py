@@ -1,7 +1,8 @@
 """``python -m dcone_fem``: solve one d-cone scene with the FvK plate FEM.
 
 Scene options are those of ``python -m lattice`` (every Scene field, ``--h``,
-``--scene FILE.toml``, ``--preset``); plus ``--mesh-size`` and ``--element``.  ``--json``
+``--scene FILE.toml``, ``--preset``); plus ``--mesh-size``, ``--element`` and ``--half``
+(the mirror half-sheet).  ``--json``
 prints the result summary (keys as in the lattice CLI where they apply); ``--out DIR``
 writes fem.npz / fem.json / fem.vtu.  Exit status 0 when converged, 2 when not.
 """
@@ -46,6 +47,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mesh-size", type=float, default=1.0,
                    help="element size on the rim band and at the tip (lattice units)")
     p.add_argument("--element", choices=ELEMENTS, default="morley", help="Kirchhoff element for w")
+    p.add_argument("--half", action="store_true",
+                   help="solve the mirror half y >= 0 (lobe on the mirror line, buckle azimuth 0); "
+                        "results are reported for the full sheet")
     p.add_argument("--start", choices=("developable", "flat"), default="developable",
                    help="first state: a length-preserving one-lobe cone, or the flat sheet "
                         "with the lattice's one-lobe seed")
@@ -74,9 +78,10 @@ def main(argv=None) -> int:
                 raise ValueError(f"{args.from_dir}/fem.npz holds no dofs to restart from")
             initial = types.SimpleNamespace(dofs=prev["arrays"]["dofs"], scene=prev["scene"],
                                             mesh_size=prev["meta"]["mesh_size"],
-                                            element=prev["meta"]["element"])
+                                            element=prev["meta"]["element"],
+                                            half=bool(prev["meta"].get("half", False)))
         res = solve(scene, mesh_size=args.mesh_size, element=args.element, max_time=args.max_time,
-                    start=args.start, initial=initial)
+                    start=args.start, initial=initial, half=args.half)
     except (SceneError, MeshError, ValueError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1

@@ -375,7 +375,7 @@ class PlateEnergy:
             _, dUb = rim_gradient(xb.reshape(-1, 3), self.rim.R, self.rim.Cp, self.rim.xi)
             fb = -dUb.reshape(xb.shape) / self.rim.area_per_node
             loc = np.einsum("eqc,eqa,eq->eac", fb, sp_.rim_P1, sp_.rim_dx)
-            t = sp_.mesh.t[sp_.rim_elems]
+            t = sp_.tri_local[sp_.rim_elems]
             for a in range(3):
                 np.add.at(out, t[:, a], loc[:, a])
         return out

@@ -256,13 +256,26 @@ def _cached(name: str, build, cache_dir) -> Path:
     return path
 
 
-def hexagon_mesh(spec: MeshSpec, cache_dir=None) -> SheetMesh:
-    """The graded hexagon mesh of ``spec``, from the cache or freshly generated."""
+def hexagon_mesh(spec: MeshSpec, cache_dir=None, half: bool = False) -> SheetMesh:
+    """The graded hexagon mesh of ``spec``, from the cache or freshly generated.
+
+    ``half=True``: only the mirror half y >= 0 (``meshes/hexagon.py`` ``build_half``),
+    whose border includes the mirror line y = 0 through the tip; it must carry the
+    physical group ``mirror``."""
     src = _source()
-    path = _cached(f"hexagon_{spec.key()}.msh",
-                   lambda tmp: src.build(tmp, spec.Rp, spec.R, spec.h_tip, spec.h_rim, spec.h_far,
-                                         spec.rim_band, spec.tip_radius, spec.grading), cache_dir)
-    return load_mesh(path, expected_area=1.5 * math.sqrt(3.0) * spec.Rp ** 2)
+    args = (spec.Rp, spec.R, spec.h_tip, spec.h_rim, spec.h_far, spec.rim_band,
+            spec.tip_radius, spec.grading)
+    area = 1.5 * math.sqrt(3.0) * spec.Rp ** 2
+    if half:
+        path = _cached(f"halfhex_{spec.key()}.msh", lambda tmp: src.build_half(tmp, *args), cache_dir)
+        m = load_mesh(path, expected_area=0.5 * area)
+        if "mirror" not in m.groups:
+            raise MeshError(f"half mesh {path} lacks the physical group 'mirror'")
+        if m.p[:, 1].min() < -1e-12 * spec.Rp:
+            raise MeshError(f"half mesh {path} reaches y = {m.p[:, 1].min():.3g} < 0")
+        return m
+    path = _cached(f"hexagon_{spec.key()}.msh", lambda tmp: src.build(tmp, *args), cache_dir)
+    return load_mesh(path, expected_area=area)
 
 
 def disk_mesh(a: float, h: float, cache_dir=None) -> SheetMesh:

@@ -19,7 +19,10 @@ class FemResult:
     """An equilibrium of the FvK plate d-cone.
 
     ``positions``/``reference``/``triangles`` are the mesh vertices and triangles (the
-    Morley edge dofs and the P2 edge nodes are not part of the surface).  ``converged``
+    Morley edge dofs and the P2 edge nodes are not part of the surface).  With ``half``
+    the solve ran on the mirror half y >= 0 and these arrays, the rim forces, fields,
+    energies and tip force are those of the full sheet (half plus mirror image); ``dofs``
+    and ``n_dofs`` stay those of the half.  ``converged``
     is True only when Newton's certificate passed at the final load, the tip force
     balances the vertical rim force to ``balance_rtol`` and the sheet has not been
     pushed through the rim.
@@ -56,7 +59,8 @@ class FemResult:
     steps: list = field(default_factory=list)
     fields: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
-    dofs: np.ndarray | None = None  # the full FEM dof vector (for restarts)
+    dofs: np.ndarray | None = None  # the FEM dof vector of the solved domain (for restarts)
+    half: bool = False              # solved on the mirror half; the arrays are the full sheet
 
     @property
     def n_nodes(self) -> int:
@@ -74,6 +78,7 @@ class FemResult:
             "message": self.message,
             "method": "newton",
             "element": self.element,
+            "half": bool(self.half),
             "criterion": self.criterion,
             "iterations": int(self.iterations),
             "time_s": float(self.time_s),

@@ -14,6 +14,12 @@ grow after quick convergence and are halved after a failure.
 Fixed dofs: u(0) = 0 (the pusher sits on the axis), the tangential u₂ of the hexagon
 vertex on +x (removes the rotation about z, a symmetry of the scene), and w(0) = −λd
 under displacement control.  Under force control w(0) is free and loaded by λF.
+
+``half=True`` solves the mirror half y >= 0 (:mod:`dcone_fem.symmetry`): u₂ = 0 and
+∂w/∂n = 0 on the mirror line, u₁(0) = 0; energies and forces are reported for the full
+sheet and the result's surface is the half mesh plus its mirror image.  The half problem
+has no lobe-rotation mode (the lobe stays on the mirror line), so its certificate says
+"minimum among mirror-symmetric states".
 """
 
 from __future__ import annotations
@@ -35,6 +41,7 @@ from .mesh import hexagon_mesh, spec_for_scene
 from .newton import newton
 from .result import FemResult
 from .space import PlateSpace, prolong
+from .symmetry import Mirror, check_buckle_azimuth, mirror_fixed_dofs
 
 log = logging.getLogger(__name__)
 
@@ -51,10 +58,14 @@ class DconeProblem:
     """The d-cone on one mesh: space, material, rim, constraints, initial states."""
 
     def __init__(self, scene: Scene, mesh_size: float = 0.5, element: str = "morley",
-                 material: Material | None = None, mesh=None):
+                 material: Material | None = None, mesh=None, half: bool = False):
         self.scene = scene
         self.mesh_size = mesh_size
-        self.mesh = mesh if mesh is not None else hexagon_mesh(spec_for_scene(scene, mesh_size))
+        self.half = bool(half)
+        if self.half:
+            check_buckle_azimuth(scene)
+        self.mesh = mesh if mesh is not None else hexagon_mesh(spec_for_scene(scene, mesh_size),
+                                                               half=self.half)
         # rim-band quadrature wherever the deformed sheet can come within ~3ξ of the ring
         self.space = PlateSpace(self.mesh, element, rim_band=(scene.R, 3.0 * scene.xi + 2.0 * scene.a))
         self.material = material if material is not None else material_for_scene(scene)
@@ -65,6 +76,13 @@ class DconeProblem:
         tip = self.mesh.tip
         self.fixed_base = {int(sp_.off_u1 + sp_.vu[tip]): 0.0, int(sp_.off_u2 + sp_.vu[tip]): 0.0,
                            int(sp_.off_u2 + sp_.vu[self.pin]): 0.0}
+        #: the full sheet is ``copies`` times the solved domain (energies, summed forces)
+        self.copies = 1.0
+        self.mirror = None
+        if self.half:
+            self.fixed_base.update(mirror_fixed_dofs(sp_))
+            self.copies = 2.0
+            self.mirror = Mirror(self.mesh.p, self.mesh.t)
         self.tip_w = int(sp_.vw[tip])
         self._pattern = {}
 
@@ -76,7 +94,7 @@ class DconeProblem:
         if sc.control == "displacement":
             fixed[self.tip_w] = -lam * sc.d
         else:
-            force = lam * sc.F
+            force = lam * sc.F / self.copies      # the half sheet carries half the tip load
         key = sc.control
         e = PlateEnergy(self.space, self.material, rim=self.rim, fixed=fixed, tip_force=force,
                         pattern=self._pattern.get(key))
@@ -159,6 +177,11 @@ class DconeProblem:
     def vertices(self, U):
         return self.space.vertex_positions(U)
 
+    def full_vertices(self, U):
+        """Deformed vertices of the full sheet (the half's plus their mirror images)."""
+        X = self.vertices(U)
+        return self.mirror.points(X) if self.half else X
+
     def max_slope(self, U) -> float:
         Q = self.space.quantities(U)
         return float(np.sqrt(Q[..., 7] ** 2 + Q[..., 8] ** 2).max())
@@ -170,7 +193,7 @@ def solve(scene: Scene, mesh_size: float = 0.5, element: str = "morley",
           max_time: float = math.inf, balance_rtol: float = 1e-5, progress=None,
           problem: DconeProblem | None = None, material: Material | None = None,
           start: str = "developable", eps_start: float = 0.05,
-          initial: FemResult | None = None) -> FemResult:
+          initial: FemResult | None = None, half: bool = False) -> FemResult:
     """Load the plate to the scene's ε (or F) and certify the result.
 
     Parameters
@@ -202,9 +225,15 @@ def solve(scene: Scene, mesh_size: float = 0.5, element: str = "morley",
         Wall-time cap (s) of the whole path.
     balance_rtol : float
         Largest accepted |F_tip − ΣF_rim,z| / F_tip.
+    half : bool
+        Solve the mirror half y >= 0 (module docstring); needs ``buckle_azimuth`` 0 or π.
+        The result describes the full sheet and has ``half=True``.
     """
     t0 = time.perf_counter()
-    pb = problem if problem is not None else DconeProblem(scene, mesh_size, element, material)
+    if problem is not None and problem.half != bool(half):
+        raise ValueError(f"problem.half = {problem.half} but half = {half}")
+    pb = problem if problem is not None else DconeProblem(scene, mesh_size, element, material,
+                                                          half=half)
     sp_ = pb.space
     sc = scene
     target = sc.eps if sc.control == "displacement" else sc.F
@@ -226,7 +255,9 @@ def solve(scene: Scene, mesh_size: float = 0.5, element: str = "morley",
     if initial is not None:
         if initial.dofs is None or initial.scene != sc:
             raise ValueError("initial must be a FemResult of the same scene, with its dofs")
-        src = DconeProblem(sc, initial.mesh_size, initial.element, pb.material)
+        if bool(getattr(initial, "half", False)) != pb.half:
+            raise ValueError("initial and this solve must both be half sheets or both full")
+        src = DconeProblem(sc, initial.mesh_size, initial.element, pb.material, half=pb.half)
         U_init = prolong(initial.dofs, src.space, sp_)
         developable, buckled, dlam = False, True, 1.0
     U_prev = lam_prev = None
@@ -263,13 +294,14 @@ def solve(scene: Scene, mesh_size: float = 0.5, element: str = "morley",
                    max_time=remaining)
         total_it += r.iterations
         Un = energy.full(r.q)
-        X = pb.vertices(Un)
+        X = pb.full_vertices(Un)
         cp = contact_pattern(X, sc.R, sc.a)
         is_pierced = bool(np.any(pierced(X, sc.R)))
-        F_tip = -energy.reaction(Un, pb.tip_w) if sc.control == "displacement" else lam_new * sc.F
+        F_tip = (-pb.copies * energy.reaction(Un, pb.tip_w) if sc.control == "displacement"
+                 else lam_new * sc.F)
         rec = {"eps": lam_new * sc.eps if sc.eps is not None else None, "load_fraction": lam_new,
                "converged": r.converged, "message": r.message, "iterations": r.iterations,
-               "energy": r.energy, "tip_force": F_tip, "max_force": r.max_force, "gap": r.gap,
+               "energy": pb.copies * r.energy, "tip_force": F_tip, "max_force": r.max_force, "gap": r.gap,
                "lobes": cp.lobes, "lifted_width": cp.lifted_width, "pierced": is_pierced,
                "time_s": time.perf_counter() - t0}
         steps.append(rec)
@@ -294,8 +326,16 @@ def solve(scene: Scene, mesh_size: float = 0.5, element: str = "morley",
         if r.iterations <= 8:
             dlam = min(dlam * 1.5, dlam_max)
     r, energy, Un, lam_end, cp, is_pierced, F_tip = last
-    X = pb.vertices(Un)
+    X = pb.full_vertices(Un)
     rim_f = energy.rim_forces(Un)
+    fields = energy.fields(Un)
+    ref = np.column_stack([pb.mesh.p, np.zeros(len(pb.mesh.p))])
+    tri = pb.mesh.t.copy()
+    if pb.half:
+        rim_f = pb.mirror.vertex_forces(rim_f)
+        fields = pb.mirror.triangle_fields(fields)
+        ref = pb.mirror.points(ref)
+        tri = pb.mirror.triangles
     F_rim = float(rim_f[:, 2].sum())
     balance = abs(F_tip - F_rim) / abs(F_tip) if F_tip else abs(F_rim)
     slope = pb.max_slope(Un)
@@ -315,15 +355,15 @@ def solve(scene: Scene, mesh_size: float = 0.5, element: str = "morley",
         msg += f"; continuation stopped at load fraction {lam_end:.4g}"
     for w in warnings:
         log.warning(w)
-    ref = np.column_stack([pb.mesh.p, np.zeros(len(pb.mesh.p))])
     eps_reached = -float(X[pb.mesh.tip, 2]) / sc.R
     return FemResult(
         scene=sc, converged=converged, message=msg, positions=X, reference=ref,
-        triangles=pb.mesh.t.copy(), tip_force=float(F_tip), rim_force=rim_f,
-        energy=energy.terms_full(Un), lobes=cp.lobes, buckle_azimuth=cp.buckle_azimuth,
+        triangles=tri, tip_force=float(F_tip), rim_force=rim_f,
+        energy={k: pb.copies * v for k, v in energy.terms_full(Un).items()}, lobes=cp.lobes, buckle_azimuth=cp.buckle_azimuth,
         lifted_width=cp.lifted_width, pierced=is_pierced, iterations=total_it,
         time_s=time.perf_counter() - t0, element=element, mesh_size=pb.mesh_size,
         n_dofs=int(energy.n_free), criterion=crit.describe() + f", force balance <= {balance_rtol:g}",
         max_force=r.max_force, energy_gap=r.gap, min_eig=r.min_eig, hessian_pd=r.hessian_pd,
         balance=balance, max_slope=slope, eps=eps_reached, material=pb.material.to_dict(),
-        mesh=pb.mesh.quality(), steps=steps, fields=energy.fields(Un), warnings=warnings, dofs=Un)
+        mesh=pb.mesh.quality(), steps=steps, fields=fields, warnings=warnings, dofs=Un,
+        half=pb.half)

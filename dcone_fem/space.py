@@ -83,6 +83,9 @@ class PlateSpace:
         self.vw = np.asarray(self.bw.nodal_dofs[0]) + self.off_w       # w dof of each vertex
         self.fw = np.asarray(self.bw.facet_dofs[0]) + self.off_w       # w dof of each edge
         self.tip = mesh.tip
+        #: (E, 3) vertices of each element in the order of its local P1 basis functions;
+        #: scikit-fem sorts each element's vertex indices, so this is not ``mesh.t``
+        self.tri_local = np.ascontiguousarray(m.t.T)
         self._normals = None
         E = len(mesh.t)
         self.rim_std = np.ones(E, dtype=bool)      # elements whose rim term uses the basic rule
@@ -165,7 +168,7 @@ class PlateSpace:
         (N, c) nodal values whose sum is the integral."""
         loc = np.einsum("eqc,eqa,eq->eac", fq, self.P1, self.dx)
         N = len(self.mesh.p)
-        t = self.mesh.t
+        t = self.tri_local
         out = np.zeros((N, fq.shape[-1]))
         for a in range(3):
             np.add.at(out, t[:, a], loc[:, a])
@@ -215,30 +218,41 @@ def _grad_at(basis, dofs, x):
     return g[0], g[1]
 
 
-def prolong(U: np.ndarray, src: PlateSpace, dst: PlateSpace) -> np.ndarray:
+def prolong(U: np.ndarray, src: PlateSpace, dst: PlateSpace, mirror: bool = False) -> np.ndarray:
     """Transfer a dof vector from ``src`` to ``dst`` (another mesh of the same domain):
     u and w evaluated at the destination's P2 nodes and vertices, ∂ₙw from the source
     element's gradient at the destination's edge midpoints.  Used to restart Newton on a
     refined mesh from a coarse equilibrium.  Both meshes must cover the same polygon
-    (two hexagon meshes do; two polygonal discs do not)."""
+    (two hexagon meshes do; two polygonal discs do not).
+
+    ``mirror=True``: ``src`` is a half sheet y >= 0 and ``dst`` covers the full sheet; a
+    destination point (x, y) takes the mirror-symmetric extension of the source state,
+    u₁ and w from (x, |y|), u₂ and ∂ᵧw with the sign of y (:mod:`dcone_fem.symmetry`).
+    On a destination mesh that is the half mesh plus its mirror image the transfer is
+    exact."""
     Uu1, Uu2, Uw = U[:src.nu_], U[src.nu_:2 * src.nu_], U[src.off_w:]
     out = np.zeros(dst.n)
 
-    def probes(basis, x):
+    def fold(x):
         # the sheet is star-shaped about the tip: pulling border points in by 1e-9 keeps
         # them inside the other mesh despite round-off
-        return basis.probes(x * (1.0 - 1e-9))
+        x = x * (1.0 - 1e-9)
+        sign = np.ones(x.shape[1])
+        if mirror:
+            sign = np.where(x[1] < 0, -1.0, 1.0)
+            x = np.vstack([x[0], np.abs(x[1])])
+        return x, sign
 
-    x = dst.bu.doflocs
-    Pu = probes(src.bu, x)
+    x, sgn = fold(dst.bu.doflocs)
+    Pu = src.bu.probes(x)
     out[:dst.nu_] = Pu @ Uu1
-    out[dst.nu_:2 * dst.nu_] = Pu @ Uu2
+    out[dst.nu_:2 * dst.nu_] = sgn * (Pu @ Uu2)
     m = dst.skmesh
     w = np.zeros(dst.nw)
-    w[dst.bw.nodal_dofs[0]] = probes(src.bw, m.p) @ Uw
-    mid = 0.5 * (m.p[:, m.facets[0]] + m.p[:, m.facets[1]]) * (1.0 - 1e-9)
+    w[dst.bw.nodal_dofs[0]] = src.bw.probes(fold(m.p)[0]) @ Uw
+    mid, sgn = fold(0.5 * (m.p[:, m.facets[0]] + m.p[:, m.facets[1]]))
     gx, gy = _grad_at(src.bw, Uw, mid)
     n = dst.facet_normals()
-    w[dst.bw.facet_dofs[0]] = gx * n[0] + gy * n[1]
+    w[dst.bw.facet_dofs[0]] = gx * n[0] + sgn * gy * n[1]
     out[dst.off_w:] = w
     return out

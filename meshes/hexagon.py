@@ -10,8 +10,9 @@ Element size is graded by two distance fields (gmsh ``Distance`` + ``Threshold``
 
 The background size is the minimum of the two.  Physical groups: ``sheet`` (2-D),
 ``rim`` (the embedded circle), ``border`` (the hexagon's edges), ``tip`` (the node at
-the origin).  The mesh is written as a gmsh 4.1 ``.msh`` file; :func:`build` is the
-only entry point and needs nothing but the ``gmsh`` Python API.
+the origin).  The mesh is written as a gmsh 4.1 ``.msh`` file by :func:`build` (the
+hexagon), :func:`build_half` (its mirror half y >= 0, with the extra group ``mirror``)
+or :func:`build_disk` (the plate checks); they need nothing but the ``gmsh`` Python API.
 
 Run as a script to build one mesh: ``python meshes/hexagon.py 60 38 --h-rim 0.5 out.msh``.
 """
@@ -64,34 +65,7 @@ def build(path, Rp: float, R: float, h_tip: float, h_rim: float, h_far: float,
         gmsh.model.mesh.embed(0, [tip], 2, surf)
         gmsh.model.mesh.embed(1, arcs, 2, surf)
 
-        f_tip_d = gmsh.model.mesh.field.add("Distance")
-        gmsh.model.mesh.field.setNumbers(f_tip_d, "PointsList", [tip])
-        f_tip = gmsh.model.mesh.field.add("Threshold")
-        gmsh.model.mesh.field.setNumber(f_tip, "InField", f_tip_d)
-        gmsh.model.mesh.field.setNumber(f_tip, "SizeMin", h_tip)
-        gmsh.model.mesh.field.setNumber(f_tip, "SizeMax", h_far)
-        gmsh.model.mesh.field.setNumber(f_tip, "DistMin", tip_radius)
-        gmsh.model.mesh.field.setNumber(f_tip, "DistMax", tip_radius + (h_far - h_tip) / grading)
-
-        f_rim_d = gmsh.model.mesh.field.add("Distance")
-        gmsh.model.mesh.field.setNumbers(f_rim_d, "CurvesList", arcs)
-        gmsh.model.mesh.field.setNumber(f_rim_d, "Sampling", max(200, int(2 * math.pi * R / h_rim / 2)))
-        f_rim = gmsh.model.mesh.field.add("Threshold")
-        gmsh.model.mesh.field.setNumber(f_rim, "InField", f_rim_d)
-        gmsh.model.mesh.field.setNumber(f_rim, "SizeMin", h_rim)
-        gmsh.model.mesh.field.setNumber(f_rim, "SizeMax", h_far)
-        gmsh.model.mesh.field.setNumber(f_rim, "DistMin", rim_band)
-        gmsh.model.mesh.field.setNumber(f_rim, "DistMax", rim_band + (h_far - h_rim) / grading)
-
-        f_min = gmsh.model.mesh.field.add("Min")
-        gmsh.model.mesh.field.setNumbers(f_min, "FieldsList", [f_tip, f_rim])
-        gmsh.model.mesh.field.setAsBackgroundMesh(f_min)
-        for opt in ("Mesh.MeshSizeExtendFromBoundary", "Mesh.MeshSizeFromPoints",
-                    "Mesh.MeshSizeFromCurvature"):
-            gmsh.option.setNumber(opt, 0)
-        gmsh.option.setNumber("Mesh.Algorithm", 6)        # Frontal-Delaunay: good angles
-        gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
-
+        _size_fields(gmsh, [tip], arcs, R, h_tip, h_rim, h_far, rim_band, tip_radius, grading)
         gmsh.model.addPhysicalGroup(2, [surf], name="sheet")
         gmsh.model.addPhysicalGroup(1, arcs, name="rim")
         gmsh.model.addPhysicalGroup(1, edges, name="border")
@@ -101,6 +75,81 @@ def build(path, Rp: float, R: float, h_tip: float, h_rim: float, h_far: float,
         gmsh.write(str(path))
     finally:
         gmsh.finalize()
+
+
+def build_half(path, Rp: float, R: float, h_tip: float, h_rim: float, h_far: float,
+               rim_band: float, tip_radius: float, grading: float = 0.25, seed: int = 0) -> None:
+    """Mesh the half hexagon y >= 0 (the mirror line y = 0 through the tip and the two
+    opposite vertices (±Rp, 0)) and write it to ``path``.
+
+    Same size fields as :func:`build`; the tip is a vertex of the mirror line, the rim is
+    the embedded half circle, which meets the mirror line at (±R, 0).  Physical groups:
+    ``sheet``, ``rim``, ``border`` (the four hexagon edges of the upper half), ``mirror``
+    (the segment y = 0) and ``tip``."""
+    import gmsh
+
+    gmsh.initialize(interruptible=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.option.setNumber("Mesh.RandomSeed", seed)
+        gmsh.model.add("half_hexagon")
+        geo = gmsh.model.geo
+        corners = [geo.addPoint(Rp * math.cos(k * math.pi / 3), Rp * math.sin(k * math.pi / 3), 0.0)
+                   for k in range(4)]                      # (Rp, 0) ... (-Rp, 0)
+        tip = geo.addPoint(0.0, 0.0, 0.0)
+        rim_r, rim_top, rim_l = (geo.addPoint(R, 0.0, 0.0), geo.addPoint(0.0, R, 0.0),
+                                 geo.addPoint(-R, 0.0, 0.0))
+        edges = [geo.addLine(corners[k], corners[k + 1]) for k in range(3)]
+        mirror = [geo.addLine(corners[3], rim_l), geo.addLine(rim_l, tip), geo.addLine(tip, rim_r),
+                  geo.addLine(rim_r, corners[0])]
+        loop = geo.addCurveLoop(edges + mirror)
+        surf = geo.addPlaneSurface([loop])
+        arcs = [geo.addCircleArc(rim_r, tip, rim_top), geo.addCircleArc(rim_top, tip, rim_l)]
+        geo.synchronize()
+        gmsh.model.mesh.embed(1, arcs, 2, surf)
+        _size_fields(gmsh, [tip], arcs, R, h_tip, h_rim, h_far, rim_band, tip_radius, grading)
+        gmsh.model.addPhysicalGroup(2, [surf], name="sheet")
+        gmsh.model.addPhysicalGroup(1, arcs, name="rim")
+        gmsh.model.addPhysicalGroup(1, edges, name="border")
+        gmsh.model.addPhysicalGroup(1, mirror, name="mirror")
+        gmsh.model.addPhysicalGroup(0, [tip], name="tip")
+        gmsh.model.mesh.generate(2)
+        gmsh.model.mesh.optimize("Laplace2D")
+        gmsh.write(str(path))
+    finally:
+        gmsh.finalize()
+
+
+def _size_fields(gmsh, tip_points, rim_curves, R, h_tip, h_rim, h_far, rim_band, tip_radius,
+                 grading) -> None:
+    """The background size: min of the tip and rim Threshold fields (module docstring)."""
+    f_tip_d = gmsh.model.mesh.field.add("Distance")
+    gmsh.model.mesh.field.setNumbers(f_tip_d, "PointsList", tip_points)
+    f_tip = gmsh.model.mesh.field.add("Threshold")
+    gmsh.model.mesh.field.setNumber(f_tip, "InField", f_tip_d)
+    gmsh.model.mesh.field.setNumber(f_tip, "SizeMin", h_tip)
+    gmsh.model.mesh.field.setNumber(f_tip, "SizeMax", h_far)
+    gmsh.model.mesh.field.setNumber(f_tip, "DistMin", tip_radius)
+    gmsh.model.mesh.field.setNumber(f_tip, "DistMax", tip_radius + (h_far - h_tip) / grading)
+
+    f_rim_d = gmsh.model.mesh.field.add("Distance")
+    gmsh.model.mesh.field.setNumbers(f_rim_d, "CurvesList", rim_curves)
+    gmsh.model.mesh.field.setNumber(f_rim_d, "Sampling", max(200, int(2 * math.pi * R / h_rim / 2)))
+    f_rim = gmsh.model.mesh.field.add("Threshold")
+    gmsh.model.mesh.field.setNumber(f_rim, "InField", f_rim_d)
+    gmsh.model.mesh.field.setNumber(f_rim, "SizeMin", h_rim)
+    gmsh.model.mesh.field.setNumber(f_rim, "SizeMax", h_far)
+    gmsh.model.mesh.field.setNumber(f_rim, "DistMin", rim_band)
+    gmsh.model.mesh.field.setNumber(f_rim, "DistMax", rim_band + (h_far - h_rim) / grading)
+
+    f_min = gmsh.model.mesh.field.add("Min")
+    gmsh.model.mesh.field.setNumbers(f_min, "FieldsList", [f_tip, f_rim])
+    gmsh.model.mesh.field.setAsBackgroundMesh(f_min)
+    for opt in ("Mesh.MeshSizeExtendFromBoundary", "Mesh.MeshSizeFromPoints",
+                "Mesh.MeshSizeFromCurvature"):
+        gmsh.option.setNumber(opt, 0)
+    gmsh.option.setNumber("Mesh.Algorithm", 6)        # Frontal-Delaunay: good angles
+    gmsh.option.setNumber("Mesh.MshFileVersion", 4.1)
 
 
 def build_disk(path, a: float, h: float, seed: int = 0) -> None:
