@@ -33,6 +33,8 @@ import numpy as np
 
 from lattice.rim import rim_energy, rim_gradient, rim_hessian
 
+from . import _kernels
+from ._kernels import plate_element_hessians, rim_band_hessians
 from .material import Material
 from .space import NQ, QU1, QU2, QW, HessianPattern, PlateSpace
 
@@ -255,13 +257,26 @@ class PlateEnergy:
 
         Each density's Hessian touches only a few of the twelve quantities (membrane:
         the six first derivatives; bending: the three second derivatives, constant; rim:
-        the three values), so they are summed into one (E, Q, 12, 12) array in place."""
+        the three values); the compiled kernel (:mod:`dcone_fem._kernels`) contracts
+        the pieces with the element tables."""
         sp_ = self.space
-        Q = sp_.quantities(U)
-        ne, nq = sp_.dx.shape
-        H = np.zeros((ne, nq, NQ, NQ))
-        gi = np.array([U1X, U1Y, U2X, U2Y, WX, WY])
-        _, _, Hm, N = membrane_density(Q[..., :], self.material, 2)
+        Hm, Hb, Hr = self._hessian_pieces(sp_.quantities(U), convex)
+        use_rim = sp_.rim_std if Hr is not None else np.zeros(len(sp_.dx), dtype=bool)
+        K = plate_element_hessians(sp_.Bu, sp_.Bw, sp_.dx, Hm, Hb,
+                                   Hr if Hr is not None else np.zeros((1, 1, 3, 3)), use_rim,
+                                   _kernels._MEM, _kernels._BEND, _kernels._RIM)
+        if self.rim is not None and len(sp_.rim_elems):
+            K[sp_.rim_elems] += self._rim_band(U, 2, convex)
+        return K
+
+    def _hessian_pieces(self, Q, convex):
+        """Per-point Hessians of the densities on the quantities they touch: membrane
+        (E, Q, 6, 6) on (u₁ₓ, u₁ᵧ, u₂ₓ, u₂ᵧ, wₓ, wᵧ), bending (3, 3) on (wₓₓ, wₓᵧ, wᵧᵧ)
+        (constant), rim (E, Q, 3, 3) on (u₁, u₂, w) or None; ``convex`` as in
+        :meth:`element_hessians`."""
+        sp_ = self.space
+        gi = _kernels._MEM
+        _, _, Hm, N = membrane_density(Q, self.material, 2)
         if convex:
             # remove the geometric term N and put back its PSD part (2×2 eigen-clip)
             a, b, c = N[..., 0], N[..., 2], N[..., 1]
@@ -280,20 +295,33 @@ class PlateEnergy:
             Hm[..., WY, WY] += N22 - c
             Hm[..., WX, WY] += N12 - b
             Hm[..., WY, WX] += N12 - b
-        H[..., gi[:, None], gi[None, :]] = Hm[..., gi[:, None], gi[None, :]]
+        Hm6 = np.ascontiguousarray(Hm[..., gi[:, None], gi[None, :]])
         _, _, Hb = bending_density(Q[:1, :1], self.material, 2)
-        hi = np.array([WXX, WXY, WYY])
-        H[..., hi[:, None], hi[None, :]] += Hb[0, 0][hi[:, None], hi[None, :]]
-        if self.rim is not None:
-            x = _deformed(Q, sp_.Xq).reshape(-1, 3)
-            act = np.flatnonzero(x[:, 2] > 0)       # the rim law is zero below its plane
-            Hr = np.zeros((len(x), 3, 3))
-            Hr[act] = rim_hessian(x[act], self.rim.R, self.rim.Cp, self.rim.xi) / self.rim.area_per_node
-            if convex and len(act):
-                lam, V = np.linalg.eigh(Hr[act])
-                Hr[act] = np.einsum("mij,mj,mkj->mik", V, np.maximum(lam, 0.0), V)
-            vi = np.array([U1, U2, W])
-            H[..., vi[:, None], vi[None, :]] += Hr.reshape(ne, nq, 3, 3) * sp_.rim_std[:, None, None, None]
+        hi = _kernels._BEND
+        Hb3 = np.ascontiguousarray(Hb[0, 0][hi[:, None], hi[None, :]])
+        if self.rim is None:
+            return Hm6, Hb3, None
+        x = _deformed(Q, sp_.Xq).reshape(-1, 3)
+        act = np.flatnonzero(x[:, 2] > 0)       # the rim law is zero below its plane
+        Hr = np.zeros((len(x), 3, 3))
+        Hr[act] = rim_hessian(x[act], self.rim.R, self.rim.Cp, self.rim.xi) / self.rim.area_per_node
+        if convex and len(act):
+            lam, V = np.linalg.eigh(Hr[act])
+            Hr[act] = np.einsum("mij,mj,mkj->mik", V, np.maximum(lam, 0.0), V)
+        return Hm6, Hb3, Hr.reshape(Q.shape[:2] + (3, 3))
+
+    def _element_hessians_reference(self, U: np.ndarray, convex: bool = False) -> np.ndarray:
+        """:meth:`element_hessians` by numpy contractions of the full (E, Q, 12, 12)
+        per-point Hessian: the tested reference of the compiled kernel."""
+        sp_ = self.space
+        Hm, Hb, Hr = self._hessian_pieces(sp_.quantities(U), convex)
+        ne, nq = sp_.dx.shape
+        H = np.zeros((ne, nq, NQ, NQ))
+        gi, hi, vi = _kernels._MEM, _kernels._BEND, _kernels._RIM
+        H[..., gi[:, None], gi[None, :]] = Hm
+        H[..., hi[:, None], hi[None, :]] += Hb
+        if Hr is not None:
+            H[..., vi[:, None], vi[None, :]] += Hr * sp_.rim_std[:, None, None, None]
         H *= sp_.dx[..., None, None]
         B = (sp_.Bu, sp_.Bu, sp_.Bw)
         sl = (QU1, QU2, QW)
@@ -307,10 +335,10 @@ class PlateEnergy:
                 if b != a:
                     K[:, 6 * b:6 * b + 6, 6 * a:6 * a + 6] = Kab.transpose(0, 2, 1)
         if self.rim is not None and len(sp_.rim_elems):
-            K[sp_.rim_elems] += self._rim_band(U, 2, convex)
+            K[sp_.rim_elems] += self._rim_band(U, 2, convex, reference=True)
         return K
 
-    def _rim_band(self, U, order, convex=False):
+    def _rim_band(self, U, order, convex=False, reference=False):
         """Rim term on the rim-band elements with their high-degree rule: the energy
         (order 0), (energy, local gradients (Er, 18)) (order 1) or local Hessians
         (Er, 18, 18) (order 2)."""
@@ -335,6 +363,8 @@ class PlateEnergy:
             lam, V = np.linalg.eigh(Hr[act])
             Hr[act] = np.einsum("mij,mj,mkj->mik", V, np.maximum(lam, 0.0), V)
         Hr = s * Hr.reshape(shp + (3, 3)) * dx[..., None, None]
+        if not reference:
+            return rim_band_hessians(sp_.Ru, sp_.Rw, Hr)
         K = np.zeros((shp[0], 18, 18))
         for a in range(3):
             for b in range(3):

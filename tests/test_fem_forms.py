@@ -88,3 +88,19 @@ def test_convexified_hessian_is_positive_semidefinite_part(space):
     lo_exact = spla.eigsh(en.hessian(q), k=1, which="SA")[0][0]
     lo_conv = spla.eigsh(en.hessian(q, convex=True), k=1, which="SA")[0][0]
     assert lo_exact < 0 < lo_conv + 1e-12
+
+
+@pytest.mark.parametrize("convex", [False, True])
+def test_compiled_element_hessians_equal_the_numpy_reference(space, convex):
+    # the kernel exploits the block structure of the element tables; the reference builds
+    # the full (E, Q, 12, 12) per-point Hessian (standard and rim-band quadrature both)
+    mat = Material(kappa=0.01, kappa_G=-0.012, Yh=1.2, nu=1 / 3)
+    rim = RimLaw(R=0.6, Cp=1e-3, xi=0.2, area_per_node=np.sqrt(3) / 2)
+    en = PlateEnergy(space, mat, rim=rim)
+    rng = np.random.default_rng(2)
+    U = 0.05 * rng.normal(size=space.n)
+    U[space.vw] += 0.05
+    K = en.element_hessians(U, convex)
+    K_ref = en._element_hessians_reference(U, convex)
+    assert np.abs(K - K_ref).max() <= 1e-13 * np.abs(K_ref).max()
+    assert np.abs(K - K.transpose(0, 2, 1)).max() <= 1e-14 * np.abs(K).max()
