@@ -1,0 +1,462 @@
+"""Lattice versus FEM on the same scene: every SPEC §4 measurement, side by side, each
+with a stated tolerance and the reason for it.
+
+``python -m comparisons.crossmodel [scene options] [--mesh-size H] [--json]`` solves
+one scene with both models (the Seung–Nelson lattice and the FvK plate), measures both
+through the common surface (:func:`comparisons.opening_angle.measure`) and compares
+
+=======================  ==========  =========================================================
+quantity                 tolerance   why this tolerance
+=======================  ==========  =========================================================
+opening angle (3 ways)   3°          issue 5 target; each model's own resolution is ±1–2°
+take-off azimuths        3° a side   the same 3°, from each model's own lifted centre
+lifted centre (lab)      3°          the buckle direction: the same 3° (mirror-folded)
+C·r/ε profiles           10 % peak   issue 5 target: RMS difference over θ at r = 20…50
+                                     (scaled by R/38 on other scenes), outside the core
+tip force                5 %         issue 5 target
+peak/uniform rim force   20 %        no issue target; the peak integrates a boundary layer
+                                     resolved by a few bins of ≈ 2a, which the two contact
+                                     discretisations (nodes, quadrature points) resolve
+                                     differently
+σ_rr, σ_θθ exponents     0.15        issue 5 target (and issue 3's tolerance on each)
+membrane force balance   0.03        both models leave the same bending shear O(κε/r) out
+                                     of ∮σ_rr r sinβ dθ, so their ratios to F must agree to
+                                     issue 3's 3 % balance target at every sampled r
+certificates             1e-5        each solver's own tip-versus-rim balance
+=======================  ==========  =========================================================
+
+Where a comparison fails, the report names the suspected physical cause from the
+diagnostics the models report: FvK's small-slope assumption (max|∇w|), the lattice
+spacing in the core (max |C|·a), the FEM mesh (the change to a second, coarser mesh,
+with ``--mesh-check H2``), different equilibrium states (lobes, buckle azimuth) or fit
+noise.  Tolerances are never widened to make a comparison pass.
+"""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import json
+import logging
+import math
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from lattice.cli_args import add_scene_arguments, scene_from_args
+from lattice.scene import Scene, SceneError
+
+from .curvature import triangle_curvature
+from .opening_angle import _fem_solver, measure
+from .profiles import azimuthal_profile, wrap
+from .surface import Surface
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Tolerance", "TOLERANCES", "profile_radii", "core_radius", "profile_rms",
+           "solve_surface", "HalfUnsupported", "measure_model", "compare", "run",
+           "format_table", "main"]
+
+#: canonical radii of the C·r/ε profiles (issue 5: r = 20 … 50 on R = 38)
+CANONICAL_RADII = (20.0, 30.0, 40.0, 50.0)
+CANONICAL_R = 38.0
+PROFILE_BINS = 72          # 5° bins: the FEM's elements at r ≈ 30 span ≈ 5 a
+PROFILE_BAND = 1.5         # half width of the radial band, in units of a
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """How close the two models must be on one quantity, and why."""
+
+    value: float
+    kind: str                # "abs" (same units as the quantity) or "rel" (of the lattice's)
+    unit: str
+    reason: str
+
+    def within(self, lat: float, fem: float) -> tuple[float, bool]:
+        """(difference, within tolerance); the difference is relative for ``rel``."""
+        if lat is None or fem is None or not (math.isfinite(lat) and math.isfinite(fem)):
+            return math.nan, False
+        d = fem - lat
+        if self.kind == "rel":
+            d = d / abs(lat) if lat else math.inf
+        return float(d), bool(abs(d) <= self.value)
+
+
+TOLERANCES = {
+    "opening_angle": Tolerance(3.0, "abs", "deg", "issue 5 target; each model resolves its "
+                               "take-off points to ±1–2° (angular bins)"),
+    "takeoff": Tolerance(3.0, "abs", "deg", "the opening-angle target per side (θ from each "
+                         "model's lifted centre), and for the lifted centre itself (lab frame)"),
+    "profile": Tolerance(0.10, "abs", "of peak", "issue 5 target: RMS of the C·r/ε difference "
+                         "over θ relative to the peak value, outside the core"),
+    "tip_force": Tolerance(0.05, "rel", "", "issue 5 target"),
+    "delta_ratio": Tolerance(0.20, "rel", "", "no issue target: the peak integrates a boundary "
+                             "layer a few 2a-bins wide, discretised as nodes (lattice) or "
+                             "quadrature points (FEM)"),
+    "exponent": Tolerance(0.15, "abs", "", "issue 5 target (issue 3's tolerance on each exponent)"),
+    "membrane_balance": Tolerance(0.03, "abs", "of F", "both models leave the bending shear "
+                                  "O(κε/r) out of the membrane balance; issue 3's 3 % balance target"),
+    "certificate": Tolerance(1e-5, "abs", "of F", "the solvers' own tip-versus-rim balance "
+                             "criterion (FEM 1e-5, lattice 1e-6)"),
+}
+
+
+# ------------------------------------------------------------------ solving
+class HalfUnsupported(RuntimeError):
+    """A solver asked for the mirror half-domain (``half=True``) that does not offer it."""
+
+
+def _solver(model: str):
+    if model == "lattice":
+        from lattice.solve import solve
+        return solve
+    if model == "fem":
+        fn = _fem_solver()
+        if fn is None:
+            raise RuntimeError("the FEM model (dcone_fem.solve) is not available")
+        return fn
+    raise ValueError(f"unknown model {model!r}; choose from lattice, fem")
+
+
+def solve_surface(scene: Scene, model: str, half: bool = False, **kw):
+    """Solve ``scene`` with ``model`` (keywords go to that solver); returns (result, Surface).
+
+    ``half=True`` asks for the mirror-symmetric half-domain (the buckle on the mirror
+    line); a solver without that option raises :class:`HalfUnsupported` rather than a
+    bare ``TypeError`` from deep inside the call.
+    """
+    fn = _solver(model)
+    if half:
+        params = inspect.signature(fn).parameters
+        if "half" not in params and not any(p.kind is p.VAR_KEYWORD for p in params.values()):
+            raise HalfUnsupported(f"{fn.__module__}.{fn.__name__} has no half= option (mirror "
+                                  f"half-domain) in this version; solve the full {model} sheet")
+        kw["half"] = True
+    res = fn(scene, **kw)
+    return res, Surface.from_result(res, model=model)
+
+
+# ------------------------------------------------------------------ measurements
+def core_radius(scene: Scene) -> float:
+    """Scale of the stretched core, R_c ≈ h^{1/3} R^{2/3} (Cerda & Mahadevan; the
+    prefactor is O(1)), used only to keep the profiles outside it."""
+    return scene.h ** (1.0 / 3.0) * scene.R ** (2.0 / 3.0)
+
+
+def profile_radii(scene: Scene) -> list[float]:
+    """Radii of the C·r/ε comparison: 20 … 50 on the canonical R = 38, scaled by R/38;
+    only those at least 2 R_c from the tip and 2a inside the hexagon's inradius."""
+    s = scene.R / CANONICAL_R
+    inr = scene.Rp * math.sqrt(3.0) / 2.0
+    rc = core_radius(scene)
+    return [s * r for r in CANONICAL_RADII if 2.0 * rc <= s * r <= inr - 2.0 * scene.a]
+
+
+def profile_rms(ref: np.ndarray, other: np.ndarray) -> float:
+    """RMS of ``other − ref`` over the bins where both are finite, relative to the peak
+    |ref| (the value at the centre of the lifted region).  NaN without common bins."""
+    ref, other = np.asarray(ref, float), np.asarray(other, float)
+    ok = np.isfinite(ref) & np.isfinite(other)
+    if ok.sum() < 3:
+        return math.nan
+    peak = float(np.nanmax(np.abs(ref)))
+    return float(np.sqrt(np.mean((other[ok] - ref[ok]) ** 2)) / peak) if peak > 0 else math.nan
+
+
+def measure_model(surface: Surface, result=None) -> dict:
+    """:func:`comparisons.opening_angle.measure` plus what the comparison needs: the
+    C·r/ε profiles at :func:`profile_radii`, and
+    the solver's own diagnostics (certificate, lobes, slopes, core curvature, energies)."""
+    curv = triangle_curvature(surface)
+    m = measure(surface, curv)
+    th0 = m["theta0_rad"]
+    profs = {}
+    for r in profile_radii(surface.scene):
+        try:
+            p = azimuthal_profile(surface, r, th0, curv, nbins=PROFILE_BINS,
+                                  band=PROFILE_BAND * surface.scene.a)
+        except ValueError:
+            continue
+        profs[f"{r:.4g}"] = {"r": r, "theta": p.theta.tolist(),
+                             "Cr_eps": [None if not math.isfinite(v) else float(v) for v in p.Cr_eps]}
+    m["profiles"] = profs
+    if result is not None:
+        m["diagnostics"] = {
+            "lobes": int(getattr(result, "lobes", -9)),
+            "buckle_azimuth": float(getattr(result, "buckle_azimuth", math.nan)),
+            "balance": float(getattr(result, "balance", math.nan)),
+            "max_slope": float(getattr(result, "max_slope", math.nan)),
+            "max_curvature_a": float(getattr(result, "max_curvature_a", math.nan)),
+            "mesh_size": float(getattr(result, "mesh_size", math.nan)),
+            "n_dofs": int(getattr(result, "n_dofs", 0) or 3 * len(result.positions)),
+            "energy": {k: float(v) for k, v in getattr(result, "energy", {}).items()},
+            "half": bool(getattr(result, "half", False)),
+            "message": str(getattr(result, "message", "")),
+            "warnings": list(getattr(result, "warnings", [])),
+        }
+    return m
+
+
+def _nan(v):
+    return math.nan if v is None else float(v)
+
+
+def _profiles_array(m: dict, key: str) -> np.ndarray:
+    return np.array([_nan(v) for v in m["profiles"][key]["Cr_eps"]])
+
+
+# ------------------------------------------------------------------ comparison
+def _kind(quantity: str) -> str:
+    for prefix, kind in (("opening", "angle"), ("takeoff", "takeoff"), ("lifted_centre", "takeoff"),
+                         ("profile", "profile"),
+                         ("tip_force", "force"), ("delta_ratio", "force"), ("sigma", "exponent"),
+                         ("membrane", "balance"), ("certificate", "certificate")):
+        if quantity.startswith(prefix):
+            return kind
+    return "other"
+
+
+def _causes(quantity: str, lat: dict, fem: dict, coarse: dict | None, diff: float,
+            a: float = 1.0) -> list[str]:
+    """Suspected physical reasons for a disagreement, from what the models report; only
+    the causes that can move this kind of quantity are considered."""
+    kind = _kind(quantity)
+    dl, df = lat.get("diagnostics", {}), fem.get("diagnostics", {})
+    out = []
+    if kind == "certificate":
+        d = dl if quantity.endswith("lattice") else df
+        return [f"the solver did not certify its equilibrium: {d.get('message', '')}"]
+    if dl.get("lobes") != df.get("lobes"):
+        out.append(f"different states: lattice {dl.get('lobes')} lobe(s), FEM {df.get('lobes')}")
+    if quantity == "lifted_centre":
+        az_l, az_f = dl.get("buckle_azimuth", math.nan), df.get("buckle_azimuth", math.nan)
+        if math.isfinite(az_l) and math.isfinite(az_f) and abs(abs(az_l) - abs(az_f)) > math.radians(3):
+            out.append(f"the lobes drifted differently off the mirror line: buckle azimuths "
+                       f"lattice {math.degrees(az_l):+.1f}°, FEM {math.degrees(az_f):+.1f}° (the "
+                       "lobe's azimuth is a soft mode pinned only by the hexagon's corners; the FEM "
+                       "mesh is not mirror-symmetric)")
+    slope = df.get("max_slope", math.nan)
+    if math.isfinite(slope) and slope > 0.3:
+        out.append(f"FvK small-slope assumption: max|∇w| = {slope:.2f} (FvK keeps ½∇w⊗∇w and "
+                   "∇∇w, exact only for slopes ≪ 1)")
+    ca = dl.get("max_curvature_a", math.nan)
+    if kind in ("force", "exponent", "profile", "angle") and math.isfinite(ca) and ca > 0.3:
+        out.append(f"lattice spacing: max |C|·a = {ca:.2f} in the core, where the hinge energy "
+                   "J(1 − n₁·n₂) is softer than its quadratic continuum limit")
+    if kind in ("force", "angle", "takeoff"):
+        hl, hf = lat.get("contact_height"), fem.get("contact_height")
+        if hl is not None and hf is not None and abs(hl - hf) > 0.1 * a:
+            out.append(f"different contact heights on the rim potential: lattice {hl:.3f}, FEM "
+                       f"{hf:.3f} (nodes vs quadrature points in the rim law)")
+    if kind in ("force", "exponent", "balance"):
+        el_, ef_ = dl.get("energy", {}), df.get("energy", {})
+        parts = []
+        for term in ("stretch", "bend"):
+            if el_.get(term) and ef_.get(term) and abs(ef_[term] / el_[term] - 1) > 0.2:
+                txt = f"{term} {ef_[term] / el_[term]:.2f}×"
+                if coarse is not None and coarse["diagnostics"]["energy"].get(term):
+                    txt += f" (mesh {coarse['diagnostics']['mesh_size']:g}: " \
+                           f"{coarse['diagnostics']['energy'][term] / el_[term]:.2f}×)"
+                parts.append(txt)
+        if parts:
+            out.append("FEM energy terms against the lattice's: " + ", ".join(parts)
+                       + "; a membrane energy falling with the mesh is an unresolved core")
+    if kind == "exponent":
+        el, ef = lat.get(quantity + "_err"), fem.get(quantity + "_err")
+        if el is not None and ef is not None and math.isfinite(diff):
+            comb = math.hypot(el, ef)
+            if abs(diff) < 2 * comb:
+                out.append(f"fit noise: the difference is within 2× the combined fit error ({comb:.2f})")
+    if coarse is not None and kind != "profile" and quantity != "lifted_centre":
+        v_f, v_c = _value(quantity, fem), _value(quantity, coarse)
+        if v_f is not None and v_c is not None and math.isfinite(v_f) and math.isfinite(v_c):
+            ch = v_f - v_c
+            if kind == "force" and v_f:
+                ch /= abs(v_f)
+            h2, h1 = coarse["diagnostics"]["mesh_size"], df.get("mesh_size")
+            if math.isfinite(diff) and abs(ch) >= 0.5 * abs(diff):
+                out.append(f"FEM mesh: the FEM value changes by {ch:+.3g} between mesh sizes {h2:g} "
+                           f"and {h1:g}, comparable to the disagreement {diff:+.3g}")
+            else:
+                out.append(f"FEM mesh, in part: the FEM value changes by {ch:+.3g} from mesh "
+                           f"{h2:g} to {h1:g}, less than half the disagreement {diff:+.3g}")
+    return out
+
+
+def _value(quantity: str, m: dict):
+    """The scalar a comparison reads from one model's measurements."""
+    if quantity.startswith("takeoff_"):
+        i = 0 if quantity.endswith("minus") else 1
+        v = m["takeoff_rad"][i]
+        return None if v is None else math.degrees(v)
+    if quantity.startswith("profile_r") or quantity == "lifted_centre":
+        return None
+    if quantity.startswith("membrane_balance_"):
+        i = int(quantity.rsplit("_", 1)[1])
+        return m["force_balance_ratio"][i]
+    return m.get(quantity)
+
+
+def compare(lat: dict, fem: dict, coarse: dict | None = None, a: float = 1.0,
+            axis: float = 0.0) -> list[dict]:
+    """The comparisons of two models' :func:`measure_model` dicts, one record each:
+    ``quantity, lattice, fem, difference, tolerance, kind, unit, within, reason`` and, when
+    not within, ``suspected_causes``.  ``coarse`` is the FEM on a coarser mesh, ``a`` the
+    lattice spacing (the scale of a contact-height difference that counts), ``axis`` the
+    scene's buckle azimuth (a mirror line when it is a multiple of 30°)."""
+    rows = []
+
+    def add(q, tol_key, lv, fv, diff=None, within=None):
+        tol = TOLERANCES[tol_key]
+        if diff is None:
+            diff, within = tol.within(_nan(lv), _nan(fv))
+        rec = {"quantity": q, "lattice": lv, "fem": fv, "difference": diff, "tolerance": tol.value,
+               "kind": tol.kind, "unit": tol.unit, "within": bool(within), "reason": tol.reason}
+        if not within:
+            rec["suspected_causes"] = _causes(q, lat, fem, coarse, diff, a)
+        rows.append(rec)
+
+    for key in ("opening_angle_deg", "opening_angle_deg_curvature", "opening_angle_deg_gap"):
+        add(key, "opening_angle", lat.get(key), fem.get(key))
+    # take-off azimuths from each model's own lifted centre θ₀ (SPEC §1: θ = 0 there) ...
+    for i, side in enumerate(("minus", "plus")):
+        q = f"takeoff_{side}"
+        tl, tf = lat["takeoff_rad"][i], fem["takeoff_rad"][i]
+        add(q, "takeoff", None if tl is None else math.degrees(tl), None if tf is None else math.degrees(tf))
+    # ... and θ₀ itself, the buckle direction, in the lab frame.  The scene is mirror-
+    # symmetric about a buckle axis on a hexagon vertex or edge midpoint: lobes that
+    # drift off it to +δ and to −δ are the same state, so compare |δ| there
+    dl, df = wrap(lat["theta0_rad"] - axis), wrap(fem["theta0_rad"] - axis)
+    on_mirror = abs(wrap(6.0 * axis)) < 1e-9
+    mirrored = bool(on_mirror and dl * df < 0)
+    if mirrored:
+        df = -df
+    d = math.degrees(float(df - dl))
+    add("lifted_centre", "takeoff", math.degrees(float(dl)), math.degrees(float(df)), d,
+        abs(d) <= TOLERANCES["takeoff"].value)
+    rows[-1]["fem_mirrored"] = mirrored
+    for key in sorted(set(lat["profiles"]) & set(fem["profiles"]), key=float):
+        rms = profile_rms(_profiles_array(lat, key), _profiles_array(fem, key))
+        add(f"profile_r{key}", "profile", None, None, rms,
+            math.isfinite(rms) and rms <= TOLERANCES["profile"].value)
+    add("tip_force", "tip_force", lat.get("tip_force"), fem.get("tip_force"))
+    add("delta_ratio", "delta_ratio", lat.get("delta_ratio"), fem.get("delta_ratio"))
+    add("sigma_rr_exponent", "exponent", lat.get("sigma_rr_exponent"), fem.get("sigma_rr_exponent"))
+    add("sigma_tt_exponent", "exponent", lat.get("sigma_tt_exponent"), fem.get("sigma_tt_exponent"))
+    for i, r in enumerate(lat.get("force_balance_r", [])):
+        q = f"membrane_balance_{i}"
+        add(q, "membrane_balance", _value(q, lat), _value(q, fem))
+        rows[-1]["r"] = r
+    for name, m in (("lattice", lat), ("fem", fem)):
+        b = m.get("diagnostics", {}).get("balance", math.nan)
+        tol = TOLERANCES["certificate"]
+        add(f"certificate_balance_{name}", "certificate", b if name == "lattice" else None,
+            b if name == "fem" else None, b, math.isfinite(b) and b <= tol.value)
+    return rows
+
+
+def run(scene: Scene, mesh_size: float = 1.0, element: str = "morley", method: str = "newton",
+        half: bool = False, mesh_check: float | None = None, lattice_kw=None, fem_kw=None) -> dict:
+    """Solve ``scene`` with both models, measure both, compare.
+
+    Returns ``{"scene", "models": {"lattice": …, "fem": …[, "fem_coarse": …]},
+    "comparisons": [...], "n_within", "n_total"}`` (JSON-ready; profiles included).
+    """
+    models = {}
+    t0 = time.perf_counter()
+    res_l, surf_l = solve_surface(scene, "lattice", half=half, method=method, **(lattice_kw or {}))
+    models["lattice"] = measure_model(surf_l, res_l)
+    log.info("lattice solved in %.1f s", time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    res_f, surf_f = solve_surface(scene, "fem", half=half, mesh_size=mesh_size, element=element,
+                                  **(fem_kw or {}))
+    models["fem"] = measure_model(surf_f, res_f)
+    log.info("FEM solved in %.1f s", time.perf_counter() - t0)
+    coarse = None
+    if mesh_check is not None:
+        res_c, surf_c = solve_surface(scene, "fem", half=half, mesh_size=mesh_check, element=element,
+                                      **(fem_kw or {}))
+        coarse = models["fem_coarse"] = measure_model(surf_c, res_c)
+    rows = compare(models["lattice"], models["fem"], coarse, scene.a, scene.buckle_azimuth)
+    return {"scene": scene.to_dict(), "mesh_size": mesh_size, "element": element, "method": method,
+            "half": half, "core_radius_estimate": core_radius(scene),
+            "profile_radii": profile_radii(scene), "models": models, "comparisons": rows,
+            "n_within": sum(r["within"] for r in rows), "n_total": len(rows)}
+
+
+# ------------------------------------------------------------------ output
+def _fmt(v, unit=""):
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "n/a"
+    if isinstance(v, bool):
+        return str(v)
+    return f"{v:.4g}"
+
+
+def format_table(report: dict) -> str:
+    sc = report["scene"]
+    lines = [f"scene: Rp={sc['Rp']:g} R={sc['R']:g} J={sc['J']:g} (h={Scene.from_dict(sc).h:.4g}, "
+             f"R/h={sc['R'] / Scene.from_dict(sc).h:.0f}) eps={sc.get('eps')} ; FEM mesh "
+             f"{report['mesh_size']:g} ({report['element']}), lattice {report['method']}"]
+    for name in ("lattice", "fem"):
+        d = report["models"][name]["diagnostics"]
+        lines.append(f"  {name}: converged={report['models'][name]['converged']} lobes={d['lobes']} "
+                     f"dofs={d['n_dofs']} time={report['models'][name]['time_s']:.1f}s "
+                     f"max|C|a={_fmt(d['max_curvature_a'])} max|grad w|={_fmt(d['max_slope'])}")
+    head = f"{'quantity':34} {'lattice':>10} {'FEM':>10} {'diff':>10} {'tol':>8}  ok"
+    lines += [head, "-" * len(head)]
+    for r in report["comparisons"]:
+        tol = f"{r['tolerance']:g}{'' if r['kind'] == 'abs' else ' rel'}"
+        lines.append(f"{r['quantity']:34} {_fmt(r['lattice']):>10} {_fmt(r['fem']):>10} "
+                     f"{_fmt(r['difference']):>10} {tol:>8}  {'yes' if r['within'] else 'NO'}")
+    lines.append(f"\n{report['n_within']} of {report['n_total']} comparisons within tolerance")
+    for r in report["comparisons"]:
+        if not r["within"]:
+            lines.append(f"- {r['quantity']}: " + ("; ".join(r.get("suspected_causes") or [])
+                                                   or "no diagnostic points to a cause"))
+    return "\n".join(lines)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m comparisons.crossmodel",
+                                description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_scene_arguments(p)
+    p.add_argument("--mesh-size", type=float, default=1.0, help="FEM element size at tip and rim")
+    p.add_argument("--mesh-check", type=float, default=None, metavar="H2",
+                   help="also solve the FEM at mesh size H2 to tell mesh error from model error")
+    p.add_argument("--element", default="morley", help="FEM Kirchhoff element")
+    p.add_argument("--method", default="newton", choices=("newton", "lbfgs", "cg"),
+                   help="lattice minimiser")
+    p.add_argument("--half", action="store_true", help="both models on the mirror half-domain")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("-v", "--verbose", action="store_true")
+    return p
+
+
+def main(argv=None) -> int:
+    ns = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if ns.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        scene = scene_from_args(ns)
+    except SceneError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    try:
+        report = run(scene, ns.mesh_size, ns.element, ns.method, ns.half, ns.mesh_check)
+    except HalfUnsupported as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    if ns.json:
+        print(json.dumps(report, indent=1, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
+    else:
+        print(format_table(report))
+    return 0 if report["n_within"] == report["n_total"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
