@@ -148,11 +148,12 @@ def core_radius(scene: Scene) -> float:
 
 def profile_radii(scene: Scene) -> list[float]:
     """Radii of the C·r/ε comparison: 20 … 50 on the canonical R = 38, scaled by R/38;
-    only those at least 2 R_c from the tip and 2a inside the hexagon's inradius."""
+    only those at least 2 R_c from the tip and whose band (± 1.5 a) lies inside the
+    hexagon's inradius."""
     s = scene.R / CANONICAL_R
     inr = scene.Rp * math.sqrt(3.0) / 2.0
     rc = core_radius(scene)
-    return [s * r for r in CANONICAL_RADII if 2.0 * rc <= s * r <= inr - 2.0 * scene.a]
+    return [s * r for r in CANONICAL_RADII if 2.0 * rc <= s * r <= inr - PROFILE_BAND * scene.a]
 
 
 def profile_rms(ref: np.ndarray, other: np.ndarray) -> float:

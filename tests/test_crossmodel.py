@@ -1,0 +1,248 @@
+"""Lattice versus FEM on the same scene (issue 5), through :mod:`comparisons.crossmodel`.
+
+Default suite: the comparison machinery on synthetic data, and the small preset
+(R/h = 84, FEM mesh 1.5) end to end.  Slow (``pytest -m slow tests/test_crossmodel.py``):
+the canonical scene and two others with different ε and R/h at FEM mesh 1.0, each
+comparison at the issue's tolerance.  Where the models disagree beyond it the test is
+an expected failure whose reason carries the measured values and the suspected cause;
+the tolerance is never widened.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from comparisons import crossmodel as cm
+from lattice.scene import PRESETS, Scene
+
+
+def _row(report, quantity):
+    rows = [r for r in report["comparisons"] if r["quantity"] == quantity]
+    assert rows, f"no comparison {quantity!r}"
+    return rows[0]
+
+
+def _assert_within(report, quantity):
+    r = _row(report, quantity)
+    assert r["within"], (f"{quantity}: lattice {r['lattice']}, FEM {r['fem']}, difference "
+                         f"{r['difference']:.4g} > {r['tolerance']:g} ({r['kind']}); "
+                         f"suspected: {r.get('suspected_causes')}")
+
+
+# ------------------------------------------------------------------ no solve
+def test_profile_rms_is_relative_to_the_peak():
+    th = np.linspace(-math.pi, math.pi, 72, endpoint=False)
+    ref = -1.0 + 10.0 * np.exp(-th ** 2 / 0.1)
+    assert cm.profile_rms(ref, ref) == 0.0
+    # a uniform offset of 0.5 on a peak of 9 is 0.5/9 of the peak
+    assert cm.profile_rms(ref, ref + 0.5) == pytest.approx(0.5 / np.abs(ref).max(), rel=1e-12)
+    # empty bins (NaN) are left out, not counted as zero
+    other = ref + 0.5
+    other[::3] = np.nan
+    assert cm.profile_rms(ref, other) == pytest.approx(0.5 / np.abs(ref).max(), rel=1e-12)
+    assert math.isnan(cm.profile_rms(ref, np.full_like(ref, np.nan)))
+
+
+def test_tolerances_abs_and_rel():
+    t = cm.Tolerance(0.05, "rel", "", "test")
+    assert t.within(1.0, 1.04) == (pytest.approx(0.04), True)
+    assert t.within(1.0, 1.06)[1] is False
+    a = cm.Tolerance(3.0, "abs", "deg", "test")
+    assert a.within(100.0, 97.5) == (pytest.approx(-2.5), True)
+    assert a.within(None, 100.0)[1] is False       # a missing measurement never passes
+    for key, tol in cm.TOLERANCES.items():
+        assert tol.reason and tol.value > 0, key
+
+
+def test_profile_radii_are_the_issues_on_the_canonical_scene():
+    assert cm.profile_radii(PRESETS["canonical"]) == pytest.approx([20.0, 30.0, 40.0, 50.0])
+    small = PRESETS["small"]
+    radii = cm.profile_radii(small)
+    inradius = small.Rp * math.sqrt(3) / 2
+    assert radii and all(2 * cm.core_radius(small) <= r <= inradius - cm.PROFILE_BAND for r in radii)
+
+
+def test_half_domain_asked_of_a_solver_without_it_is_a_clear_error(monkeypatch):
+    def solve(scene, mesh_size=1.0):      # a solver that has no half= option
+        raise AssertionError("must not be called")
+    monkeypatch.setattr(cm, "_solver", lambda model: solve)
+    with pytest.raises(cm.HalfUnsupported, match="no half= option"):
+        cm.solve_surface(PRESETS["small"], "fem", half=True)
+
+
+def test_mirror_images_of_a_drifted_lobe_count_as_one_state():
+    """A lobe that drifted to +δ off the vertex and one at −δ are mirror images."""
+    def m(theta0):
+        return {"takeoff_rad": [-0.9, 0.9], "theta0_rad": theta0, "profiles": {},
+                "force_balance_r": [], "diagnostics": {"balance": 0.0}}
+    rows = cm.compare(m(math.radians(-6.0)), m(math.radians(5.0)))
+    lc = [r for r in rows if r["quantity"] == "lifted_centre"][0]
+    assert lc["fem_mirrored"] and lc["within"] and lc["difference"] == pytest.approx(1.0)
+    rows = cm.compare(m(0.0), m(math.radians(25.0)))
+    lc = [r for r in rows if r["quantity"] == "lifted_centre"][0]
+    assert not lc["within"] and lc["suspected_causes"] is not None
+
+
+# ------------------------------------------------------------------ small preset
+SMALL_MESH = 1.5
+
+
+@pytest.fixture(scope="module")
+def small():
+    return cm.run(PRESETS["small"], mesh_size=SMALL_MESH)
+
+
+def test_small_both_models_certify_a_single_lobe_dcone(small):
+    for name in ("lattice", "fem"):
+        m = small["models"][name]
+        assert m["converged"], m["diagnostics"]["message"]
+        assert m["diagnostics"]["lobes"] == 1
+    _assert_within(small, "certificate_balance_lattice")
+    _assert_within(small, "certificate_balance_fem")
+
+
+def test_small_every_comparison_has_a_tolerance_a_reason_and_a_cause_when_failing(small):
+    assert small["n_total"] >= 18
+    for r in small["comparisons"]:
+        assert r["reason"] and r["tolerance"] > 0
+        assert math.isfinite(r["difference"]), r
+        if not r["within"]:
+            assert r["suspected_causes"], r["quantity"]
+
+
+@pytest.mark.parametrize("quantity", ["sigma_rr_exponent", "sigma_tt_exponent", "delta_ratio"]
+                         + [f"membrane_balance_{i}" for i in range(6)])
+def test_small_stresses_and_rim_ratio_agree(small, quantity):
+    _assert_within(small, quantity)
+
+
+@pytest.mark.parametrize("i", [0, 1])
+def test_small_profiles_agree_outside_the_core(small, i):
+    r = cm.profile_radii(PRESETS["small"])[i]
+    _assert_within(small, f"profile_r{r:.4g}")
+
+
+@pytest.mark.xfail(strict=False, reason=(
+    "measured on the small preset (R = 13, R/h = 84, FEM mesh 1.5): C·r/ε at r = R differs by "
+    "0.107 of the peak (target 0.10), where the take-off peaks of the rim force sit; 0.069 and "
+    "0.087 at r = 6.8, 10.3"))
+def test_small_profile_at_the_rim(small):
+    r = cm.profile_radii(PRESETS["small"])[2]
+    _assert_within(small, f"profile_r{r:.4g}")
+
+
+@pytest.mark.xfail(strict=False, reason=(
+    "measured on the small preset: opening angle (rim-force peaks) lattice 107.8°, FEM "
+    "102.8–103.5° (−4.3…−5.0°, target 3°); contact gap 96.4° vs 106.0°; curvature profile "
+    "153° vs 188° (the FEM's curvature take-off on mesh 1.5 is noisy).  On a 13a rim the "
+    "lattice core has max|C|a = 0.74 and the FvK slopes reach 0.89: both models are outside "
+    "their range; the canonical scene meets the 3° target"))
+@pytest.mark.parametrize("quantity", ["opening_angle_deg", "opening_angle_deg_gap",
+                                      "opening_angle_deg_curvature"])
+def test_small_opening_angles(small, quantity):
+    _assert_within(small, quantity)
+
+
+@pytest.mark.xfail(strict=False, reason=(
+    "measured on the small preset: tip force lattice 0.01234, FEM 0.01520 (+23 %, target 5 %); "
+    "the canonical scene shows the same sign (+52 % at mesh 1.0), see the slow test"))
+def test_small_tip_force(small):
+    _assert_within(small, "tip_force")
+
+
+# ------------------------------------------------------------------ slow: three scenes
+SCENES = {
+    "canonical": PRESETS["canonical"],                          # ε 0.15, R/h 373
+    "thick_shallow": Scene(J=0.003, eps=0.10),                  # ε 0.10, R/h 245
+    "small_rim_deep": Scene(R=30.0, eps=0.20),                  # ε 0.20, R/h 294
+}
+SLOW_MESH, SLOW_CHECK = 1.0, 2.0
+_cache = {}
+
+
+def _report(name):
+    if name not in _cache:
+        _cache[name] = cm.run(SCENES[name], mesh_size=SLOW_MESH, mesh_check=SLOW_CHECK)
+    return _cache[name]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(SCENES))
+def test_scene_certified_single_lobe(name):
+    rep = _report(name)
+    for model in ("lattice", "fem"):
+        m = rep["models"][model]
+        assert m["converged"] and m["diagnostics"]["lobes"] == 1, (model, m["diagnostics"]["message"])
+    for r in rep["comparisons"]:
+        if not r["within"]:
+            assert r["suspected_causes"], r["quantity"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(SCENES))
+@pytest.mark.parametrize("quantity", ["opening_angle_deg", "opening_angle_deg_gap",
+                                      "opening_angle_deg_curvature", "takeoff_minus", "takeoff_plus"])
+def test_scene_opening_angles_and_takeoffs(name, quantity):
+    _assert_within(_report(name), quantity)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(SCENES))
+def test_scene_profiles(name):
+    rep = _report(name)
+    for r in cm.profile_radii(SCENES[name]):
+        key = f"profile_r{r:.4g}"
+        if any(x["quantity"] == key for x in rep["comparisons"]):
+            _assert_within(rep, key)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(SCENES))
+def test_scene_sigma_rr_exponent_and_rim_ratio(name):
+    _assert_within(_report(name), "sigma_rr_exponent")
+    _assert_within(_report(name), "delta_ratio")
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=False, reason=(
+    "measured (canonical, FEM mesh 1.0 vs 2.0): tip force lattice 0.00220, FEM 0.00335 (+52 %; "
+    "0.00421 at mesh 2).  The FEM's stretching energy is 3.6× the lattice's (5.8× at mesh 2) "
+    "while the bending energies agree to 4 %: the FEM's core is not resolved and the force is "
+    "still falling with the mesh; FvK slopes 0.77 and the lattice's max|C|a = 0.63 add to it"))
+@pytest.mark.parametrize("name", list(SCENES))
+def test_scene_tip_force(name):
+    _assert_within(_report(name), "tip_force")
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=False, reason=(
+    "measured (canonical, FEM mesh 1.0): sigma_tt exponent lattice -1.83, FEM -4.23 (-3.69 at "
+    "mesh 2, moving away): the FEM's type-I stress on the lifted arc is dominated by its "
+    "unresolved core stretching"))
+@pytest.mark.parametrize("name", list(SCENES))
+def test_scene_sigma_tt_exponent(name):
+    _assert_within(_report(name), "sigma_tt_exponent")
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=False, reason=(
+    "measured (canonical, FEM mesh 1.0): membrane balance lattice 0.945…0.998, FEM "
+    "0.916…1.086; the FEM's ratios move by up to 0.16 between mesh 2 and 1 (mesh), the "
+    "lattice's shortfall is the hinges' share"))
+@pytest.mark.parametrize("name", list(SCENES))
+def test_scene_membrane_balance(name):
+    rep = _report(name)
+    for r in rep["comparisons"]:
+        if r["quantity"].startswith("membrane_balance_"):
+            _assert_within(rep, r["quantity"])
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=False, reason=(
+    "measured (canonical, FEM mesh 1.0): the FEM's lobe drifted to +25° off the hexagon vertex, "
+    "the lattice's stays at 0°: the lobe's azimuth is a soft mode and the FEM mesh is not "
+    "mirror-symmetric (the half-domain option pins it)"))
+@pytest.mark.parametrize("name", list(SCENES))
+def test_scene_lifted_centre(name):
+    _assert_within(_report(name), "lifted_centre")
