@@ -1,0 +1,499 @@
+"""The speed–accuracy chart: what each model, minimiser and resolution costs for the
+accuracy it reaches on one scene.
+
+``python -m comparisons.speed_accuracy [--quick] [--out DIR]`` solves the scene
+(canonical by default; ``--quick``: the ``small`` preset and a short ladder) over
+
+* the lattice with each minimiser (newton, lbfgs, cg) over a ladder of tolerances, every
+  run under a wall-time cap (CG and L-BFGS may not certify within it: recorded);
+* the FEM with each Kirchhoff element over a ladder of mesh sizes;
+* the lattice continuum limit: the same physical scene at a finer lattice spacing
+  (:func:`scaled_scene`: Rp, R, h and the rim width ξ scaled by s, J by s², Cp by s⁸,
+  so every energy scales as s², forces as s and the rim's per-node barrier is kept).
+
+Each run is a child process (``--worker``), so its wall time, CPU time and peak
+memory (``os.wait4`` rusage of the child) are its own.  Errors, against a stated
+reference:
+
+``err_*``
+    against the model's finest run — the lattice's at the largest scale (Newton, the
+    strict criterion), the FEM's at the finest mesh of its element: the error a user
+    of that model sees, discretisation included.
+``solver_err_*``
+    lattice runs at scale 1 only, against Newton at tolerance 1e-10 on the same
+    lattice: the error of the minimiser alone.
+
+for the opening angle (rim-force peaks, degrees), the tip force (relative; lattice
+forces compared as F/s) and the C·r/ε profiles at r = 20…50 (× R/38: RMS over θ
+relative to the peak, averaged over the radii; :func:`comparisons.crossmodel.profile_rms`).
+It writes ``speed_accuracy.csv`` and ``speed_accuracy.png`` (time and error on log
+axes, one marker per method, hollow = not certified, the Pareto front of the certified
+runs drawn) and prints the cheapest certified run for each accuracy level.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import logging
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from lattice.cli_args import add_scene_arguments, scene_from_args
+from lattice.scene import PRESETS, Scene, SceneError
+
+log = logging.getLogger(__name__)
+
+__all__ = ["RunSpec", "scaled_scene", "ladder", "run_child", "worker", "add_errors",
+           "pareto_front", "cheapest", "write_csv", "plot", "run", "main",
+           "ACCURACY_LEVELS", "CSV_FIELDS"]
+
+ACCURACY_LEVELS = {"angle": (3.0, 1.0, 0.3, 0.1), "tip_force": (0.1, 0.03, 0.01, 0.003),
+                   "profile": (0.1, 0.03, 0.01, 0.003)}
+METRIC_LABEL = {"angle": "opening angle error [°]", "tip_force": "tip force error (relative)",
+                "profile": "C·r/ε profile error (RMS / peak)"}
+CSV_FIELDS = ["label", "model", "method", "element", "tol", "mesh_size", "scale", "half",
+              "converged", "message", "lobes", "balance", "time_s", "wall_s", "cpu_s", "peak_rss_mb",
+              "dofs", "opening_angle_deg", "opening_angle_deg_curvature", "opening_angle_deg_gap",
+              "tip_force", "tip_force_per_scale", "reference", "err_angle", "err_tip_force",
+              "err_profile", "solver_reference", "solver_err_angle", "solver_err_tip_force",
+              "solver_err_profile", "error"]
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One point of the ladder."""
+
+    model: str                  # "lattice" or "fem"
+    method: str = "newton"      # lattice minimiser
+    tol: float = 1e-10          # lattice force tolerance (k a)
+    mesh_size: float = math.nan
+    element: str = "morley"
+    scale: float = 1.0          # lattice continuum limit: the scene scaled by s
+    max_time: float = 600.0
+    half: bool = False
+
+    @property
+    def label(self) -> str:
+        if self.model == "fem":
+            return f"fem-{self.element} h={self.mesh_size:g}"
+        s = f"lattice-{self.method} tol={self.tol:g}"
+        return s + (f" s={self.scale:g}" if self.scale != 1.0 else "")
+
+    @property
+    def family(self) -> str:
+        """The marker of the chart: one per minimiser / element, the continuum limit apart."""
+        if self.model == "fem":
+            return f"FEM {self.element}"
+        return f"lattice {self.method}" + (" (continuum limit)" if self.scale != 1.0 else "")
+
+
+def scaled_scene(scene: Scene, s: float) -> Scene:
+    """The same physical scene on a lattice s times finer (a fixed, lengths × s).
+
+    Rp, R, ξ → s·(Rp, R, ξ); h → s·h, i.e. J → s²J (k, a fixed, so Yh is kept and
+    κ ∝ J grows as s²); Cp → s⁸Cp keeps the rim barrier Cp/ξ⁸ per node.  Then every
+    energy scales as s² and the tip force as s: compare F/s across scales.
+    """
+    if not s > 0:
+        raise ValueError(f"scale must be positive, got {s!r}")
+    return scene.replace(Rp=scene.Rp * s, R=scene.R * s, J=scene.J * s * s, xi=scene.xi * s,
+                         Cp=scene.Cp * s ** 8)
+
+
+def ladder(quick: bool = False, elements=None, fem_meshes=None, scales=None, cap=None) -> list[RunSpec]:
+    """The runs of the chart (``quick``: a short ladder for the small preset)."""
+    if elements is None:
+        try:
+            from dcone_fem.space import ELEMENTS
+            elements = tuple(ELEMENTS)
+        except Exception:  # noqa: BLE001 - FEM not installed: lattice only
+            elements = ()
+    if quick:
+        cap = 30.0 if cap is None else cap
+        tols = {"newton": (1e-4, 1e-7, 1e-10), "lbfgs": (1e-4, 1e-7), "cg": (1e-4, 1e-7)}
+        fem_meshes = (2.0, 1.5, 1.0) if fem_meshes is None else fem_meshes
+        scales = (1.5,) if scales is None else scales
+    else:
+        cap = 120.0 if cap is None else cap
+        tols = {"newton": (1e-4, 1e-6, 1e-8, 1e-10), "lbfgs": (1e-4, 1e-6, 1e-8),
+                "cg": (1e-4, 1e-6, 1e-8)}
+        fem_meshes = (3.0, 2.0, 1.5, 1.0) if fem_meshes is None else fem_meshes
+        scales = (1.25, 1.5) if scales is None else scales
+    runs = []
+    for method, ts in tols.items():
+        for t in ts:
+            runs.append(RunSpec("lattice", method, t, max_time=cap if method != "newton" else 4 * cap))
+    for el in elements:
+        for h in fem_meshes:
+            runs.append(RunSpec("fem", mesh_size=h, element=el, max_time=8 * cap))
+    for s in scales:
+        runs.append(RunSpec("lattice", "newton", 1e-10, scale=s, max_time=8 * cap))
+    return runs
+
+
+# ------------------------------------------------------------------ one run (child)
+def _criteria(tol: float):
+    """Final and intermediate criteria and the force-balance tolerance of the lattice at
+    force tolerance ``tol``: the Newton energy gap scales with it (1e-10 |E| at the
+    default 1e-10); intermediate continuation steps are never stricter than the final
+    one; the tip-versus-rim balance residual is a sum of the free nodes' residual
+    forces (up to ~N·tol), so its tolerance grows as 1e4·tol from the default 1e-6."""
+    from lattice.minimize import Criterion
+    from lattice.solve import STEP_CRITERION
+    crit = Criterion(tol=tol, gap_rtol=tol)
+    step = Criterion(tol=max(tol, STEP_CRITERION.tol), gap_rtol=max(tol, STEP_CRITERION.gap_rtol),
+                     require_minimum=False)
+    return crit, step, max(1e-6, 1e4 * tol)
+
+
+def worker(spec: RunSpec, scene: Scene) -> dict:
+    """Solve one run in this process and measure it (what the child writes)."""
+    from .crossmodel import measure_model, solve_surface
+    sc = scaled_scene(scene, spec.scale) if spec.scale != 1.0 else scene
+    if spec.model == "lattice":
+        crit, step, bal = _criteria(spec.tol)
+        kw = dict(method=spec.method, crit=crit, step_crit=step, balance_rtol=bal,
+                  max_time=spec.max_time)
+    else:
+        kw = dict(mesh_size=spec.mesh_size, element=spec.element, max_time=spec.max_time)
+    c0 = time.process_time()
+    res, surf = solve_surface(sc, spec.model, half=spec.half, **kw)
+    solve_cpu = time.process_time() - c0
+    m = measure_model(surf, res)
+    d = m["diagnostics"]
+    return {"converged": bool(res.converged), "message": str(res.message), "lobes": d["lobes"],
+            "time_s": float(res.time_s), "solve_cpu_s": solve_cpu, "dofs": d["n_dofs"],
+            "balance": d["balance"],
+            "opening_angle_deg": m["opening_angle_deg"],
+            "opening_angle_deg_curvature": m["opening_angle_deg_curvature"],
+            "opening_angle_deg_gap": m["opening_angle_deg_gap"],
+            "tip_force": m["tip_force"], "profiles": m["profiles"], "scene": sc.to_dict()}
+
+
+def run_child(spec: RunSpec, scene: Scene, timeout: float | None = None) -> dict:
+    """Run :func:`worker` in a child process; add its wall time, CPU time and peak RSS."""
+    timeout = spec.max_time * 1.5 + 120.0 if timeout is None else timeout
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "run.json"
+        cmd = [sys.executable, "-m", "comparisons.speed_accuracy", "--worker",
+               json.dumps({"spec": asdict(spec), "scene": scene.to_dict()}), "--result", str(out)]
+        env = dict(os.environ)
+        env.setdefault("OMP_NUM_THREADS", "1")
+        env.setdefault("OPENBLAS_NUM_THREADS", "1")
+        errf = (Path(tmp) / "stderr.txt").open("w+")
+        t0 = time.perf_counter()
+        p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=errf, text=True, env=env)
+        killed = False
+        deadline = t0 + timeout
+        while True:
+            pid, status, usage = os.wait4(p.pid, os.WNOHANG)
+            if pid:
+                break
+            if time.perf_counter() > deadline:
+                p.kill()
+                killed = True
+                pid, status, usage = os.wait4(p.pid, 0)
+                break
+            time.sleep(0.2)
+        wall = time.perf_counter() - t0
+        # reaped here by wait4 (for the child's rusage): tell Popen not to wait again
+        p.returncode = code = os.waitstatus_to_exitcode(status)
+        errf.seek(0)
+        err = errf.read()
+        errf.close()
+        rec = {"wall_s": wall, "cpu_s": usage.ru_utime + usage.ru_stime,
+               "peak_rss_mb": usage.ru_maxrss / 1024.0}
+        if out.exists():
+            rec.update(json.loads(out.read_text()))
+        else:
+            tail = err.strip().splitlines()[-1] if err.strip() else ""
+            rec.update({"converged": False, "error": ("killed after the time limit" if killed else
+                                                      f"child failed (exit {code}): {tail}")})
+    return rec
+
+
+# ------------------------------------------------------------------ errors and fronts
+def _profile_err(p, q) -> float:
+    """Mean over the common radii of :func:`crossmodel.profile_rms` (p the reference)."""
+    from .crossmodel import profile_rms
+    if not p or not q:
+        return math.nan
+    vals = []
+    for rp, rq in zip(sorted(p.values(), key=lambda v: v["r"]), sorted(q.values(), key=lambda v: v["r"])):
+        a = np.array([np.nan if v is None else v for v in rp["Cr_eps"]])
+        b = np.array([np.nan if v is None else v for v in rq["Cr_eps"]])
+        vals.append(profile_rms(a, b))
+    vals = [v for v in vals if math.isfinite(v)]
+    return float(np.mean(vals)) if vals else math.nan
+
+
+def _errors(row: dict, ref: dict) -> dict:
+    def num(v):
+        return math.nan if v is None else float(v)
+    fa, fr = num(row.get("tip_force_per_scale")), num(ref.get("tip_force_per_scale"))
+    return {"angle": abs(num(row.get("opening_angle_deg")) - num(ref.get("opening_angle_deg"))),
+            "tip_force": abs(fa - fr) / abs(fr) if fr else math.nan,
+            "profile": _profile_err(ref.get("profiles"), row.get("profiles"))}
+
+
+def _is_ok(row) -> bool:
+    return bool(row.get("converged")) and not row.get("error")
+
+
+def add_errors(rows: list[dict]) -> list[dict]:
+    """Fill ``err_*`` (against the model's finest certified run) and ``solver_err_*``
+    (lattice at scale 1 against the strictest certified Newton run at scale 1) in place."""
+    for r in rows:
+        tf = r.get("tip_force")
+        r["tip_force_per_scale"] = None if tf is None else tf / r.get("scale", 1.0)
+    ok = [r for r in rows if _is_ok(r)]
+    refs = {}
+    lat = [r for r in ok if r["model"] == "lattice" and r["method"] == "newton"]
+    if lat:
+        refs["lattice"] = max(lat, key=lambda r: (r["scale"], -r["tol"]))
+    for el in {r["element"] for r in ok if r["model"] == "fem"}:
+        fem = [r for r in ok if r["model"] == "fem" and r["element"] == el]
+        refs[("fem", el)] = min(fem, key=lambda r: r["mesh_size"])
+    s1 = [r for r in lat if r["scale"] == 1.0]
+    solver_ref = min(s1, key=lambda r: r["tol"]) if s1 else None
+    for r in rows:
+        ref = refs.get("lattice") if r["model"] == "lattice" else refs.get(("fem", r["element"]))
+        r["reference"] = ref["label"] if ref else None
+        e = _errors(r, ref) if ref else {}
+        for k in ("angle", "tip_force", "profile"):
+            r[f"err_{k}"] = e.get(k, math.nan)
+        r["solver_reference"] = None
+        for k in ("angle", "tip_force", "profile"):
+            r[f"solver_err_{k}"] = math.nan
+        if r["model"] == "lattice" and r["scale"] == 1.0 and solver_ref is not None:
+            r["solver_reference"] = solver_ref["label"]
+            for k, v in _errors(r, solver_ref).items():
+                r[f"solver_err_{k}"] = v
+    return rows
+
+
+def pareto_front(times, errors) -> list[int]:
+    """Indices of the runs that no other run beats on both time and error, in order of
+    increasing time (and so decreasing error).  NaN entries never belong to it; of
+    equal times the smaller error wins."""
+    t = np.asarray(times, float)
+    e = np.asarray(errors, float)
+    idx = [i for i in np.lexsort((e, t)) if math.isfinite(t[i]) and math.isfinite(e[i])]
+    front, best = [], math.inf
+    for i in idx:
+        if e[i] < best:
+            front.append(int(i))
+            best = e[i]
+    return front
+
+
+def cheapest(rows: list[dict], metric: str, levels, key: str = "err") -> list[dict]:
+    """For each accuracy level, the fastest certified run whose error on ``metric`` is at
+    most the level (the model's reference runs count, with error 0: their accuracy is
+    the ladder's limit, not verified)."""
+    out = []
+    for lev in levels:
+        cand = [r for r in rows if _is_ok(r) and math.isfinite(r.get(f"{key}_{metric}", math.nan))
+                and r[f"{key}_{metric}"] <= lev]
+        best = min(cand, key=lambda r: r["time_s"]) if cand else None
+        out.append({"level": lev, "run": None if best is None else best["label"],
+                    "time_s": None if best is None else best["time_s"],
+                    "error": None if best is None else best[f"{key}_{metric}"],
+                    "is_reference": bool(best is not None and best[f"{key}_{metric}"] == 0.0)})
+    return out
+
+
+# ------------------------------------------------------------------ output
+def write_csv(rows: list[dict], path) -> Path:
+    path = Path(path)
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=CSV_FIELDS, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in CSV_FIELDS})
+    return path
+
+
+MARKERS = {"lattice newton": "o", "lattice lbfgs": "s", "lattice cg": "^",
+           "lattice newton (continuum limit)": "P"}
+
+
+def plot(rows: list[dict], path, title: str = "") -> Path:
+    """Two rows of three panels: error against the model's finest run (top) and the
+    minimiser's error alone (bottom), versus the solver's wall time, log–log."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 3, figsize=(15, 9))
+    fams = sorted({r["family"] for r in rows})
+    colors = {f: plt.cm.tab10(i % 10) for i, f in enumerate(fams)}
+    for row, key, what in ((0, "err", "against the model's finest run"),
+                           (1, "solver_err", "minimiser only (lattice, vs Newton 1e-10)")):
+        for col, metric in enumerate(("angle", "tip_force", "profile")):
+            ax = axes[row, col]
+            pts = [(r["time_s"], r[f"{key}_{metric}"], r) for r in rows
+                   if r.get("time_s") and math.isfinite(r.get(f"{key}_{metric}", math.nan))
+                   and r[f"{key}_{metric}"] > 0]
+            for f in fams:
+                for ok in (True, False):
+                    sel = [(t, e) for t, e, r in pts if r["family"] == f and _is_ok(r) == ok]
+                    if not sel:
+                        continue
+                    t, e = zip(*sel)
+                    mk = MARKERS.get(f, "D")
+                    ax.scatter(t, e, marker=mk, s=60, label=f if ok else f"{f} (not certified)",
+                               facecolors=colors[f] if ok else "none", edgecolors=colors[f])
+            okp = [(t, e) for t, e, r in pts if _is_ok(r)]
+            if okp:
+                t, e = zip(*okp)
+                fr = pareto_front(t, e)
+                ft, fe = [t[i] for i in fr], [e[i] for i in fr]
+                ax.step(ft, fe, where="post", color="k", lw=1, alpha=0.6, label="Pareto front")
+            ax.set_xscale("log")
+            if pts:
+                ax.set_yscale("log")
+            ax.set_xlabel("solver wall time [s]")
+            ax.set_ylabel(METRIC_LABEL[metric])
+            ax.set_title(what, fontsize=9)
+            ax.grid(True, which="both", alpha=0.3)
+    h, l = [], []
+    for ax in axes.flat:
+        for hh, ll in zip(*ax.get_legend_handles_labels()):
+            if ll not in l:
+                h.append(hh)
+                l.append(ll)
+    fig.legend(h, l, loc="lower center", ncol=4, fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout(rect=(0, 0.08, 1, 0.97))
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def format_cheapest(rows: list[dict]) -> str:
+    lines = ["cheapest certified run for each accuracy (error against the model's finest run):"]
+    for metric, levels in ACCURACY_LEVELS.items():
+        for c in cheapest(rows, metric, levels):
+            if c["run"] is None:
+                txt = "none of the ladder"
+            else:
+                txt = f"{c['run']}  ({c['time_s']:.1f} s, error {c['error']:.3g})"
+                if c["is_reference"]:
+                    txt += "  [the reference itself: not verified at this level]"
+            lines.append(f"  {METRIC_LABEL[metric]:34} <= {c['level']:<6g} {txt}")
+    return "\n".join(lines)
+
+
+def format_rows(rows: list[dict]) -> str:
+    head = (f"{'run':34} {'cert':5} {'time_s':>7} {'cpu_s':>7} {'MB':>6} {'dofs':>7} {'angle':>7} "
+            f"{'F/s':>9} {'err_ang':>8} {'err_F':>8} {'err_prof':>8} {'slv_ang':>8} {'slv_F':>8}")
+    out = [head, "-" * len(head)]
+
+    def g(v, f):
+        return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, f)
+    for r in rows:
+        out.append(f"{r['label']:34} {str(_is_ok(r)):5} {g(r.get('time_s'), '7.1f')} "
+                   f"{g(r.get('cpu_s'), '7.1f')} {g(r.get('peak_rss_mb'), '6.0f')} {g(r.get('dofs'), '7d')} "
+                   f"{g(r.get('opening_angle_deg'), '7.2f')} {g(r.get('tip_force_per_scale'), '9.5g')} "
+                   f"{g(r.get('err_angle'), '8.2g')} {g(r.get('err_tip_force'), '8.2g')} "
+                   f"{g(r.get('err_profile'), '8.2g')} {g(r.get('solver_err_angle'), '8.2g')} "
+                   f"{g(r.get('solver_err_tip_force'), '8.2g')}")
+        if not _is_ok(r):
+            out.append(f"    not certified: {r.get('error') or r.get('message')}")
+    return "\n".join(out)
+
+
+def run(scene: Scene, runs: list[RunSpec], out_dir=None, progress=print) -> list[dict]:
+    """Every run of ``runs`` in its own child process; errors added; CSV/PNG written."""
+    rows = []
+    for spec in runs:
+        rec = run_child(spec, scene)
+        rec.update({"label": spec.label, "family": spec.family, **asdict(spec)})
+        rows.append(rec)
+        if progress:
+            progress(f"  {spec.label:34} certified={_is_ok(rec)!s:5} time={rec.get('time_s', float('nan')):7.1f} s "
+                     f"wall={rec['wall_s']:6.1f} s rss={rec['peak_rss_mb']:5.0f} MB "
+                     f"angle={rec.get('opening_angle_deg')} F={rec.get('tip_force')}")
+    add_errors(rows)
+    if out_dir is not None:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        write_csv(rows, out / "speed_accuracy.csv")
+        sc = scene.to_dict()
+        plot(rows, out / "speed_accuracy.png",
+             f"d-cone Rp={sc['Rp']:g} R={sc['R']:g} J={sc['J']:g} eps={sc.get('eps')}: cost against accuracy")
+        (out / "speed_accuracy.json").write_text(json.dumps(
+            [{k: v for k, v in r.items() if k != "profiles"} for r in rows], indent=1, default=str))
+    return rows
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m comparisons.speed_accuracy",
+                                description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_scene_arguments(p)
+    p.add_argument("--quick", action="store_true", help="small preset, short ladder (minutes)")
+    p.add_argument("--out", default="speed_accuracy", metavar="DIR", help="CSV/PNG directory")
+    p.add_argument("--cap", type=float, default=None, help="wall-time cap (s) of one CG/L-BFGS run")
+    p.add_argument("--fem-meshes", default=None, help="comma-separated FEM mesh sizes")
+    p.add_argument("--scales", default=None, help="comma-separated lattice continuum-limit scales")
+    p.add_argument("--models", default="lattice,fem", help="lattice, fem or both")
+    p.add_argument("--half", action="store_true", help="mirror half-domain for every run")
+    p.add_argument("--worker", default=None, help=argparse.SUPPRESS)
+    p.add_argument("--result", default=None, help=argparse.SUPPRESS)
+    return p
+
+
+def _floats(s):
+    return None if s is None else tuple(float(v) for v in s.split(",") if v.strip())
+
+
+def main(argv=None) -> int:
+    ns = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    if ns.worker:
+        job = json.loads(ns.worker)
+        try:
+            rec = worker(RunSpec(**job["spec"]), Scene.from_dict(job["scene"]))
+        except Exception as e:  # noqa: BLE001 - reported to the parent as the run's error
+            rec = {"converged": False, "error": f"{type(e).__name__}: {e}"}
+        Path(ns.result).write_text(json.dumps(rec, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
+        return 0
+    try:
+        scene = scene_from_args(ns)
+    except SceneError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    if ns.quick and not (ns.scene or ns.preset):
+        scene = PRESETS["small"]
+    runs = ladder(ns.quick, fem_meshes=_floats(ns.fem_meshes), scales=_floats(ns.scales), cap=ns.cap)
+    models = {m.strip() for m in ns.models.split(",")}
+    runs = [r for r in runs if r.model in models]
+    if ns.half:
+        runs = [RunSpec(**{**asdict(r), "half": True}) for r in runs]
+    t0 = time.perf_counter()
+    print(f"{len(runs)} runs on Rp={scene.Rp:g} R={scene.R:g} J={scene.J:g} eps={scene.eps}", flush=True)
+    rows = run(scene, runs, ns.out, progress=lambda s: print(s, flush=True))
+    print()
+    print(format_rows(rows))
+    print()
+    print(format_cheapest(rows))
+    print(f"\nwrote {Path(ns.out) / 'speed_accuracy.csv'} and {Path(ns.out) / 'speed_accuracy.png'} "
+          f"in {time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
