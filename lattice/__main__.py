@@ -33,6 +33,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=float, default=0.2, help="one-lobe seed amplitude (a)")
     s.add_argument("--start", metavar="DIR", help="continue from the equilibrium saved in DIR")
     s.add_argument("--max-time", type=float, default=float("inf"), help="wall-time cap (s)")
+    s.add_argument("--half", action="store_true",
+                   help="mirror-symmetric half sheet (buckle on +x): half the linear algebra")
     o = p.add_argument_group("output")
     o.add_argument("--json", action="store_true", help="print one JSON object")
     o.add_argument("--out", metavar="DIR", help="write lattice.npz/.json/.vtu into DIR")
@@ -72,7 +74,8 @@ def main(argv=None) -> int:
         from .result import load_state
         start = load_state(args.start)
     r = solve(scene, method=args.method, crit=crit, d_eps=args.d_eps, seed=args.seed, start=start,
-              max_time=args.max_time, progress=progress, on_iteration=on_iteration)
+              max_time=args.max_time, progress=progress, on_iteration=on_iteration,
+              half=args.half)
     out = r.summary()
     if args.out:
         out["files"] = r.save(args.out)

@@ -30,7 +30,7 @@ except ImportError:  # pragma: no cover
 
 __all__ = ["stretch_energy", "stretch_gradient", "stretch_hessian",
            "bend_energy", "bend_gradient", "bend_hessian", "LatticeEnergy",
-           "hinge_angles", "triangle_fields"]
+           "hinge_angles", "triangle_fields", "mirror_partners"]
 
 
 def _skew(v):
@@ -233,6 +233,48 @@ class HessianPattern:
         return self.matrix(np.bincount(self.slot, vals[self.keep], self.nnz))
 
 
+def mirror_partners(sheet: Sheet) -> np.ndarray:
+    """Index of each node's image under y → −y (itself on the line y = 0)."""
+    from scipy.spatial import cKDTree
+    ref = sheet.ref[:, :2]
+    dist, idx = cKDTree(ref).query(ref * (1.0, -1.0))
+    if np.max(dist) > 1e-9 * sheet.a:
+        raise ValueError("the sheet is not mirror-symmetric about y = 0")
+    return idx.astype(np.int64)
+
+
+class _MirrorMap:
+    """The ±1 map P from the mirror-symmetric coordinates q to the whole sheet's free
+    coordinates, and where each Hessian entry of the whole sheet lands in PᵀHP."""
+
+    def __init__(self, sheet: Sheet, free_all: np.ndarray, pattern: HessianPattern):
+        self.partner = mirror_partners(sheet)
+        y = sheet.ref[:, 1]
+        tol = 1e-9 * sheet.a
+        lower, online = y < -tol, np.abs(y) <= tol
+        free = free_all.copy()
+        free[3 * np.flatnonzero(online) + 1] = False          # y = 0 on the line
+        free[(3 * np.flatnonzero(lower)[:, None] + np.arange(3)).ravel()] = False
+        self.free, self.lower, self.n = free, np.flatnonzero(lower), int(free.sum())
+        red = -np.ones(3 * sheet.n_nodes, dtype=np.int64)
+        red[free] = np.arange(self.n)
+        coord = np.flatnonzero(free_all)
+        node, comp = coord // 3, coord % 3
+        src = np.where(lower[node], self.partner[node], node)
+        self.col = red[3 * src + comp]                       # −1: y on the line
+        self.sign = np.where(lower[node] & (comp == 1), -1.0, 1.0)
+        self.gkeep = np.flatnonzero(self.col >= 0)
+        rows = np.repeat(np.arange(pattern.n), np.diff(pattern.indptr))
+        cols = pattern.indices.astype(np.int64)
+        cr, cc = self.col[rows], self.col[cols]
+        self.hkeep = np.flatnonzero((cr >= 0) & (cc >= 0))
+        key = cr[self.hkeep] * self.n + cc[self.hkeep]
+        ukey, self.hslot = np.unique(key, return_inverse=True)
+        self.hweight = (self.sign[rows] * self.sign[cols])[self.hkeep]
+        self.hindices = (ukey % self.n).astype(np.int32)
+        self.hindptr = np.searchsorted(ukey // self.n, np.arange(self.n + 1)).astype(np.int32)
+
+
 class LatticeEnergy:
     """Total energy of the sheet as a function of its free coordinates.
 
@@ -251,10 +293,19 @@ class LatticeEnergy:
         Downward tip force (force control); then the tip's z is free.
     pattern : HessianPattern, optional
         Reused between load steps with the same fixed set.
+    mirror : bool
+        Restrict to states symmetric under y → −y (the buckle on the +x axis, a mirror
+        line of the hexagon and of the lattice).  The free coordinates are then those of
+        the nodes with y > 0 and the x, z of the nodes on the line (their y is 0); the
+        nodes with y < 0 follow as mirror images.  Energy, gradient and Hessian are those
+        of the whole sheet restricted to this subspace, exactly: g_q = Pᵀg, H_q = PᵀHP
+        with P the ±1 map from q to the coordinates.  The linear algebra is half the
+        size and the rotation about z is gone with the asymmetric modes, so no pin.
     """
 
     def __init__(self, sheet: Sheet, scene: Scene, tip_z: float | None = None,
-                 force: float | None = None, pattern: HessianPattern | None = None):
+                 force: float | None = None, pattern: HessianPattern | None = None,
+                 mirror: bool = False):
         self.sheet, self.scene = sheet, scene
         if tip_z is None and force is None:
             if scene.control == "displacement":
@@ -271,12 +322,37 @@ class LatticeEnergy:
         if tip_z is not None:
             free[3 * self.tip + 2] = False
         free[3 * self.pin + 1] = False
-        self.free = free
-        if pattern is None or not np.array_equal(pattern.free, free):
-            pattern = HessianPattern(sheet, free)
-        self.pattern = pattern
-        self.n = int(free.sum())
+        self.mirror = bool(mirror)
+        if self.mirror:
+            self._setup_mirror(free, pattern)
+        else:
+            self.free = free
+            if pattern is None or not np.array_equal(pattern.free, free):
+                pattern = HessianPattern(sheet, free)
+            self.pattern = pattern
+        self.n = int(self.free.sum())
         self.n_fev = self.n_hev = 0
+
+    def _setup_mirror(self, free_all: np.ndarray, pattern):
+        sheet, scene = self.sheet, self.scene
+        if scene.buckle_azimuth != 0.0:
+            raise ValueError("the mirror-symmetric half sheet needs the buckle on the mirror "
+                             f"line y = 0 (buckle_azimuth = 0), not {scene.buckle_azimuth:g}")
+        # the whole sheet's pattern serves both: the coordinates it holds that the
+        # mirror fixes (y on the line) map to no reduced coordinate and drop out
+        self.free_all = free_all
+        if pattern is None or not np.array_equal(pattern.free, free_all):
+            pattern = HessianPattern(sheet, free_all)
+        self.pattern = pattern
+        if getattr(pattern, "mirror", None) is None:
+            pattern.mirror = _MirrorMap(sheet, free_all, pattern)
+        m = pattern.mirror
+        self.partner, self.lower, self.free = m.partner, m.lower, m.free
+
+    def _reduce_hessian(self, H: sp.csr_matrix) -> sp.csr_matrix:
+        m = self.pattern.mirror
+        data = np.bincount(m.hslot, H.data[m.hkeep] * m.hweight, len(m.hindices))
+        return sp.csr_matrix((data, m.hindices, m.hindptr), shape=(m.n, m.n))
 
     # -- coordinates -----------------------------------------------------------------
     def full(self, q: np.ndarray, template: np.ndarray) -> np.ndarray:
@@ -284,6 +360,9 @@ class LatticeEnergy:
         X = template.reshape(-1).copy()
         X[self.free] = q
         X = X.reshape(-1, 3)
+        if self.mirror:
+            X[self.lower] = X[self.partner[self.lower]] * (1.0, -1.0, 1.0)
+            X[self.partner == np.arange(len(X)), 1] = 0.0
         X[self.tip, :2] = 0.0
         if self.tip_z is not None:
             X[self.tip, 2] = self.tip_z
@@ -320,6 +399,10 @@ class LatticeEnergy:
     def fun_grad(self, q: np.ndarray, template: np.ndarray):
         self.n_fev += 1
         E, g = self.gradient_full(self.full(q, template))
+        if self.mirror:
+            m = self.pattern.mirror
+            return E, np.bincount(m.col[m.gkeep], g.reshape(-1)[self.free_all][m.gkeep]
+                                  * m.sign[m.gkeep], m.n)
         return E, g.reshape(-1)[self.free]
 
     def hessian(self, q: np.ndarray, template: np.ndarray) -> sp.csr_matrix:
@@ -329,17 +412,19 @@ class LatticeEnergy:
         X = self.full(q, template)
         s, sh, pt = self.scene, self.sheet, self.pattern
         if _kernels is None:
-            return pt.assemble([
+            H = pt.assemble([
                 stretch_hessian(X, sh.bonds, s.k, sh.a),
                 bend_hessian(X, sh.hinges, s.J),
                 rim_hessian(X, s.R, s.Cp, s.xi),
             ])
+            return self._reduce_hessian(H) if self.mirror else H
         data = np.zeros(pt.nnz)
         _kernels.bond_hessian_scatter(X, sh.bonds, float(s.k), float(sh.a), pt.slots_bonds, data)
         _kernels.hinge_hessian_scatter(X, sh.hinges, float(s.J), pt.slots_hinges, data)
         act = np.flatnonzero(X[:, 2] > 0)
         _kernels.scatter_blocks(rim_hessian(X[act], s.R, s.Cp, s.xi), pt.slots_nodes[act], data)
-        return pt.matrix(data)
+        H = pt.matrix(data)
+        return self._reduce_hessian(H) if self.mirror else H
 
     # -- reactions ------------------------------------------------------------------
     def rim_forces(self, X: np.ndarray) -> np.ndarray:

@@ -252,7 +252,8 @@ def newton(obj: Objective, q0, crit: Criterion, max_iter=300, max_time=math.inf,
                     break
             alpha *= 0.5 if alpha > 0.1 * alpha0 else 0.25
         rec = {"it": it, "E": E, "max_force": fmax, "gap": 0.5 * dec, "mu": mu,
-               "alpha": alpha if accepted else 0.0, "t": time.perf_counter() - t0}
+               "alpha": alpha if accepted else 0.0, "alpha0": alpha0, "step_max": pmax,
+               "dE": (En - E) if accepted else 0.0, "t": time.perf_counter() - t0}
         hist.append(rec)
         if callback is not None:
             callback(rec)

@@ -52,6 +52,7 @@ class LatticeResult:
     fields: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
     eps: float | None = None       # deflection reached (tip depth / R)
+    half: bool = False             # solved on the mirror-symmetric half sheet
 
     @property
     def n_nodes(self) -> int:
@@ -84,6 +85,7 @@ class LatticeResult:
             "hessian_pd": bool(self.hessian_pd),
             "min_eig": num(float(self.min_eig)),
             "n_nodes": int(self.n_nodes),
+            "half": bool(self.half),
             "lobes": int(self.lobes),
             "buckle_azimuth": num(float(self.buckle_azimuth)),
             "lifted_width": num(float(self.lifted_width)),

@@ -125,7 +125,8 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
           start: LatticeResult | None = None, d_eps: float = 0.05, d_eps_max: float = 0.05,
           seed: float = 0.2, step_crit: Criterion = STEP_CRITERION, max_time: float = math.inf,
           step_max_time: float = math.inf, balance_rtol: float = 1e-6, progress=None,
-          sheet: Sheet | None = None, on_iteration=None) -> LatticeResult:
+          sheet: Sheet | None = None, on_iteration=None, half: bool = False,
+          symmetric_path: bool = True) -> LatticeResult:
     """Load the sheet quasi-statically to the scene's ε (or F) and certify the result.
 
     Parameters
@@ -150,6 +151,18 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
         Called with a dict after every continuation step.
     on_iteration : callable, optional
         Passed to the minimiser: called with a dict (iteration, energy, largest force).
+    half : bool
+        Solve on the mirror-symmetric half sheet (states symmetric under y → −y, the
+        buckle on +x; :class:`lattice.energy.LatticeEnergy` ``mirror``).  The result is
+        the whole sheet; its certificate covers symmetric perturbations only.
+    symmetric_path : bool
+        Solve the intermediate load steps of a mirror-symmetric loading (displacement
+        control, buckle on +x, from the flat sheet) on the half sheet, and only the
+        final step on the whole sheet.  The seed and the predictors are symmetric and
+        intermediate steps accept any equilibrium, so this is the path the whole sheet
+        follows too (the same states to round-off on the canonical scene), at half the
+        linear algebra; the final state is certified on the whole sheet, where an
+        asymmetric minimum, if there is one, is found from it.
     """
     t0 = time.perf_counter()
     sheet = sheet if sheet is not None else hexagon_sheet(scene.Rp, scene.a)
@@ -162,7 +175,7 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
             prev = solve(scene.replace(eps=eps), method, step_crit, start=prev, d_eps=d_eps,
                          d_eps_max=d_eps_max, seed=seed, step_crit=step_crit,
                          max_time=max_time - (time.perf_counter() - t0), sheet=sheet,
-                         balance_rtol=math.inf)
+                         balance_rtol=math.inf, half=half)
             if not prev.converged or prev.tip_force >= scene.F or eps >= 0.45:
                 break
         start = prev
@@ -182,6 +195,8 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
     if scene.control == "force":
         dlam, dlam_max = 0.05, 0.2
     steps, pattern = [], None
+    sym_path = (symmetric_path and not half and start is None and seed > 0
+                and scene.control == "displacement" and scene.buckle_azimuth == 0.0)
     X_prev, lam_prev = None, None
     totals = {"it": 0, "fev": 0, "hev": 0, "fac": 0}
     last = None
@@ -189,10 +204,13 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
     while lam < 1.0 - 1e-12 or last is None:
         lam_new = min(1.0, lam + dlam) if target else 1.0
         final = lam_new >= 1.0 - 1e-12
+        mirror = half or (sym_path and not final)
         if scene.control == "displacement":
-            energy = LatticeEnergy(sheet, scene, tip_z=-lam_new * scene.d, pattern=pattern)
+            energy = LatticeEnergy(sheet, scene, tip_z=-lam_new * scene.d,
+                                   pattern=pattern, mirror=mirror)
         else:
-            energy = LatticeEnergy(sheet, scene, force=lam_new * scene.F, pattern=pattern)
+            energy = LatticeEnergy(sheet, scene, force=lam_new * scene.F,
+                                   pattern=pattern, mirror=mirror)
         pattern = energy.pattern
         # predictor: secant through the last two equilibria, else a cone-shaped push
         if X_prev is not None and lam_prev is not None and lam > lam_prev:
@@ -240,7 +258,7 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
                "iterations": r.iterations, "energy": a["energy"]["total"],
                "tip_force": a["tip_force"], "max_force": r.max_force, "gap": r.gap,
                "lobes": a["contact"].lobes, "pierced": a["pierced"],
-               "time_s": time.perf_counter() - t0}
+               "half_sheet": mirror, "time_s": time.perf_counter() - t0}
         steps.append(rec)
         if progress is not None:
             progress(rec)
@@ -286,8 +304,11 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
     for w in warnings:
         log.warning(w)
     eps_reached = -float(Xn[energy.tip, 2]) / scene.R
+    criterion = crit.describe() + f", force balance <= {balance_rtol:g}"
+    if half:
+        criterion += " (mirror-symmetric states: the certificate covers symmetric perturbations)"
     return LatticeResult(
-        scene=scene, method=method, criterion=crit.describe() + f", force balance <= {balance_rtol:g}",
+        scene=scene, method=method, criterion=criterion, half=half,
         converged=converged, message=msg, positions=Xn, reference=sheet.ref.copy(),
         triangles=sheet.triangles, energy=a["energy"], tip_force=a["tip_force"],
         rim_force=a["rim_force"], max_force=r.max_force, energy_gap=r.gap, hessian_pd=r.hessian_pd, min_eig=r.min_eig,

@@ -188,3 +188,44 @@ def test_flat_sheet_and_rigid_motions_cost_nothing():
     g = stretch_gradient(D, sh.bonds, 1.0, 1.0)[1] + bend_gradient(D, sh.hinges, 1.0)[1]
     assert np.max(np.abs(g.sum(axis=0))) < 1e-12
     assert np.max(np.abs(np.cross(D, g).sum(axis=0))) < 1e-11
+
+
+def test_mirror_energy_is_the_symmetric_restriction_with_exact_derivatives():
+    """The half sheet (states symmetric under y → −y): the state it builds is exactly
+    symmetric, its energy is the whole sheet's, and its gradient PᵀG and Hessian PᵀHP
+    match centred differences of that energy."""
+    from lattice.energy import mirror_partners
+    from lattice.solve import developable_state
+    sc = Scene(Rp=6, R=4, J=0.004, eps=0.1, Cp=1e-3)
+    sh = hexagon_sheet(sc.Rp)
+    en = LatticeEnergy(sh, sc, mirror=True)
+    full = LatticeEnergy(sh, sc)
+    X = developable_state(sh, sc, sc.eps)
+    rng = np.random.default_rng(3)
+    q = en.reduce(X) + 0.02 * rng.standard_normal(en.n)
+    Xs = en.full(q, X)
+    partner = mirror_partners(sh)
+    assert np.array_equal(Xs[partner] * (1, -1, 1), Xs)
+    assert en.fun_grad(q, X)[0] == full.fun_grad(full.reduce(Xs), Xs)[0]
+    # about half the unknowns of the whole sheet
+    assert 0.45 < en.n / full.n < 0.55
+    g = en.fun_grad(q, X)[1]
+    H = en.hessian(q, X).toarray()
+    h = 1e-6
+    gfd, Hfd = np.zeros_like(g), np.zeros_like(H)
+    for j in range(en.n):
+        qp, qm = q.copy(), q.copy()
+        qp[j] += h
+        qm[j] -= h
+        (Ep, gp), (Em, gm) = en.fun_grad(qp, X), en.fun_grad(qm, X)
+        gfd[j] = (Ep - Em) / (2 * h)
+        Hfd[:, j] = (gp - gm) / (2 * h)
+    assert np.max(np.abs(g - gfd)) < 1e-7 * np.max(np.abs(g))
+    assert np.allclose(H, H.T, atol=1e-14)
+    assert np.max(np.abs(H - Hfd)) < 1e-6 * np.max(np.abs(H))
+
+
+def test_mirror_needs_the_buckle_on_the_mirror_line():
+    sc = Scene(Rp=6, R=4, J=0.004, eps=0.1, buckle_azimuth=0.3)
+    with pytest.raises(ValueError, match="mirror line"):
+        LatticeEnergy(hexagon_sheet(sc.Rp), sc, mirror=True)

@@ -54,6 +54,47 @@ def test_lattice_symmetry_rotates_the_solution(small):
     assert r60.tip_force == pytest.approx(small.tip_force, rel=1e-6)
 
 
+def test_half_sheet_is_a_certified_symmetric_state_at_or_above_the_minimum(small):
+    """The mirror half sheet gives an exactly symmetric, force-balanced equilibrium
+    certified against symmetric perturbations.  The whole sheet's minimum can only be
+    lower (variational); on this scene it is: its lobe turns 0.1 rad off the vertex, a
+    mirror-breaking minimum, so the half sheet is not a substitute for it here."""
+    from lattice.energy import mirror_partners
+    h = solve(SMALL, half=True)
+    assert h.converged, h.message
+    assert h.half and "mirror-symmetric" in h.criterion and h.summary()["half"]
+    assert h.lobes == 1 and h.balance < 1e-6 and h.min_eig > 0
+    X = h.positions
+    assert np.array_equal(X[mirror_partners(hexagon_sheet(SMALL.Rp))] * (1, -1, 1), X)
+    assert h.energy["total"] >= small.energy["total"] * (1 - 1e-12)
+    assert abs(h.buckle_azimuth) < 1e-3 < abs(small.buckle_azimuth)
+
+
+def test_symmetric_path_reaches_the_same_minimum_as_the_whole_sheet_path(small):
+    """Intermediate load steps on the half sheet (the default) or on the whole sheet:
+    the same certified final state, found from the symmetric one where it is not."""
+    w = solve(SMALL, symmetric_path=False)
+    assert w.converged and all(not s["half_sheet"] for s in w.steps)
+    assert [s["half_sheet"] for s in small.steps] == [True] * (len(small.steps) - 1) + [False]
+    assert small.energy["total"] == pytest.approx(w.energy["total"], rel=1e-10)
+    assert small.tip_force == pytest.approx(w.tip_force, rel=1e-8)
+    # the same lobe up to the mirror (y → −y) the path cannot prefer
+    assert abs(small.buckle_azimuth) == pytest.approx(abs(w.buckle_azimuth), abs=1e-6)
+
+
+@pytest.mark.slow
+def test_canonical_half_sheet_reproduces_the_whole_sheet():
+    """On the canonical scene the whole sheet's minimum is mirror-symmetric: the half
+    sheet reproduces its energy, tip force and contact pattern."""
+    sc = PRESETS["canonical"]
+    w, h = solve(sc), solve(sc, half=True)
+    assert w.converged and h.converged
+    assert h.energy["total"] == pytest.approx(w.energy["total"], rel=1e-10)
+    assert h.tip_force == pytest.approx(w.tip_force, rel=1e-8)
+    assert np.max(np.abs(h.positions - w.positions)) < 1e-4
+    assert h.lobes == w.lobes == 1
+
+
 def test_methods_agree_on_the_same_state():
     """Newton, L-BFGS and CG from the same start under the same criterion: those that
     converge agree on the energy to 1e-8; one that does not says so."""
