@@ -1,0 +1,615 @@
+"""Where each method stops being trustworthy: the failure regimes of issue 5, probed,
+detected and tabulated.
+
+``python -m comparisons.stability [--quick] [--out DIR] [--regimes a,b]`` runs on the
+``small`` preset by default (Rp = 20, R = 13, h = 0.155: each solve takes seconds, so the
+whole map runs in minutes; ``--preset``/scene options change it).  Regimes:
+
+``core``          the lattice where |C|·a in the core approaches 0.5 (thin sheets, large ε):
+                  max |C|·a and the radius out to which |C|·a > 0.3
+                  (:func:`core_curvature_check`), against the solver's warning.
+``fvk``           FvK's departure from the lattice as ε grows (0.05 … 0.35): opening angle
+                  and tip force of both models, the FEM's max|∇w| and its slope warning.
+``rim``           the rim potential too soft (the sheet passes through it: ``pierced``) and
+                  unresolved by a coarse FEM mesh at the rim (:func:`rim_resolution`).
+``minimiser``     nonlinear CG stalling at small J (not certified within a cap), and a
+                  start without symmetry breaking landing on a multi-lobe state.
+``continuation``  Newton without continuation (one load step, ``d_eps = ε``) at large ε,
+                  from the developable one-lobe cone and from the axisymmetric push.
+
+Each regime gives a table, the threshold where the method stops being trustworthy (or
+that none was reached on the ladder) and how the toolkit reports it; ``--out DIR``
+writes one PNG per regime and ``stability.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import logging
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from lattice.cli_args import add_scene_arguments, scene_from_args
+from lattice.scene import Scene, SceneError
+
+from .curvature import triangle_curvature
+from .surface import Surface
+
+log = logging.getLogger(__name__)
+
+__all__ = ["core_curvature_check", "rim_resolution", "slope_check", "first_crossing", "probe_core", "probe_fvk",
+           "probe_rim", "probe_minimiser", "probe_continuation", "REGIMES", "run", "plot_regime",
+           "format_regime", "main", "CORE_WARN", "CORE_LIMIT", "RIM_RESOLVED"]
+
+CORE_WARN = 0.3    # |C|·a above which a triangle is no longer a piece of a continuum sheet
+CORE_LIMIT = 0.5   # SPEC §2: "in the core |C|·a can reach 0.5"
+#: FEM rim-band element size over ξ above which the rim law is not resolved (measured by
+#: the ``rim`` regime on the small preset; see the README)
+RIM_RESOLVED = 2.0
+
+
+# ------------------------------------------------------------------ detectors
+def core_curvature_check(surface: Surface, warn: float = CORE_WARN, limit: float = CORE_LIMIT,
+                         core: float = 0.5) -> dict:
+    """How far from the tip the lattice is not a continuum sheet.
+
+    From the common curvature fit (SPEC §4), over the inner region r < ``core``·R (the
+    core and the inner cone; the sheet's bend over the rim, whose radius is set by ξ,
+    is reported apart as ``max_curvature_a_outer``): max |C|·a, and the largest distance
+    from the tip of a triangle with |C|·a > ``warn`` (``r_warn``) and > ``limit``
+    (``r_limit``), in units of a.  Measurements at r < ``r_warn`` read the lattice, not
+    the sheet.  ``status`` is "ok", "warn" (max above ``warn``) or "fail" (above
+    ``limit``).
+    """
+    sc = surface.scene
+    a = getattr(sc, "a", 1.0)
+    C = np.abs(triangle_curvature(surface).C) * a
+    r, _ = surface.polar
+    ok = np.isfinite(C)
+    inner = ok & (r < core * sc.R)
+    cmax = float(C[inner].max()) if inner.any() else math.nan
+    outer = ok & ~inner
+    cout = float(C[outer].max()) if outer.any() else math.nan
+
+    def reach(th):
+        m = inner & (C > th)
+        return float(r[m].max() / a) if m.any() else 0.0
+    status = "fail" if cmax > limit else ("warn" if cmax > warn else "ok")
+    return {"max_curvature_a": cmax, "max_curvature_a_outer": cout, "r_warn": reach(warn),
+            "r_limit": reach(limit), "frac_warn": float(np.mean(C[inner] > warn)) if inner.any() else math.nan,
+            "status": status,
+            "message": (f"max |C|·a = {cmax:.3g} for r < {core:g} R; |C|·a > {warn:g} out to "
+                        f"r = {reach(warn):.1f} a, > {limit:g} out to r = {reach(limit):.1f} a")}
+
+
+def rim_resolution(surface: Surface, resolved: float = RIM_RESOLVED) -> dict:
+    """Whether the discretisation resolves the rim potential of width ξ.
+
+    ``element_size`` is the median edge length of the reference triangles with a vertex
+    within 2ξ (at least a) of the rim ring; ``ratio`` = element_size/ξ.  The rim law acts
+    over a band of a few ξ; an element much wider than that carries the contact on one
+    row of vertices, whose rim force then jumps from node to node (``carriers_per_rad``:
+    nodes carrying 1 % of the largest rim force, per radian of contact).
+    """
+    sc = surface.scene
+    P = surface.reference
+    rho = np.hypot(P[:, 0], P[:, 1])
+    near = np.abs(rho - sc.R) < max(2.0 * sc.xi, sc.a)
+    t = surface.triangles[np.any(near[surface.triangles], axis=1)]
+    e = np.linalg.norm(P[t[:, [1, 2, 0]]] - P[t], axis=2).ravel()
+    size = float(np.median(e)) if e.size else math.nan
+    f = np.linalg.norm(surface.rim_force, axis=1)
+    carriers = int(np.sum(f > 0.01 * f.max())) if f.max() > 0 else 0
+    ratio = size / sc.xi
+    return {"element_size": size, "xi": sc.xi, "ratio": ratio, "carriers": carriers,
+            "carriers_per_rad": carriers / (2 * math.pi), "resolved": bool(ratio <= resolved),
+            "message": (f"rim-band element size {size:.3g} = {ratio:.2g} ξ "
+                        + ("(resolved)" if ratio <= resolved else f"> {resolved:g} ξ: the rim law is not resolved"))}
+
+
+def slope_check(surface: Surface, r_min: float | None = None, warn: float = 0.3) -> dict:
+    """The largest slope |∇z| of the sheet outside the core, r ≥ ``r_min`` (default
+    2 R_c, :func:`comparisons.crossmodel.core_radius`) and inside the rim: where FvK's
+    small-slope strain ½∇w⊗∇w must hold for the d-cone's shape.  Per triangle from the
+    linear interpolant of z over the reference positions; works on either model.
+
+    (The FEM's own max|∇w| is taken over the whole plate and is set by the point load
+    at the tip: 0.35 already at ε = 0.03 on a small scene, so it does not tell ε apart.)
+    """
+    from .crossmodel import core_radius
+    sc = surface.scene
+    r_min = 2.0 * core_radius(sc) if r_min is None else r_min
+    P = surface.reference[surface.triangles]
+    z = surface.positions[surface.triangles, 2]
+    D = np.stack([P[:, 1, :2] - P[:, 0, :2], P[:, 2, :2] - P[:, 0, :2]], axis=1)
+    dz = np.stack([z[:, 1] - z[:, 0], z[:, 2] - z[:, 0]], axis=1)
+    g = np.linalg.solve(D, dz[..., None])[..., 0]
+    slope = np.hypot(g[:, 0], g[:, 1])
+    rr = np.hypot(*(P.mean(axis=1)[:, :2] - surface.reference[surface.tip, :2]).T)
+    m = (rr >= r_min) & (rr <= sc.R)
+    smax = float(slope[m].max()) if m.any() else math.nan
+    return {"max_slope_outside_core": smax, "r_min": r_min, "small_slope": bool(smax <= warn),
+            "message": f"max |∇z| = {smax:.3g} for {r_min:.3g} ≤ r ≤ R"
+                       + ("" if smax <= warn else f" > {warn:g}: outside FvK's small-slope range")}
+
+
+def first_crossing(x, y, level: float):
+    """The x where y first reaches ``level`` (linear interpolation; x ascending in the
+    order given).  None when it never does; x[0] when it already does at the start."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    for i in range(len(x)):
+        if np.isfinite(y[i]) and y[i] >= level:
+            if i == 0 or not np.isfinite(y[i - 1]):
+                return float(x[i])
+            return float(x[i - 1] + (level - y[i - 1]) * (x[i] - x[i - 1]) / (y[i] - y[i - 1]))
+    return None
+
+
+# ------------------------------------------------------------------ solving helpers
+def _lattice(scene, **kw):
+    from lattice.solve import solve
+    t0 = time.perf_counter()
+    res = solve(scene, **kw)
+    return res, time.perf_counter() - t0
+
+
+def _fem(scene, **kw):
+    from dcone_fem.solve import solve
+    t0 = time.perf_counter()
+    res = solve(scene, **kw)
+    return res, time.perf_counter() - t0
+
+
+def _angle(res, model):
+    from .opening_angle import measure
+    m = measure(Surface.from_result(res, model=model))
+    return m
+
+
+def _num(v):
+    return None if v is None or (isinstance(v, float) and not math.isfinite(v)) else v
+
+
+# ------------------------------------------------------------------ regimes
+def probe_core(scene: Scene, quick: bool = False, hs=None, epss=None) -> dict:
+    """Lattice core curvature over thickness (and ε): max |C|·a against the 0.5 limit."""
+    if hs is None:
+        hs = (0.3, 0.155, 0.07) if quick else (0.3, 0.2, 0.155, 0.1, 0.07, 0.05)
+    if epss is None:
+        epss = () if quick else (0.05, 0.25)
+    cases = [(h, scene.eps) for h in hs] + [(scene.h, e) for e in epss]
+    rows = []
+    for h, eps in cases:
+        sc = scene.replace(h=h, eps=eps)
+        res, t = _lattice(sc)
+        chk = core_curvature_check(Surface.from_result(res, model="lattice"))
+        warned = any("|C|·a" in w for w in res.warnings)
+        rows.append({"h": h, "eps": eps, "R_over_h": sc.R / h, "converged": res.converged,
+                     "lobes": res.lobes, "max_curvature_a_solver": res.max_curvature_a,
+                     "max_curvature_a": chk["max_curvature_a"], "r_warn": chk["r_warn"],
+                     "r_limit": chk["r_limit"], "status": chk["status"],
+                     "max_curvature_a_outer": chk["max_curvature_a_outer"],
+                     "solver_warned": warned, "time_s": t})
+    at_eps = sorted([r for r in rows if r["eps"] == scene.eps], key=lambda r: r["R_over_h"])
+    thr = first_crossing([r["R_over_h"] for r in at_eps], [r["max_curvature_a"] for r in at_eps],
+                         CORE_LIMIT)
+    return {"regime": "core", "title": "lattice core curvature |C|·a", "scene": scene.to_dict(),
+            "rows": rows, "x": "R_over_h", "y": ["max_curvature_a", "r_warn"],
+            "threshold": {"R_over_h_at_max_Ca_0.5": thr, "eps": scene.eps,
+                          "text": (f"max |C|·a reaches {CORE_LIMIT} at R/h ≈ {thr:.0f} (ε = {scene.eps})"
+                                   if thr is not None else f"max |C|·a stays below {CORE_LIMIT} on the ladder")},
+            "detected_by": "LatticeResult.max_curvature_a and its warning above 0.3 (lattice.solve); "
+                           "core_curvature_check gives r_warn, the radius inside which the lattice "
+                           "is not a continuum sheet"}
+
+
+def probe_fvk(scene: Scene, quick: bool = False, mesh_size: float = 1.5, epss=None) -> dict:
+    """Lattice and FEM over ε: where does FvK depart from the lattice?"""
+    from dcone_fem.solve import SLOPE_WARN
+    if epss is None:
+        epss = (0.05, 0.15, 0.25) if quick else (0.05, 0.10, 0.15, 0.20, 0.25, 0.30, 0.35)
+    rows = []
+    for eps in epss:
+        sc = scene.replace(eps=eps)
+        rl, tl = _lattice(sc)
+        try:
+            rf, tf = _fem(sc, mesh_size=mesh_size)
+        except Exception as e:  # noqa: BLE001 - a failed FEM is a row of the map
+            rows.append({"eps": eps, "fem_error": f"{type(e).__name__}: {e}", "lattice_converged": rl.converged})
+            continue
+        ml, mf = _angle(rl, "lattice"), _angle(rf, "fem")
+        sl = slope_check(Surface.from_result(rl, model="lattice"))
+        sf = slope_check(Surface.from_result(rf, model="fem"))
+        al, af = ml["opening_angle_deg"], mf["opening_angle_deg"]
+        rows.append({"eps": eps, "lattice_converged": rl.converged, "fem_converged": rf.converged,
+                     "lattice_lobes": rl.lobes, "fem_lobes": rf.lobes,
+                     "lattice_angle": al, "fem_angle": af,
+                     "d_angle": None if al is None or af is None else af - al,
+                     "lattice_F": rl.tip_force, "fem_F": rf.tip_force,
+                     "F_ratio": rf.tip_force / rl.tip_force,
+                     "fem_max_slope": rf.max_slope,
+                     "lattice_slope_outside_core": sl["max_slope_outside_core"],
+                     "fem_slope_outside_core": sf["max_slope_outside_core"],
+                     "fem_slope_warned": any("small-slope" in w for w in rf.warnings),
+                     "time_s": tl + tf})
+    ok = [r for r in rows if "fem_error" not in r]
+    base = ok[0]["F_ratio"] if ok else math.nan
+    for r in ok:
+        # the part of the disagreement that grows with ε: F ratio relative to the smallest ε
+        r["F_ratio_drift"] = r["F_ratio"] / base - 1.0
+        r["abs_d_angle"] = abs(r["d_angle"]) if r["d_angle"] is not None else math.nan
+    x = [r["eps"] for r in ok]
+    thr_angle = first_crossing(x, [r["abs_d_angle"] for r in ok], 3.0)
+    thr_force = first_crossing(x, [abs(r["F_ratio"] - 1.0) for r in ok], 0.05)
+    thr_drift = first_crossing(x, [abs(r["F_ratio_drift"]) for r in ok], 0.05)
+    thr_slope = first_crossing(x, [r["fem_max_slope"] for r in ok], SLOPE_WARN)
+    thr_slope_out = first_crossing(x, [r["fem_slope_outside_core"] for r in ok], SLOPE_WARN)
+    txt = []
+    for name, v, what in (("angle", thr_angle, "|Δ opening angle| > 3°"),
+                          ("force", thr_force, "|F_FEM/F_lattice − 1| > 5 %"),
+                          ("drift", thr_drift, "F_FEM/F_lattice drifts > 5 % from its ε = "
+                                               f"{x[0] if x else 'n/a'} value"),
+                          ("slope", thr_slope, f"FEM max|∇w| > {SLOPE_WARN} (solver warning)"),
+                          ("slope_out", thr_slope_out, f"slope outside the core > {SLOPE_WARN}")):
+        txt.append(f"{what}: " + ("not on the ladder" if v is None else f"from ε ≈ {v:.3g}"))
+    return {"regime": "fvk", "title": "FvK (FEM) against the lattice over ε", "scene": scene.to_dict(),
+            "mesh_size": mesh_size, "rows": rows, "x": "eps",
+            "y": ["abs_d_angle", "F_ratio_drift", "fem_max_slope"],
+            "threshold": {"eps_angle_3deg": thr_angle, "eps_force_5pct": thr_force,
+                          "eps_force_drift_5pct": thr_drift, "eps_slope_warn": thr_slope,
+                          "eps_slope_outside_core": thr_slope_out,
+                          "text": "; ".join(txt)},
+            "detected_by": "FemResult.max_slope and its small-slope warning (dcone_fem.solve, "
+                           f"max|∇w| > {SLOPE_WARN}: set by the tip, it fires at every ε); "
+                           "slope_check() for the slope outside the core (not in the solver); "
+                           "the cross-model comparison (comparisons.crossmodel) for the size of the departure"}
+
+
+def probe_rim(scene: Scene, quick: bool = False, cps=None, h_rims=None) -> dict:
+    """The rim too soft (lattice, Cp ladder) and unresolved (FEM, rim-band element size)."""
+    from lattice.rim import rim_barrier
+    if cps is None:
+        cps = (1e-5, 1e-7) if quick else (1e-5, 1e-6, 3e-7, 1e-7, 1e-8)
+    soft = []
+    for cp in cps:
+        sc = scene.replace(Cp=cp)
+        res, t = _lattice(sc)
+        fnode = float(np.linalg.norm(res.rim_force, axis=1).max())
+        soft.append({"Cp": cp, "barrier_height": rim_barrier(cp, sc.xi)["height"],
+                     "barrier_max_force": rim_barrier(cp, sc.xi)["max_force"],
+                     "max_node_rim_force": fnode, "converged": res.converged, "pierced": res.pierced,
+                     "lobes": res.lobes, "tip_force": res.tip_force, "message": res.message,
+                     "time_s": t})
+    need = soft[0]["max_node_rim_force"]
+    held = [r["Cp"] for r in soft if not r["pierced"]]
+    gave = [r["Cp"] for r in soft if r["pierced"]]
+    # predicted: the rim gives way where its largest force falls below what the held
+    # sheet asks of one node
+    predicted = next((r["Cp"] for r in soft if r["barrier_max_force"] < need), None)
+    coarse = []
+    if h_rims is None:
+        h_rims = (1.0, 3.0) if quick else (0.5, 1.0, 2.0, 3.0)
+    try:
+        from dcone_fem.mesh import hexagon_mesh, spec_for_scene
+        from dcone_fem.solve import DconeProblem
+    except Exception:  # noqa: BLE001
+        hexagon_mesh = None
+    if hexagon_mesh is not None:
+        for hr in h_rims:
+            spec = dataclasses.replace(spec_for_scene(scene, 1.5), h_rim=hr)
+            try:
+                pb = DconeProblem(scene, hr, mesh=hexagon_mesh(spec))
+                res, t = _fem(scene, problem=pb)
+            except Exception as e:  # noqa: BLE001 - a failed FEM is a row of the map
+                coarse.append({"h_rim": hr, "error": f"{type(e).__name__}: {e}"})
+                continue
+            surf = Surface.from_result(res, model="fem")
+            rr = rim_resolution(surf)
+            m = _angle(res, "fem")
+            coarse.append({"h_rim": hr, "ratio": rr["ratio"], "resolved": rr["resolved"],
+                           "carriers": rr["carriers"], "converged": res.converged, "lobes": res.lobes,
+                           "opening_angle_deg": m["opening_angle_deg"],
+                           "opening_angle_deg_gap": m["opening_angle_deg_gap"],
+                           "tip_force": res.tip_force, "time_s": t})
+    fine = next((r for r in coarse if "error" not in r and r["converged"]), None)
+    for r in coarse:
+        if fine is not None and "error" not in r and r["opening_angle_deg"] is not None \
+                and fine["opening_angle_deg"] is not None:
+            r["d_angle_vs_finest"] = r["opening_angle_deg"] - fine["opening_angle_deg"]
+            r["d_F_vs_finest"] = r["tip_force"] / fine["tip_force"] - 1.0
+    bad = [r["ratio"] for r in coarse if "error" not in r and (
+        r["lobes"] != 1 or not r["converged"] or abs(r.get("d_angle_vs_finest", 0.0)) > 3.0)]
+    txt = (f"lattice: the rim holds at Cp ≥ {min(held):g}" if held else "lattice: the rim never holds")
+    txt += (f", gives way (pierced) at Cp ≤ {max(gave):g}" if gave else ", never gives way on the ladder")
+    txt += (f"; predicted from the barrier's largest force: Cp ≤ {predicted:g}" if predicted else "")
+    txt += ("; FEM: results move by > 3° or change state from a rim-band element size of "
+            f"{min(bad):.2g} ξ" if bad else "; FEM: no rim-band size on the ladder changed the result by > 3°")
+    return {"regime": "rim", "title": "rim potential: too soft (lattice) and unresolved (FEM)",
+            "scene": scene.to_dict(), "rows": soft, "rows_mesh": coarse, "x": "Cp",
+            "y": ["max_node_rim_force", "barrier_max_force"],
+            "threshold": {"Cp_held": min(held) if held else None, "Cp_pierced": max(gave) if gave else None,
+                          "Cp_predicted": predicted, "fem_ratio_bad": min(bad) if bad else None,
+                          "text": txt},
+            "detected_by": "result.pierced (a node outside the rim below its plane) with converged = "
+                           "False and a 'rim gave way' warning (lattice.solve, dcone_fem.solve); "
+                           "rim_resolution() for the FEM's rim-band element size (not in the solver)"}
+
+
+def probe_minimiser(scene: Scene, quick: bool = False, cap: float | None = None, js=None,
+                    with_fem: bool | None = None) -> dict:
+    """Nonlinear CG over J under a wall-time cap, against Newton; and multi-lobe landings."""
+    cap = (8.0 if quick else 30.0) if cap is None else cap
+    if js is None:
+        js = (0.03, 0.003) if quick else (0.03, 0.01, 0.003, 0.001)
+    with_fem = (not quick) if with_fem is None else with_fem
+    rows = []
+    for J in js:
+        sc = scene.replace(J=J)
+        rn, tn = _lattice(sc)
+        rc, tc = _lattice(sc, method="cg", max_time=cap)
+        rows.append({"J": J, "h": sc.h, "cg_converged": rc.converged, "cg_message": rc.message,
+                     "cg_time_s": tc, "cg_max_force": rc.max_force,
+                     "cg_energy_rel": rc.energy["total"] / rn.energy["total"] - 1.0,
+                     "cg_load_fraction": rc.steps[-1]["load_fraction"] if rc.steps else None,
+                     "newton_converged": rn.converged, "newton_time_s": tn,
+                     "newton_energy": rn.energy["total"]})
+    lobes = []
+    variants = [("lattice, default (developable one-lobe start)", "lattice", {}),
+                ("lattice, no symmetry breaking (seed = 0)", "lattice", {"seed": 0.0})]
+    if with_fem:
+        variants.append(("FEM, flat start with seed", "fem", {"mesh_size": 1.5, "start": "flat"}))
+    ref_E = None
+    for name, model, kw in variants:
+        try:
+            res, t = (_lattice if model == "lattice" else _fem)(scene, **kw)
+        except Exception as e:  # noqa: BLE001
+            lobes.append({"variant": name, "error": f"{type(e).__name__}: {e}"})
+            continue
+        if model == "lattice" and ref_E is None:
+            ref_E = res.energy["total"]
+        lobes.append({"variant": name, "model": model, "converged": res.converged, "lobes": res.lobes,
+                      "energy": res.energy["total"],
+                      "energy_rel_to_default": (res.energy["total"] / ref_E - 1.0) if model == "lattice" else None,
+                      "warned": any("lobes" in w for w in res.warnings), "time_s": t})
+    stalled = [r["J"] for r in rows if not r["cg_converged"]]
+    certified = [r["J"] for r in rows if r["cg_converged"]]
+    multi = [r["variant"] for r in lobes if r.get("lobes", 1) != 1]
+    txt = (f"CG certifies within {cap:g} s at J ≥ {min(certified):g}" if certified
+           else f"CG certifies at no J of the ladder within {cap:g} s")
+    if stalled:
+        txt += f"; stalls (not certified) at J ≤ {max(stalled):g}"
+    txt += "; multi-lobe landings: " + (", ".join(multi) if multi else "none")
+    return {"regime": "minimiser", "title": "nonlinear CG over J; multi-lobe landings",
+            "scene": scene.to_dict(), "cap_s": cap, "rows": rows, "rows_lobes": lobes, "x": "J",
+            "y": ["cg_energy_rel", "cg_max_force"],
+            "threshold": {"J_cg_certified_min": min(certified) if certified else None,
+                          "J_cg_stalled_max": max(stalled) if stalled else None,
+                          "multi_lobe": multi, "text": txt},
+            "detected_by": "result.converged = False with the message ('time limit', 'continuation "
+                           "stopped at load fraction …') and the certificate (max_force, energy_gap); "
+                           "result.lobes != 1 with a warning"}
+
+
+def probe_continuation(scene: Scene, quick: bool = False, epss=None) -> dict:
+    """Newton in one load step (d_eps = ε) against quasi-static continuation."""
+    if epss is None:
+        epss = (0.25,) if quick else (0.15, 0.25, 0.35)
+    rows = []
+    for eps in epss:
+        sc = scene.replace(eps=eps)
+        rc, tc = _lattice(sc)
+        for name, kw in (("one step, developable start", {"d_eps": eps, "d_eps_max": eps}),
+                         ("one step, axisymmetric push (seed = 0)", {"d_eps": eps, "d_eps_max": eps, "seed": 0.0})):
+            r1, t1 = _lattice(sc, **kw)
+            dE = r1.energy["total"] / rc.energy["total"] - 1.0
+            same = bool(r1.converged and rc.converged and r1.lobes == rc.lobes and abs(dE) < 1e-8)
+            rows.append({"eps": eps, "protocol": name, "converged": r1.converged, "lobes": r1.lobes,
+                         "pierced": r1.pierced, "iterations": r1.iterations, "time_s": t1,
+                         "energy_rel_to_continuation": dE, "same_state": same,
+                         "continuation_converged": rc.converged, "continuation_lobes": rc.lobes,
+                         "continuation_iterations": rc.iterations, "continuation_time_s": tc,
+                         "message": r1.message})
+    txt = []
+    for name in sorted({r["protocol"] for r in rows}):
+        sub = [r for r in rows if r["protocol"] == name]
+        bad = [r["eps"] for r in sub if not r["same_state"]]
+        txt.append(f"{name}: " + (f"differs from continuation from ε = {min(bad):g}" if bad
+                                  else f"same certified state as continuation up to ε = {max(r['eps'] for r in sub):g}"))
+    return {"regime": "continuation", "title": "Newton without continuation", "scene": scene.to_dict(),
+            "rows": rows, "x": "eps", "y": ["energy_rel_to_continuation", "time_s"],
+            "threshold": {"text": "; ".join(txt)},
+            "detected_by": "result.converged, lobes, energy (every result reports them, so a run "
+                           "that lands elsewhere is seen against the continuation path's)"}
+
+
+REGIMES = {"core": probe_core, "fvk": probe_fvk, "rim": probe_rim, "minimiser": probe_minimiser,
+           "continuation": probe_continuation}
+
+
+# ------------------------------------------------------------------ output
+def _fmt(v):
+    if isinstance(v, bool) or v is None:
+        return str(v)
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, float):
+        return "nan" if not math.isfinite(v) else f"{v:.4g}"
+    s = str(v)
+    return s if len(s) <= 48 else s[:45] + "..."
+
+
+def _table(rows: list[dict]) -> str:
+    if not rows:
+        return "  (none)"
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    cells = [[_fmt(r.get(k, "")) for k in keys] for r in rows]
+    w = [max(len(k), *(len(c[i]) for c in cells)) for i, k in enumerate(keys)]
+    lines = ["  " + "  ".join(k.ljust(w[i]) for i, k in enumerate(keys))]
+    lines += ["  " + "  ".join(c[i].ljust(w[i]) for i in range(len(keys))) for c in cells]
+    return "\n".join(lines)
+
+
+def format_regime(rep: dict) -> str:
+    out = [f"== {rep['regime']}: {rep['title']}", _table(rep["rows"])]
+    for extra in ("rows_mesh", "rows_lobes"):
+        if rep.get(extra):
+            out += [f"  -- {extra[5:]}", _table(rep[extra])]
+    out += [f"  threshold: {rep['threshold']['text']}", f"  detected by: {rep['detected_by']}"]
+    return "\n".join(out)
+
+
+def plot_regime(rep: dict, out_dir) -> str:
+    """One PNG per regime: the regime's indicators against its control parameter, with
+    the threshold lines."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    reg = rep["regime"]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    rows = [r for r in rep["rows"] if not any("error" in k for k in r)]
+    if reg == "core":
+        for eps in sorted({r["eps"] for r in rows}):
+            sub = sorted([r for r in rows if r["eps"] == eps], key=lambda r: r["R_over_h"])
+            axes[0].plot([r["R_over_h"] for r in sub], [r["max_curvature_a"] for r in sub], "o-", label=f"ε = {eps:g}")
+            axes[1].plot([r["R_over_h"] for r in sub], [r["r_warn"] for r in sub], "o-", label=f"ε = {eps:g}")
+        axes[0].axhline(CORE_LIMIT, color="r", ls="--", label=f"|C|·a = {CORE_LIMIT}")
+        axes[0].axhline(CORE_WARN, color="orange", ls=":", label=f"solver warns ({CORE_WARN})")
+        axes[0].set(xlabel="R/h", ylabel="max |C|·a")
+        axes[1].set(xlabel="R/h", ylabel=f"r where |C|·a > {CORE_WARN} [a]")
+    elif reg == "fvk":
+        x = [r["eps"] for r in rows]
+        axes[0].plot(x, [r["lattice_angle"] for r in rows], "o-", label="lattice")
+        axes[0].plot(x, [r["fem_angle"] for r in rows], "s-", label="FEM (FvK)")
+        axes[0].set(xlabel="ε", ylabel="opening angle [°]")
+        axes[1].plot(x, [r["F_ratio"] for r in rows], "o-", label="F_FEM / F_lattice")
+        axes[1].plot(x, [r["fem_max_slope"] for r in rows], "^--", label="FEM max|∇w| (whole plate)")
+        axes[1].plot(x, [r["fem_slope_outside_core"] for r in rows], "v--", label="FEM slope outside the core")
+        axes[1].axhline(1.05, color="r", ls="--", lw=0.8, label="±5 %")
+        axes[1].axhline(0.95, color="r", ls="--", lw=0.8)
+        axes[1].set(xlabel="ε")
+    elif reg == "rim":
+        x = [r["Cp"] for r in rows]
+        axes[0].loglog(x, [r["barrier_max_force"] for r in rows], "o-", label="rim's largest force per node")
+        axes[0].axhline(rows[0]["max_node_rim_force"], color="k", ls="--", label="needed (held sheet)")
+        for r in rows:
+            if r["pierced"]:
+                axes[0].plot(r["Cp"], r["barrier_max_force"], "rx", ms=12)
+        axes[0].set(xlabel="Cp", ylabel="force", title="x: pierced")
+        mesh = [r for r in rep.get("rows_mesh", []) if "error" not in r]
+        if mesh:
+            axes[1].plot([r["ratio"] for r in mesh], [r.get("d_angle_vs_finest", np.nan) for r in mesh], "o-",
+                         label="FEM opening angle − finest [°]")
+            for r in mesh:
+                if r["lobes"] != 1:
+                    axes[1].annotate(f"{r['lobes']} lobes", (r["ratio"], r.get("d_angle_vs_finest", 0.0)))
+            axes[1].axvline(RIM_RESOLVED, color="r", ls="--", label=f"{RIM_RESOLVED:g} ξ")
+            axes[1].set(xlabel="rim-band element size / ξ", ylabel="Δ angle [°]")
+    elif reg == "minimiser":
+        x = [r["J"] for r in rows]
+        axes[0].semilogx(x, [abs(r["cg_energy_rel"]) for r in rows], "o-", label="|E_CG/E_Newton − 1|")
+        axes[0].set_yscale("log")
+        axes[0].set(xlabel="J", title=f"CG after at most {rep['cap_s']:g} s (hollow: not certified)")
+        for r in rows:
+            if not r["cg_converged"]:
+                axes[0].plot(r["J"], abs(r["cg_energy_rel"]), "o", mfc="none", mec="r", ms=12)
+        lb = [r for r in rep.get("rows_lobes", []) if "error" not in r]
+        axes[1].bar(range(len(lb)), [r["lobes"] for r in lb])
+        axes[1].set_xticks(range(len(lb)), [r["variant"].split(",")[0] + "\n" + r["variant"].split(",", 1)[-1]
+                                           for r in lb], fontsize=7)
+        axes[1].set(ylabel="lobes")
+    elif reg == "continuation":
+        for name in sorted({r["protocol"] for r in rows}):
+            sub = [r for r in rows if r["protocol"] == name]
+            axes[0].plot([r["eps"] for r in sub], [abs(r["energy_rel_to_continuation"]) + 1e-16 for r in sub],
+                         "o-", label=name)
+            axes[1].plot([r["eps"] for r in sub], [r["time_s"] for r in sub], "o-", label=name)
+        sub = [r for r in rows if r["protocol"].startswith("one step, dev")]
+        axes[1].plot([r["eps"] for r in sub], [r["continuation_time_s"] for r in sub], "k^--", label="continuation")
+        axes[0].set_yscale("log")
+        axes[0].set(xlabel="ε", ylabel="|E/E_continuation − 1|")
+        axes[1].set(xlabel="ε", ylabel="time [s]")
+    for ax in axes:
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"{rep['title']}: {rep['threshold']['text']}"[:160], fontsize=8)
+    fig.tight_layout()
+    path = Path(out_dir) / f"stability_{reg}.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return str(path)
+
+
+def run(scene: Scene, regimes=None, quick: bool = False, out_dir=None, progress=None) -> dict:
+    """Probe the chosen regimes (default all); returns ``{name: report}``."""
+    names = list(REGIMES) if regimes is None else list(regimes)
+    bad = [n for n in names if n not in REGIMES]
+    if bad:
+        raise ValueError(f"unknown regime(s) {bad}; choose from {list(REGIMES)}")
+    out = {}
+    for n in names:
+        t0 = time.perf_counter()
+        rep = REGIMES[n](scene, quick=quick)
+        rep["time_s"] = time.perf_counter() - t0
+        if out_dir is not None:
+            Path(out_dir).mkdir(parents=True, exist_ok=True)
+            rep["png"] = plot_regime(rep, out_dir)
+        out[n] = rep
+        if progress:
+            progress(rep)
+    if out_dir is not None:
+        (Path(out_dir) / "stability.json").write_text(json.dumps(out, indent=1, default=_json))
+    return out
+
+
+def _json(o):
+    if hasattr(o, "item"):
+        return o.item()
+    return str(o)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m comparisons.stability", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_scene_arguments(p)
+    p.add_argument("--regimes", default=None, help=f"comma-separated, from {','.join(REGIMES)}")
+    p.add_argument("--quick", action="store_true", help="short ladders")
+    p.add_argument("--out", default="stability", metavar="DIR", help="PNG/JSON directory")
+    p.add_argument("--json", action="store_true", help="print the JSON instead of the tables")
+    return p
+
+
+def main(argv=None) -> int:
+    ns = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.ERROR, format="%(levelname)s %(name)s: %(message)s")
+    if not ns.scene and not ns.preset:
+        ns.preset = "small"       # the map's default scene: seconds per solve
+    try:
+        scene = scene_from_args(ns)
+    except SceneError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    regimes = None if ns.regimes is None else [r.strip() for r in ns.regimes.split(",") if r.strip()]
+    t0 = time.perf_counter()
+    try:
+        rep = run(scene, regimes, ns.quick, ns.out,
+                  progress=None if ns.json else (lambda r: print(format_regime(r) + f"\n  [{r['time_s']:.0f} s]\n", flush=True)))
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    if ns.json:
+        print(json.dumps(rep, indent=1, default=_json))
+    else:
+        print(f"wrote {ns.out}/stability_*.png and stability.json in {time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,147 @@
+"""The stability map (:mod:`comparisons.stability`): each failure regime of issue 5 is
+detected and reported.
+
+The detectors are checked on exact surfaces (a cone, whose curvature is s/r and slope
+s); each regime's probe runs on a tiny scene (Rp = 12, R = 8: a second per solve) with
+one or two points either side of its threshold.  The whole map on the small preset is
+slow (``pytest -m slow tests/test_stability.py``).
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from comparisons import stability as st
+from comparisons.surface import Surface
+from lattice.scene import PRESETS, Scene
+from lattice.sheet import hexagon_sheet
+
+TINY = Scene(Rp=12.0, R=8.0, J=0.003, eps=0.12)
+SMALL = PRESETS["small"]
+BIG = Scene(Rp=40.0, R=30.0)          # only its geometry: the core region r < R/2 = 15
+
+
+def _cone(slope, a=1.0, scene=SMALL):
+    sh = hexagon_sheet(scene.Rp, a)
+    X = sh.ref.copy()
+    X[:, 2] = slope * np.hypot(X[:, 0], X[:, 1])
+    return Surface(X, sh.ref, sh.triangles, scene=scene)
+
+
+# ------------------------------------------------------------------ detectors on exact surfaces
+@pytest.mark.parametrize("s", [1.5, 3.0])
+def test_core_check_finds_where_a_cone_exceeds_the_curvature_limit(s):
+    """On the cone z = sρ, C = s/r (r the distance from the apex): |C|·a > 0.3 inside
+    r = s/0.3.  The quadratic fit spans about ±a, hence the 1 a tolerance."""
+    c = st.core_curvature_check(_cone(s, scene=BIG))
+    assert c["r_warn"] == pytest.approx(s / st.CORE_WARN, abs=1.0)
+    assert c["status"] == "fail" and c["max_curvature_a"] > st.CORE_LIMIT
+    gentle = st.core_curvature_check(_cone(0.02))
+    assert gentle["status"] == "ok" and gentle["r_warn"] == 0.0
+
+
+def test_slope_check_reads_the_cone_slope_outside_the_core():
+    for s in (0.1, 0.6):
+        c = st.slope_check(_cone(s))
+        assert c["max_slope_outside_core"] == pytest.approx(s, rel=0.05)
+        assert c["small_slope"] == (s <= 0.3)
+
+
+def test_rim_resolution_compares_the_rim_band_elements_with_xi():
+    fine = st.rim_resolution(_cone(0.0, a=1.0))            # the lattice: a = 2ξ
+    coarse = st.rim_resolution(_cone(0.0, a=3.0))          # elements of 6ξ
+    assert fine["ratio"] == pytest.approx(2.0) and fine["resolved"]
+    assert coarse["ratio"] == pytest.approx(6.0) and not coarse["resolved"]
+    assert "not resolved" in coarse["message"]
+
+
+def test_first_crossing_interpolates_and_reports_none_when_never_reached():
+    assert st.first_crossing([1, 2, 3], [0.1, 0.3, 0.7], 0.5) == pytest.approx(2.5)
+    assert st.first_crossing([1, 2, 3], [0.6, 0.7, 0.8], 0.5) == 1.0
+    assert st.first_crossing([1, 2, 3], [0.1, 0.2, 0.3], 0.5) is None
+
+
+# ------------------------------------------------------------------ regimes on a tiny scene
+def test_core_regime_thinner_sheet_curves_more_and_is_reported(tmp_path):
+    rep = st.probe_core(TINY, hs=(0.3, 0.08), epss=())
+    thick, thin = sorted(rep["rows"], key=lambda r: r["R_over_h"])
+    assert thin["max_curvature_a"] > thick["max_curvature_a"]
+    for r in rep["rows"]:
+        assert r["converged"]
+        # the solver warns exactly when its own max |C|·a is above 0.3
+        assert r["solver_warned"] == (r["max_curvature_a_solver"] > 0.3)
+        assert r["status"] == ("fail" if r["max_curvature_a"] > 0.5 else "warn" if r["max_curvature_a"] > 0.3 else "ok")
+    assert thin["status"] == "fail" and thin["r_warn"] >= thick["r_warn"]
+    assert "R/h" in rep["threshold"]["text"] or "below" in rep["threshold"]["text"]
+    assert st.plot_regime(rep, tmp_path).endswith("stability_core.png")
+
+
+def test_rim_regime_too_soft_a_rim_is_pierced_and_not_converged():
+    rep = st.probe_rim(TINY, cps=(1e-5, 1e-8), h_rims=())
+    held, soft = rep["rows"]
+    assert held["converged"] and not held["pierced"]
+    assert soft["pierced"] and not soft["converged"]
+    assert rep["threshold"]["Cp_pierced"] == 1e-8 and rep["threshold"]["Cp_held"] == 1e-5
+    # the barrier's largest force per node falls below what the held sheet needs
+    assert soft["barrier_max_force"] < held["max_node_rim_force"] < held["barrier_max_force"]
+
+
+def test_minimiser_regime_cg_stall_and_multi_lobe_landing_are_reported(tmp_path):
+    rep = st.probe_minimiser(TINY, cap=1.0, js=(0.003,), with_fem=False)
+    (row,) = rep["rows"]
+    assert row["newton_converged"]
+    assert not row["cg_converged"] and "time limit" in row["cg_message"]
+    assert row["cg_energy_rel"] != 0.0
+    default, unseeded = rep["rows_lobes"]
+    assert default["lobes"] == 1 and not default["warned"]
+    # without symmetry breaking the tiny sheet lands in a two-lobe state, and says so
+    assert unseeded["lobes"] != 1 and unseeded["warned"]
+    assert unseeded["energy_rel_to_default"] > 0
+    assert rep["threshold"]["multi_lobe"] == [unseeded["variant"]]
+    st.plot_regime(rep, tmp_path)
+
+
+def test_continuation_regime_one_step_from_the_axisymmetric_push_lands_elsewhere():
+    rep = st.probe_continuation(TINY, epss=(0.3,))
+    by = {r["protocol"]: r for r in rep["rows"]}
+    dev = by["one step, developable start"]
+    push = by["one step, axisymmetric push (seed = 0)"]
+    assert dev["continuation_converged"] and dev["same_state"]
+    # a certified equilibrium, but not the continuation's: its energy tells
+    assert not push["same_state"] and push["energy_rel_to_continuation"] > 1e-3
+    assert "differs from continuation" in rep["threshold"]["text"]
+
+
+# ------------------------------------------------------------------ slow: the map
+@pytest.mark.slow
+def test_fvk_regime_on_the_small_preset(tmp_path):
+    rep = st.probe_fvk(SMALL, quick=True)
+    rows = [r for r in rep["rows"] if "fem_error" not in r]
+    assert len(rows) >= 2
+    for r in rows:
+        assert r["fem_converged"] and r["lattice_converged"]
+    # the slope outside the core grows with ε
+    slopes = [r["fem_slope_outside_core"] for r in rows]
+    assert all(b > a for a, b in zip(slopes, slopes[1:]))
+    assert rep["threshold"]["text"]
+    st.plot_regime(rep, tmp_path)
+
+
+@pytest.mark.slow
+def test_coarse_rim_mesh_is_flagged_and_changes_the_fem_result():
+    rep = st.probe_rim(SMALL, cps=(1e-5,), h_rims=(1.0, 3.0))
+    fine, coarse = rep["rows_mesh"]
+    assert fine["resolved"] and not coarse["resolved"]
+    assert coarse["lobes"] != 1 or abs(coarse["d_angle_vs_finest"]) > 3.0
+
+
+@pytest.mark.slow
+def test_the_whole_map_writes_a_png_per_regime(tmp_path):
+    rep = st.run(SMALL, quick=True, out_dir=tmp_path)
+    assert set(rep) == set(st.REGIMES)
+    for name, r in rep.items():
+        assert (tmp_path / f"stability_{name}.png").stat().st_size > 5000
+        assert r["threshold"]["text"] and r["detected_by"]
+    assert (tmp_path / "stability.json").exists()
+    assert math.isfinite(sum(r["time_s"] for r in rep.values()))
