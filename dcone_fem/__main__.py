@@ -46,7 +46,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_scene_arguments(p)
     p.add_argument("--mesh-size", type=float, default=1.0,
                    help="element size on the rim band and at the tip (lattice units)")
-    p.add_argument("--element", choices=ELEMENTS, default="morley", help="Kirchhoff element for w")
+    p.add_argument("--element", choices=ELEMENTS, default="morley",
+                   help="Morley w + P2 u; 'morley' integrates the membrane energy on the 3-point "
+                        "rule (no membrane locking), 'morley-full' exactly on 6 points (locks)")
     p.add_argument("--half", action="store_true",
                    help="solve the mirror half y >= 0 (lobe on the mirror line, buckle azimuth 0); "
                         "results are reported for the full sheet")

@@ -203,7 +203,10 @@ def solve(scene: Scene, mesh_size: float = 0.5, element: str = "morley",
         Element size on the rim band and at the tip (lattice units); see
         :func:`dcone_fem.mesh.spec_for_scene`.
     element : str
-        Kirchhoff element for w (``"morley"``).
+        Discretisation (:data:`dcone_fem.space.ELEMENTS`): ``"morley"`` (Morley w, P2 u,
+        membrane energy on the 3-point rule, free of membrane locking) or
+        ``"morley-full"`` (the same on the exact 6-point rule, which locks: tip force
+        and stretching converge slowly from above).
     crit, step_crit : Criterion
         Criterion of the final state and of intermediate steps (lattice.minimize).
     d_eps, d_eps_max : float

@@ -30,7 +30,17 @@ __all__ = ["PlateSpace", "HessianPattern", "prolong", "QU1", "QU2", "QW", "NQ", 
 
 QU1, QU2, QW = slice(0, 3), slice(3, 6), slice(6, 12)
 NQ = 12
-ELEMENTS = ("morley",)
+#: the discretisations of w (and the membrane quadrature) and their standard-rule degree:
+#: "morley" integrates every term on the 3-point degree-2 rule, which is exact for the
+#: linear membrane stiffness of P2 u (its strain is linear), for the constant Morley
+#: curvatures and for a pressure on the quadratic w, and under-integrates only the
+#: quartic ½∇w⊗∇w part of the FvK membrane energy — the part that makes the
+#: P2/Morley pair lock (membrane locking: a piecewise-quadratic ½∇w⊗∇w cannot be
+#: matched by the piecewise-linear sym∇u, so a nearly isometric bending state is charged
+#: spurious stretching).  "morley-full" is the same pair with the 6-point degree-4 rule,
+#: which integrates the FvK energy exactly and locks; kept as the reference.
+ELEMENTS = ("morley", "morley-full")
+INTORDER = {"morley": 2, "morley-full": 4}
 
 
 class PlateSpace:
@@ -41,9 +51,11 @@ class PlateSpace:
     mesh : SheetMesh
         The checked mesh (``dcone_fem.mesh``).
     element : str
-        Kirchhoff element for w; only ``"morley"``.
-    intorder : int
-        Quadrature degree (4: exact for the quartic membrane energy of the FvK strain).
+        Discretisation, one of :data:`ELEMENTS`: Morley w and P2 u, with the standard
+        quadrature of degree :data:`INTORDER` [element].
+    intorder : int, optional
+        Override that degree (4: exact for the quartic membrane energy of the FvK
+        strain; 2: the locking-free selective rule of ``"morley"``).
     rim_band : (R, halfwidth), optional
         Elements with a vertex within ``halfwidth`` of the circle ρ = R get a second,
         high-degree quadrature (``rim_intorder``) for the rim term: the rim law is a ring
@@ -51,11 +63,13 @@ class PlateSpace:
         energy corrugated (the sheet then slides over quadrature points, not over a ring).
     """
 
-    def __init__(self, mesh, element: str = "morley", intorder: int = 4, rim_band=None,
+    def __init__(self, mesh, element: str = "morley", intorder: int | None = None, rim_band=None,
                  rim_intorder: int = 12):
         from skfem import Basis, ElementTriMorley, ElementTriP1, ElementTriP2
         if element not in ELEMENTS:
             raise ValueError(f"unknown element {element!r}; available: {ELEMENTS}")
+        intorder = INTORDER[element] if intorder is None else int(intorder)
+        self.intorder = intorder
         self.mesh, self.element = mesh, element
         m = mesh.skfem()
         self.skmesh = m

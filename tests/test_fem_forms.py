@@ -104,3 +104,34 @@ def test_compiled_element_hessians_equal_the_numpy_reference(space, convex):
     K_ref = en._element_hessians_reference(U, convex)
     assert np.abs(K - K_ref).max() <= 1e-13 * np.abs(K_ref).max()
     assert np.abs(K - K.transpose(0, 2, 1)).max() <= 1e-14 * np.abs(K).max()
+
+
+def _isometric_bending_stretch(mesh, element):
+    """min over u of the stretching energy, relative to the bending energy, with w held
+    at the cylinder w = x²/2 — an exact isometry (u₁ = −x³/6 makes the FvK strain
+    vanish), so any stretching left is the discretisation's (membrane locking)."""
+    import scipy.sparse.linalg as spla
+    sp_ = PlateSpace(mesh, element)
+    mat = Material(kappa=1e-3, kappa_G=-0.67e-3, Yh=1.0, nu=1 / 3)   # Yh/κ as the d-cone's
+    U = np.zeros(sp_.n)
+    U[sp_.off_w:] = sp_.interpolate_w(lambda x, y: 0.5 * x * x, lambda x, y: (x, 0 * y))
+    fixed = {int(i): float(U[i]) for i in range(sp_.off_w, sp_.n)}
+    far = int(np.argmax(sp_.mesh.p[:, 0]))
+    fixed.update({int(sp_.vu[sp_.tip]): 0.0, int(sp_.nu_ + sp_.vu[sp_.tip]): 0.0,
+                  int(sp_.nu_ + sp_.vu[far]): 0.0})
+    en = PlateEnergy(sp_, mat, fixed=fixed)
+    q = en.reduce(U)
+    for _ in range(2):      # quadratic in u for fixed w: one step, and one to confirm
+        _, g = en.fun_grad(q)
+        q = q - spla.spsolve(en.hessian(q).tocsc(), g)
+    t = en.terms_full(en.full(q))
+    return t["stretch"] / t["bend"]
+
+
+def test_reduced_membrane_rule_relieves_membrane_locking(tmp_path):
+    coarse, fine = disk_mesh(1.0, 0.2, cache_dir=tmp_path), disk_mesh(1.0, 0.1, cache_dir=tmp_path)
+    red = [_isometric_bending_stretch(m, "morley") for m in (coarse, fine)]
+    full = [_isometric_bending_stretch(m, "morley-full") for m in (coarse, fine)]
+    # measured: morley 1.9e-4, 1.0e-5; morley-full 9.7e-4, 6.4e-5
+    assert red[0] < 0.35 * full[0] and red[1] < 0.35 * full[1]
+    assert red[1] < red[0] / 8          # and it vanishes with the mesh (rate >= 3)
