@@ -46,6 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lattice.cli_args import add_scene_arguments, scene_from_args
+from lattice.minimize import METHODS
 from lattice.scene import Scene, SceneError
 
 from .curvature import triangle_curvature
@@ -57,7 +58,7 @@ log = logging.getLogger(__name__)
 
 __all__ = ["Tolerance", "TOLERANCES", "profile_radii", "core_radius", "profile_rms",
            "solve_surface", "HalfUnsupported", "measure_model", "compare", "run",
-           "format_table", "main"]
+           "format_table", "to_json", "main"]
 
 #: canonical radii of the C·r/ε profiles (issue 5: r = 20 … 50 on R = 38)
 CANONICAL_RADII = (20.0, 30.0, 40.0, 50.0)
@@ -421,6 +422,21 @@ def format_table(report: dict) -> str:
     return "\n".join(lines)
 
 
+def to_json(report: dict) -> str:
+    """The report as one JSON object (numpy scalars as numbers, NaN as null)."""
+    def clean(o):
+        if isinstance(o, dict):
+            return {k: clean(v) for k, v in o.items()}
+        if isinstance(o, (list, tuple)):
+            return [clean(v) for v in o]
+        if hasattr(o, "item"):
+            o = o.item()
+        if isinstance(o, float) and not math.isfinite(o):
+            return None
+        return o
+    return json.dumps(clean(report), indent=1, allow_nan=False)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m comparisons.crossmodel",
                                 description=__doc__.split("\n\n")[0],
@@ -430,8 +446,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mesh-check", type=float, default=None, metavar="H2",
                    help="also solve the FEM at mesh size H2 to tell mesh error from model error")
     p.add_argument("--element", default="morley", help="FEM Kirchhoff element")
-    p.add_argument("--method", default="newton", choices=("newton", "lbfgs", "cg"),
-                   help="lattice minimiser")
+    p.add_argument("--method", default="newton", choices=METHODS, help="lattice minimiser")
     p.add_argument("--half", action="store_true", help="both models on the mirror half-domain")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("-v", "--verbose", action="store_true")
@@ -453,7 +468,7 @@ def main(argv=None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     if ns.json:
-        print(json.dumps(report, indent=1, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
+        print(to_json(report))
     else:
         print(format_table(report))
     return 0 if report["n_within"] == report["n_total"] else 1

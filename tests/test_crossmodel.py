@@ -179,70 +179,75 @@ def test_scene_certified_single_lobe(name):
             assert r["suspected_causes"], r["quantity"]
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("name", list(SCENES))
-@pytest.mark.parametrize("quantity", ["opening_angle_deg", "opening_angle_deg_gap",
-                                      "opening_angle_deg_curvature", "takeoff_minus", "takeoff_plus"])
-def test_scene_opening_angles_and_takeoffs(name, quantity):
-    _assert_within(_report(name), quantity)
+# (scene, group) -> measured values and suspected cause, where the issue's target is not
+# met (FEM mesh 1.0, its change from mesh 2.0 in brackets; lattice Newton 1e-10)
+_CANON_F = ("tip force lattice 0.00220, FEM 0.00335 (+52 %; 0.00421 at mesh 2).  The FEM's "
+            "stretching energy is 3.6x the lattice's (5.8x at mesh 2) while the bending energies "
+            "agree to 4 %: the FEM's core is not resolved, its force still falls with the mesh; "
+            "FvK slopes 0.77 and the lattice's max|C|a = 0.63 add to it")
+KNOWN_UNMET = {
+    ("canonical", "tip_force"): _CANON_F,
+    ("canonical", "sigma_tt_exponent"): (
+        "sigma_tt exponent lattice -1.83, FEM -4.23 (-3.69 at mesh 2, moving away): the FEM's "
+        "type-I stress on the lifted arc follows its unresolved core stretching"),
+    ("canonical", "membrane_balance"): (
+        "membrane balance lattice 0.945...0.998, FEM 0.916...1.086, the FEM's ratios moving by up "
+        "to 0.16 between mesh 2 and 1 (mesh); the lattice's shortfall is the hinges' share"),
+    ("canonical", "lifted_centre"): (
+        "the FEM's lobe drifted to +25 deg off the hexagon vertex, the lattice's stays at 0: the "
+        "lobe's azimuth is a soft mode and the FEM mesh is not mirror-symmetric"),
+    ("thick_shallow", "tip_force"): (
+        "tip force lattice 0.003328, FEM 0.003702 (+11 %; -5 % from mesh 2 to 1): FEM stretching "
+        "energy 1.47x the lattice's (1.83x at mesh 2), the same unresolved FEM core as on the "
+        "canonical scene, smaller here because the thicker sheet's core is larger"),
+    ("thick_shallow", "sigma_tt_exponent"): (
+        "sigma_tt exponent lattice -1.51, FEM -2.13 (-0.13 from mesh 2 to 1)"),
+    ("thick_shallow", "membrane_balance"): (
+        "membrane balance lattice 0.942...0.991, FEM 0.955...1.042, differences up to 0.050 "
+        "(FEM mesh: its ratios move by up to 0.087 from mesh 2 to 1)"),
+    ("thick_shallow", "lifted_centre"): (
+        "both lobes drifted off the vertex, lattice +11.2 deg, FEM +22.7 deg: a soft mode"),
+    ("thick_shallow", "opening_angle_deg_curvature"): (
+        "opening angle from the curvature profile lattice 136.4 deg, FEM 130.1 deg (-6.3; the "
+        "FEM's moved by -4.0 from mesh 2 to 1: mesh); by the rim force 102.5 vs 102.6 deg"),
+}
+GROUPS = ["opening_angle_deg", "opening_angle_deg_gap", "opening_angle_deg_curvature", "takeoff",
+          "lifted_centre", "profile", "tip_force", "delta_ratio", "sigma_rr_exponent",
+          "sigma_tt_exponent", "membrane_balance"]
+
+
+def _params():
+    out = []
+    for name in SCENES:
+        for g in GROUPS:
+            reason = KNOWN_UNMET.get((name, g))
+            marks = [pytest.mark.xfail(strict=False, reason=f"measured on {name}: {reason}")] if reason else []
+            out.append(pytest.param(name, g, marks=marks, id=f"{name}-{g}"))
+    return out
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", list(SCENES))
-def test_scene_profiles(name):
+@pytest.mark.parametrize("name, group", _params())
+def test_scene_comparison(name, group):
+    """Every comparison of the group within the issue's tolerance."""
     rep = _report(name)
-    for r in cm.profile_radii(SCENES[name]):
-        key = f"profile_r{r:.4g}"
-        if any(x["quantity"] == key for x in rep["comparisons"]):
-            _assert_within(rep, key)
+    prefix = group in ("takeoff", "profile", "membrane_balance")
+    rows = [r["quantity"] for r in rep["comparisons"]
+            if (r["quantity"].startswith(group + "_") if prefix else r["quantity"] == group)]
+    assert rows, f"no comparison in group {group!r}"
+    for q in rows:
+        _assert_within(rep, q)
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("name", list(SCENES))
-def test_scene_sigma_rr_exponent_and_rim_ratio(name):
-    _assert_within(_report(name), "sigma_rr_exponent")
-    _assert_within(_report(name), "delta_ratio")
+def test_small_report_prints_as_a_table_and_as_strict_json(small):
+    import json
+    txt = cm.format_table(small)
+    assert "tip_force" in txt and f"{small['n_within']} of {small['n_total']}" in txt
+    back = json.loads(cm.to_json(small))          # strict JSON: NaN written as null
+    assert back["n_total"] == small["n_total"]
+    assert set(back["models"]) >= {"lattice", "fem"}
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=(
-    "measured (canonical, FEM mesh 1.0 vs 2.0): tip force lattice 0.00220, FEM 0.00335 (+52 %; "
-    "0.00421 at mesh 2).  The FEM's stretching energy is 3.6× the lattice's (5.8× at mesh 2) "
-    "while the bending energies agree to 4 %: the FEM's core is not resolved and the force is "
-    "still falling with the mesh; FvK slopes 0.77 and the lattice's max|C|a = 0.63 add to it"))
-@pytest.mark.parametrize("name", list(SCENES))
-def test_scene_tip_force(name):
-    _assert_within(_report(name), "tip_force")
-
-
-@pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=(
-    "measured (canonical, FEM mesh 1.0): sigma_tt exponent lattice -1.83, FEM -4.23 (-3.69 at "
-    "mesh 2, moving away): the FEM's type-I stress on the lifted arc is dominated by its "
-    "unresolved core stretching"))
-@pytest.mark.parametrize("name", list(SCENES))
-def test_scene_sigma_tt_exponent(name):
-    _assert_within(_report(name), "sigma_tt_exponent")
-
-
-@pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=(
-    "measured (canonical, FEM mesh 1.0): membrane balance lattice 0.945…0.998, FEM "
-    "0.916…1.086; the FEM's ratios move by up to 0.16 between mesh 2 and 1 (mesh), the "
-    "lattice's shortfall is the hinges' share"))
-@pytest.mark.parametrize("name", list(SCENES))
-def test_scene_membrane_balance(name):
-    rep = _report(name)
-    for r in rep["comparisons"]:
-        if r["quantity"].startswith("membrane_balance_"):
-            _assert_within(rep, r["quantity"])
-
-
-@pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=(
-    "measured (canonical, FEM mesh 1.0): the FEM's lobe drifted to +25° off the hexagon vertex, "
-    "the lattice's stays at 0°: the lobe's azimuth is a soft mode and the FEM mesh is not "
-    "mirror-symmetric (the half-domain option pins it)"))
-@pytest.mark.parametrize("name", list(SCENES))
-def test_scene_lifted_centre(name):
-    _assert_within(_report(name), "lifted_centre")
+def test_cli_rejects_a_bad_scene(capsys):
+    assert cm.main(["--R", "100"]) == 2
+    assert "rim radius" in capsys.readouterr().err
