@@ -406,7 +406,8 @@ def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 
                 return True
         return False
 
-    pending = [c for c, ks in zip(chains, keys) if todo(c, ks)]
+    # longest chains first: a chain is sequential, so the longest bounds the wall time
+    pending = sorted((c for c, ks in zip(chains, keys) if todo(c, ks)), key=lambda c: -len(c.scenes))
     records: list = []
     done_records = {c.name: None for c in chains}
     if pending and scheduler == "serial":
@@ -425,7 +426,8 @@ def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 
             client = Client(scheduler)
         try:
             futs = {client.submit(run_chain, c, str(store.root.resolve()), retry_failed,
-                                  pure=False, key=f"chain-{c.name}-{chain_keys(c)[-1][:8]}"): c
+                                  pure=False, key=f"chain-{c.name}-{chain_keys(c)[-1][:8]}",
+                                  priority=len(c.scenes)): c
                     for c in pending}
             last = ""
             remaining = set(futs)

@@ -123,3 +123,27 @@ def small_result():
     r = solve(PRESETS["small"])
     assert r.converged
     return r
+
+
+def test_minor_radius_of_a_paraboloid_section():
+    # z = x²/(2ρ) + y²/(2ρ'): the section along x through the tip is a parabola whose
+    # largest curvature, 1/ρ, is at the tip; the quadratic fit is exact there
+    from comparisons.minor_radius import minor_radius, section
+    from comparisons.surface import Surface
+    from lattice.sheet import hexagon_sheet
+    sh = hexagon_sheet(12.0, 1.0)
+    X = sh.ref.copy()
+    rho = 3.0
+    P = X.copy()
+    P[:, 2] = X[:, 0] ** 2 / (2 * rho) + X[:, 1] ** 2 / (2 * 7.0)
+    surf = Surface(positions=P, reference=X, triangles=sh.triangles)
+    s, z = section(surf, theta0=0.0)
+    np.testing.assert_allclose(z, s ** 2 / (2 * rho), atol=1e-12)
+    mr = minor_radius(surf, R_c=2.0, theta0=0.0)
+    assert mr["radius"] == pytest.approx(rho, rel=1e-9)
+    assert mr["s_peak"] == pytest.approx(0.0, abs=1e-9)
+    # a section turned by 30°: off the lattice lines, through triangle interiors
+    s2, z2 = section(surf, theta0=math.pi / 6)
+    c, sn = math.cos(math.pi / 6), math.sin(math.pi / 6)
+    expect = (s2 * c) ** 2 / (2 * rho) + (s2 * sn) ** 2 / 14.0
+    assert np.max(np.abs(z2 - expect)) < 0.05      # linear interpolation across triangles

@@ -1,0 +1,476 @@
+"""Core-size scaling, the force equation and the minor radius on parameter sweeps: the report.
+
+``python -m comparisons.paper [--quick] [--out DIR] [--scheduler ADDR] [--workers N]``
+
+runs the sweeps (:mod:`comparisons.sweep`; stored in ``OUT/store``, so a rerun only
+analyses) and writes into ``OUT`` (default ``paper_out`` or ``paper_quick``):
+
+- ``rc_vs_h.png``, ``rc_vs_R.png``, ``rc_vs_Rp.png``: R_c on log–log axes with power-law
+  fits, at ε = 0.10 and 0.15; error bars from hysteresis (each value reached going up
+  and coming down the chain, the bar is half the difference) combined in quadrature with
+  the hyperbola fit's error;
+- ``force_R.png``, ``force_h.png``, ``force_Rp.png``: F·R vs ln R, F/h² vs ln h, F vs ln Rp
+  at ε = 0.10, 0.15, 0.20, 0.25 with their line fits;
+- ``minor_radius.png``: the section through the tip along the buckle, scaled by R_c, for
+  four thicknesses (ε = 0.15);
+- ``curvature_reach.png``: max |C|·a against R/h (how far the lattice is a continuum);
+- ``force_table.md``, ``force_table.csv`` (:mod:`comparisons.force_equation`),
+  ``rc_points.csv``, ``exponents.json``, ``timing.json``, ``report.md``.
+
+Plans.  Full: the canonical sheet (Rp = 60, R = 38, h = 0.102); h from 0.07 to 0.15 in
+steps of ≈ 6 % at R = 38, R from 26 to 46 in steps of 2 at h = 0.102, Rp = 50, 60, 70, 80
+at (h, R) = (0.102, 38).  Quick: a sheet of half the size (Rp = 30, R = 19, h = 0.155), h from 0.10 to
+0.18 (≈ 7 % steps; at h = 0.22, R/h = 86, the down step from the turning point took
+300 Newton iterations: the d-cone there is close to its buckling threshold), R from
+11 to 21 in steps of 1, Rp = 30, 34, 38, 44 (at Rp = 26 the rim 3.5a from the edge gave
+three-lobe states).  Chains along h and R run at every ε, up and back down at ε = 0.10 and 0.15
+(hysteresis); the Rp chains load each sheet through the four ε.  Parameter steps are
+small because a step in h or R at full load is one Newton solve from the neighbouring
+equilibrium (:func:`comparisons.sweep._solve_continued` splits a failed step).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from lattice.scene import Scene
+
+from .core_size import CoreSizeError, core_size, theory_scale
+from .curvature import triangle_curvature
+from .force_equation import ForceSweep, analyse, linear_fit, table_csv, table_markdown, table_rows
+from .minor_radius import minor_radius, plot_sections
+from .sweep import Chain, Store, chain_keys, continuation_chain, run_sweep
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Plan", "FULL", "QUICK", "BEYOND", "plan_chains", "beyond_chains", "measure_chains", "analyse_plan", "main"]
+
+EPS_FORCE = (0.10, 0.15, 0.20, 0.25)
+EPS_HYSTERESIS = (0.10, 0.15)
+
+
+def _geom(lo, hi, ratio):
+    n = max(2, int(math.ceil(math.log(hi / lo) / math.log(ratio))) + 1)
+    return tuple(float(v) for v in np.round(np.geomspace(lo, hi, n), 5))
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What to sweep: the base scene, the values of h, R and Rp, and the ε's."""
+
+    name: str
+    base: Scene
+    h_values: tuple
+    R_values: tuple
+    Rp_values: tuple
+    eps_force: tuple = EPS_FORCE
+    eps_hysteresis: tuple = EPS_HYSTERESIS
+    settings: dict = field(default_factory=dict)
+
+
+FULL = Plan("full", Scene(Rp=60.0, R=38.0, J=0.0013, eps=0.15),
+            h_values=_geom(0.07, 0.15, 1.065), R_values=tuple(float(r) for r in range(26, 47, 2)),
+            Rp_values=(50.0, 60.0, 70.0, 80.0))
+QUICK = Plan("quick", Scene(Rp=30.0, R=19.0, J=0.003, eps=0.15),
+             h_values=_geom(0.10, 0.18, 1.07), R_values=tuple(float(r) for r in range(11, 22)),
+             Rp_values=(30.0, 34.0, 38.0, 44.0))
+
+
+def plan_chains(plan: Plan) -> dict:
+    """The chains of a plan: {"h": {eps: Chain}, "R": {eps: Chain}, "Rp": {Rp: Chain}}."""
+    out = {"h": {}, "R": {}, "Rp": {}}
+    for eps in plan.eps_force:
+        hyst = eps in plan.eps_hysteresis
+        base = plan.base.replace(eps=eps)
+        out["h"][eps] = continuation_chain(base, "h", plan.h_values, name=f"{plan.name}-h-eps{eps:.2f}",
+                                           hysteresis=hyst, settings=plan.settings)
+        out["R"][eps] = continuation_chain(base, "R", plan.R_values, name=f"{plan.name}-R-eps{eps:.2f}",
+                                           hysteresis=hyst, settings=plan.settings)
+    for Rp in plan.Rp_values:
+        sc = plan.base.replace(Rp=Rp)
+        out["Rp"][Rp] = continuation_chain(sc, "eps", plan.eps_force, name=f"{plan.name}-Rp{Rp:g}",
+                                           hysteresis=False, settings=plan.settings)
+    return out
+
+
+def all_chains(chains: dict) -> list[Chain]:
+    return [c for group in chains.values() for c in group.values()]
+
+
+# ----------------------------------------------------------------- measurements
+def measure_scene(store: Store, key: str) -> dict:
+    """F, R_c (±), max |C|·a of one stored equilibrium."""
+    rec = store.load(key)
+    sc = rec.scene
+    row = {"key": key, "h": sc.h, "R": sc.R, "Rp": sc.Rp, "eps": sc.eps, "F": rec.tip_force,
+           "converged": rec.converged, "lobes": rec.lobes,
+           "max_C_a_lattice": rec.meta.get("max_curvature_a", math.nan),
+           "solve_wall_s": rec.meta.get("solve_wall_s", math.nan),
+           "solve_cpu_s": rec.meta.get("solve_cpu_s", math.nan),
+           "R_c": math.nan, "R_c_err": math.nan, "R_c_hyperbola": math.nan}
+    if not rec.converged or rec.lobes != 1:
+        return row
+    surf = rec.surface()
+    cv = triangle_curvature(surf)
+    r, _ = surf.polar
+    a = sc.a
+    for lo, name in ((0.0, "max_C_a"), (2.0 * a, "max_C_a_r2")):
+        m = np.isfinite(cv.C) & (r >= lo)
+        row[name] = float(np.max(np.abs(cv.C[m]))) * a if m.any() else math.nan
+    try:
+        cs = core_size(surf, curvature=cv)
+        row.update(R_c=cs.R_c, R_c_err=cs.sigma, R_c_hyperbola=cs.hyperbola.get("R_c", math.nan))
+    except CoreSizeError as e:
+        log.warning("no R_c for %s: %s", key, e)
+    return row
+
+
+def measure_chains(chains: dict, store: Store) -> dict:
+    """Per chain, the measured rows in chain order with the direction of travel."""
+    out = {}
+    for group, d in chains.items():
+        for label, c in d.items():
+            keys = chain_keys(c)
+            rows = []
+            for i, k in enumerate(keys):
+                if not store.has(k):
+                    continue
+                row = measure_scene(store, k)
+                sc = c.scenes[i]
+                v = {"h": sc.h, "R": sc.R, "Rp": sc.eps}[group]
+                first = [j for j, s in enumerate(c.scenes) if _val(s, group) == _val(sc, group)][0]
+                row.update(chain=c.name, index=i, value=v, branch="up" if i == first else "down")
+                rows.append(row)
+            out[(group, label)] = rows
+    return out
+
+
+def _val(sc: Scene, group: str) -> float:
+    return round({"h": sc.h, "R": sc.R, "Rp": sc.eps}[group], 9)
+
+
+def combine(rows, field_: str, err_field: str | None = None):
+    """Per parameter value: mean over the branches, hysteresis half-difference, fit error.
+
+    Returns arrays (value, mean, hysteresis, fit_err, total_err); NaN rows dropped.
+    """
+    by = {}
+    for r in rows:
+        # only certified single-lobe d-cones count (a three-lobe state is another branch)
+        if not (r["converged"] and r["lobes"] == 1) or not math.isfinite(r[field_]):
+            continue
+        by.setdefault(round(r["value"], 9), []).append(r)
+    vals, mean, hyst, ferr = [], [], [], []
+    for v in sorted(by):
+        rs = by[v]
+        y = np.array([r[field_] for r in rs])
+        vals.append(v)
+        mean.append(float(y.mean()))
+        hyst.append(float(0.5 * np.ptp(y)) if len(y) > 1 else math.nan)
+        if err_field:
+            ferr.append(float(np.sqrt(np.mean([r[err_field] ** 2 for r in rs]))))
+        else:
+            ferr.append(0.0)
+    vals, mean, hyst, ferr = map(np.array, (vals, mean, hyst, ferr))
+    tot = np.sqrt(np.nan_to_num(hyst) ** 2 + ferr ** 2)
+    return vals, mean, hyst, ferr, tot
+
+
+def power_law(x, y, yerr) -> dict:
+    """y = A x^k by a weighted line fit of ln y on ln x (errors σ_y/y)."""
+    x, y, yerr = map(np.asarray, (x, y, yerr))
+    ok = (x > 0) & (y > 0) & np.isfinite(y)
+    if ok.sum() < 3:
+        return {"exponent": math.nan, "exponent_err": math.nan, "prefactor": math.nan, "n": int(ok.sum())}
+    sig = yerr[ok] / y[ok]
+    fit = linear_fit(np.log(x[ok]), np.log(y[ok]), sig if np.all(sig > 0) else None)
+    return {"exponent": fit["slope"], "exponent_err": fit["slope_err"],
+            "prefactor": math.exp(fit["intercept"]), "chi2_red": fit["chi2_red"], "n": fit["n"]}
+
+
+# ----------------------------------------------------------------- figures
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _rc_plot(series, xlabel, theory_k, out, title):
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for lab, (x, y, e, fit) in series.items():
+        pts = ax.errorbar(x, y, yerr=e, fmt="o", ms=4, capsize=2,
+                          label=f"{lab}: exponent {fit['exponent']:.3f} ± {fit['exponent_err']:.3f}")
+        if math.isfinite(fit["exponent"]):
+            xx = np.geomspace(min(x), max(x), 50)
+            ax.plot(xx, fit["prefactor"] * xx ** fit["exponent"], "-", color=pts[0].get_color(), lw=1)
+    if series:
+        x0, y0 = next(iter(series.values()))[:2]
+        xx = np.geomspace(min(x0), max(x0), 50)
+        ax.plot(xx, np.median(y0) * (xx / np.median(x0)) ** theory_k, "k--", lw=1,
+                label=f"slope {theory_k:.3g} (Cerda et al.)")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    from matplotlib.ticker import LogLocator, ScalarFormatter
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        axis.set_major_formatter(ScalarFormatter())
+        axis.set_minor_formatter(plt.NullFormatter())
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("R_c (lattice units)")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=130)
+    plt.close(fig)
+
+
+def _force_plot(analyses, kind, xlabel, ylabel, out):
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for a in analyses:
+        f = a["fits"][kind]
+        pts = ax.errorbar(f["x"], f["y"], yerr=f["y_err"], fmt="o", ms=4, capsize=2,
+                          label=f"ε={a['eps']:.2f}: slope {f['slope']:.3g} ± {f['slope_err']:.2g}")
+        xx = np.linspace(f["x"].min(), f["x"].max(), 20)
+        ax.plot(xx, f["slope"] * xx + f["intercept"], "-", color=pts[0].get_color(), lw=1)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=130)
+    plt.close(fig)
+
+
+def _reach_plot(rows, out):
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for key, lab, mk in (("max_C_a", "max |C|·a, all triangles", "o"),
+                         ("max_C_a_r2", "max |C|·a, r ≥ 2a", "s")):
+        x = np.array([r["R"] / r["h"] for r in rows if math.isfinite(r.get(key, math.nan))])
+        y = np.array([r[key] for r in rows if math.isfinite(r.get(key, math.nan))])
+        ax.plot(x, y, mk, ms=3, label=lab, alpha=0.7)
+    ax.axhline(0.5, color="k", ls="--", lw=1, label="|C|·a = 0.5")
+    ax.set_xscale("log")
+    ax.set_xlabel("R/h")
+    ax.set_ylabel("max |C|·a")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=130)
+    plt.close(fig)
+
+
+# ----------------------------------------------------------------- analysis
+def analyse_plan(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
+    """Measure every stored equilibrium and write the figures and tables."""
+    rows = measure_chains(chains, store)
+    flat = [r for rs in rows.values() for r in rs]
+    report = {"plan": plan.name, "base": plan.base.to_dict()}
+    # ---- R_c scaling
+    exps = {}
+    for group, xlabel, k, fixed in (("h", "h", 1 / 3, f"R = {plan.base.R:g}"),
+                                    ("R", "R", 2 / 3, f"h = {plan.base.h:.4g}")):
+        series = {}
+        for eps in plan.eps_hysteresis:
+            x, y, hy, fe, tot = combine(rows[(group, eps)], "R_c", "R_c_err")
+            fit = power_law(x, y, tot)
+            series[f"ε={eps:.2f}"] = (x, y, tot, fit)
+            xh, yh, _, _, toth = combine(rows[(group, eps)], "R_c_hyperbola")
+            toth = np.where(toth > 0, toth, np.nan)
+            exps[f"R_c~{group}^k, eps={eps:.2f}"] = {**fit, "theory": k, "values": x.tolist(),
+                                                    "R_c": y.tolist(), "hysteresis": hy.tolist(),
+                                                    "fit_err": fe.tolist(),
+                                                    "hyperbola_fit": power_law(xh, yh, toth)}
+        _rc_plot(series, xlabel, k, out / f"rc_vs_{group}.png",
+                 f"R_c vs {group} at {fixed}, Rp = {plan.base.Rp:g} ({plan.name})")
+    series = {}
+    for eps in plan.eps_hysteresis:
+        pts = [(Rp, r) for (g, Rp), rs in rows.items() if g == "Rp" for r in rs
+               if abs(r["eps"] - eps) < 1e-9 and math.isfinite(r["R_c"])]
+        x = np.array([p[0] for p in pts])
+        y = np.array([p[1]["R_c"] for p in pts])
+        e = np.array([p[1]["R_c_err"] for p in pts])
+        fit = power_law(x, y, e)
+        series[f"ε={eps:.2f}"] = (x, y, e, fit)
+        exps[f"R_c~Rp^k, eps={eps:.2f}"] = {**fit, "theory": 0.0, "values": x.tolist(), "R_c": y.tolist()}
+    _rc_plot(series, "Rp", 0.0, out / "rc_vs_Rp.png",
+             f"R_c vs Rp at h = {plan.base.h:.4g}, R = {plan.base.R:g} ({plan.name})")
+    report["exponents"] = exps
+    # ---- force equation
+    analyses = []
+    for eps in plan.eps_force:
+        sw = {}
+        for group, fixed in (("R", {"h": plan.base.h, "Rp": plan.base.Rp}),
+                             ("h", {"R": plan.base.R, "Rp": plan.base.Rp})):
+            x, y, hy, _, _ = combine(rows[(group, eps)], "F")
+            err = hy if np.all(np.isfinite(hy)) and np.all(hy > 0) else None
+            sw[group] = ForceSweep(group, x, y, fixed, err)
+        pts = sorted((Rp, r["F"]) for (g, Rp), rs in rows.items() if g == "Rp" for r in rs
+                     if abs(r["eps"] - eps) < 1e-9 and r["converged"] and r["lobes"] == 1)
+        sw["Rp"] = ForceSweep("Rp", [p[0] for p in pts], [p[1] for p in pts],
+                              {"h": plan.base.h, "R": plan.base.R})
+        try:
+            analyses.append(analyse(eps, sw["R"], sw["h"], sw["Rp"]))
+        except ValueError as e:
+            log.warning("force equation at eps=%.2f: %s", eps, e)
+    trows = table_rows(analyses)
+    (out / "force_table.md").write_text(table_markdown(trows))
+    (out / "force_table.csv").write_text(table_csv(trows))
+    _force_plot(analyses, "R", "ln R", "F·R", out / "force_R.png")
+    _force_plot(analyses, "h", "ln h", "F/h²", out / "force_h.png")
+    _force_plot(analyses, "Rp", "ln Rp", "F", out / "force_Rp.png")
+    report["force_table"] = trows
+    report["force_f_estimates"] = {a["eps"]: a["f_estimates_lambda0"] for a in analyses}
+    # ---- minor radius: four thicknesses, eps = 0.15, up branch
+    up = [r for r in rows[("h", 0.15)] if r["branch"] == "up" and math.isfinite(r["R_c"])] \
+        if ("h", 0.15) in rows else []
+    if len(up) >= 4:
+        pick = [up[i] for i in np.unique(np.linspace(0, len(up) - 1, 4).round().astype(int))]
+        items = [(f"h={r['h']:.3g}", store.load(r["key"]).surface(), r["R_c"]) for r in pick]
+        plot_sections(items, out / "minor_radius.png")
+        report["minor_radius"] = [{"h": r["h"], "R_c": r["R_c"],
+                                   **{k: v for k, v in minor_radius(s, rc).items() if k not in ("s", "z")}}
+                                  for r, (_, s, rc) in zip(pick, items)]
+    # ---- lattice reach
+    _reach_plot(flat, out / "curvature_reach.png")
+    cols = ["chain", "index", "branch", "h", "R", "Rp", "eps", "F", "R_c", "R_c_err", "R_c_hyperbola",
+            "max_C_a", "max_C_a_r2", "max_C_a_lattice", "lobes", "converged", "solve_wall_s",
+            "solve_cpu_s", "key"]
+    lines = [",".join(cols)] + [",".join(str(r.get(c, "")) for c in cols) for r in flat]
+    (out / "rc_points.csv").write_text("\n".join(lines) + "\n")
+    report["n_scenes"] = len(flat)
+    report["n_unconverged"] = sum(not r["converged"] for r in flat)
+    report["n_not_single_lobe"] = sum(r["lobes"] != 1 for r in flat)
+    (out / "exponents.json").write_text(json.dumps(exps, indent=1, default=float))
+    return report
+
+
+# ----------------------------------------------------------------- past the literature
+#: R/h from 1000 to 2000 on a sheet large enough that R_c stays ~2a: R = 70, Rp = 84
+BEYOND = Plan("beyond", Scene(Rp=84.0, R=70.0, J=0.07 ** 2 / 8, eps=0.15),
+              h_values=_geom(0.035, 0.07, 1.06)[::-1], R_values=(), Rp_values=(),
+              eps_force=(0.15,), eps_hysteresis=())
+
+
+def beyond_chains(plan: Plan = BEYOND) -> dict:
+    """One chain down in h (thick to thin: the flat start is easiest on the thickest)."""
+    c = continuation_chain(plan.base.replace(h=plan.h_values[0]), "h", plan.h_values,
+                           name=f"{plan.name}-h-eps0.15", hysteresis=False, settings=plan.settings)
+    return {"h": {0.15: c}}
+
+
+def analyse_beyond(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
+    """R_c against h at R/h = 1000 … 2000 and how large |C|·a gets."""
+    rows = measure_chains(chains, store)[("h", 0.15)]
+    x, y, _, fe, tot = combine(rows, "R_c", "R_c_err")
+    fit = power_law(x, y, tot)
+    xh, yh, _, _, toth = combine(rows, "R_c_hyperbola")
+    series = {"ε=0.15": (x, y, tot, fit)}
+    _rc_plot(series, "h", 1 / 3, out / "rc_vs_h_beyond.png",
+             f"R_c vs h at R = {plan.base.R:g}, Rp = {plan.base.Rp:g}: R/h = "
+             f"{plan.base.R / max(plan.h_values):.0f}…{plan.base.R / min(plan.h_values):.0f}")
+    return {"exponent": fit, "hyperbola_exponent": power_law(xh, yh, toth),
+            "rows": [{k: r.get(k) for k in ("h", "R", "F", "R_c", "R_c_err", "R_c_hyperbola",
+                                            "max_C_a", "max_C_a_r2", "max_C_a_lattice", "converged",
+                                            "lobes", "solve_cpu_s")} for r in rows]}
+
+
+def _fmt(v, e=None, nd=3):
+    if v is None or not math.isfinite(v):
+        return "–"
+    return f"{v:.{nd}f}" + (f" ± {e:.{nd}f}" if e is not None and math.isfinite(e) else "")
+
+
+def write_report(report: dict, timing: dict, out: Path) -> None:
+    L = [f"# d-cone core size and force equation ({report['plan']})", "",
+         f"Base scene: {report['base']}.  {report['n_scenes']} equilibria "
+         f"({report['n_unconverged']} not converged, {report['n_not_single_lobe']} not single-lobe).", "",
+         "## R_c exponents (R_c ∼ h^p R^q Rp^λ; Cerda et al.: p = 1/3, q = 2/3, λ = 0)", "",
+         "| fit | exponent (asymptotes) | exponent (direct hyperbola) | theory | points |",
+         "|---|---|---|---|---|"]
+    for name, e in report["exponents"].items():
+        hyp = e.get("hyperbola_fit", {})
+        L.append(f"| {name} | {_fmt(e['exponent'], e['exponent_err'])} | "
+                 f"{_fmt(hyp.get('exponent', math.nan), hyp.get('exponent_err'))} | {e['theory']:.3f} | {e['n']} |")
+    L += ["", "Error bars: half the up/down (hysteresis) difference in quadrature with the "
+          "asymptote fit's error; the power-law error is the weighted fit's, scaled by the "
+          "reduced χ² when above 1.", "", "## Force equation", "",
+          (out / "force_table.md").read_text(), "",
+          "B = 1 − λ.  Under λ = 0: p and q as listed.  Cerda et al. with λ = 0: q/p = 2, B/p = 3.", ""]
+    if "minor_radius" in report:
+        L += ["## Minor radius (ε = 0.15)", "", "| h | R_c | minor radius | / R_c |", "|---|---|---|---|"]
+        for m in report["minor_radius"]:
+            L.append(f"| {m['h']:.4g} | {m['R_c']:.3f} | {m['radius']:.3f} | {m['radius_over_Rc']:.3f} |")
+        L.append("")
+    if "beyond" in report:
+        b = report["beyond"]
+        e = b["exponent"]
+        L += ["## Past the literature: R/h = 1000 … 2000 (R = 70, Rp = 84, ε = 0.15)", "",
+              f"R_c ∼ h^p: p = {_fmt(e['exponent'], e['exponent_err'])} (asymptotes), "
+              f"{_fmt(b['hyperbola_exponent']['exponent'], b['hyperbola_exponent']['exponent_err'])} "
+              "(direct hyperbola); Cerda et al. 1/3.", "",
+              "| h | R/h | R_c | ± | R_c (hyperbola) | max|C|·a | max|C|·a (r ≥ 2a) | converged |",
+              "|---|---|---|---|---|---|---|---|"]
+        for r in b["rows"]:
+            L.append(f"| {r['h']:.4g} | {r['R'] / r['h']:.0f} | {_fmt(r['R_c'])} | {_fmt(r['R_c_err'])} | "
+                     f"{_fmt(r['R_c_hyperbola'])} | {_fmt(r.get('max_C_a', math.nan))} | "
+                     f"{_fmt(r.get('max_C_a_r2', math.nan))} | {r['converged']} |")
+        L.append("")
+    L += ["## Timing", "", "```", json.dumps(timing, indent=1), "```", ""]
+    (out / "report.md").write_text("\n".join(L))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m comparisons.paper", description=__doc__.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true", help="the small-sheet plan (a few minutes)")
+    p.add_argument("--out", help="report folder (default paper_out or paper_quick)")
+    p.add_argument("--scheduler", help="address of an existing dask scheduler")
+    p.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
+    p.add_argument("--serial", action="store_true", help="solve in this process, no cluster")
+    p.add_argument("--beyond", action="store_true",
+                   help="also R/h = 1000…2000 on a larger sheet (R = 70, Rp = 84)")
+    return p
+
+
+def main(argv=None) -> int:
+    ns = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.WARNING)
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+    plan = QUICK if ns.quick else FULL
+    out = Path(ns.out or ("paper_quick" if ns.quick else "paper_out"))
+    out.mkdir(parents=True, exist_ok=True)
+    store = Store(out / "store")
+    chains = plan_chains(plan)
+    extra = beyond_chains() if ns.beyond else None
+    todo = all_chains(chains) + (all_chains(extra) if extra else [])
+    t0, c0 = time.perf_counter(), time.process_time()
+    rep = run_sweep(todo, store.root, scheduler="serial" if ns.serial else ns.scheduler,
+                    n_workers=ns.workers, progress=lambda s: print(s, flush=True))
+    t1, c1 = time.perf_counter(), time.process_time()
+    report = analyse_plan(plan, chains, store, out)
+    if extra:
+        report["beyond"] = analyse_beyond(BEYOND, extra, store, out)
+    t2, c2 = time.perf_counter(), time.process_time()
+    timing = {"plan": plan.name, "scenes": len(rep.records), "computed": rep.count("computed"),
+              "already_stored": rep.count("stored"), "failed": rep.count("failed"),
+              "skipped": rep.count("skipped"), "sweep_wall_s": round(t1 - t0, 1),
+              "sweep_solver_cpu_s": round(rep.cpu_s, 1), "analysis_wall_s": round(t2 - t1, 1),
+              "analysis_cpu_s": round(c2 - c1, 1), "total_wall_s": round(t2 - t0, 1),
+              "workers": "serial" if ns.serial else (ns.scheduler or f"LocalCluster({ns.workers})")}
+    (out / "timing.json").write_text(json.dumps(timing, indent=1))
+    write_report(report, timing, out)
+    print(f"report written to {out}/report.md; {rep.summary()}; total {t2 - t0:.0f} s")
+    return 0 if rep.count("failed") == 0 else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
