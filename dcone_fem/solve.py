@@ -174,6 +174,19 @@ class DconeProblem:
         U = self.add_w(U, w)
         return U
 
+    def scale_cone(self, U, depth_old: float, depth_new: float, height: float) -> np.ndarray:
+        """A predictor for a deeper d-cone: the state scaled about the rim contact height
+        ``height`` so that the tip goes from −``depth_old`` to −``depth_new`` (w − h ↦
+        s (w − h), s = (depth_new + h)/(depth_old + h)) and u by s² (a cone's in-plane
+        displacement goes with the square of its slopes, u_r = −½ r ψ²)."""
+        s = (depth_new + height) / (depth_old + height)
+        sp_ = self.space
+        out = U * (s * s)
+        out[sp_.off_w:] = height + s * (U[sp_.off_w:] - height)
+        # the Morley edge dofs are slopes: no offset
+        out[sp_.fw] = s * U[sp_.fw]
+        return out
+
     def vertices(self, U):
         return self.space.vertex_positions(U)
 
@@ -271,7 +284,11 @@ def solve(scene: Scene, mesh_size: float = 0.5, element: str = "morley",
         lam_new = min(1.0, lam + dlam) if target else 1.0
         final = lam_new >= 1.0 - 1e-12
         energy = pb.energy(lam_new)
-        if U_prev is not None and lam > lam_prev:
+        if developable and lam_prev == 0.0 and lam > 0.0:
+            # the last equilibrium came straight from the developable start: a secant
+            # through the flat sheet would double its u (which goes as ε², not ε)
+            U0 = pb.scale_cone(U, lam * sc.d, lam_new * sc.d, sc.xi)
+        elif U_prev is not None and lam > lam_prev:
             U0 = U + (U - U_prev) * ((lam_new - lam) / (lam - lam_prev))
         elif U_init is not None and lam == 0.0:
             U0 = U_init.copy()
