@@ -90,10 +90,8 @@ def minor_radius(surface: Surface, R_c: float, theta0: float | None = None,
 
 def plot_sections(items, out, span: float = 6.0) -> str:
     """Sections scaled by R_c for several scenes: ``items`` = [(label, surface, R_c), ...]."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    from .plots import _plt
+    plt = _plt()
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
     for label, surf, Rc in items:
         mr = minor_radius(surf, Rc)

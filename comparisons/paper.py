@@ -45,8 +45,10 @@ from lattice.scene import Scene
 
 from .core_size import CoreSizeError, core_size, theory_scale
 from .curvature import triangle_curvature
+from .profiles import lifted_centre, wrap
 from .force_equation import ForceSweep, analyse, linear_fit, table_csv, table_markdown, table_rows
 from .minor_radius import minor_radius, plot_sections
+from .plots import _plt
 from .sweep import Chain, Store, chain_keys, continuation_chain, run_sweep
 
 log = logging.getLogger(__name__)
@@ -125,12 +127,36 @@ def measure_scene(store: Store, key: str) -> dict:
     for lo, name in ((0.0, "max_C_a"), (2.0 * a, "max_C_a_r2")):
         m = np.isfinite(cv.C) & (r >= lo)
         row[name] = float(np.max(np.abs(cv.C[m]))) * a if m.any() else math.nan
+    row.update(rim_curvature(surf, cv))
     try:
         cs = core_size(surf, curvature=cv)
         row.update(R_c=cs.R_c, R_c_err=cs.sigma, R_c_hyperbola=cs.hyperbola.get("R_c", math.nan))
     except CoreSizeError as e:
         log.warning("no R_c for %s: %s", key, e)
     return row
+
+
+def rim_curvature(surf, cv, theta_min: float = 2.0) -> dict:
+    """Mean curvature on the rim over the contact arc, as a fraction of the cone's.
+
+    Triangles with |ρ − R| < a and |θ| > ``theta_min`` (beyond the take-off points,
+    θ_c ≈ 1.2, with a margin); the circular cone resting on the rim has C = −ε/(R(1+ε²))
+    there (r = R sqrt(1+ε²) from the tip).  A ratio near 0 is the proposal that the mean
+    curvature vanishes on the rim (T. Liang & T. A. Witten, PRE 73, 046604 (2006)); 1 is
+    the bare cone."""
+    sc = surf.scene
+    c = surf.centroids
+    rho = np.hypot(c[:, 0], c[:, 1])
+    _, tht = surf.polar
+    th = wrap(tht - lifted_centre(surf))
+    m = (np.abs(rho - sc.R) < sc.a) & (np.abs(th) > theta_min) & np.isfinite(cv.C)
+    eps = surf.eps
+    cone = -eps / (sc.R * (1 + eps * eps))
+    if not m.any() or eps <= 0:
+        return {"C_rim_ratio": math.nan, "C_rim_ratio_spread": math.nan}
+    ratio = cv.C[m] / cone
+    return {"C_rim_ratio": float(np.median(ratio)),
+            "C_rim_ratio_spread": float(np.subtract(*np.percentile(ratio, [75, 25])))}
 
 
 def measure_chains(chains: dict, store: Store) -> dict:
@@ -197,13 +223,6 @@ def power_law(x, y, yerr) -> dict:
 
 
 # ----------------------------------------------------------------- figures
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
-
-
 def _rc_plot(series, xlabel, theory_k, out, title):
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 4.5))
@@ -267,6 +286,41 @@ def _reach_plot(rows, out):
     fig.tight_layout()
     fig.savefig(out, dpi=130)
     plt.close(fig)
+
+
+def _rim_plot(rows, out):
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for eps in sorted({r["eps"] for r in rows}):
+        rs = [r for r in rows if r["eps"] == eps and math.isfinite(r.get("C_rim_ratio", math.nan))]
+        ax.errorbar([r["h"] / r["R"] for r in rs], [r["C_rim_ratio"] for r in rs],
+                    yerr=[0.5 * r["C_rim_ratio_spread"] for r in rs], fmt="o", ms=3, capsize=1,
+                    label=f"ε={eps:.2f}")
+    ax.axhline(1.0, color="k", ls=":", lw=1, label="circular cone")
+    ax.axhline(0.0, color="k", ls="--", lw=1, label="mean curvature cancelled")
+    ax.set_xscale("log")
+    ax.set_xlabel("h/R")
+    ax.set_ylabel("C on the rim (contact arc) / C of the cone")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=130)
+    plt.close(fig)
+
+
+def _rim_table(rows) -> dict:
+    """Median rim-curvature ratio per ε and its trend with ln(h/R)."""
+    out = {}
+    for eps in sorted({r["eps"] for r in rows}):
+        rs = [r for r in rows if r["eps"] == eps and math.isfinite(r.get("C_rim_ratio", math.nan))]
+        if len(rs) < 3:
+            continue
+        x = np.log([r["h"] / r["R"] for r in rs])
+        y = np.array([r["C_rim_ratio"] for r in rs])
+        fit = linear_fit(x, y) if np.ptp(x) > 0 else {"slope": math.nan, "slope_err": math.nan}
+        out[f"{eps:.2f}"] = {"median": float(np.median(y)), "min": float(y.min()), "max": float(y.max()),
+                             "h_over_R": [float(np.exp(x.min())), float(np.exp(x.max()))],
+                             "slope_vs_ln_h_over_R": fit["slope"], "slope_err": fit["slope_err"]}
+    return out
 
 
 # ----------------------------------------------------------------- analysis
@@ -340,10 +394,12 @@ def analyse_plan(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
         report["minor_radius"] = [{"h": r["h"], "R_c": r["R_c"],
                                    **{k: v for k, v in minor_radius(s, rc).items() if k not in ("s", "z")}}
                                   for r, (_, s, rc) in zip(pick, items)]
-    # ---- lattice reach
+    # ---- lattice reach, and the mean curvature on the rim against h/R
     _reach_plot(flat, out / "curvature_reach.png")
+    _rim_plot(flat, out / "rim_curvature.png")
+    report["rim_curvature"] = _rim_table(flat)
     cols = ["chain", "index", "branch", "h", "R", "Rp", "eps", "F", "R_c", "R_c_err", "R_c_hyperbola",
-            "max_C_a", "max_C_a_r2", "max_C_a_lattice", "lobes", "converged", "solve_wall_s",
+            "C_rim_ratio", "C_rim_ratio_spread", "max_C_a", "max_C_a_r2", "max_C_a_lattice", "lobes", "converged", "solve_wall_s",
             "solve_cpu_s", "key"]
     lines = [",".join(cols)] + [",".join(str(r.get(c, "")) for c in cols) for r in flat]
     (out / "rc_points.csv").write_text("\n".join(lines) + "\n")
@@ -424,6 +480,14 @@ def write_report(report: dict, timing: dict, out: Path) -> None:
             L.append(f"| {r['h']:.4g} | {r['R'] / r['h']:.0f} | {_fmt(r['R_c'])} | {_fmt(r['R_c_err'])} | "
                      f"{_fmt(r['R_c_hyperbola'])} | {_fmt(r.get('max_C_a', math.nan))} | "
                      f"{_fmt(r.get('max_C_a_r2', math.nan))} | {r['converged']} |")
+        L.append("")
+    if report.get("rim_curvature"):
+        L += ["## Mean curvature on the rim (contact arc), as a fraction of the cone's", "",
+              "| ε | median | min | max | h/R range | d(ratio)/d ln(h/R) |", "|---|---|---|---|---|---|"]
+        for eps, v in report["rim_curvature"].items():
+            L.append(f"| {eps} | {v['median']:.3f} | {v['min']:.3f} | {v['max']:.3f} | "
+                     f"{v['h_over_R'][0]:.2g}…{v['h_over_R'][1]:.2g} | "
+                     f"{_fmt(v['slope_vs_ln_h_over_R'], v['slope_err'])} |")
         L.append("")
     L += ["## Timing", "", "```", json.dumps(timing, indent=1), "```", ""]
     (out / "report.md").write_text("\n".join(L))
