@@ -124,7 +124,7 @@ def ladder(quick: bool = False, elements=None, fem_meshes=None, scales=None, cap
         fem_meshes = (2.0, 1.5, 1.0) if fem_meshes is None else fem_meshes
         scales = (1.5,) if scales is None else scales
     else:
-        cap = 120.0 if cap is None else cap
+        cap = 60.0 if cap is None else cap
         tols = {"newton": (1e-4, 1e-6, 1e-8, 1e-10), "lbfgs": (1e-4, 1e-6, 1e-8),
                 "cg": (1e-4, 1e-6, 1e-8)}
         fem_meshes = (3.0, 2.0, 1.5, 1.0) if fem_meshes is None else fem_meshes
