@@ -22,13 +22,16 @@ from lattice.scene import Scene
 TINY = Scene(Rp=8.0, R=5.0, J=0.003, eps=0.10)
 
 
-def tiny_chain(name="h", values=(0.155, 0.13), hysteresis=True):
+def tiny_chain(name="h", values=(0.155, 0.145), hysteresis=True):
+    # small steps: each continued solve is a few Newton iterations with no saddle escape
+    # (the escape's direction comes from ARPACK's random start, so a chain through a
+    # saddle need not be reproducible)
     return continuation_chain(TINY, "h", values, name=name, hysteresis=hysteresis)
 
 
 def test_keys_follow_content_settings_and_path():
     c = tiny_chain()
-    assert [s.h for s in c.scenes] == pytest.approx([0.155, 0.13, 0.155])
+    assert [s.h for s in c.scenes] == pytest.approx([0.155, 0.145, 0.155])
     k = chain_keys(c)
     assert k == chain_keys(tiny_chain())                       # deterministic
     assert len(set(k)) == 3                                    # up and down 0.155 differ: path
@@ -54,7 +57,7 @@ def test_store_round_trip_and_continuation_from_file(tmp_path):
     assert set(back.fields) == set(r.fields)
     surf = back.surface()
     assert surf.model == "lattice" and surf.tip_force == r.tip_force
-    nxt = TINY.replace(h=0.13)
+    nxt = TINY.replace(h=0.145)
     a, b = solve(nxt, start=r), solve(nxt, start=back)
     assert a.converged and b.converged
     # both are equilibria to the solver criterion (forces <= 1e-8): positions agree to far below a
