@@ -198,6 +198,11 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
     sym_path = (symmetric_path and not half and start is None and seed > 0
                 and scene.control == "displacement" and scene.buckle_azimuth == 0.0)
     X_prev, lam_prev = None, None
+    if start is not None and 0.0 < lam < 1.0:
+        # a restart knows one equilibrium: the secant through it and the flat sheet
+        # (canonical, eps 0.10 -> 0.15: 164 Newton iterations against 273 from the
+        # hinged-cone push)
+        X_prev, lam_prev = flat_state(sheet), 0.0
     totals = {"it": 0, "fev": 0, "hev": 0, "fac": 0}
     last = None
     warnings: list = []
