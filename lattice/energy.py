@@ -270,7 +270,14 @@ class _MirrorMap:
         self.hkeep = np.flatnonzero((cr >= 0) & (cc >= 0))
         key = cr[self.hkeep] * self.n + cc[self.hkeep]
         ukey, self.hslot = np.unique(key, return_inverse=True)
-        self.hweight = (self.sign[rows] * self.sign[cols])[self.hkeep]
+        # scale q by sqrt(multiplicity) (2 off the line, 1 on it) so that PᵀP = I: then
+        # |q| measures the whole sheet's displacement and a shift μI of the reduced
+        # Hessian is the whole sheet's μI, so shifted Newton takes the whole sheet's steps
+        mult = np.bincount(self.col[self.gkeep], minlength=self.n).astype(float)
+        self.sqrtw = np.sqrt(mult)
+        self.gscale = self.sign / np.where(self.col >= 0, self.sqrtw[self.col], 1.0)
+        self.hweight = (self.sign[rows] * self.sign[cols])[self.hkeep] / (
+            self.sqrtw[cr[self.hkeep]] * self.sqrtw[cc[self.hkeep]])
         self.hindices = (ukey % self.n).astype(np.int32)
         self.hindptr = np.searchsorted(ukey // self.n, np.arange(self.n + 1)).astype(np.int32)
 
@@ -299,7 +306,7 @@ class LatticeEnergy:
         the nodes with y > 0 and the x, z of the nodes on the line (their y is 0); the
         nodes with y < 0 follow as mirror images.  Energy, gradient and Hessian are those
         of the whole sheet restricted to this subspace, exactly: g_q = Pᵀg, H_q = PᵀHP
-        with P the ±1 map from q to the coordinates.  The linear algebra is half the
+        with P the map from q to the coordinates (±1/√2 off the line, so PᵀP = I).  The linear algebra is half the
         size and the rotation about z is gone with the asymmetric modes, so no pin.
     """
 
@@ -358,7 +365,7 @@ class LatticeEnergy:
     def full(self, q: np.ndarray, template: np.ndarray) -> np.ndarray:
         """(N, 3) positions from free coordinates and a template for the fixed ones."""
         X = template.reshape(-1).copy()
-        X[self.free] = q
+        X[self.free] = q / self.pattern.mirror.sqrtw if self.mirror else q
         X = X.reshape(-1, 3)
         if self.mirror:
             X[self.lower] = X[self.partner[self.lower]] * (1.0, -1.0, 1.0)
@@ -369,7 +376,8 @@ class LatticeEnergy:
         return X
 
     def reduce(self, X: np.ndarray) -> np.ndarray:
-        return X.reshape(-1)[self.free].copy()
+        q = X.reshape(-1)[self.free].copy()
+        return q * self.pattern.mirror.sqrtw if self.mirror else q
 
     # -- energy ---------------------------------------------------------------------
     def terms(self, X: np.ndarray) -> dict:
@@ -402,7 +410,7 @@ class LatticeEnergy:
         if self.mirror:
             m = self.pattern.mirror
             return E, np.bincount(m.col[m.gkeep], g.reshape(-1)[self.free_all][m.gkeep]
-                                  * m.sign[m.gkeep], m.n)
+                                  * m.gscale[m.gkeep], m.n)
         return E, g.reshape(-1)[self.free]
 
     def hessian(self, q: np.ndarray, template: np.ndarray) -> sp.csr_matrix:

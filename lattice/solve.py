@@ -116,7 +116,11 @@ def analyse(energy: LatticeEnergy, X: np.ndarray) -> dict:
     fields = triangle_fields(energy.sheet, X, sc.k, sc.J)
     curv = fields["curvature_lattice"]
     cmax = float(np.nanmax(np.abs(curv))) * sc.a if np.any(np.isfinite(curv)) else math.nan
-    return {"rim_force": rim_f, "tip_force": F, "rim_total": Frim, "balance": balance,
+    # the largest force on the whole sheet's free coordinates (the half sheet's reduced
+    # gradient weighs a node off the mirror line by √2)
+    free = energy.free_all if energy.mirror else energy.free
+    fmax = float(np.max(np.abs(energy.gradient_full(X)[1].reshape(-1)[free])))
+    return {"max_force": fmax, "rim_force": rim_f, "tip_force": F, "rim_total": Frim, "balance": balance,
             "contact": cp, "pierced": bool(np.any(pierced(X, sc.R))), "fields": fields,
             "max_curvature_a": cmax, "energy": energy.terms(X)}
 
@@ -316,7 +320,7 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
         scene=scene, method=method, criterion=criterion, half=half,
         converged=converged, message=msg, positions=Xn, reference=sheet.ref.copy(),
         triangles=sheet.triangles, energy=a["energy"], tip_force=a["tip_force"],
-        rim_force=a["rim_force"], max_force=r.max_force, energy_gap=r.gap, hessian_pd=r.hessian_pd, min_eig=r.min_eig,
+        rim_force=a["rim_force"], max_force=a["max_force"], energy_gap=r.gap, hessian_pd=r.hessian_pd, min_eig=r.min_eig,
         balance=a["balance"], lobes=cp.lobes, buckle_azimuth=cp.buckle_azimuth,
         lifted_width=cp.lifted_width, pierced=a["pierced"], max_curvature_a=a["max_curvature_a"],
         iterations=totals["it"], n_fev=totals["fev"], n_hev=totals["hev"], n_factor=totals["fac"],
