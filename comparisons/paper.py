@@ -18,7 +18,7 @@ analyses) and writes into ``OUT`` (default ``paper_out`` or ``paper_quick``):
   ``rc_points.csv``, ``exponents.json``, ``timing.json``, ``report.md``.
 
 Plans.  Full: the canonical sheet (Rp = 60, R = 38, h = 0.102); h from 0.07 to 0.15 in
-steps of ≈ 6 % at R = 38, R from 26 to 46 in steps of 2 at h = 0.102, Rp = 50, 60, 70, 80
+steps of ≈ 6 % at R = 38, R from 26 to 46 in steps of 2 at h = 0.102, Rp = 50, 60, 70
 at (h, R) = (0.102, 38).  Quick: a sheet of half the size (Rp = 30, R = 19, h = 0.155), h from 0.10 to
 0.18 (≈ 7 % steps; at h = 0.22, R/h = 86, the down step from the turning point took
 300 Newton iterations: the d-cone there is close to its buckling threshold), R from
@@ -80,7 +80,7 @@ class Plan:
 
 FULL = Plan("full", Scene(Rp=60.0, R=38.0, J=0.0013, eps=0.15),
             h_values=_geom(0.07, 0.15, 1.065), R_values=tuple(float(r) for r in range(26, 47, 2)),
-            Rp_values=(50.0, 60.0, 70.0, 80.0))
+            Rp_values=(50.0, 60.0, 70.0))
 QUICK = Plan("quick", Scene(Rp=30.0, R=19.0, J=0.003, eps=0.15),
              h_values=_geom(0.10, 0.18, 1.07), R_values=tuple(float(r) for r in range(11, 22)),
              Rp_values=(30.0, 34.0, 38.0, 44.0))
@@ -517,8 +517,13 @@ def main(argv=None) -> int:
     extra = beyond_chains() if ns.beyond else None
     todo = all_chains(chains) + (all_chains(extra) if extra else [])
     t0, c0 = time.perf_counter(), time.process_time()
+    # the Rp chains and the up-only chains first: every ε row of the force table needs
+    # them, while the hysteresis chains' down branches only add error bars
+    first = {c.name for c in all_chains({"Rp": chains["Rp"]})}
     rep = run_sweep(todo, store.root, scheduler="serial" if ns.serial else ns.scheduler,
-                    n_workers=ns.workers, progress=lambda s: print(s, flush=True))
+                    n_workers=ns.workers, progress=lambda s: print(s, flush=True),
+                    priority=lambda c: (1000 if c.name in first else 0) + (
+                        100 if c.scenes[0].eps not in plan.eps_hysteresis else 0) + len(c.scenes))
     t1, c1 = time.perf_counter(), time.process_time()
     report = analyse_plan(plan, chains, store, out)
     if extra:

@@ -377,7 +377,8 @@ def _progress_line(chains, keys, store: Store, t0: float) -> str:
 
 
 def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 2,
-              retry_failed: bool = False, progress=None, poll: float = 2.0) -> SweepReport:
+              retry_failed: bool = False, progress=None, poll: float = 2.0,
+              priority=None) -> SweepReport:
     """Run every chain (in parallel on dask.distributed, each chain sequential).
 
     Parameters
@@ -388,6 +389,9 @@ def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 
         scheduler address ``"tcp://host:port"``, or ``"serial"`` (this process).
     progress : callable(str), optional
         Receives a progress line (per chain and total) when the store changes.
+    priority : callable(Chain) -> number, optional
+        Chains with higher values start first (default: the longest first, since a
+        chain is sequential and the longest bounds the wall time).
     """
     chains = list(chains)
     names = [c.name for c in chains]
@@ -406,8 +410,8 @@ def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 
                 return True
         return False
 
-    # longest chains first: a chain is sequential, so the longest bounds the wall time
-    pending = sorted((c for c, ks in zip(chains, keys) if todo(c, ks)), key=lambda c: -len(c.scenes))
+    prio = priority or (lambda c: len(c.scenes))
+    pending = sorted((c for c, ks in zip(chains, keys) if todo(c, ks)), key=lambda c: -prio(c))
     records: list = []
     done_records = {c.name: None for c in chains}
     if pending and scheduler == "serial":
@@ -427,7 +431,7 @@ def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 
         try:
             futs = {client.submit(run_chain, c, str(store.root.resolve()), retry_failed,
                                   pure=False, key=f"chain-{c.name}-{chain_keys(c)[-1][:8]}",
-                                  priority=len(c.scenes)): c
+                                  priority=prio(c)): c
                     for c in pending}
             last = ""
             remaining = set(futs)
