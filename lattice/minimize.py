@@ -106,6 +106,13 @@ class MinimizeResult:
     history: list = field(default_factory=list)
 
 
+def _lanczos_start(n: int) -> np.ndarray:
+    """A fixed start vector for the Lanczos iteration, so that the eigenvector a saddle
+    escape follows, and with it every result, is the same on every run (ARPACK's
+    default start is random)."""
+    return np.random.default_rng(12345).standard_normal(n)
+
+
 def certify(obj: Objective, q, E, g, crit: Criterion) -> Certificate:
     """The certificate of ``crit`` at q: one factorisation, plus a few shift-invert
     Lanczos iterations on it when a minimum is required."""
@@ -124,7 +131,8 @@ def certify(obj: Objective, q, E, g, crit: Criterion) -> Certificate:
             mu *= 10
             F2 = factor_spd(H, mu)
         op = spla.LinearOperator(H.shape, matvec=F2, dtype=float)
-        w, v = spla.eigsh(H, k=1, sigma=-mu, which="LM", OPinv=op, tol=1e-8, maxiter=200)
+        w, v = spla.eigsh(H, k=1, sigma=-mu, which="LM", OPinv=op, tol=1e-8, maxiter=200,
+                          v0=_lanczos_start(H.shape[0]))
         return Certificate(False, fmax, math.inf, float(w[0]), False, v[:, 0])
     gap = 0.5 * float(g @ F(g))
     lam, vec = math.nan, None
@@ -132,7 +140,7 @@ def certify(obj: Objective, q, E, g, crit: Criterion) -> Certificate:
         op = spla.LinearOperator(H.shape, matvec=F, dtype=float)
         try:
             w, v = spla.eigsh(H, k=1, sigma=-crit.shift, which="LM", OPinv=op, tol=1e-8,
-                              maxiter=200)
+                              maxiter=200, v0=_lanczos_start(H.shape[0]))
             lam, vec = float(w[0]), v[:, 0]
         except spla.ArpackNoConvergence:
             lam = math.nan

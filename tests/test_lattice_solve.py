@@ -82,6 +82,14 @@ def test_symmetric_path_reaches_the_same_minimum_as_the_whole_sheet_path(small):
     assert abs(small.buckle_azimuth) == pytest.approx(abs(w.buckle_azimuth), abs=1e-6)
 
 
+def test_a_solve_is_reproducible_to_the_bit(small):
+    """Every step is deterministic, the Lanczos start of the saddle test included: the
+    same scene gives the same positions, so stored sweep results can be trusted."""
+    again = solve(SMALL)
+    assert np.array_equal(again.positions, small.positions)
+    assert again.iterations == small.iterations
+
+
 @pytest.mark.slow
 def test_canonical_half_sheet_reproduces_the_whole_sheet():
     """On the canonical scene the whole sheet's minimum is mirror-symmetric: the half
