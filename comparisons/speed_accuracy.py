@@ -135,9 +135,9 @@ def ladder(quick: bool = False, elements=None, fem_meshes=None, scales=None, cap
             runs.append(RunSpec("lattice", method, t, max_time=cap if method != "newton" else 4 * cap))
     for el in elements:
         for h in fem_meshes:
-            runs.append(RunSpec("fem", mesh_size=h, element=el, max_time=8 * cap))
+            runs.append(RunSpec("fem", mesh_size=h, element=el, max_time=15 * cap))
     for s in scales:
-        runs.append(RunSpec("lattice", "newton", 1e-10, scale=s, max_time=8 * cap))
+        runs.append(RunSpec("lattice", "newton", 1e-10, scale=s, max_time=15 * cap))
     return runs
 
 
@@ -415,17 +415,50 @@ def format_rows(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
-def run(scene: Scene, runs: list[RunSpec], out_dir=None, progress=print) -> list[dict]:
-    """Every run of ``runs`` in its own child process; errors added; CSV/PNG written."""
+def _cache_key(spec: RunSpec, scene: Scene) -> str:
+    import hashlib
+    d = {k: v for k, v in asdict(spec).items() if k != "max_time"}
+    d["scene"] = scene.to_dict()
+    return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _cached(path: Path, spec: RunSpec):
+    """A stored run that this spec need not repeat: certified (the cap does not change a
+    certified state), or stopped by a cap at least as long as this spec's."""
+    if not path.exists():
+        return None
+    rec = json.loads(path.read_text())
+    if _is_ok(rec) or rec.get("max_time", 0.0) >= spec.max_time:
+        rec["cached"] = True
+        return rec
+    return None
+
+
+def run(scene: Scene, runs: list[RunSpec], out_dir=None, progress=print, resume: bool = True) -> list[dict]:
+    """Every run of ``runs`` in its own child process; errors added; CSV/PNG written.
+
+    With ``out_dir``, each finished run is stored in ``out_dir/runs/`` and, with
+    ``resume``, reused by a later call on the same scene and settings (an interrupted
+    chart continues; a run that hit its cap is repeated only with a longer cap).
+    """
     rows = []
+    store = None if out_dir is None else Path(out_dir) / "runs"
+    if store is not None:
+        store.mkdir(parents=True, exist_ok=True)
     for spec in runs:
-        rec = run_child(spec, scene)
-        rec.update({"label": spec.label, "family": spec.family, **asdict(spec)})
+        path = None if store is None else store / f"{_cache_key(spec, scene)}.json"
+        rec = _cached(path, spec) if (path is not None and resume) else None
+        if rec is None:
+            rec = run_child(spec, scene)
+            rec.update({"label": spec.label, "family": spec.family, **asdict(spec)})
+            if path is not None:
+                path.write_text(json.dumps(rec, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
         rows.append(rec)
         if progress:
             progress(f"  {spec.label:34} certified={_is_ok(rec)!s:5} time={rec.get('time_s', float('nan')):7.1f} s "
                      f"wall={rec['wall_s']:6.1f} s rss={rec['peak_rss_mb']:5.0f} MB "
-                     f"angle={rec.get('opening_angle_deg')} F={rec.get('tip_force')}")
+                     f"angle={rec.get('opening_angle_deg')} F={rec.get('tip_force')}"
+                     + (" (stored run)" if rec.get("cached") else ""))
     add_errors(rows)
     if out_dir is not None:
         out = Path(out_dir)
@@ -451,6 +484,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scales", default=None, help="comma-separated lattice continuum-limit scales")
     p.add_argument("--models", default="lattice,fem", help="lattice, fem or both")
     p.add_argument("--half", action="store_true", help="mirror half-domain for every run")
+    p.add_argument("--fresh", action="store_true", help="recompute runs stored in DIR/runs")
     p.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     p.add_argument("--result", default=None, help=argparse.SUPPRESS)
     return p
@@ -485,7 +519,7 @@ def main(argv=None) -> int:
         runs = [RunSpec(**{**asdict(r), "half": True}) for r in runs]
     t0 = time.perf_counter()
     print(f"{len(runs)} runs on Rp={scene.Rp:g} R={scene.R:g} J={scene.J:g} eps={scene.eps}", flush=True)
-    rows = run(scene, runs, ns.out, progress=lambda s: print(s, flush=True))
+    rows = run(scene, runs, ns.out, progress=lambda s: print(s, flush=True), resume=not ns.fresh)
     print()
     print(format_rows(rows))
     print()

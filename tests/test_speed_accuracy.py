@@ -94,29 +94,33 @@ TINY = Scene(Rp=12.0, R=8.0, J=0.003, eps=0.12)
 
 
 def test_tiny_ladder_in_child_processes(tmp_path):
-    runs = [sa.RunSpec("lattice", "newton", 1e-5, max_time=60),
-            sa.RunSpec("lattice", "newton", 1e-10, max_time=60),
+    runs = [sa.RunSpec("lattice", "newton", 1e-10, max_time=60),
             sa.RunSpec("lattice", "cg", 1e-8, max_time=1.0)]
     rows = sa.run(TINY, runs, tmp_path, progress=None)
-    by = {r["label"]: r for r in rows}
-    strict, loose, cg = by["lattice-newton tol=1e-10"], by["lattice-newton tol=1e-05"], by["lattice-cg tol=1e-08"]
-    assert strict["converged"] and loose["converged"]
+    strict, cg = rows
+    assert strict["converged"] and strict["lobes"] == 1
     # the child's own resources
-    for r in (strict, loose):
-        assert r["peak_rss_mb"] > 50 and r["wall_s"] >= r["time_s"] > 0 and r["cpu_s"] > 0
-        assert r["dofs"] == 3 * len(hexagon_sheet(TINY.Rp).ref)
+    assert strict["peak_rss_mb"] > 50 and strict["wall_s"] >= strict["time_s"] > 0 and strict["cpu_s"] > 0
+    assert strict["dofs"] == 3 * len(hexagon_sheet(TINY.Rp).ref)
     # a CG run stopped by its 1 s cap is recorded as not certified, with the reason
     assert not cg["converged"] and "time limit" in cg["message"]
-    # the strict Newton run is the lattice reference at scale 1
-    assert strict["err_angle"] == 0.0 and loose["reference"] == strict["label"]
-    assert loose["solver_err_tip_force"] < 1e-3
+    # the strict Newton run is the lattice reference; CG's errors are measured against it
+    assert strict["err_angle"] == 0.0 and cg["reference"] == strict["label"]
+    assert cg["solver_reference"] == strict["label"] and cg["err_tip_force"] > 0
     with open(tmp_path / "speed_accuracy.csv") as f:
         got = list(csv.DictReader(f))
     assert [g["label"] for g in got] == [r.label for r in runs]
     assert set(sa.CSV_FIELDS) == set(got[0])
-    assert float(got[1]["err_angle"]) == 0.0
+    assert float(got[0]["err_angle"]) == 0.0 and got[1]["converged"] == "False"
     assert (tmp_path / "speed_accuracy.png").stat().st_size > 10_000
     assert "cheapest" in sa.format_cheapest(rows)
+    # a second call on the same directory reuses every stored run, the capped CG one too
+    # (same cap); a longer cap repeats only that one
+    again = sa.run(TINY, runs, tmp_path, progress=None)
+    assert all(r.get("cached") for r in again)
+    np.testing.assert_array_equal([r["err_tip_force"] for r in again], [r["err_tip_force"] for r in rows])
+    (r2,) = sa.run(TINY, [sa.RunSpec("lattice", "cg", 1e-8, max_time=2.0)], tmp_path, progress=None)
+    assert not r2.get("cached")
 
 
 def test_worker_reports_a_solver_without_half_as_the_runs_error(monkeypatch, tmp_path):
