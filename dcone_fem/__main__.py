@@ -1,8 +1,9 @@
 """``python -m dcone_fem``: solve one d-cone scene with the FvK plate FEM.
 
 Scene options are those of ``python -m lattice`` (every Scene field, ``--h``,
-``--scene FILE.toml``, ``--preset``); plus ``--mesh-size``, ``--element`` and ``--half``
-(the mirror half-sheet).  ``--json``
+``--scene FILE.toml``, ``--preset``); plus ``--mesh-size``, ``--element`` and ``--half``/``--full``
+(the mirror half-sheet, the default when the buckle azimuth is on the mirror line, or the
+whole hexagon).  ``--json``
 prints the result summary (keys as in the lattice CLI where they apply); ``--out DIR``
 writes fem.npz / fem.json / fem.vtu.  Exit status 0 when converged, 2 when not.
 """
@@ -18,7 +19,7 @@ import sys
 from lattice.scene import PRESETS, Scene, SceneError
 
 from .mesh import MeshError
-from .solve import solve
+from .solve import DEFAULT_MESH_SIZE, solve
 from .space import ELEMENTS
 
 try:   # the shared scene options of every CLI of the toolkit
@@ -44,14 +45,19 @@ except ImportError:  # pragma: no cover - fallback with the same flags
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m dcone_fem", description=__doc__.splitlines()[0])
     add_scene_arguments(p)
-    p.add_argument("--mesh-size", type=float, default=1.0,
-                   help="element size on the rim band and at the tip (lattice units)")
+    p.add_argument("--mesh-size", type=float, default=DEFAULT_MESH_SIZE,
+                   help="size s of the graded mesh family: s on the rim band, s/4 at the tip, "
+                        "at most 3s in the bulk (lattice units)")
     p.add_argument("--element", choices=ELEMENTS, default="morley",
                    help="Morley w + P2 u; 'morley' integrates the membrane energy on the 3-point "
                         "rule (no membrane locking), 'morley-full' exactly on 6 points (locks)")
-    p.add_argument("--half", action="store_true",
-                   help="solve the mirror half y >= 0 (lobe on the mirror line, buckle azimuth 0); "
-                        "results are reported for the full sheet")
+    sym = p.add_mutually_exclusive_group()
+    sym.add_argument("--half", dest="half", action="store_const", const=True, default=None,
+                     help="solve the mirror half y >= 0 (lobe on the mirror line: buckle azimuth 0 "
+                          "or pi); results are reported for the full sheet.  Default: the half "
+                          "whenever the buckle azimuth allows it")
+    sym.add_argument("--full", dest="half", action="store_const", const=False,
+                     help="solve the whole hexagon (the lobe may rotate off the mirror line)")
     p.add_argument("--start", choices=("developable", "flat"), default="developable",
                    help="first state: a length-preserving one-lobe cone, or the flat sheet "
                         "with the lattice's one-lobe seed")
@@ -83,7 +89,8 @@ def main(argv=None) -> int:
                                             element=prev["meta"]["element"],
                                             half=bool(prev["meta"].get("half", False)))
         res = solve(scene, mesh_size=args.mesh_size, element=args.element, max_time=args.max_time,
-                    start=args.start, initial=initial, half=args.half)
+                    start=args.start, initial=initial,
+                    half=args.half if args.half is not None or initial is None else initial.half)
     except (SceneError, MeshError, ValueError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1

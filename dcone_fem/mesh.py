@@ -76,14 +76,22 @@ class MeshSpec:
         return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
 
 
-def spec_for_scene(scene, mesh_size: float = 0.5) -> MeshSpec:
-    """The default grading for a scene: element size ``mesh_size`` on a band of ±3ξ
-    (at least ±1.5 a) around the rim and on a disc of radius 4·mesh_size around the tip,
-    growing with slope 0.25 to at most 8·mesh_size (capped at R/6)."""
+def spec_for_scene(scene, mesh_size: float = 1.0) -> MeshSpec:
+    """The mesh family of the d-cone solver, one parameter ``mesh_size`` = s.
+
+    Graded by what the solution needs (measured on the canonical scene, see the
+    dcone_fem README section): element size s on a band of ±3ξ (at least ±1.5 a) around
+    the rim, where the rim potential and the take-off boundary layers act; s/4 on the
+    disc ρ < s around the tip, where the core's stretching sits; and, since a d-cone is
+    w ≈ ρ ψ(θ), growth with the distance at slope 0.1·s (an angular resolution of about
+    6°·s) up to 3·s (at most R/6) in the bulk.  The bulk grading matters most for the
+    tip force: at s = 1 a slope of 0.25 with 6.3-a far elements (the family used before)
+    over-estimates it by 4 %."""
     band = max(3.0 * scene.xi, 1.5 * scene.a)
-    return MeshSpec(Rp=scene.Rp, R=scene.R, h_rim=mesh_size, h_tip=mesh_size,
-                    h_far=min(8.0 * mesh_size, scene.R / 6.0), rim_band=band,
-                    tip_radius=4.0 * mesh_size, grading=0.25)
+    s = float(mesh_size)
+    return MeshSpec(Rp=scene.Rp, R=scene.R, h_rim=s, h_tip=0.25 * s,
+                    h_far=min(3.0 * s, scene.R / 6.0), rim_band=band,
+                    tip_radius=s, grading=0.1 * s)
 
 
 @dataclass(frozen=True, eq=False)

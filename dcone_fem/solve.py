@@ -15,7 +15,8 @@ Fixed dofs: u(0) = 0 (the pusher sits on the axis), the tangential u₂ of the h
 vertex on +x (removes the rotation about z, a symmetry of the scene), and w(0) = −λd
 under displacement control.  Under force control w(0) is free and loaded by λF.
 
-``half=True`` solves the mirror half y >= 0 (:mod:`dcone_fem.symmetry`): u₂ = 0 and
+``half=True`` (the default whenever the buckle azimuth is 0 or π) solves the mirror
+half y >= 0 (:mod:`dcone_fem.symmetry`): u₂ = 0 and
 ∂w/∂n = 0 on the mirror line, u₁(0) = 0; energies and forces are reported for the full
 sheet and the result's surface is the half mesh plus its mirror image.  The half problem
 has no lobe-rotation mode (the lobe stays on the mirror line), so its certificate says
@@ -41,23 +42,29 @@ from .mesh import hexagon_mesh, spec_for_scene
 from .newton import newton
 from .result import FemResult
 from .space import PlateSpace, prolong
-from .symmetry import Mirror, check_buckle_azimuth, mirror_fixed_dofs
+from .symmetry import Mirror, check_buckle_azimuth, mirror_fixed_dofs, on_mirror_line
 
 log = logging.getLogger(__name__)
 
-__all__ = ["solve", "DconeProblem", "FINAL_CRITERION", "STEP_CRITERION", "SLOPE_WARN"]
+__all__ = ["solve", "DconeProblem", "FINAL_CRITERION", "STEP_CRITERION", "SLOPE_WARN",
+           "DEFAULT_MESH_SIZE"]
 
 #: final state: largest gradient component (energy per dof unit) and Newton energy gap
 FINAL_CRITERION = Criterion(tol=1e-8, gap_rtol=1e-10, require_minimum=True)
 STEP_CRITERION = Criterion(tol=1e-6, gap_rtol=1e-7, require_minimum=False)
 #: FvK is a small-slope theory: warn when max|∇w| exceeds this
 SLOPE_WARN = 0.3
+#: the cheapest size of the mesh family (:func:`dcone_fem.mesh.spec_for_scene`) whose
+#: canonical opening angle moves < 1° and tip force < 1 % against the next finer mesh
+#: (refinement study 2.0, 1.4, 1.0, 0.7, 0.5: 97.85°, 97.60°, 97.17°, 96.48°, 96.85°;
+#: F = 2.461, 2.391, 2.372, 2.372, 2.378 e-3)
+DEFAULT_MESH_SIZE = 1.4
 
 
 class DconeProblem:
     """The d-cone on one mesh: space, material, rim, constraints, initial states."""
 
-    def __init__(self, scene: Scene, mesh_size: float = 0.5, element: str = "morley",
+    def __init__(self, scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "morley",
                  material: Material | None = None, mesh=None, half: bool = False):
         self.scene = scene
         self.mesh_size = mesh_size
@@ -200,21 +207,21 @@ class DconeProblem:
         return float(np.sqrt(Q[..., 7] ** 2 + Q[..., 8] ** 2).max())
 
 
-def solve(scene: Scene, mesh_size: float = 0.5, element: str = "morley",
+def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "morley",
           crit: Criterion = FINAL_CRITERION, step_crit: Criterion = STEP_CRITERION,
           d_eps: float = 0.01, d_eps_max: float = 0.04, seed: float = 0.2,
           max_time: float = math.inf, balance_rtol: float = 1e-5, progress=None,
           problem: DconeProblem | None = None, material: Material | None = None,
           start: str = "developable", eps_start: float = 0.05,
-          initial: FemResult | None = None, half: bool = False) -> FemResult:
+          initial: FemResult | None = None, half: bool | None = None) -> FemResult:
     """Load the plate to the scene's ε (or F) and certify the result.
 
     Parameters
     ----------
     scene : Scene
     mesh_size : float
-        Element size on the rim band and at the tip (lattice units); see
-        :func:`dcone_fem.mesh.spec_for_scene`.
+        Size s of the mesh family :func:`dcone_fem.mesh.spec_for_scene` (s on the rim
+        band, s/4 at the tip, bulk growing at slope 0.1·s up to 3·s; lattice units).
     element : str
         Discretisation (:data:`dcone_fem.space.ELEMENTS`): ``"morley"`` (Morley w, P2 u,
         membrane energy on the 3-point rule, free of membrane locking) or
@@ -241,11 +248,15 @@ def solve(scene: Scene, mesh_size: float = 0.5, element: str = "morley",
         Wall-time cap (s) of the whole path.
     balance_rtol : float
         Largest accepted |F_tip − ΣF_rim,z| / F_tip.
-    half : bool
+    half : bool or None
         Solve the mirror half y >= 0 (module docstring); needs ``buckle_azimuth`` 0 or π.
-        The result describes the full sheet and has ``half=True``.
+        The result describes the full sheet and has ``half=True``.  None (default): the
+        half sheet whenever the buckle azimuth lies on the mirror line (then, with a
+        ``problem``, that problem's choice).
     """
     t0 = time.perf_counter()
+    if half is None:
+        half = problem.half if problem is not None else on_mirror_line(scene)
     if problem is not None and problem.half != bool(half):
         raise ValueError(f"problem.half = {problem.half} but half = {half}")
     pb = problem if problem is not None else DconeProblem(scene, mesh_size, element, material,

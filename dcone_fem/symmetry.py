@@ -24,15 +24,20 @@ import math
 
 import numpy as np
 
-__all__ = ["Mirror", "mirror_fixed_dofs", "check_buckle_azimuth", "ODD_FIELDS"]
+__all__ = ["Mirror", "mirror_fixed_dofs", "check_buckle_azimuth", "on_mirror_line", "ODD_FIELDS"]
 
 #: per-triangle fields that change sign under the reflection (shear components)
 ODD_FIELDS = frozenset({"stress_xy"})
 
 
+def on_mirror_line(scene) -> bool:
+    """Whether the scene's lobe is seeded on the mirror line y = 0 (azimuth 0 or π)."""
+    return abs(math.remainder(scene.buckle_azimuth, math.pi)) <= 1e-12
+
+
 def check_buckle_azimuth(scene) -> None:
     """The half sheet is y >= 0 with the mirror line y = 0: the lobe must be seeded on it."""
-    if abs(math.remainder(scene.buckle_azimuth, math.pi)) > 1e-12:
+    if not on_mirror_line(scene):
         raise ValueError(f"half=True needs the buckle on the mirror line y = 0 (buckle_azimuth "
                          f"0 or pi); got buckle_azimuth = {scene.buckle_azimuth!r}")
 

@@ -101,3 +101,16 @@ def test_half_reproduces_the_independently_solved_full_sheet(half):
     mh, mf = _measure(h), _measure(f)
     assert abs(mh["opening_angle_deg"] - mf["opening_angle_deg"]) < 2.0
     assert mh["lifted_arcs"] == mf["lifted_arcs"] == 1
+
+
+@pytest.mark.slow
+def test_canonical_half_sheet():
+    # ~10-30 s: the canonical d-cone on the mirror half, lobe on the buckle direction
+    r = solve(PRESETS["canonical"], half=True)
+    assert r.converged, r.message
+    assert r.lobes == 1 and not r.pierced and abs(r.buckle_azimuth) < 0.02
+    assert r.rim_force[:, 2].sum() == pytest.approx(r.tip_force, rel=1e-5)
+    m = _measure(r)
+    assert m["lifted_arcs"] == 1
+    # mirror symmetry of the measured take-offs (the surface is the mirrored half)
+    assert m["takeoff_rad"][0] == pytest.approx(-m["takeoff_rad"][1], abs=1e-9)
