@@ -28,7 +28,10 @@ forces compared as F/s) and the C·r/ε profiles at r = 20…50 (× R/38: RMS ov
 relative to the peak, averaged over the radii; :func:`comparisons.crossmodel.profile_rms`).
 It writes ``speed_accuracy.csv`` and ``speed_accuracy.png`` (time and error on log
 axes, one marker per method, hollow = not certified, the Pareto front of the certified
-runs drawn) and prints the cheapest certified run for each accuracy level.
+runs drawn) and prints the cheapest certified run for each accuracy level.  Cost is the
+CPU time of the solve (:func:`cost`; BLAS single-threaded, so on an idle machine it is
+the solve's wall time), which a shared machine's load does not inflate; wall times,
+the child's total CPU time and its peak RSS are in the CSV.
 """
 
 from __future__ import annotations
@@ -54,7 +57,7 @@ from lattice.scene import PRESETS, Scene, SceneError
 log = logging.getLogger(__name__)
 
 __all__ = ["RunSpec", "scaled_scene", "ladder", "run_child", "worker", "add_errors",
-           "pareto_front", "cheapest", "write_csv", "plot", "run", "main",
+           "pareto_front", "cheapest", "cost", "write_csv", "plot", "run", "main",
            "ACCURACY_LEVELS", "CSV_FIELDS"]
 
 ACCURACY_LEVELS = {"angle": (3.0, 1.0, 0.3, 0.1), "tip_force": (0.1, 0.03, 0.01, 0.003),
@@ -62,7 +65,7 @@ ACCURACY_LEVELS = {"angle": (3.0, 1.0, 0.3, 0.1), "tip_force": (0.1, 0.03, 0.01,
 METRIC_LABEL = {"angle": "opening angle error [°]", "tip_force": "tip force error (relative)",
                 "profile": "C·r/ε profile error (RMS / peak)"}
 CSV_FIELDS = ["label", "model", "method", "element", "tol", "mesh_size", "scale", "half",
-              "converged", "message", "lobes", "balance", "time_s", "wall_s", "cpu_s", "peak_rss_mb",
+              "converged", "message", "lobes", "balance", "time_s", "solve_cpu_s", "wall_s", "cpu_s", "peak_rss_mb",
               "dofs", "opening_angle_deg", "opening_angle_deg_curvature", "opening_angle_deg_gap",
               "tip_force", "tip_force_per_scale", "reference", "err_angle", "err_tip_force",
               "err_profile", "solver_reference", "solver_err_angle", "solver_err_tip_force",
@@ -246,6 +249,16 @@ def _errors(row: dict, ref: dict) -> dict:
             "profile": _profile_err(ref.get("profiles"), row.get("profiles"))}
 
 
+def cost(row) -> float:
+    """The cost a run is charted and ranked by: the CPU time of its solve (single-threaded
+    BLAS, so on an idle machine it is the solve's wall time; on a shared one wall times
+    follow the load), else its wall time."""
+    v = row.get("solve_cpu_s")
+    if v is None or not math.isfinite(v):
+        v = row.get("time_s")
+    return math.nan if v is None else float(v)
+
+
 def _is_ok(row) -> bool:
     return bool(row.get("converged")) and not row.get("error")
 
@@ -305,9 +318,9 @@ def cheapest(rows: list[dict], metric: str, levels, key: str = "err") -> list[di
     for lev in levels:
         cand = [r for r in rows if _is_ok(r) and math.isfinite(r.get(f"{key}_{metric}", math.nan))
                 and r[f"{key}_{metric}"] <= lev]
-        best = min(cand, key=lambda r: r["time_s"]) if cand else None
+        best = min(cand, key=cost) if cand else None
         out.append({"level": lev, "run": None if best is None else best["label"],
-                    "time_s": None if best is None else best["time_s"],
+                    "time_s": None if best is None else cost(best),
                     "error": None if best is None else best[f"{key}_{metric}"],
                     "is_reference": bool(best is not None and best[f"{key}_{metric}"] == 0.0)})
     return out
@@ -330,7 +343,7 @@ MARKERS = {"lattice newton": "o", "lattice lbfgs": "s", "lattice cg": "^",
 
 def plot(rows: list[dict], path, title: str = "") -> Path:
     """Two rows of three panels: error against the model's finest run (top) and the
-    minimiser's error alone (bottom), versus the solver's wall time, log–log."""
+    minimiser's error alone (bottom), versus the solver's CPU time (:func:`cost`), log–log."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -342,8 +355,8 @@ def plot(rows: list[dict], path, title: str = "") -> Path:
                            (1, "solver_err", "minimiser only (lattice, vs Newton 1e-10)")):
         for col, metric in enumerate(("angle", "tip_force", "profile")):
             ax = axes[row, col]
-            pts = [(r["time_s"], r[f"{key}_{metric}"], r) for r in rows
-                   if r.get("time_s") and math.isfinite(r.get(f"{key}_{metric}", math.nan))
+            pts = [(cost(r), r[f"{key}_{metric}"], r) for r in rows
+                   if cost(r) > 0 and math.isfinite(r.get(f"{key}_{metric}", math.nan))
                    and r[f"{key}_{metric}"] > 0]
             for f in fams:
                 for ok in (True, False):
@@ -363,7 +376,7 @@ def plot(rows: list[dict], path, title: str = "") -> Path:
             ax.set_xscale("log")
             if pts:
                 ax.set_yscale("log")
-            ax.set_xlabel("solver wall time [s]")
+            ax.set_xlabel("solver CPU time [s]")
             ax.set_ylabel(METRIC_LABEL[metric])
             ax.set_title(what, fontsize=9)
             ax.grid(True, which="both", alpha=0.3)
@@ -389,7 +402,7 @@ def format_cheapest(rows: list[dict]) -> str:
             if c["run"] is None:
                 txt = "none of the ladder"
             else:
-                txt = f"{c['run']}  ({c['time_s']:.1f} s, error {c['error']:.3g})"
+                txt = f"{c['run']}  ({c['time_s']:.1f} s CPU, error {c['error']:.3g})"
                 if c["is_reference"]:
                     txt += "  [the reference itself: not verified at this level]"
             lines.append(f"  {METRIC_LABEL[metric]:34} <= {c['level']:<6g} {txt}")
@@ -397,7 +410,7 @@ def format_cheapest(rows: list[dict]) -> str:
 
 
 def format_rows(rows: list[dict]) -> str:
-    head = (f"{'run':34} {'cert':5} {'time_s':>7} {'cpu_s':>7} {'MB':>6} {'dofs':>7} {'angle':>7} "
+    head = (f"{'run':34} {'cert':5} {'wall_s':>7} {'cpu_s':>7} {'MB':>6} {'dofs':>7} {'angle':>7} "
             f"{'F/s':>9} {'err_ang':>8} {'err_F':>8} {'err_prof':>8} {'slv_ang':>8} {'slv_F':>8}")
     out = [head, "-" * len(head)]
 
@@ -405,7 +418,7 @@ def format_rows(rows: list[dict]) -> str:
         return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, f)
     for r in rows:
         out.append(f"{r['label']:34} {str(_is_ok(r)):5} {g(r.get('time_s'), '7.1f')} "
-                   f"{g(r.get('cpu_s'), '7.1f')} {g(r.get('peak_rss_mb'), '6.0f')} {g(r.get('dofs'), '7d')} "
+                   f"{g(cost(r), '7.1f')} {g(r.get('peak_rss_mb'), '6.0f')} {g(r.get('dofs'), '7d')} "
                    f"{g(r.get('opening_angle_deg'), '7.2f')} {g(r.get('tip_force_per_scale'), '9.5g')} "
                    f"{g(r.get('err_angle'), '8.2g')} {g(r.get('err_tip_force'), '8.2g')} "
                    f"{g(r.get('err_profile'), '8.2g')} {g(r.get('solver_err_angle'), '8.2g')} "

@@ -100,7 +100,8 @@ def test_tiny_ladder_in_child_processes(tmp_path):
     strict, cg = rows
     assert strict["converged"] and strict["lobes"] == 1
     # the child's own resources
-    assert strict["peak_rss_mb"] > 50 and strict["wall_s"] >= strict["time_s"] > 0 and strict["cpu_s"] > 0
+    assert strict["peak_rss_mb"] > 50 and strict["wall_s"] >= strict["time_s"] > 0
+    assert 0 < strict["solve_cpu_s"] <= strict["cpu_s"]
     assert strict["dofs"] == 3 * len(hexagon_sheet(TINY.Rp).ref)
     # a CG run stopped by its 1 s cap is recorded as not certified, with the reason
     assert not cg["converged"] and "time limit" in cg["message"]
