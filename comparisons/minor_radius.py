@@ -11,7 +11,8 @@ is the peak.
 
 The crescent's minor radius is the radius of curvature of the section at its extreme of
 curvature near the tip: a quadratic z = c₀ + c₁u + c₂u² (u = s − s*) fitted to the
-section over |u| ≤ w (default w = max(R_c, 1.5a)) around the point s* of largest
+section over |u| ≤ w (default w = max(R_c, 2a): along a lattice line the section
+has a point per a) around the point s* of largest
 curvature within |s| ≤ 3R_c, radius (1 + c₁²)^{3/2}/|2c₂|.  Scaled by R_c, the sections of
 different thicknesses collapse if the core has one shape.
 """
@@ -70,11 +71,11 @@ def minor_radius(surface: Surface, R_c: float, theta0: float | None = None,
     if not (R_c > 0 and math.isfinite(R_c)):
         raise ValueError(f"R_c must be positive and finite, got {R_c!r}")
     s, z = section(surface, theta0)
-    w = max(R_c, 1.5 * a) if window is None else window
+    w = max(R_c, 2.0 * a) if window is None else window
     best = None
     for s0 in s[np.abs(s) <= 3 * R_c]:
         m = np.abs(s - s0) <= w
-        if m.sum() < 4:
+        if m.sum() < 3:       # three points fix the quadratic
             continue
         c = _quad(s[m] - s0, z[m])
         k = 2 * c[2] / (1 + c[1] ** 2) ** 1.5

@@ -18,7 +18,8 @@ analyses) and writes into ``OUT`` (default ``paper_out`` or ``paper_quick``):
   ``rc_points.csv``, ``exponents.json``, ``timing.json``, ``report.md``.
 
 Plans.  Full: the canonical sheet (Rp = 60, R = 38, h = 0.102); h from 0.07 to 0.15 in
-steps of ≈ 6 % at R = 38, R from 26 to 46 in steps of 2 at h = 0.102, Rp = 50, 60, 70
+steps of ≈ 6 % at R = 38, R from 26 to 46 in steps of 2 at h = 0.102, Rp = 56, 60, 66, 72 (at Rp = 50 the rim,
+5.3a from the edge, held three-lobe states at every ε)
 at (h, R) = (0.102, 38).  Quick: a sheet of half the size (Rp = 30, R = 19, h = 0.155), h from 0.10 to
 0.18 (≈ 7 % steps; at h = 0.22, R/h = 86, the down step from the turning point took
 300 Newton iterations: the d-cone there is close to its buckling threshold), R from
@@ -80,7 +81,7 @@ class Plan:
 
 FULL = Plan("full", Scene(Rp=60.0, R=38.0, J=0.0013, eps=0.15),
             h_values=_geom(0.07, 0.15, 1.065), R_values=tuple(float(r) for r in range(26, 47, 2)),
-            Rp_values=(50.0, 60.0, 70.0))
+            Rp_values=(56.0, 60.0, 66.0, 72.0))
 QUICK = Plan("quick", Scene(Rp=30.0, R=19.0, J=0.003, eps=0.15),
              h_values=_geom(0.10, 0.18, 1.07), R_values=tuple(float(r) for r in range(11, 22)),
              Rp_values=(30.0, 34.0, 38.0, 44.0))
@@ -390,10 +391,13 @@ def analyse_plan(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
     if len(up) >= 4:
         pick = [up[i] for i in np.unique(np.linspace(0, len(up) - 1, 4).round().astype(int))]
         items = [(f"h={r['h']:.3g}", store.load(r["key"]).surface(), r["R_c"]) for r in pick]
-        plot_sections(items, out / "minor_radius.png")
-        report["minor_radius"] = [{"h": r["h"], "R_c": r["R_c"],
-                                   **{k: v for k, v in minor_radius(s, rc).items() if k not in ("s", "z")}}
-                                  for r, (_, s, rc) in zip(pick, items)]
+        try:
+            plot_sections(items, out / "minor_radius.png")
+            report["minor_radius"] = [{"h": r["h"], "R_c": r["R_c"],
+                                       **{k: v for k, v in minor_radius(s, rc).items() if k not in ("s", "z")}}
+                                      for r, (_, s, rc) in zip(pick, items)]
+        except ValueError as e:
+            log.warning("minor radius: %s", e)
     # ---- lattice reach, and the mean curvature on the rim against h/R
     _reach_plot(flat, out / "curvature_reach.png")
     _rim_plot(flat, out / "rim_curvature.png")
