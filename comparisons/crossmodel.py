@@ -122,20 +122,23 @@ def _solver(model: str):
     raise ValueError(f"unknown model {model!r}; choose from lattice, fem")
 
 
-def solve_surface(scene: Scene, model: str, half: bool = False, **kw):
+def solve_surface(scene: Scene, model: str, half: bool | None = None, **kw):
     """Solve ``scene`` with ``model`` (keywords go to that solver); returns (result, Surface).
 
-    ``half=True`` asks for the mirror-symmetric half-domain (the buckle on the mirror
-    line); a solver without that option raises :class:`HalfUnsupported` rather than a
-    bare ``TypeError`` from deep inside the call.
+    ``half`` asks for the mirror-symmetric half-domain (True), the whole sheet (False),
+    or the solver's default (None).  A solver without that option gives the whole
+    sheet; asked for the half it raises :class:`HalfUnsupported` rather than a bare
+    ``TypeError`` from deep inside the call.
     """
     fn = _solver(model)
-    if half:
+    if half is not None:
         params = inspect.signature(fn).parameters
-        if "half" not in params and not any(p.kind is p.VAR_KEYWORD for p in params.values()):
+        supported = "half" in params or any(p.kind is p.VAR_KEYWORD for p in params.values())
+        if supported:
+            kw["half"] = bool(half)
+        elif half:
             raise HalfUnsupported(f"{fn.__module__}.{fn.__name__} has no half= option (mirror "
                                   f"half-domain) in this version; solve the full {model} sheet")
-        kw["half"] = True
     res = fn(scene, **kw)
     return res, Surface.from_result(res, model=model)
 
@@ -361,9 +364,11 @@ def compare(lat: dict, fem: dict, coarse: dict | None = None, a: float = 1.0,
 
 
 def run(scene: Scene, mesh_size: float = 1.0, element: str = "morley", method: str = "newton",
-        half: bool = False, mesh_check: float | None = None, lattice_kw=None, fem_kw=None) -> dict:
+        half: bool | None = None, mesh_check: float | None = None, lattice_kw=None, fem_kw=None) -> dict:
     """Solve ``scene`` with both models, measure both, compare.
 
+    ``half``: both models on the mirror half-domain (True), both on the whole sheet
+    (False), or each solver's default (None; the result's ``diagnostics.half`` says).
     Returns ``{"scene", "models": {"lattice": …, "fem": …[, "fem_coarse": …]},
     "comparisons": [...], "n_within", "n_total"}`` (JSON-ready; profiles included).
     """
@@ -406,6 +411,7 @@ def format_table(report: dict) -> str:
     for name in ("lattice", "fem"):
         d = report["models"][name]["diagnostics"]
         lines.append(f"  {name}: converged={report['models'][name]['converged']} lobes={d['lobes']} "
+                     f"{'half' if d.get('half') else 'whole'} sheet "
                      f"dofs={d['n_dofs']} time={report['models'][name]['time_s']:.1f}s "
                      f"max|C|a={_fmt(d['max_curvature_a'])} max|grad w|={_fmt(d['max_slope'])}")
     head = f"{'quantity':34} {'lattice':>10} {'FEM':>10} {'diff':>10} {'tol':>8}  ok"
@@ -447,7 +453,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also solve the FEM at mesh size H2 to tell mesh error from model error")
     p.add_argument("--element", default="morley", help="FEM Kirchhoff element")
     p.add_argument("--method", default="newton", choices=METHODS, help="lattice minimiser")
-    p.add_argument("--half", action="store_true", help="both models on the mirror half-domain")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--half", dest="half", action="store_const", const=True, default=None,
+                   help="both models on the mirror half-domain")
+    g.add_argument("--full", dest="half", action="store_const", const=False,
+                   help="both models on the whole sheet (default: each solver's own default)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("-v", "--verbose", action="store_true")
     return p

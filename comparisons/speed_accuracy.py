@@ -64,7 +64,7 @@ ACCURACY_LEVELS = {"angle": (3.0, 1.0, 0.3, 0.1), "tip_force": (0.1, 0.03, 0.01,
                    "profile": (0.1, 0.03, 0.01, 0.003)}
 METRIC_LABEL = {"angle": "opening angle error [°]", "tip_force": "tip force error (relative)",
                 "profile": "C·r/ε profile error (RMS / peak)"}
-CSV_FIELDS = ["label", "model", "method", "element", "tol", "mesh_size", "scale", "half",
+CSV_FIELDS = ["label", "model", "method", "element", "tol", "mesh_size", "scale", "half", "half_used",
               "converged", "message", "lobes", "balance", "time_s", "solve_cpu_s", "wall_s", "cpu_s", "peak_rss_mb",
               "dofs", "opening_angle_deg", "opening_angle_deg_curvature", "opening_angle_deg_gap",
               "tip_force", "tip_force_per_scale", "reference", "err_angle", "err_tip_force",
@@ -83,21 +83,23 @@ class RunSpec:
     element: str = "morley"
     scale: float = 1.0          # lattice continuum limit: the scene scaled by s
     max_time: float = 600.0
-    half: bool = False
+    half: bool | None = None    # mirror half-domain; None: the solver's default
 
     @property
     def label(self) -> str:
+        tail = {None: "", True: " half", False: " full"}[self.half]
         if self.model == "fem":
-            return f"fem-{self.element} h={self.mesh_size:g}"
+            return f"fem-{self.element} h={self.mesh_size:g}{tail}"
         s = f"lattice-{self.method} tol={self.tol:g}"
-        return s + (f" s={self.scale:g}" if self.scale != 1.0 else "")
+        return s + (f" s={self.scale:g}" if self.scale != 1.0 else "") + tail
 
     @property
     def family(self) -> str:
         """The marker of the chart: one per minimiser / element, the continuum limit apart."""
         if self.model == "fem":
-            return f"FEM {self.element}"
-        return f"lattice {self.method}" + (" (continuum limit)" if self.scale != 1.0 else "")
+            return f"FEM {self.element}" + (" half" if self.half else "")
+        return (f"lattice {self.method}" + (" (continuum limit)" if self.scale != 1.0 else "")
+                + (" half" if self.half else ""))
 
 
 def scaled_scene(scene: Scene, s: float) -> Scene:
@@ -139,6 +141,7 @@ def ladder(quick: bool = False, elements=None, fem_meshes=None, scales=None, cap
     for el in elements:
         for h in fem_meshes:
             runs.append(RunSpec("fem", mesh_size=h, element=el, max_time=15 * cap))
+    runs.append(RunSpec("lattice", "newton", 1e-10, max_time=4 * cap, half=True))
     for s in scales:
         runs.append(RunSpec("lattice", "newton", 1e-10, scale=s, max_time=15 * cap))
     return runs
@@ -176,7 +179,7 @@ def worker(spec: RunSpec, scene: Scene) -> dict:
     d = m["diagnostics"]
     return {"converged": bool(res.converged), "message": str(res.message), "lobes": d["lobes"],
             "time_s": float(res.time_s), "solve_cpu_s": solve_cpu, "dofs": d["n_dofs"],
-            "balance": d["balance"],
+            "balance": d["balance"], "half_used": d["half"],
             "opening_angle_deg": m["opening_angle_deg"],
             "opening_angle_deg_curvature": m["opening_angle_deg_curvature"],
             "opening_angle_deg_gap": m["opening_angle_deg_gap"],
@@ -273,12 +276,12 @@ def add_errors(rows: list[dict]) -> list[dict]:
     refs = {}
     lat = [r for r in ok if r["model"] == "lattice" and r["method"] == "newton"]
     if lat:
-        refs["lattice"] = max(lat, key=lambda r: (r["scale"], -r["tol"]))
+        refs["lattice"] = max(lat, key=lambda r: (r["scale"], -r["tol"], not r.get("half")))
     for el in {r["element"] for r in ok if r["model"] == "fem"}:
         fem = [r for r in ok if r["model"] == "fem" and r["element"] == el]
         refs[("fem", el)] = min(fem, key=lambda r: r["mesh_size"])
     s1 = [r for r in lat if r["scale"] == 1.0]
-    solver_ref = min(s1, key=lambda r: r["tol"]) if s1 else None
+    solver_ref = min(s1, key=lambda r: (r["tol"], bool(r.get("half")))) if s1 else None
     for r in rows:
         ref = refs.get("lattice") if r["model"] == "lattice" else refs.get(("fem", r["element"]))
         r["reference"] = ref["label"] if ref else None
@@ -338,7 +341,7 @@ def write_csv(rows: list[dict], path) -> Path:
 
 
 MARKERS = {"lattice newton": "o", "lattice lbfgs": "s", "lattice cg": "^",
-           "lattice newton (continuum limit)": "P"}
+           "lattice newton (continuum limit)": "P", "lattice newton half": "h"}
 
 
 def plot(rows: list[dict], path, title: str = "") -> Path:
@@ -497,6 +500,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scales", default=None, help="comma-separated lattice continuum-limit scales")
     p.add_argument("--models", default="lattice,fem", help="lattice, fem or both")
     p.add_argument("--half", action="store_true", help="mirror half-domain for every run")
+    p.add_argument("--full", action="store_true", help="whole sheet for every run")
     p.add_argument("--fresh", action="store_true", help="recompute runs stored in DIR/runs")
     p.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     p.add_argument("--result", default=None, help=argparse.SUPPRESS)
@@ -528,8 +532,9 @@ def main(argv=None) -> int:
     runs = ladder(ns.quick, fem_meshes=_floats(ns.fem_meshes), scales=_floats(ns.scales), cap=ns.cap)
     models = {m.strip() for m in ns.models.split(",")}
     runs = [r for r in runs if r.model in models]
-    if ns.half:
-        runs = [RunSpec(**{**asdict(r), "half": True}) for r in runs]
+    if ns.half or ns.full:
+        runs = [RunSpec(**{**asdict(r), "half": bool(ns.half)}) for r in runs]
+        runs = list({r.label: r for r in runs}.values())
     t0 = time.perf_counter()
     print(f"{len(runs)} runs on Rp={scene.Rp:g} R={scene.R:g} J={scene.J:g} eps={scene.eps}", flush=True)
     rows = run(scene, runs, ns.out, progress=lambda s: print(s, flush=True), resume=not ns.fresh)

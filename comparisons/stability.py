@@ -238,9 +238,14 @@ def probe_fvk(scene: Scene, quick: bool = False, mesh_size: float = 1.5, epss=No
                      "fem_slope_outside_core": sf["max_slope_outside_core"],
                      "fem_slope_warned": any("small-slope" in w for w in rf.warnings),
                      "time_s": tl + tf})
-    ok = [r for r in rows if "fem_error" not in r]
+    done = [r for r in rows if "fem_error" not in r]
+    for r in done:
+        r["same_state"] = bool(r["lattice_converged"] and r["fem_converged"]
+                               and r["lattice_lobes"] == r["fem_lobes"] == 1)
+    # a departure is only measured between the same single-lobe state of both models
+    ok = [r for r in done if r["same_state"]]
     base = ok[0]["F_ratio"] if ok else math.nan
-    for r in ok:
+    for r in done:
         # the part of the disagreement that grows with ε: F ratio relative to the smallest ε
         r["F_ratio_drift"] = r["F_ratio"] / base - 1.0
         r["abs_d_angle"] = abs(r["d_angle"]) if r["d_angle"] is not None else math.nan
@@ -258,6 +263,11 @@ def probe_fvk(scene: Scene, quick: bool = False, mesh_size: float = 1.5, epss=No
                           ("slope", thr_slope, f"FEM max|∇w| > {SLOPE_WARN} (solver warning)"),
                           ("slope_out", thr_slope_out, f"slope outside the core > {SLOPE_WARN}")):
         txt.append(f"{what}: " + ("not on the ladder" if v is None else f"from ε ≈ {v:.3g}"))
+    other = [r["eps"] for r in done if not r["same_state"]]
+    if other:
+        txt.append("not compared (different or uncertified states: lattice/FEM lobes "
+                   + ", ".join(f"{r['lattice_lobes']}/{r['fem_lobes']}" for r in done if not r["same_state"])
+                   + f") at ε = {', '.join(f'{e:g}' for e in other)}")
     return {"regime": "fvk", "title": "FvK (FEM) against the lattice over ε", "scene": scene.to_dict(),
             "mesh_size": mesh_size, "rows": rows, "x": "eps",
             "y": ["abs_d_angle", "F_ratio_drift", "fem_max_slope"],
@@ -484,13 +494,19 @@ def plot_regime(rep: dict, out_dir) -> str:
         axes[0].set(xlabel="R/h", ylabel="max |C|·a")
         axes[1].set(xlabel="R/h", ylabel=f"r where |C|·a > {CORE_WARN} [a]")
     elif reg == "fvk":
-        x = [r["eps"] for r in rows]
-        axes[0].plot(x, [r["lattice_angle"] for r in rows], "o-", label="lattice")
-        axes[0].plot(x, [r["fem_angle"] for r in rows], "s-", label="FEM (FvK)")
+        def col(k):
+            return [np.nan if r.get(k) is None else r[k] for r in rows]
+        x = col("eps")
+        axes[0].plot(x, col("lattice_angle"), "o-", label="lattice")
+        axes[0].plot(x, col("fem_angle"), "s-", label="FEM (FvK)")
+        bad = [r for r in rows if not r.get("same_state")]
+        if bad:
+            axes[0].plot([r["eps"] for r in bad], [np.nan if r["fem_angle"] is None else r["fem_angle"] for r in bad],
+                         "rx", ms=10, label="FEM in another state (lobes)")
         axes[0].set(xlabel="ε", ylabel="opening angle [°]")
-        axes[1].plot(x, [r["F_ratio"] for r in rows], "o-", label="F_FEM / F_lattice")
-        axes[1].plot(x, [r["fem_max_slope"] for r in rows], "^--", label="FEM max|∇w| (whole plate)")
-        axes[1].plot(x, [r["fem_slope_outside_core"] for r in rows], "v--", label="FEM slope outside the core")
+        axes[1].plot(x, col("F_ratio"), "o-", label="F_FEM / F_lattice")
+        axes[1].plot(x, col("fem_max_slope"), "^--", label="FEM max|∇w| (whole plate)")
+        axes[1].plot(x, col("fem_slope_outside_core"), "v--", label="FEM slope outside the core")
         axes[1].axhline(1.05, color="r", ls="--", lw=0.8, label="±5 %")
         axes[1].axhline(0.95, color="r", ls="--", lw=0.8)
         axes[1].set(xlabel="ε")

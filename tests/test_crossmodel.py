@@ -69,6 +69,16 @@ def test_half_domain_asked_of_a_solver_without_it_is_a_clear_error(monkeypatch):
     monkeypatch.setattr(cm, "_solver", lambda model: solve)
     with pytest.raises(cm.HalfUnsupported, match="no half= option"):
         cm.solve_surface(PRESETS["small"], "fem", half=True)
+    # the whole sheet is what such a solver gives: asking for it passes no keyword
+    seen = {}
+
+    def solve_full(scene, mesh_size=1.0):
+        seen["kw"] = mesh_size
+        raise RuntimeError("stop")
+    monkeypatch.setattr(cm, "_solver", lambda model: solve_full)
+    with pytest.raises(RuntimeError, match="stop"):
+        cm.solve_surface(PRESETS["small"], "fem", half=False)
+    assert seen == {"kw": 1.0}
 
 
 def test_mirror_images_of_a_drifted_lobe_count_as_one_state():
@@ -123,30 +133,33 @@ def test_small_profiles_agree_outside_the_core(small, i):
     _assert_within(small, f"profile_r{r:.4g}")
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "measured on the small preset (R = 13, R/h = 84, FEM mesh 1.5): C·r/ε at r = R differs by "
-    "0.107 of the peak (target 0.10), where the take-off peaks of the rim force sit; 0.069 and "
-    "0.087 at r = 6.8, 10.3"))
 def test_small_profile_at_the_rim(small):
+    """Measured 0.096 of the peak at r = R (FEM at 0f0646d; 0.107 with the FEM's earlier
+    6-point membrane rule), where the take-off peaks of the rim force sit."""
     r = cm.profile_radii(PRESETS["small"])[2]
     _assert_within(small, f"profile_r{r:.4g}")
 
 
+def test_small_opening_angle_from_the_rim_force(small):
+    """Measured: lattice 107.8°, FEM 105.7° (the FEM on its half sheet, mesh 1.5)."""
+    _assert_within(small, "opening_angle_deg")
+
+
 @pytest.mark.xfail(strict=False, reason=(
-    "measured on the small preset: opening angle (rim-force peaks) lattice 107.8°, FEM "
-    "102.8–103.5° (−4.3…−5.0°, target 3°); contact gap 96.4° vs 106.0°; curvature profile "
-    "153° vs 188° (the FEM's curvature take-off on mesh 1.5 is noisy).  On a 13a rim the "
-    "lattice core has max|C|a = 0.74 and the FvK slopes reach 0.89: both models are outside "
-    "their range; the canonical scene meets the 3° target"))
-@pytest.mark.parametrize("quantity", ["opening_angle_deg", "opening_angle_deg_gap",
-                                      "opening_angle_deg_curvature"])
+    "measured on the small preset (FEM at 0f0646d, half sheet, mesh 1.5): contact gap "
+    "lattice 96.4°, FEM 79.3° (−17°); curvature profile 153.1° vs 156.9° (+3.8°).  On a 13a "
+    "rim the lattice core has max|C|a = 0.74 and the FvK slopes reach 0.91: both models are "
+    "outside their range, and the FEM's 1.5-a elements at the rim leave few points for the "
+    "gap's cubic fit; the rim-force angle agrees to 2.1°"))
+@pytest.mark.parametrize("quantity", ["opening_angle_deg_gap", "opening_angle_deg_curvature"])
 def test_small_opening_angles(small, quantity):
     _assert_within(small, quantity)
 
 
 @pytest.mark.xfail(strict=False, reason=(
-    "measured on the small preset: tip force lattice 0.01234, FEM 0.01520 (+23 %, target 5 %); "
-    "the canonical scene shows the same sign (+52 % at mesh 1.0), see the slow test"))
+    "measured on the small preset (FEM at 0f0646d, mesh 1.5): tip force lattice 0.01234, "
+    "FEM 0.01347 (+9.1 %, target 5 %; +23 % with the FEM's earlier 6-point membrane rule, "
+    "whose locking over-stiffened the core)"))
 def test_small_tip_force(small):
     _assert_within(small, "tip_force")
 
