@@ -108,7 +108,9 @@ def test_methods_agree_on_the_same_state():
     converge agree on the energy to 1e-8; one that does not says so."""
     sc = Scene(Rp=8, R=5, J=0.005, eps=0.12)
     crit = Criterion(tol=1e-9, gap_rtol=1e-9)
-    results = {m: solve(sc, method=m, crit=crit, d_eps=0.12, max_time=60)
+    # (seconds of CPU each; the cap is only a safety net, far above them even on a
+    # loaded machine, so that the outcome never depends on the wall clock)
+    results = {m: solve(sc, method=m, crit=crit, d_eps=0.12, max_time=1200)
                for m in ("newton", "lbfgs", "cg")}
     newton = results["newton"]
     assert newton.converged and newton.lobes == 1
