@@ -23,9 +23,8 @@ TINY = Scene(Rp=8.0, R=5.0, J=0.003, eps=0.10)
 
 
 def tiny_chain(name="h", values=(0.155, 0.145), hysteresis=True):
-    # small steps: each continued solve is a few Newton iterations with no saddle escape
-    # (the escape's direction comes from ARPACK's random start, so a chain through a
-    # saddle need not be reproducible)
+    # small steps: each continued solve is a few Newton iterations with no saddle escape,
+    # so the resumed chain must reproduce the uninterrupted one to the solver's tolerance
     return continuation_chain(TINY, "h", values, name=name, hysteresis=hysteresis)
 
 
