@@ -193,36 +193,55 @@ def test_scene_certified_single_lobe(name):
 
 
 # (scene, group) -> measured values and suspected cause, where the issue's target is not
-# met (FEM mesh 1.0, its change from mesh 2.0 in brackets; lattice Newton 1e-10)
-_CANON_F = ("tip force lattice 0.00220, FEM 0.00335 (+52 %; 0.00421 at mesh 2).  The FEM's "
-            "stretching energy is 3.6x the lattice's (5.8x at mesh 2) while the bending energies "
-            "agree to 4 %: the FEM's core is not resolved, its force still falls with the mesh; "
-            "FvK slopes 0.77 and the lattice's max|C|a = 0.63 add to it")
+# met: FEM at commit 0f0646d (3-point membrane rule, graded mesh family, half sheet by
+# default), mesh 1.0 (its change from mesh 2.0 in brackets); lattice Newton 1e-10
 KNOWN_UNMET = {
-    ("canonical", "tip_force"): _CANON_F,
-    ("canonical", "sigma_tt_exponent"): (
-        "sigma_tt exponent lattice -1.83, FEM -4.23 (-3.69 at mesh 2, moving away): the FEM's "
-        "type-I stress on the lifted arc follows its unresolved core stretching"),
+    ("canonical", "tip_force"): (
+        "tip force lattice 0.002203, FEM 0.002372 (+7.7 %; -3.7 % from mesh 2 to 1): FEM "
+        "stretching energy 1.16x the lattice's (1.41x at mesh 2), bending equal to 1 %; the FEM "
+        "is still converging from above, and FvK's slopes reach 0.80 (the departure grows with "
+        "eps: +1 % at eps = 0.05, +9 % at 0.15, +33 % at 0.25 on the small preset)"),
+    ("canonical", "opening_angle_deg"): (
+        "opening angle from the rim-force peaks lattice 102.4, FEM 97.2 deg (-5.2; -0.7 from mesh "
+        "2 to 1, so not the mesh): the FEM's take-off points sit 2.6 deg a side closer to the "
+        "lifted centre; FvK small slopes (0.80) and the lattice's lattice-spacing error in the "
+        "angle (-1.7 deg from scale 1 to 1.5 on the small preset) are the suspects"),
+    ("canonical", "opening_angle_deg_curvature"): (
+        "from the curvature profile lattice 128.0, FEM 120.9 deg (-7.0; -8.4 from mesh 2 to 1: mesh)"),
+    ("canonical", "opening_angle_deg_gap"): (
+        "from the contact gap lattice 96.9, FEM 92.6 deg (-4.3; -8.2 from mesh 2 to 1: mesh)"),
     ("canonical", "membrane_balance"): (
-        "membrane balance lattice 0.945...0.998, FEM 0.916...1.086, the FEM's ratios moving by up "
-        "to 0.16 between mesh 2 and 1 (mesh); the lattice's shortfall is the hinges' share"),
-    ("canonical", "lifted_centre"): (
-        "the FEM's lobe drifted to +25 deg off the hexagon vertex, the lattice's stays at 0: the "
-        "lobe's azimuth is a soft mode and the FEM mesh is not mirror-symmetric"),
+        "membrane balance lattice 0.945...0.998, FEM 0.955...1.004: 0.033 apart at r = 0.4 R (the "
+        "FEM's ratio moves by 0.094 from mesh 2 to 1: mesh); the lattice's shortfall is the hinges' share"),
+    # the two other scenes: measured with the FEM at 8d3a86d (before the graded mesh family)
     ("thick_shallow", "tip_force"): (
         "tip force lattice 0.003328, FEM 0.003702 (+11 %; -5 % from mesh 2 to 1): FEM stretching "
-        "energy 1.47x the lattice's (1.83x at mesh 2), the same unresolved FEM core as on the "
-        "canonical scene, smaller here because the thicker sheet's core is larger"),
+        "energy 1.47x the lattice's (1.83x at mesh 2): an unresolved FEM core"),
     ("thick_shallow", "sigma_tt_exponent"): (
         "sigma_tt exponent lattice -1.51, FEM -2.13 (-0.13 from mesh 2 to 1)"),
     ("thick_shallow", "membrane_balance"): (
         "membrane balance lattice 0.942...0.991, FEM 0.955...1.042, differences up to 0.050 "
         "(FEM mesh: its ratios move by up to 0.087 from mesh 2 to 1)"),
     ("thick_shallow", "lifted_centre"): (
-        "both lobes drifted off the vertex, lattice +11.2 deg, FEM +22.7 deg: a soft mode"),
+        "both lobes drifted off the vertex on the whole sheet, lattice +11.2 deg, FEM +22.7 deg: "
+        "a soft mode (the FEM's half sheet now pins it)"),
     ("thick_shallow", "opening_angle_deg_curvature"): (
         "opening angle from the curvature profile lattice 136.4 deg, FEM 130.1 deg (-6.3; the "
         "FEM's moved by -4.0 from mesh 2 to 1: mesh); by the rim force 102.5 vs 102.6 deg"),
+    ("small_rim_deep", "opening_angle_deg"): (
+        "eps = 0.20: lattice 106.3, FEM 97.7 deg (-8.6); FvK slopes reach 1.04"),
+    ("small_rim_deep", "opening_angle_deg_gap"): "eps = 0.20: lattice 104.0, FEM 96.6 deg",
+    ("small_rim_deep", "opening_angle_deg_curvature"): "eps = 0.20: lattice 132.8, FEM 129.0 deg",
+    ("small_rim_deep", "takeoff"): "eps = 0.20: take-off azimuths -53.2/+53.2 vs -48.5/+49.2 deg",
+    ("small_rim_deep", "lifted_centre"): "whole-sheet FEM lobe drifted to +17 deg (lattice 0)",
+    ("small_rim_deep", "profile"): (
+        "C·r/eps RMS 0.096, 0.106, 0.177, 0.134 of the peak at r = 15.8 ... 39.5 (target 0.10)"),
+    ("small_rim_deep", "tip_force"): (
+        "tip force lattice 0.003402, FEM 0.004286 (+26 %): FvK slopes 1.04 at eps = 0.20, FEM "
+        "stretching 2.3x the lattice's (3.7x at mesh 2)"),
+    ("small_rim_deep", "sigma_tt_exponent"): "sigma_tt exponent lattice -2.04, FEM -3.39",
+    ("small_rim_deep", "membrane_balance"): (
+        "membrane balance: FEM 1.161 and 0.914 at r = 0.5 R and 0.6 R (lattice 0.963, 0.972)"),
 }
 GROUPS = ["opening_angle_deg", "opening_angle_deg_gap", "opening_angle_deg_curvature", "takeoff",
           "lifted_centre", "profile", "tip_force", "delta_ratio", "sigma_rr_exponent",
