@@ -82,9 +82,10 @@ def test_cli_bad_scene(capsys):
 @pytest.mark.slow
 def test_canonical_single_lobe():
     # The whole hexagon (the default is the half sheet).  The lobe is seeded at +x; on
-    # the hexagon it drifts by ~25° along the near-zero pattern-rotation mode before it
-    # is certified (the half sheet has no such mode: tests/test_fem_half.py).
-    r = solve(PRESETS["canonical"], mesh_size=1.0, half=False)
+    # the hexagon it may drift along the near-zero pattern-rotation mode before it is
+    # certified (by -5° at the default mesh; by ~25° with the locking 6-point membrane
+    # rule); the half sheet has no such mode: tests/test_fem_half.py.
+    r = solve(PRESETS["canonical"], half=False)
     assert r.converged, r.message
     assert r.lobes == 1 and not r.pierced
     assert abs(math.remainder(r.buckle_azimuth, 2 * math.pi)) < math.pi / 3
