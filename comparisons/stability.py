@@ -363,10 +363,13 @@ def probe_minimiser(scene: Scene, quick: bool = False, cap: float | None = None,
         sc = scene.replace(J=J)
         rn, tn = _lattice(sc)
         rc, tc = _lattice(sc, method="cg", max_time=cap)
+        frac = rc.steps[-1]["load_fraction"] if rc.steps else 0.0
         rows.append({"J": J, "h": sc.h, "cg_converged": rc.converged, "cg_message": rc.message,
                      "cg_time_s": tc, "cg_max_force": rc.max_force,
-                     "cg_energy_rel": rc.energy["total"] / rn.energy["total"] - 1.0,
-                     "cg_load_fraction": rc.steps[-1]["load_fraction"] if rc.steps else None,
+                     # an energy compares only at the same load: NaN when CG stopped short of it
+                     "cg_energy_rel": (rc.energy["total"] / rn.energy["total"] - 1.0
+                                       if frac >= 1.0 - 1e-12 else math.nan),
+                     "cg_load_fraction": frac,
                      "newton_converged": rn.converged, "newton_time_s": tn,
                      "newton_energy": rn.energy["total"]})
     lobes = []
@@ -391,13 +394,14 @@ def probe_minimiser(scene: Scene, quick: bool = False, cap: float | None = None,
     certified = [r["J"] for r in rows if r["cg_converged"]]
     multi = [r["variant"] for r in lobes if r.get("lobes", 1) != 1]
     txt = (f"CG certifies within {cap:g} s at J ≥ {min(certified):g}" if certified
-           else f"CG certifies at no J of the ladder within {cap:g} s")
+           else f"CG certifies at no J of the ladder within {cap:g} s (it reached load fraction "
+                + ", ".join(f"{r['cg_load_fraction']:.2g}" for r in rows) + ")")
     if stalled:
         txt += f"; stalls (not certified) at J ≤ {max(stalled):g}"
     txt += "; multi-lobe landings: " + (", ".join(multi) if multi else "none")
     return {"regime": "minimiser", "title": "nonlinear CG over J; multi-lobe landings",
             "scene": scene.to_dict(), "cap_s": cap, "rows": rows, "rows_lobes": lobes, "x": "J",
-            "y": ["cg_energy_rel", "cg_max_force"],
+            "y": ["cg_max_force", "cg_load_fraction"],
             "threshold": {"J_cg_certified_min": min(certified) if certified else None,
                           "J_cg_stalled_max": max(stalled) if stalled else None,
                           "multi_lobe": multi, "text": txt},
@@ -529,12 +533,13 @@ def plot_regime(rep: dict, out_dir) -> str:
             axes[1].set(xlabel="rim-band element size / ξ", ylabel="Δ angle [°]")
     elif reg == "minimiser":
         x = [r["J"] for r in rows]
-        axes[0].semilogx(x, [abs(r["cg_energy_rel"]) for r in rows], "o-", label="|E_CG/E_Newton − 1|")
+        axes[0].semilogx(x, [r["cg_max_force"] for r in rows], "o-", label="CG's largest force at the end")
+        axes[0].semilogx(x, [r["cg_load_fraction"] for r in rows], "s--", label="load fraction reached")
         axes[0].set_yscale("log")
-        axes[0].set(xlabel="J", title=f"CG after at most {rep['cap_s']:g} s (hollow: not certified)")
+        axes[0].set(xlabel="J", title=f"CG after at most {rep['cap_s']:g} s (red ring: not certified)")
         for r in rows:
             if not r["cg_converged"]:
-                axes[0].plot(r["J"], abs(r["cg_energy_rel"]), "o", mfc="none", mec="r", ms=12)
+                axes[0].plot(r["J"], r["cg_max_force"], "o", mfc="none", mec="r", ms=12)
         lb = [r for r in rep.get("rows_lobes", []) if "error" not in r]
         axes[1].bar(range(len(lb)), [r["lobes"] for r in lb])
         axes[1].set_xticks(range(len(lb)), [r["variant"].split(",")[0] + "\n" + r["variant"].split(",", 1)[-1]

@@ -92,7 +92,7 @@ def test_minimiser_regime_cg_stall_and_multi_lobe_landing_are_reported(tmp_path)
     (row,) = rep["rows"]
     assert row["newton_converged"]
     assert not row["cg_converged"] and "time limit" in row["cg_message"]
-    assert row["cg_energy_rel"] != 0.0
+    assert row["cg_load_fraction"] < 1.0 and math.isnan(row["cg_energy_rel"])
     default, unseeded = rep["rows_lobes"]
     assert default["lobes"] == 1 and not default["warned"]
     # without symmetry breaking the tiny sheet lands in a two-lobe state, and says so
