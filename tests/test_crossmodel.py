@@ -213,7 +213,7 @@ KNOWN_UNMET = {
     ("canonical", "membrane_balance"): (
         "membrane balance lattice 0.945...0.998, FEM 0.955...1.004: 0.033 apart at r = 0.4 R (the "
         "FEM's ratio moves by 0.094 from mesh 2 to 1: mesh); the lattice's shortfall is the hinges' share"),
-    # the two other scenes: measured with the FEM at 8d3a86d (before the graded mesh family)
+    # thick_shallow: measured with the FEM at 8d3a86d (before the graded mesh family)
     ("thick_shallow", "tip_force"): (
         "tip force lattice 0.003328, FEM 0.003702 (+11 %; -5 % from mesh 2 to 1): FEM stretching "
         "energy 1.47x the lattice's (1.83x at mesh 2): an unresolved FEM core"),
@@ -229,19 +229,16 @@ KNOWN_UNMET = {
         "opening angle from the curvature profile lattice 136.4 deg, FEM 130.1 deg (-6.3; the "
         "FEM's moved by -4.0 from mesh 2 to 1: mesh); by the rim force 102.5 vs 102.6 deg"),
     ("small_rim_deep", "opening_angle_deg"): (
-        "eps = 0.20: lattice 106.3, FEM 97.7 deg (-8.6); FvK slopes reach 1.04"),
-    ("small_rim_deep", "opening_angle_deg_gap"): "eps = 0.20: lattice 104.0, FEM 96.6 deg",
-    ("small_rim_deep", "opening_angle_deg_curvature"): "eps = 0.20: lattice 132.8, FEM 129.0 deg",
-    ("small_rim_deep", "takeoff"): "eps = 0.20: take-off azimuths -53.2/+53.2 vs -48.5/+49.2 deg",
-    ("small_rim_deep", "lifted_centre"): "whole-sheet FEM lobe drifted to +17 deg (lattice 0)",
+        "eps = 0.20 (FEM at 0f0646d): lattice 106.3, FEM 96.3 deg (-10.1); FvK slopes reach 1.04, "
+        "where the departure measured over eps on the small preset is largest"),
+    ("small_rim_deep", "opening_angle_deg_gap"): "eps = 0.20: lattice 104.0, FEM 95.6 deg (-8.5)",
+    ("small_rim_deep", "opening_angle_deg_curvature"): "eps = 0.20: lattice 132.8, FEM 123.0 deg (-9.8)",
+    ("small_rim_deep", "takeoff"): "eps = 0.20: take-off azimuths ±53.2 vs ±48.1 deg",
     ("small_rim_deep", "profile"): (
-        "C·r/eps RMS 0.096, 0.106, 0.177, 0.134 of the peak at r = 15.8 ... 39.5 (target 0.10)"),
+        "C·r/eps RMS 0.077, 0.124, 0.194, 0.139 of the peak at r = 15.8 ... 39.5 (target 0.10)"),
     ("small_rim_deep", "tip_force"): (
-        "tip force lattice 0.003402, FEM 0.004286 (+26 %): FvK slopes 1.04 at eps = 0.20, FEM "
-        "stretching 2.3x the lattice's (3.7x at mesh 2)"),
-    ("small_rim_deep", "sigma_tt_exponent"): "sigma_tt exponent lattice -2.04, FEM -3.39",
-    ("small_rim_deep", "membrane_balance"): (
-        "membrane balance: FEM 1.161 and 0.914 at r = 0.5 R and 0.6 R (lattice 0.963, 0.972)"),
+        "tip force lattice 0.003402, FEM 0.004097 (+20 %): FvK slopes 1.04 at eps = 0.20; FEM "
+        "stretching 1.8x the lattice's (2.4x at mesh 2), bending 1.02x"),
 }
 GROUPS = ["opening_angle_deg", "opening_angle_deg_gap", "opening_angle_deg_curvature", "takeoff",
           "lifted_centre", "profile", "tip_force", "delta_ratio", "sigma_rr_exponent",
