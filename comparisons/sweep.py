@@ -55,7 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lattice.files import _atomic
+from lattice.files import atomic_write
 from lattice.scene import Scene
 
 from .surface import Surface
@@ -221,7 +221,7 @@ class Store:
                 "summary": _summary(result), **(extra or {})}
         arrays["meta"] = np.array(_canonical(meta))
         path = self.path(key)
-        _atomic(path, lambda p: np.savez_compressed(p, **arrays), suffix=".npz")
+        atomic_write(path, lambda p: np.savez_compressed(p, **arrays), suffix=".npz")
         return path
 
     def meta(self, key: str) -> dict:

@@ -95,7 +95,7 @@ def main(argv=None) -> int:
                           "full_path": rows, "last_step": last}, indent=1))
         return 0
     print(f"{machine()}\ncriterion: largest force {args.tol:g} k a, energy gap 1e-10 |E|, "
-          f"min eigenvalue > 0, force balance 1e-6; cap {args.cap:g} s per method")
+          f"min eigenvalue > -1e-12 max|H_ii|, force balance 1e-6; cap {args.cap:g} s per method")
     for title, rs in (("full path: flat sheet -> eps = 0.15 (canonical scene)", rows),
                       ("same state: eps = 0.10 equilibrium -> eps = 0.15", last)):
         print(f"\n{title}")

@@ -19,7 +19,7 @@ import numpy as np
 
 from .scene import Scene
 
-__all__ = ["json_number", "surface_mesh", "write_result_files", "read_result_files"]
+__all__ = ["json_number", "surface_mesh", "write_result_files", "read_result_files", "atomic_write"]
 
 
 def json_number(v):
@@ -35,7 +35,9 @@ def _js(o):
     raise TypeError(type(o))
 
 
-def _atomic(path: Path, write, suffix=""):
+def atomic_write(path: Path, write, suffix=""):
+    """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it into place:
+    a reader sees the old file or the whole new one, never a partial write."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=suffix)
     os.close(fd)
     try:
@@ -61,9 +63,9 @@ def write_result_files(out_dir, stem: str, arrays: dict, meta: dict, mesh) -> di
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"npz": out / f"{stem}.npz", "json": out / f"{stem}.json", "vtu": out / f"{stem}.vtu"}
-    _atomic(paths["npz"], lambda p: np.savez_compressed(p, **arrays), suffix=".npz")
-    _atomic(paths["json"], lambda p: Path(p).write_text(json.dumps(meta, indent=1, default=_js)))
-    _atomic(paths["vtu"], lambda p: mesh.write(p, file_format="vtu"), suffix=".vtu")
+    atomic_write(paths["npz"], lambda p: np.savez_compressed(p, **arrays), suffix=".npz")
+    atomic_write(paths["json"], lambda p: Path(p).write_text(json.dumps(meta, indent=1, default=_js)))
+    atomic_write(paths["vtu"], lambda p: mesh.write(p, file_format="vtu"), suffix=".vtu")
     return {k: str(v) for k, v in paths.items()}
 
 

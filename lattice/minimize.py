@@ -59,7 +59,8 @@ class Criterion:
     def describe(self) -> str:
         s = (f"max|force| <= {self.tol:g} k*a, Newton energy gap 0.5 g^T H^-1 g <= "
              f"{self.gap_rtol:g} |E|")
-        return s + (", smallest Hessian eigenvalue > 0" if self.require_minimum else "")
+        return s + (f", smallest Hessian eigenvalue > -{self.shift:g} max|H_ii| (zero to round-off)"
+                    if self.require_minimum else "")
 
 
 @dataclass(frozen=True)
@@ -113,6 +114,10 @@ def _lanczos_start(n: int) -> np.ndarray:
     return np.random.default_rng(12345).standard_normal(n)
 
 
+def _hessian_scale(H) -> float:
+    return max(1.0, float(np.max(np.abs(H.diagonal()))))
+
+
 def certify(obj: Objective, q, E, g, crit: Criterion) -> Certificate:
     """The certificate of ``crit`` at q: one factorisation, plus a few shift-invert
     Lanczos iterations on it when a minimum is required."""
@@ -144,7 +149,9 @@ def certify(obj: Objective, q, E, g, crit: Criterion) -> Certificate:
             lam, vec = float(w[0]), v[:, 0]
         except spla.ArpackNoConvergence:
             lam = math.nan
-    pd = (lam > 0) if crit.require_minimum else True
+    # an eigenvalue within the shift (relative to the Hessian's diagonal) of zero is a
+    # flat mode to round-off (a lobe rotation, say), not a saddle: H + shift is PD
+    pd = (lam > -crit.shift * _hessian_scale(H)) if crit.require_minimum else True
     ok = fmax <= crit.tol and gap <= crit.gap_rtol * abs(E) and (pd or not crit.require_minimum)
     return Certificate(ok, fmax, gap, lam, bool(pd), vec)
 

@@ -187,3 +187,21 @@ def test_cli_writes_files_and_json(tmp_path, capsys):
 def test_cli_rejects_bad_scene(capsys):
     assert lattice_main(["--R", "70", "--json"]) == 2
     assert "rim radius" in capsys.readouterr().err
+
+
+def test_certificate_tells_a_flat_mode_from_a_saddle():
+    """A zero eigenvalue (to round-off) is a flat mode and passes; a negative one beyond
+    the shift is a saddle and fails, with its direction."""
+    import scipy.sparse as sps
+    from lattice.minimize import Objective, certify
+
+    def cert(eigs):
+        A = sps.diags(np.asarray(eigs, float)).tocsr()
+        obj = Objective(lambda q: (0.5 * q @ (A @ q), A @ q), lambda q: A)
+        q = np.zeros(len(eigs))
+        return certify(obj, q, 0.0, np.zeros(len(eigs)), Criterion())
+    flat = cert([3.0, 1.0, 2.0, -5e-13])
+    assert flat.ok and flat.pd and abs(flat.min_eig) < 1e-12
+    saddle = cert([3.0, 1.0, 2.0, -1e-6])
+    assert not saddle.ok and not saddle.pd and saddle.min_eig == pytest.approx(-1e-6, rel=1e-6)
+    assert abs(saddle.eigvec[3]) == pytest.approx(1.0, abs=1e-6)
