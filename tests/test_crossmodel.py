@@ -213,21 +213,12 @@ KNOWN_UNMET = {
     ("canonical", "membrane_balance"): (
         "membrane balance lattice 0.945...0.998, FEM 0.955...1.004: 0.033 apart at r = 0.4 R (the "
         "FEM's ratio moves by 0.094 from mesh 2 to 1: mesh); the lattice's shortfall is the hinges' share"),
-    # thick_shallow: measured with the FEM at 8d3a86d (before the graded mesh family)
-    ("thick_shallow", "tip_force"): (
-        "tip force lattice 0.003328, FEM 0.003702 (+11 %; -5 % from mesh 2 to 1): FEM stretching "
-        "energy 1.47x the lattice's (1.83x at mesh 2): an unresolved FEM core"),
-    ("thick_shallow", "sigma_tt_exponent"): (
-        "sigma_tt exponent lattice -1.51, FEM -2.13 (-0.13 from mesh 2 to 1)"),
-    ("thick_shallow", "membrane_balance"): (
-        "membrane balance lattice 0.942...0.991, FEM 0.955...1.042, differences up to 0.050 "
-        "(FEM mesh: its ratios move by up to 0.087 from mesh 2 to 1)"),
     ("thick_shallow", "lifted_centre"): (
-        "both lobes drifted off the vertex on the whole sheet, lattice +11.2 deg, FEM +22.7 deg: "
-        "a soft mode (the FEM's half sheet now pins it)"),
+        "the lattice's whole-sheet minimum breaks the mirror: its lobe sits at +11.2 deg off the "
+        "vertex, the FEM's half sheet holds it at 0 (a soft azimuthal mode)"),
     ("thick_shallow", "opening_angle_deg_curvature"): (
-        "opening angle from the curvature profile lattice 136.4 deg, FEM 130.1 deg (-6.3; the "
-        "FEM's moved by -4.0 from mesh 2 to 1: mesh); by the rim force 102.5 vs 102.6 deg"),
+        "opening angle from the curvature profile lattice 136.4, FEM 131.9 deg (-4.5); by the "
+        "rim force 102.5 vs 101.6 deg and by the gap 95.7 vs 93.4 deg, within 3 deg"),
     ("small_rim_deep", "opening_angle_deg"): (
         "eps = 0.20 (FEM at 0f0646d): lattice 106.3, FEM 96.3 deg (-10.1); FvK slopes reach 1.04, "
         "where the departure measured over eps on the small preset is largest"),
