@@ -42,6 +42,7 @@ class LatticeResult:
     lifted_width: float
     pierced: bool
     max_curvature_a: float
+    curvature_warn_radius: float   # out to here from the tip |C|·a exceeds the warning level
     iterations: int
     n_fev: int
     n_hev: int
@@ -91,6 +92,7 @@ class LatticeResult:
             "lifted_width": num(float(self.lifted_width)),
             "pierced": bool(self.pierced),
             "max_curvature_a": num(float(self.max_curvature_a)),
+            "curvature_warn_radius": num(float(self.curvature_warn_radius)),
             "eps": num(self.eps),
             "continuation_steps": len(self.steps),
             "warnings": list(self.warnings),

@@ -116,13 +116,19 @@ def analyse(energy: LatticeEnergy, X: np.ndarray) -> dict:
     fields = triangle_fields(energy.sheet, X, sc.k, sc.J)
     curv = fields["curvature_lattice"]
     cmax = float(np.nanmax(np.abs(curv))) * sc.a if np.any(np.isfinite(curv)) else math.nan
+    # how far from the tip the lattice stops being a continuum sheet: the largest
+    # (reference) distance of a triangle with |C|·a above the warning level
+    ref = energy.sheet.ref[energy.sheet.triangles].mean(axis=1)
+    hot = np.abs(np.nan_to_num(curv)) * sc.a > CURVATURE_WARN
+    r_warn = float(np.hypot(ref[hot, 0], ref[hot, 1]).max()) if hot.any() else 0.0
     # the largest force on the whole sheet's free coordinates (the half sheet's reduced
     # gradient weighs a node off the mirror line by √2)
     free = energy.free_all if energy.mirror else energy.free
     fmax = float(np.max(np.abs(energy.gradient_full(X)[1].reshape(-1)[free])))
     return {"max_force": fmax, "rim_force": rim_f, "tip_force": F, "rim_total": Frim, "balance": balance,
             "contact": cp, "pierced": bool(np.any(pierced(X, sc.R))), "fields": fields,
-            "max_curvature_a": cmax, "energy": energy.terms(X)}
+            "max_curvature_a": cmax, "curvature_warn_radius": r_warn,
+            "energy": energy.terms(X)}
 
 
 def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
@@ -301,7 +307,8 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
     if cp.lobes != 1:
         warnings.append(f"contact pattern has {cp.lobes} lifted lobes, not the single-lobe d-cone")
     if a["max_curvature_a"] > CURVATURE_WARN:
-        warnings.append(f"max |C|·a = {a['max_curvature_a']:.3g} > {CURVATURE_WARN}: the lattice is "
+        warnings.append(f"max |C|·a = {a['max_curvature_a']:.3g} > {CURVATURE_WARN} out to r = "
+                        f"{a['curvature_warn_radius']:.3g} a from the tip: the lattice is "
                         "not a continuum sheet in the core")
     converged = bool(r.converged and a["balance"] <= balance_rtol and not a["pierced"]
                      and lam_end >= 1.0 - 1e-12)
@@ -323,6 +330,7 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
         rim_force=a["rim_force"], max_force=a["max_force"], energy_gap=r.gap, hessian_pd=r.hessian_pd, min_eig=r.min_eig,
         balance=a["balance"], lobes=cp.lobes, buckle_azimuth=cp.buckle_azimuth,
         lifted_width=cp.lifted_width, pierced=a["pierced"], max_curvature_a=a["max_curvature_a"],
+        curvature_warn_radius=a["curvature_warn_radius"],
         iterations=totals["it"], n_fev=totals["fev"], n_hev=totals["hev"], n_factor=totals["fac"],
         time_s=time.perf_counter() - t0, steps=steps, history=r.history, fields=a["fields"],
         warnings=warnings, eps=eps_reached)
