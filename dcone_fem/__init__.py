@@ -2,12 +2,15 @@
 
 Same scene (:class:`lattice.scene.Scene`) and rim law (:mod:`lattice.rim`) as the
 lattice; in-plane u by P2 Lagrange, deflection w by the Morley element (scikit-fem) on
-gmsh hexagon meshes (``meshes/hexagon.py``).  Files, one concept each:
+gmsh hexagon meshes (``meshes/hexagon.py``), by default on the mirror half-sheet.  Files,
+one concept each:
 
 ``mesh``      gmsh meshes: cache, loading, validation
 ``space``     dof layout, quadrature tables, interpolation
 ``material``  plate constants from the lattice calibration
 ``forms``     FvK energy densities, exact gradient and Hessian assembly
+``_kernels``  compiled element-Hessian contraction (numba)
+``symmetry``  the mirror half-sheet: its conditions and the full sheet it stands for
 ``newton``    Newton with a convexified Hessian and the lattice's certificate
 ``solve``     continuation in ε, one-lobe start, the certified :class:`FemResult`
 ``result``    :class:`FemResult` and its files

@@ -240,10 +240,12 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
         (:meth:`DconeProblem.developable_cone`), then continuation.  ``"flat"``: the
         lattice's protocol, the flat sheet lifted by ξ with the one-lobe seed until a
         lobe forms (on the canonical scene it ended in a three-lobe state).
-    initial : FemResult (or any object with dofs, scene, mesh_size, element), optional
+    initial : FemResult (or any object with dofs, scene, mesh_size, element, half), optional
         An equilibrium of the same scene on another mesh: its dofs are transferred
         (:func:`dcone_fem.space.prolong`) and Newton starts from them at the full load
-        (a mesh-refinement restart; no continuation).
+        (a mesh-refinement restart; no continuation).  A half-sheet result may start a
+        full-sheet solve (its mirror extension), e.g. to test the symmetric state against
+        the lobe-rotation mode that the half sheet excludes.
     max_time : float
         Wall-time cap (s) of the whole path.
     balance_rtol : float
@@ -282,10 +284,11 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
     if initial is not None:
         if initial.dofs is None or initial.scene != sc:
             raise ValueError("initial must be a FemResult of the same scene, with its dofs")
-        if bool(getattr(initial, "half", False)) != pb.half:
-            raise ValueError("initial and this solve must both be half sheets or both full")
-        src = DconeProblem(sc, initial.mesh_size, initial.element, pb.material, half=pb.half)
-        U_init = prolong(initial.dofs, src.space, sp_)
+        src_half = bool(getattr(initial, "half", False))
+        src = DconeProblem(sc, initial.mesh_size, initial.element, pb.material, half=src_half)
+        # a half state extends to the full sheet by reflection; a full state restricts to
+        # the half (its asymmetric part is dropped by the mirror conditions)
+        U_init = prolong(initial.dofs, src.space, sp_, mirror=src_half and not pb.half)
         developable, buckled, dlam = False, True, 1.0
     U_prev = lam_prev = None
     steps, warnings = [], []
