@@ -66,13 +66,7 @@ def build(path, Rp: float, R: float, h_tip: float, h_rim: float, h_far: float,
         gmsh.model.mesh.embed(1, arcs, 2, surf)
 
         _size_fields(gmsh, [tip], arcs, R, h_tip, h_rim, h_far, rim_band, tip_radius, grading)
-        gmsh.model.addPhysicalGroup(2, [surf], name="sheet")
-        gmsh.model.addPhysicalGroup(1, arcs, name="rim")
-        gmsh.model.addPhysicalGroup(1, edges, name="border")
-        gmsh.model.addPhysicalGroup(0, [tip], name="tip")
-        gmsh.model.mesh.generate(2)
-        gmsh.model.mesh.optimize("Laplace2D")
-        gmsh.write(str(path))
+        _generate(gmsh, path, surf, arcs, edges, tip)
     finally:
         gmsh.finalize()
 
@@ -108,16 +102,23 @@ def build_half(path, Rp: float, R: float, h_tip: float, h_rim: float, h_far: flo
         geo.synchronize()
         gmsh.model.mesh.embed(1, arcs, 2, surf)
         _size_fields(gmsh, [tip], arcs, R, h_tip, h_rim, h_far, rim_band, tip_radius, grading)
-        gmsh.model.addPhysicalGroup(2, [surf], name="sheet")
-        gmsh.model.addPhysicalGroup(1, arcs, name="rim")
-        gmsh.model.addPhysicalGroup(1, edges, name="border")
-        gmsh.model.addPhysicalGroup(1, mirror, name="mirror")
-        gmsh.model.addPhysicalGroup(0, [tip], name="tip")
-        gmsh.model.mesh.generate(2)
-        gmsh.model.mesh.optimize("Laplace2D")
-        gmsh.write(str(path))
+        _generate(gmsh, path, surf, arcs, edges, tip, mirror=mirror)
     finally:
         gmsh.finalize()
+
+
+def _generate(gmsh, path, surf, arcs, edges, tip, mirror=None) -> None:
+    """Name the physical groups (``sheet``, ``rim``, ``border``, ``tip``, and ``mirror``
+    for the half sheet), mesh, smooth and write."""
+    gmsh.model.addPhysicalGroup(2, [surf], name="sheet")
+    gmsh.model.addPhysicalGroup(1, arcs, name="rim")
+    gmsh.model.addPhysicalGroup(1, edges, name="border")
+    if mirror is not None:
+        gmsh.model.addPhysicalGroup(1, mirror, name="mirror")
+    gmsh.model.addPhysicalGroup(0, [tip], name="tip")
+    gmsh.model.mesh.generate(2)
+    gmsh.model.mesh.optimize("Laplace2D")
+    gmsh.write(str(path))
 
 
 def _size_fields(gmsh, tip_points, rim_curves, R, h_tip, h_rim, h_far, rim_band, tip_radius,
