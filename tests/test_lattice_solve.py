@@ -87,7 +87,9 @@ def test_symmetric_path_reaches_the_same_minimum_as_the_whole_sheet_path(small):
 
 def test_a_solve_is_reproducible_to_the_bit(small):
     """Every step is deterministic, the Lanczos start of the saddle test included: the
-    same scene gives the same positions, so stored sweep results can be trusted."""
+    same scene gives the same positions on the same machine and BLAS thread count, so
+    stored sweep results can be trusted.  (Across thread counts round-off differs, and
+    at a bifurcation, e.g. an unseeded axisymmetric path, it can pick the branch.)"""
     again = solve(SMALL)
     assert np.array_equal(again.positions, small.positions)
     assert again.iterations == small.iterations

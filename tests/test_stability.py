@@ -88,7 +88,12 @@ def test_rim_regime_too_soft_a_rim_is_pierced_and_not_converged():
 
 
 def test_minimiser_regime_cg_stall_and_multi_lobe_landing_are_reported(tmp_path):
-    rep = st.probe_minimiser(TINY, cap=1.0, js=(0.003,), with_fem=False)
+    from threadpoolctl import threadpool_limits
+    # without a seed the load path sits on the axisymmetric bifurcation, and round-off
+    # picks the branch: with 2 BLAS threads this sheet lands on the single lobe, with
+    # one on two lobes.  One thread makes the landing, and so the test, deterministic.
+    with threadpool_limits(1):
+        rep = st.probe_minimiser(TINY, cap=1.0, js=(0.003,), with_fem=False)
     (row,) = rep["rows"]
     assert row["newton_converged"]
     assert not row["cg_converged"] and "time limit" in row["cg_message"]
