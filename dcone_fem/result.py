@@ -8,14 +8,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lattice.files import json_number, read_result_files, surface_mesh, write_result_files
+from lattice.files import SheetResult, json_number, read_result_files, surface_mesh, write_result_files
 from lattice.scene import Scene
 
 __all__ = ["FemResult", "load_result"]
 
 
 @dataclass(frozen=True, eq=False)
-class FemResult:
+class FemResult(SheetResult):
     """An equilibrium of the FvK plate d-cone.
 
     ``positions``/``reference``/``triangles`` are the mesh vertices and triangles (the
@@ -61,14 +61,6 @@ class FemResult:
     warnings: list = field(default_factory=list)
     dofs: np.ndarray | None = None  # the FEM dof vector of the solved domain (for restarts)
     half: bool = False              # solved on the mirror half; the arrays are the full sheet
-
-    @property
-    def n_nodes(self) -> int:
-        return len(self.positions)
-
-    @property
-    def rim_force_total(self) -> float:
-        return float(self.rim_force[:, 2].sum())
 
     def summary(self) -> dict:
         """The JSON object printed by ``python -m dcone_fem --json``."""

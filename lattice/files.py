@@ -19,7 +19,8 @@ import numpy as np
 
 from .scene import Scene
 
-__all__ = ["json_number", "surface_mesh", "write_result_files", "read_result_files", "atomic_write"]
+__all__ = ["json_number", "surface_mesh", "write_result_files", "read_result_files", "atomic_write",
+           "SheetResult"]
 
 
 def json_number(v):
@@ -33,6 +34,20 @@ def _js(o):
     if isinstance(o, np.ndarray):
         return o.tolist()
     raise TypeError(type(o))
+
+
+class SheetResult:
+    """What every model's result derives from its whole-sheet arrays (``positions``,
+    ``rim_force``), so the lattice and FEM results share the same names."""
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.positions)
+
+    @property
+    def rim_force_total(self) -> float:
+        """Total vertical force of the rim on the sheet."""
+        return float(self.rim_force[:, 2].sum())
 
 
 def atomic_write(path: Path, write, suffix=""):

@@ -6,14 +6,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .files import json_number, read_result_files, surface_mesh, write_result_files
+from .files import SheetResult, json_number, read_result_files, surface_mesh, write_result_files
 from .scene import Scene
 
 __all__ = ["LatticeResult", "SavedState", "load_result", "load_state"]
 
 
 @dataclass(frozen=True, eq=False)
-class LatticeResult:
+class LatticeResult(SheetResult):
     """An equilibrium of the lattice d-cone and how far it can be trusted.
 
     ``converged`` is True only when the minimiser's certificate passed (see
@@ -54,15 +54,6 @@ class LatticeResult:
     warnings: list = field(default_factory=list)
     eps: float | None = None       # deflection reached (tip depth / R)
     half: bool = False             # solved on the mirror-symmetric half sheet
-
-    @property
-    def n_nodes(self) -> int:
-        return len(self.positions)
-
-    @property
-    def rim_force_total(self) -> float:
-        """Total vertical force of the rim on the sheet."""
-        return float(self.rim_force[:, 2].sum())
 
     def summary(self) -> dict:
         """The JSON object printed by ``python -m lattice --json``."""
