@@ -141,9 +141,15 @@ class Loci:
 
 def curvature_loci(surface: Surface, curvature: Curvature | None = None,
                    theta0: float | None = None, r_max: float | None = None,
-                   dr: float | None = None, theta_max: float = 2.0) -> Loci:
+                   dr: float | None = None, theta_max: float = 2.0, refine: bool = True) -> Loci:
     """On each side 0 < ±θ < ``theta_max`` and in each band of width ``dr`` (default a)
-    from r = a to ``r_max`` (default 0.9 R), the triangle of most negative curvature."""
+    from r = a to ``r_max`` (default 0.9 R), the triangle of most negative curvature.
+
+    ``refine``: the azimuth of the minimum is taken from a parabola C(θ) fitted to the
+    band's triangles within 1.5 element widths of that triangle (kept only where the
+    parabola opens upward and its vertex lies in that window), at the triangle's
+    projected distance from the tip.  Without it the locus steps by whole triangles,
+    which on the FEM's bulk elements (2–4 a) is most of the intercept that sets R_c."""
     cv = triangle_curvature(surface) if curvature is None else curvature
     th0 = lifted_centre(surface) if theta0 is None else theta0
     sc = surface.scene
@@ -158,6 +164,9 @@ def curvature_loci(surface: Surface, curvature: Curvature | None = None,
     S = xy[:, 0] * c + xy[:, 1] * s_
     T = -xy[:, 0] * s_ + xy[:, 1] * c
     ok = np.isfinite(cv.C)
+    rho = np.hypot(S, T)
+    if refine:
+        size = np.sqrt(2.0 * surface.areas)
     rows = []
     for r in np.arange(a, r_max + 1e-9, dr):
         band = ok & (np.abs(rt - r) < 0.5 * dr)
@@ -168,7 +177,17 @@ def curvature_loci(surface: Surface, curvature: Curvature | None = None,
             i = np.flatnonzero(m)[np.argmin(cv.C[m])]
             if cv.C[i] >= 0:
                 continue
-            rows.append((r, S[i], T[i], side, cv.C[i]))
+            si, ti = S[i], T[i]
+            if refine:
+                w = 1.5 * size[i] / max(rho[i], 1e-12)
+                j = np.flatnonzero(m & (np.abs(th - th[i]) < w))
+                if len(j) >= 4:
+                    x = th[j] - th[i]
+                    c2, c1, _ = np.polyfit(x, cv.C[j], 2)
+                    if c2 > 0 and abs(c1 / (2 * c2)) < w:
+                        t_ = th[i] - c1 / (2 * c2)
+                        si, ti = rho[i] * math.cos(t_), rho[i] * math.sin(t_)
+            rows.append((r, si, ti, side, cv.C[i]))
     if not rows:
         raise CoreSizeError("no triangle of negative curvature found beside the lifted region")
     R_, S_, T_, side_, C_ = map(np.array, zip(*rows))
@@ -239,7 +258,7 @@ class CoreSize:
 
 
 def core_size(surface: Surface, curvature: Curvature | None = None, theta0: float | None = None,
-              fit_range: tuple | None = None, theta_max: float = 2.0) -> CoreSize:
+              fit_range: tuple | None = None, theta_max: float = 2.0, refine: bool = True) -> CoreSize:
     """R_c of one d-cone by the asymptote construction of the module docstring.
 
     Parameters
@@ -251,13 +270,16 @@ def core_size(surface: Surface, curvature: Curvature | None = None, theta0: floa
     theta_max : float
         Largest |θ| searched on each side (rad); the contact arc beyond the take-off
         points (θ_c ≈ 1.2) has the cone's weak curvature, so the minima stay inside.
+    refine : bool
+        Sub-element azimuth of each minimum (:func:`curvature_loci`).
     """
     sc = surface.scene
     a = getattr(sc, "a", 1.0)
     lo, hi = fit_range if fit_range is not None else (4.0 * a, 0.8 * sc.R)
     if not 0 < lo < hi:
         raise CoreSizeError(f"fit range must satisfy 0 < r_lo < r_hi, got {lo!r}, {hi!r}")
-    loci = curvature_loci(surface, curvature, theta0, r_max=max(hi, 0.9 * sc.R), theta_max=theta_max)
+    loci = curvature_loci(surface, curvature, theta0, r_max=max(hi, 0.9 * sc.R), theta_max=theta_max,
+                           refine=refine)
     fits = {}
     for side in (1, -1):
         m = (loci.side == side) & (loci.r >= lo) & (loci.r <= hi)

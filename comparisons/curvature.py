@@ -92,7 +92,17 @@ def fit_curvature(positions: np.ndarray, triangles: np.ndarray, neighbours: np.n
     M = np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], axis=2)
     b = np.full((T, 6), np.nan)
     if ok.any():
-        b[ok] = np.linalg.solve(M[ok], w[ok][..., None])[..., 0]
+        try:
+            b[ok] = np.linalg.solve(M[ok], w[ok][..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            # six points on one conic (e.g. co-circular nodes of an unstructured mesh)
+            # fix no quadratic: that triangle's curvature is undefined (NaN), not the
+            # whole surface's
+            for i in np.flatnonzero(ok):
+                try:
+                    b[i] = np.linalg.solve(M[i], w[i])
+                except np.linalg.LinAlgError:
+                    pass
     tensor = np.empty((T, 2, 2))
     tensor[:, 0, 0] = 2 * b[:, 3]
     tensor[:, 1, 1] = 2 * b[:, 5]

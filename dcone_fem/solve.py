@@ -65,13 +65,15 @@ class DconeProblem:
     """The d-cone on one mesh: space, material, rim, constraints, initial states."""
 
     def __init__(self, scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "morley",
-                 material: Material | None = None, mesh=None, half: bool = False):
+                 material: Material | None = None, mesh=None, half: bool = False,
+                 tip_size: float | None = None):
         self.scene = scene
         self.mesh_size = mesh_size
+        self.tip_size = tip_size
         self.half = bool(half)
         if self.half:
             check_buckle_azimuth(scene)
-        self.mesh = mesh if mesh is not None else hexagon_mesh(spec_for_scene(scene, mesh_size),
+        self.mesh = mesh if mesh is not None else hexagon_mesh(spec_for_scene(scene, mesh_size, tip_size),
                                                                half=self.half)
         # rim-band quadrature wherever the deformed sheet can come within ~3ξ of the ring
         self.space = PlateSpace(self.mesh, element, rim_band=(scene.R, 3.0 * scene.xi + 2.0 * scene.a))
@@ -213,7 +215,8 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
           max_time: float = math.inf, balance_rtol: float = 1e-5, progress=None,
           problem: DconeProblem | None = None, material: Material | None = None,
           start: str = "developable", eps_start: float = 0.05,
-          initial: FemResult | None = None, half: bool | None = None) -> FemResult:
+          initial: FemResult | None = None, half: bool | None = None,
+          tip_size: float | None = None) -> FemResult:
     """Load the plate to the scene's ε (or F) and certify the result.
 
     Parameters
@@ -222,6 +225,8 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
     mesh_size : float
         Size s of the mesh family :func:`dcone_fem.mesh.spec_for_scene` (s on the rim
         band, s/4 at the tip, bulk growing at slope 0.1·s up to 3·s; lattice units).
+    tip_size : float, optional
+        Element size at the tip (default s/4): a finer core for thin sheets.
     element : str
         Discretisation (:data:`dcone_fem.space.ELEMENTS`): ``"morley"`` (Morley w, P2 u,
         membrane energy on the 3-point rule, free of membrane locking) or
@@ -262,7 +267,7 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
     if problem is not None and problem.half != bool(half):
         raise ValueError(f"problem.half = {problem.half} but half = {half}")
     pb = problem if problem is not None else DconeProblem(scene, mesh_size, element, material,
-                                                          half=half)
+                                                          half=half, tip_size=tip_size)
     sp_ = pb.space
     sc = scene
     target = sc.eps if sc.control == "displacement" else sc.F
@@ -285,7 +290,8 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
         if initial.dofs is None or initial.scene != sc:
             raise ValueError("initial must be a FemResult of the same scene, with its dofs")
         src_half = bool(getattr(initial, "half", False))
-        src = DconeProblem(sc, initial.mesh_size, initial.element, pb.material, half=src_half)
+        src = DconeProblem(sc, initial.mesh_size, initial.element, pb.material, half=src_half,
+                           tip_size=getattr(initial, "tip_size", None))
         # a half state extends to the full sheet by reflection; a full state restricts to
         # the half (its asymmetric part is dropped by the mirror conditions)
         U_init = prolong(initial.dofs, src.space, sp_, mirror=src_half and not pb.half)
@@ -395,7 +401,7 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
         triangles=tri, tip_force=float(F_tip), rim_force=rim_f,
         energy={k: pb.copies * v for k, v in energy.terms_full(Un).items()}, lobes=cp.lobes, buckle_azimuth=cp.buckle_azimuth,
         lifted_width=cp.lifted_width, pierced=is_pierced, iterations=total_it,
-        time_s=time.perf_counter() - t0, element=element, mesh_size=pb.mesh_size,
+        time_s=time.perf_counter() - t0, element=element, mesh_size=pb.mesh_size, tip_size=pb.tip_size,
         n_dofs=int(energy.n_free), criterion=crit.describe() + f", force balance <= {balance_rtol:g}",
         max_force=r.max_force, energy_gap=r.gap, min_eig=r.min_eig, hessian_pd=r.hessian_pd,
         balance=balance, max_slope=slope, eps=eps_reached, material=pb.material.to_dict(),

@@ -147,3 +147,39 @@ def test_minor_radius_of_a_paraboloid_section():
     c, sn = math.cos(math.pi / 6), math.sin(math.pi / 6)
     expect = (s2 * c) ** 2 / (2 * rho) + (s2 * sn) ** 2 / 14.0
     assert np.max(np.abs(z2 - expect)) < 0.05      # linear interpolation across triangles
+
+
+def test_refined_loci_follow_the_curvature_minimum_between_coarse_elements():
+    # a three-fold cone z = r g(θ), g = −0.15 + 0.02 cos 3θ, on an irregular mesh of
+    # 1.5–3.5 a triangles (the FEM's bulk sizes): C·r ∝ −(g + g'') = 0.15 + 0.16 cos 3θ
+    # is most negative on the rays θ = ±π/3, so every locus lies on them.  Whole
+    # triangles put them 0.04 rad off (median); the refined azimuths halve that, to a
+    # fifth of the elements' angular width (the per-triangle quadratic curvature is
+    # itself noisy on an irregular mesh, which limits the parabola)
+    from scipy.spatial import Delaunay
+
+    from comparisons.core_size import curvature_loci
+    from comparisons.surface import Surface
+    from lattice.scene import Scene
+
+    rng = np.random.default_rng(3)
+    pts = [np.zeros(2)]
+    for r in np.arange(1.0, 36.0, 1.0):
+        h = min(3.5, 0.6 + 0.1 * r)                      # element size growing outward
+        n = max(6, int(2 * math.pi * r / h))
+        th = rng.uniform(0, 2 * math.pi) + np.arange(n) * 2 * math.pi / n
+        pts.append(np.c_[r * np.cos(th), r * np.sin(th)] + rng.normal(0, 0.15 * h, (n, 2)))
+    xy = np.vstack(pts)
+    tri = Delaunay(xy).simplices
+    r = np.hypot(xy[:, 0], xy[:, 1])
+    th = np.arctan2(xy[:, 1], xy[:, 0])
+    z = r * (-0.15 + 0.02 * np.cos(3 * th))
+    surf = Surface(positions=np.c_[xy, z], reference=np.c_[xy, np.zeros(len(xy))], triangles=tri,
+                   tip_force=1.0, rim_force=None, scene=Scene(Rp=60.0, R=38.0), model="fem")
+    errs = {}
+    for refine in (False, True):
+        lo = curvature_loci(surf, theta0=0.0, r_max=30.0, refine=refine)
+        m = lo.r >= 6.0
+        errs[refine] = np.abs(np.abs(np.arctan2(lo.t[m], lo.s[m])) - math.pi / 3)
+    assert np.median(errs[True]) < 0.7 * np.median(errs[False])
+    assert np.median(errs[True]) < 0.03
