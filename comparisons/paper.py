@@ -77,6 +77,13 @@ class Plan:
     eps_force: tuple = EPS_FORCE
     eps_hysteresis: tuple = EPS_HYSTERESIS
     settings: dict = field(default_factory=dict)
+    #: "lattice": continuation chains along each parameter; "fem": every scene solved
+    #: afresh (one chain per scene: the FEM does not continue from a stored state)
+    model: str = "lattice"
+    #: FEM only: the tip element size is min(s/4, tip_per_h · h) (None: s/4 always).
+    #: Measured at R/h = 2000 (h = 0.019, R = 38): F = 1.646, 1.478, 1.509 e-4 at tip
+    #: sizes 0.35, 0.1, 0.05; on the canonical h = 0.102, 0.35 and 0.1 agree to 0.05 %
+    tip_per_h: float | None = None
 
 
 FULL = Plan("full", Scene(Rp=60.0, R=38.0, J=0.0013, eps=0.15),
@@ -87,9 +94,46 @@ QUICK = Plan("quick", Scene(Rp=30.0, R=19.0, J=0.003, eps=0.15),
              Rp_values=(30.0, 34.0, 38.0, 44.0))
 
 
+def fem_settings(plan: Plan, sc: Scene) -> dict:
+    """The FEM solve settings of one scene of ``plan`` (its tip size, see :class:`Plan`)."""
+    st = dict(plan.settings)
+    if plan.tip_per_h is not None:
+        from dcone_fem.solve import DEFAULT_MESH_SIZE
+        s = float(st.get("mesh_size", DEFAULT_MESH_SIZE))
+        st["tip_size"] = round(min(0.25 * s, plan.tip_per_h * sc.h), 5)
+    return st
+
+
+def _fem_group(plan: Plan, scenes, name: str) -> tuple:
+    return tuple(Chain(f"{name}-{i}", (sc,), model="fem", settings=fem_settings(plan, sc))
+                 for i, sc in enumerate(scenes))
+
+
+#: the FEM on the canonical sheet, at the ε where FvK's small slopes still hold (its tip
+#: force is 3 % above the lattice's at ε = 0.10 and 8.5 % at 0.15, and the slopes pass 0.3
+#: in the core; at 0.20 and beyond they reach 1, see the stability map)
+FEM_FULL = Plan("fem", FULL.base, h_values=FULL.h_values, R_values=FULL.R_values,
+                Rp_values=FULL.Rp_values, eps_force=(0.10, 0.15), model="fem")
+FEM_QUICK = Plan("fem-quick", FULL.base, h_values=FULL.h_values[::3], R_values=FULL.R_values[::2],
+                 Rp_values=FULL.Rp_values, eps_force=(0.10, 0.15), model="fem")
+
+
 def plan_chains(plan: Plan) -> dict:
-    """The chains of a plan: {"h": {eps: Chain}, "R": {eps: Chain}, "Rp": {Rp: Chain}}."""
+    """The chains of a plan: {"h": {eps: chains}, "R": {eps: chains}, "Rp": {Rp: chains}}.
+
+    For the lattice each entry is one continuation :class:`Chain`; for the FEM it is a
+    tuple of one-scene chains over the same values (no continuation, no hysteresis)."""
     out = {"h": {}, "R": {}, "Rp": {}}
+    if plan.model == "fem":
+        for eps in plan.eps_force:
+            base = plan.base.replace(eps=eps)
+            for group, vals in (("h", plan.h_values), ("R", plan.R_values)):
+                out[group][eps] = _fem_group(plan, [base.replace(**{group: v}) for v in vals],
+                                             f"{plan.name}-{group}-eps{eps:.2f}")
+        for Rp in plan.Rp_values:
+            out["Rp"][Rp] = _fem_group(plan, [plan.base.replace(Rp=Rp, eps=e) for e in plan.eps_force],
+                                       f"{plan.name}-Rp{Rp:g}")
+        return out
     for eps in plan.eps_force:
         hyst = eps in plan.eps_hysteresis
         base = plan.base.replace(eps=eps)
@@ -104,8 +148,12 @@ def plan_chains(plan: Plan) -> dict:
     return out
 
 
+def _chain_list(entry) -> list[Chain]:
+    return list(entry) if isinstance(entry, (list, tuple)) else [entry]
+
+
 def all_chains(chains: dict) -> list[Chain]:
-    return [c for group in chains.values() for c in group.values()]
+    return [c for group in chains.values() for e in group.values() for c in _chain_list(e)]
 
 
 # ----------------------------------------------------------------- measurements
@@ -164,17 +212,20 @@ def measure_chains(chains: dict, store: Store) -> dict:
     """Per chain, the measured rows in chain order with the direction of travel."""
     out = {}
     for group, d in chains.items():
-        for label, c in d.items():
-            keys = chain_keys(c)
+        for label, entry in d.items():
+            cl = _chain_list(entry)
+            keys = [k for c in cl for k in chain_keys(c)]
+            scenes = [sc for c in cl for sc in c.scenes]
+            names = [c.name for c in cl for _ in c.scenes]
             rows = []
             for i, k in enumerate(keys):
                 if not store.has(k):
                     continue
                 row = measure_scene(store, k)
-                sc = c.scenes[i]
+                sc = scenes[i]
                 v = {"h": sc.h, "R": sc.R, "Rp": sc.eps}[group]
-                first = [j for j, s in enumerate(c.scenes) if _val(s, group) == _val(sc, group)][0]
-                row.update(chain=c.name, index=i, value=v, branch="up" if i == first else "down")
+                first = [j for j, s in enumerate(scenes) if _val(s, group) == _val(sc, group)][0]
+                row.update(chain=names[i], index=i, value=v, branch="up" if i == first else "down")
                 rows.append(row)
             out[(group, label)] = rows
     return out
@@ -421,6 +472,15 @@ BEYOND = Plan("beyond", Scene(Rp=84.0, R=70.0, J=0.07 ** 2 / 8, eps=0.15),
               eps_force=(0.15,), eps_hysteresis=())
 
 
+#: the FEM past the literature: the canonical sheet (R = 38) at R/h = 500 … 3000, the tip
+#: element 2.5 h (so 0.05 at R/h = 2000)
+BEYOND_FEM = Plan("beyond-fem", FULL.base, h_values=_geom(0.0127, 0.076, 1.25)[::-1], R_values=(),
+                  Rp_values=(), eps_force=(0.15,), eps_hysteresis=(), model="fem", tip_per_h=2.5)
+#: the tip-mesh check of the FEM beyond: R/h = 2000 at half the tip element
+BEYOND_FEM_CHECK = Chain("beyond-fem-check-h0.019", (FULL.base.replace(h=0.019),), model="fem",
+                         settings={"tip_size": round(0.5 * 2.5 * 0.019, 5)})
+
+
 def beyond_chains(plan: Plan = BEYOND) -> dict:
     """One chain down in h (thick to thin: the flat start is easiest on the thickest)."""
     c = continuation_chain(plan.base.replace(h=plan.h_values[0]), "h", plan.h_values,
@@ -430,7 +490,8 @@ def beyond_chains(plan: Plan = BEYOND) -> dict:
 
 def analyse_beyond(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
     """R_c against h at R/h = 1000 … 2000 and how large |C|·a gets."""
-    rows = measure_chains(chains, store)[("h", 0.15)]
+    measured = measure_chains(chains, store)
+    rows = measured[("h", 0.15)]
     x, y, _, fe, tot = combine(rows, "R_c", "R_c_err")
     fit = power_law(x, y, tot)
     xh, yh, _, _, toth = combine(rows, "R_c_hyperbola")
@@ -438,10 +499,12 @@ def analyse_beyond(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
     _rc_plot(series, "h", 1 / 3, out / "rc_vs_h_beyond.png",
              f"R_c vs h at R = {plan.base.R:g}, Rp = {plan.base.Rp:g}: R/h = "
              f"{plan.base.R / max(plan.h_values):.0f}…{plan.base.R / min(plan.h_values):.0f}")
+    keep = ("h", "R", "F", "R_c", "R_c_err", "R_c_hyperbola", "max_C_a", "max_C_a_r2",
+            "max_C_a_lattice", "converged", "lobes", "solve_cpu_s", "C_rim_ratio")
+    checks = [{**{k: r.get(k) for k in keep}, "chain": r["chain"]} for r in measured.get(("h", "check"), [])]
     return {"exponent": fit, "hyperbola_exponent": power_law(xh, yh, toth),
-            "rows": [{k: r.get(k) for k in ("h", "R", "F", "R_c", "R_c_err", "R_c_hyperbola",
-                                            "max_C_a", "max_C_a_r2", "max_C_a_lattice", "converged",
-                                            "lobes", "solve_cpu_s")} for r in rows]}
+            "R": plan.base.R, "Rp": plan.base.Rp, "checks": checks,
+            "rows": [{k: r.get(k) for k in keep} for r in rows]}
 
 
 def _fmt(v, e=None, nd=3):
@@ -450,17 +513,40 @@ def _fmt(v, e=None, nd=3):
     return f"{v:.{nd}f}" + (f" ± {e:.{nd}f}" if e is not None and math.isfinite(e) else "")
 
 
+def _exponent_table(exps: dict) -> list[str]:
+    L = ["| fit | exponent (asymptotes) | exponent (direct hyperbola) | theory | points |",
+         "|---|---|---|---|---|"]
+    for name, e in exps.items():
+        hyp = e.get("hyperbola_fit", {})
+        L.append(f"| {name} | {_fmt(e['exponent'], e['exponent_err'])} | "
+                 f"{_fmt(hyp.get('exponent', math.nan), hyp.get('exponent_err'))} | {e['theory']:.3f} | {e['n']} |")
+    return L
+
+
+def _beyond_section(b: dict, title: str) -> list[str]:
+    e = b["exponent"]
+    L = [f"## {title}", "",
+         f"R_c ∼ h^p: p = {_fmt(e['exponent'], e['exponent_err'])} (asymptotes), "
+         f"{_fmt(b['hyperbola_exponent']['exponent'], b['hyperbola_exponent']['exponent_err'])} "
+         "(direct hyperbola); Cerda et al. 1/3.", "",
+         "| h | R/h | F | R_c | ± | R_c (hyperbola) | R_c / h^{1/3}R^{2/3} | rim C / cone C | max|C|·a "
+         "| converged | lobes |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in b["rows"] + b.get("checks", []):
+        L.append(f"| {r['h']:.4g}{' (check: half the tip element)' if r in b.get('checks', []) else ''} | "
+                 f"{r['R'] / r['h']:.0f} | {r['F']:.4g} | {_fmt(r['R_c'])} | "
+                 f"{_fmt(r['R_c_err'])} | {_fmt(r['R_c_hyperbola'])} | "
+                 f"{_fmt(r['R_c'] / theory_scale(r['h'], r['R']))} | {_fmt(r.get('C_rim_ratio', math.nan))} | "
+                 f"{_fmt(r.get('max_C_a', math.nan))} | {r['converged']} | {r['lobes']} |")
+    L.append("")
+    return L
+
+
 def write_report(report: dict, timing: dict, out: Path) -> None:
     L = [f"# d-cone core size and force equation ({report['plan']})", "",
          f"Base scene: {report['base']}.  {report['n_scenes']} equilibria "
          f"({report['n_unconverged']} not converged, {report['n_not_single_lobe']} not single-lobe).", "",
-         "## R_c exponents (R_c ∼ h^p R^q Rp^λ; Cerda et al.: p = 1/3, q = 2/3, λ = 0)", "",
-         "| fit | exponent (asymptotes) | exponent (direct hyperbola) | theory | points |",
-         "|---|---|---|---|---|"]
-    for name, e in report["exponents"].items():
-        hyp = e.get("hyperbola_fit", {})
-        L.append(f"| {name} | {_fmt(e['exponent'], e['exponent_err'])} | "
-                 f"{_fmt(hyp.get('exponent', math.nan), hyp.get('exponent_err'))} | {e['theory']:.3f} | {e['n']} |")
+         "## R_c exponents (R_c ∼ h^p R^q Rp^λ; Cerda et al.: p = 1/3, q = 2/3, λ = 0)", ""]
+    L += _exponent_table(report["exponents"])
     L += ["", "Error bars: half the up/down (hysteresis) difference in quadrature with the "
           "asymptote fit's error; the power-law error is the weighted fit's, scaled by the "
           "reduced χ² when above 1.", "", "## Force equation", "",
@@ -471,20 +557,19 @@ def write_report(report: dict, timing: dict, out: Path) -> None:
         for m in report["minor_radius"]:
             L.append(f"| {m['h']:.4g} | {m['R_c']:.3f} | {m['radius']:.3f} | {m['radius_over_Rc']:.3f} |")
         L.append("")
-    if "beyond" in report:
-        b = report["beyond"]
-        e = b["exponent"]
-        L += ["## Past the literature: R/h = 1000 … 2000 (R = 70, Rp = 84, ε = 0.15)", "",
-              f"R_c ∼ h^p: p = {_fmt(e['exponent'], e['exponent_err'])} (asymptotes), "
-              f"{_fmt(b['hyperbola_exponent']['exponent'], b['hyperbola_exponent']['exponent_err'])} "
-              "(direct hyperbola); Cerda et al. 1/3.", "",
-              "| h | R/h | R_c | ± | R_c (hyperbola) | max|C|·a | max|C|·a (r ≥ 2a) | converged |",
-              "|---|---|---|---|---|---|---|---|"]
-        for r in b["rows"]:
-            L.append(f"| {r['h']:.4g} | {r['R'] / r['h']:.0f} | {_fmt(r['R_c'])} | {_fmt(r['R_c_err'])} | "
-                     f"{_fmt(r['R_c_hyperbola'])} | {_fmt(r.get('max_C_a', math.nan))} | "
-                     f"{_fmt(r.get('max_C_a_r2', math.nan))} | {r['converged']} |")
-        L.append("")
+    if "fem" in report:
+        f = report["fem"]
+        L += [f"## The same analysis on the FEM ({f['plan']}: every scene solved afresh, "
+              f"{f['n_scenes']} equilibria, {f['n_unconverged']} not converged, "
+              f"{f['n_not_single_lobe']} not single-lobe)", "",
+              "FvK, so only at the ε where its small slopes hold; no hysteresis (no "
+              "continuation), error bars are the fits' own.  Figures in fem/.", ""]
+        L += _exponent_table(f["exponents"])
+        L += ["", (out / "fem" / "force_table.md").read_text(), ""]
+    for name, title in (("beyond", "Past the literature, lattice"), ("beyond_fem", "Past the literature, FEM")):
+        if name in report:
+            b = report[name]
+            L += _beyond_section(b, f"{title}: R = {b['R']:g}, Rp = {b['Rp']:g}, ε = 0.15")
     if report.get("rim_curvature"):
         L += ["## Mean curvature on the rim (contact arc), as a fraction of the cone's", "",
               "| ε | median | min | max | h/R range | d(ratio)/d ln(h/R) |", "|---|---|---|---|---|---|"]
@@ -504,8 +589,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", help="address of an existing dask scheduler")
     p.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
     p.add_argument("--serial", action="store_true", help="solve in this process, no cluster")
+    p.add_argument("--fem", action=argparse.BooleanOptionalAction, default=None,
+                   help="also the same analysis on the FEM (default: on for the full report, "
+                        "off for --quick)")
     p.add_argument("--beyond", action="store_true",
-                   help="also R/h = 1000…2000 on a larger sheet (R = 70, Rp = 84)")
+                   help="also R/h up to 2000 (lattice: R = 70, Rp = 84) and beyond (FEM, "
+                        "canonical sheet, core-graded meshes)")
     return p
 
 
@@ -516,10 +605,17 @@ def main(argv=None) -> int:
     plan = QUICK if ns.quick else FULL
     out = Path(ns.out or ("paper_quick" if ns.quick else "paper_out"))
     out.mkdir(parents=True, exist_ok=True)
+    if ns.beyond or ns.fem or (ns.fem is None and not ns.quick):
+        (out / "fem").mkdir(exist_ok=True)
     store = Store(out / "store")
     chains = plan_chains(plan)
+    fem_plan = (FEM_QUICK if ns.quick else FEM_FULL) if (ns.fem or (ns.fem is None and not ns.quick)) else None
+    fem_chains = plan_chains(fem_plan) if fem_plan else None
     extra = beyond_chains() if ns.beyond else None
-    todo = all_chains(chains) + (all_chains(extra) if extra else [])
+    extra_fem = plan_chains(BEYOND_FEM) if ns.beyond else None
+    if extra_fem:
+        extra_fem["h"]["check"] = (BEYOND_FEM_CHECK,)
+    todo = all_chains(chains) + sum((all_chains(c) for c in (fem_chains, extra, extra_fem) if c), [])
     t0, c0 = time.perf_counter(), time.process_time()
     # the Rp chains and the up-only chains first: every ε row of the force table needs
     # them, while the hysteresis chains' down branches only add error bars
@@ -530,8 +626,11 @@ def main(argv=None) -> int:
                         100 if c.scenes[0].eps not in plan.eps_hysteresis else 0) + len(c.scenes))
     t1, c1 = time.perf_counter(), time.process_time()
     report = analyse_plan(plan, chains, store, out)
+    if fem_chains:
+        report["fem"] = analyse_plan(fem_plan, fem_chains, store, out / "fem")
     if extra:
         report["beyond"] = analyse_beyond(BEYOND, extra, store, out)
+        report["beyond_fem"] = analyse_beyond(BEYOND_FEM, extra_fem, store, out / "fem")
     t2, c2 = time.perf_counter(), time.process_time()
     timing = {"plan": plan.name, "scenes": len(rep.records), "computed": rep.count("computed"),
               "already_stored": rep.count("stored"), "failed": rep.count("failed"),

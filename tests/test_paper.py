@@ -1,0 +1,53 @@
+"""The report's FEM plan: one-scene chains stored and measured like the lattice's, and
+the force scaling F ∝ h² (bending stiffness ∝ h² in lattice units) up to logarithms."""
+
+import math
+
+import numpy as np
+import pytest
+
+from comparisons import paper
+from comparisons.sweep import Store, run_sweep
+from lattice.scene import PRESETS
+
+
+def test_fem_plan_is_one_scene_chains_with_the_tip_rule():
+    plan = paper.Plan("t", PRESETS["small"], h_values=(0.1, 0.2), R_values=(12.0,), Rp_values=(20.0, 22.0),
+                      eps_force=(0.10, 0.15), model="fem", tip_per_h=2.5)
+    ch = paper.plan_chains(plan)
+    chains = paper.all_chains(ch)
+    assert len(chains) == 2 * (2 + 1) + 2 * 2
+    assert all(c.model == "fem" and len(c.scenes) == 1 for c in chains)
+    # the tip element follows h where that is finer than the family's s/4, else s/4
+    tips = {c.scenes[0].h: c.settings["tip_size"] for c in ch["h"][0.10]}
+    assert tips[0.1] == pytest.approx(0.25) and tips[0.2] == pytest.approx(0.35)
+    assert sorted(c.scenes[0].eps for c in ch["Rp"][22.0]) == [0.10, 0.15]
+    assert len({c.name for c in chains}) == len(chains)
+
+
+def test_fem_plan_runs_measures_and_scales(tmp_path):
+    base = PRESETS["small"]
+    hs = (0.13, 0.155, 0.19)
+    plan = paper.Plan("t", base, h_values=hs, R_values=(12.0, 13.0, 14.0), Rp_values=(20.0, 22.0, 24.0),
+                      eps_force=(0.15,), eps_hysteresis=(0.15,), model="fem")
+    ch = paper.plan_chains(plan)
+    rep = run_sweep(paper.all_chains(ch), tmp_path / "store", scheduler="serial")
+    # the base scene is in both the R and the Rp sweep: one key, solved once
+    assert rep.count("failed") == 0 and rep.count("computed") == 8
+    store = Store(tmp_path / "store")
+    rows = paper.measure_chains(ch, store)
+    hrows = rows[("h", 0.15)]
+    assert [r["h"] for r in hrows] == list(hs)
+    assert all(r["converged"] and r["lobes"] == 1 for r in hrows)
+    assert all(math.isfinite(r["R_c"]) and r["R_c"] > 0 for r in hrows)
+    F = np.array([r["F"] for r in hrows])
+    # F changes by (0.19/0.13)² = 2.1 over the sweep, F/h² only logarithmically
+    assert F[-1] / F[0] > 1.7
+    fh2 = F / np.array(hs) ** 2
+    assert np.ptp(np.log(fh2)) < 0.25
+    out = tmp_path / "out"
+    out.mkdir()
+    report = paper.analyse_plan(plan, ch, store, out)
+    assert report["n_scenes"] == 9 and report["n_unconverged"] == 0
+    assert (out / "force_table.md").exists() and "0.15" in (out / "force_table.md").read_text()
+    assert math.isfinite(report["exponents"]["R_c~h^k, eps=0.15"]["exponent"])
