@@ -58,6 +58,7 @@ log = logging.getLogger(__name__)
 
 __all__ = ["RunSpec", "scaled_scene", "ladder", "run_child", "worker", "add_errors",
            "pareto_front", "cheapest", "cost", "write_csv", "plot", "run", "main",
+           "richardson", "continuum_limit",
            "ACCURACY_LEVELS", "CSV_FIELDS"]
 
 ACCURACY_LEVELS = {"angle": (3.0, 1.0, 0.3, 0.1), "tip_force": (0.1, 0.03, 0.01, 0.003),
@@ -296,6 +297,79 @@ def add_errors(rows: list[dict]) -> list[dict]:
             for k, v in _errors(r, solver_ref).items():
                 r[f"solver_err_{k}"] = v
     return rows
+
+
+def richardson(a, y) -> dict:
+    """The a → 0 limit of y(a) = y∞ + c·a^p from three spacings (any order).
+
+    p is solved from (y₁ − y₂)/(y₂ − y₃) = (a₁^p − a₂^p)/(a₂^p − a₃^p) on 0.25 ≤ p ≤ 8;
+    ``y_inf`` uses it, ``y_inf_p1`` and ``y_inf_p2`` assume p = 1 and 2 (a spread for
+    the uncertainty).  Non-monotone data (the differences change sign) give NaN for the
+    fitted p and its limit, and say so in ``note``."""
+    from scipy.optimize import brentq
+
+    a, y = np.asarray(a, float), np.asarray(y, float)
+    o = np.argsort(-a)
+    a, y = a[o], y[o]
+    if len(a) != 3 or len(set(a)) != 3 or not np.all(np.isfinite(y)):
+        raise ValueError(f"richardson needs three distinct spacings with finite values, got {a}, {y}")
+
+    def limit(p):
+        return float(y[2] - (y[1] - y[2]) * a[2] ** p / (a[1] ** p - a[2] ** p))
+    out = {"a": a.tolist(), "y": y.tolist(), "y_inf_p1": limit(1.0), "y_inf_p2": limit(2.0),
+           "p": math.nan, "y_inf": math.nan, "note": ""}
+    d1, d2 = y[0] - y[1], y[1] - y[2]
+    if d1 * d2 <= 0 or d2 == 0:
+        out["note"] = "not monotone in a: no convergence order"
+        return out
+    f = lambda p: (a[0] ** p - a[1] ** p) / (a[1] ** p - a[2] ** p) - d1 / d2  # noqa: E731
+    lo, hi = 0.25, 8.0
+    if f(lo) * f(hi) > 0:
+        out["note"] = f"convergence order outside [{lo}, {hi}]"
+        return out
+    p = brentq(f, lo, hi)
+    out.update(p=float(p), y_inf=limit(p))
+    return out
+
+
+def continuum_limit(rows: list[dict]) -> dict | None:
+    """The lattice's a → 0 limit of the opening angle and tip force from the three finest
+    continuum-limit runs (certified Newton, scale = 1/a), beside the finest FEM run of
+    each element; None without three such scales."""
+    lat = {}
+    for r in rows:
+        if _is_ok(r) and r["model"] == "lattice" and r["method"] == "newton" and not r.get("half"):
+            cur = lat.get(r["scale"])
+            if cur is None or r["tol"] < cur["tol"]:
+                lat[r["scale"]] = r
+    if len(lat) < 3:
+        return None
+    use = [lat[k] for k in sorted(lat)[-3:]]
+    a = [1.0 / r["scale"] for r in use]
+    out = {"runs": [r["label"] for r in use],
+           "angle": richardson(a, [r["opening_angle_deg"] for r in use]),
+           "tip_force": richardson(a, [r["tip_force_per_scale"] for r in use]), "fem": {}}
+    for el in sorted({r["element"] for r in rows if _is_ok(r) and r["model"] == "fem"}):
+        f = min((r for r in rows if _is_ok(r) and r["model"] == "fem" and r["element"] == el),
+                key=lambda r: r["mesh_size"])
+        out["fem"][el] = {"run": f["label"], "angle": f["opening_angle_deg"],
+                          "tip_force": f["tip_force"]}
+    return out
+
+
+def format_continuum(cl: dict | None) -> str:
+    if cl is None:
+        return "lattice continuum limit: fewer than three certified scales"
+    L = ["lattice continuum limit (a -> 0, Richardson through " + ", ".join(cl["runs"]) + "):"]
+    for k, unit in (("angle", "deg"), ("tip_force", "")):
+        e = cl[k]
+        L.append(f"  {k:10} a = 1: {e['y'][0]:.6g} {unit}  limit {e['y_inf']:.6g} (order p = {e['p']:.2f}); "
+                 f"p = 1: {e['y_inf_p1']:.6g}, p = 2: {e['y_inf_p2']:.6g} {e['note']}")
+    for el, f in cl["fem"].items():
+        da = f["angle"] - cl["angle"]["y_inf"]
+        dF = f["tip_force"] / cl["tip_force"]["y_inf"] - 1.0
+        L.append(f"  against the finest FEM ({f['run']}): angle {da:+.2f} deg, tip force {100 * dF:+.1f} %")
+    return "\n".join(L)
 
 
 def pareto_front(times, errors) -> list[int]:
@@ -542,6 +616,12 @@ def main(argv=None) -> int:
     print(format_rows(rows))
     print()
     print(format_cheapest(rows))
+    cl = continuum_limit(rows)
+    print()
+    print(format_continuum(cl))
+    if ns.out:
+        Path(ns.out).mkdir(parents=True, exist_ok=True)
+        (Path(ns.out) / "continuum_limit.json").write_text(json.dumps(cl, indent=1, default=float))
     print(f"\nwrote {Path(ns.out) / 'speed_accuracy.csv'} and {Path(ns.out) / 'speed_accuracy.png'} "
           f"in {time.perf_counter() - t0:.0f} s")
     return 0

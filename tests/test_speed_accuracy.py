@@ -147,3 +147,40 @@ def test_pareto_front_of_a_real_row_set_is_monotone():
     for i in range(40):       # every run off the front is dominated by one on it
         if i not in f:
             assert any(t[j] <= t[i] and e[j] <= e[i] for j in f)
+
+
+@pytest.mark.parametrize("p", [1.0, 2.0, 3.5])
+def test_richardson_recovers_the_limit_and_order(p):
+    a = np.array([1.0, 0.8, 2 / 3])
+    r = sa.richardson(a[::-1], 97.0 + 5.0 * a[::-1] ** p)     # any order of the spacings
+    assert r["p"] == pytest.approx(p, rel=1e-6)
+    assert r["y_inf"] == pytest.approx(97.0, abs=1e-9)
+    # the fixed-order limits bracket the truth from the side of the data when p is larger
+    if p > 2:
+        assert r["y_inf_p1"] < r["y_inf_p2"] < 97.0
+
+
+def test_richardson_refuses_an_order_from_non_monotone_data():
+    r = sa.richardson([1.0, 0.8, 2 / 3], [100.0, 99.0, 99.5])
+    assert math.isnan(r["p"]) and math.isnan(r["y_inf"]) and "monotone" in r["note"]
+    with pytest.raises(ValueError):
+        sa.richardson([1.0, 0.8], [1.0, 2.0])
+
+
+def test_continuum_limit_uses_the_three_finest_certified_scales():
+    def row(scale, angle, F, model="lattice", method="newton", tol=1e-10, ok=True, mesh=math.nan, el="morley"):
+        return {"label": f"{model}-{scale}-{mesh}", "model": model, "method": method, "tol": tol,
+                "scale": scale, "converged": ok, "opening_angle_deg": angle, "tip_force": F * scale,
+                "tip_force_per_scale": F, "mesh_size": mesh, "element": el, "half": False}
+    a = np.array([1.0, 0.8, 2 / 3, 0.5])
+    rows = [row(1 / x, 95.0 + 4 * x ** 2, 2.0 + x ** 2) for x in a[1:]]
+    rows += [row(1.0, 500.0, 9.0, ok=False),                          # uncertified: ignored
+             row(1.0, 95.0 + 4.0, 3.0),
+             row(1.0, 95.0, 2.0, model="fem", method="newton", mesh=1.0),
+             row(1.0, 96.0, 2.2, model="fem", method="newton", mesh=2.0)]
+    cl = sa.continuum_limit(rows)
+    assert cl["angle"]["y_inf"] == pytest.approx(95.0) and cl["tip_force"]["y_inf"] == pytest.approx(2.0)
+    assert cl["angle"]["a"] == pytest.approx([0.8, 2 / 3, 0.5])       # the three finest
+    assert cl["fem"]["morley"]["angle"] == 95.0                         # the finest mesh
+    assert "0.00 deg, tip force +0.0 %" in sa.format_continuum(cl)
+    assert sa.continuum_limit(rows[:2]) is None
