@@ -524,18 +524,25 @@ def _cached(path: Path, spec: RunSpec):
     return None
 
 
-def run(scene: Scene, runs: list[RunSpec], out_dir=None, progress=print, resume: bool = True) -> list[dict]:
+def run(scene: Scene, runs: list[RunSpec], out_dir=None, progress=print, resume: bool = True,
+        jobs: int = 1) -> list[dict]:
     """Every run of ``runs`` in its own child process; errors added; CSV/PNG written.
 
     With ``out_dir``, each finished run is stored in ``out_dir/runs/`` and, with
     ``resume``, reused by a later call on the same scene and settings (an interrupted
     chart continues; a run that hit its cap is repeated only with a longer cap).
+    ``jobs`` children run at once (each single-threaded; the most expensive start first,
+    so the wall time is about the total CPU over ``jobs``).  Two on two cores leave the
+    CPU times that the chart ranks by within the run-to-run spread, while the wall
+    times of the capped runs (L-BFGS, CG) then include memory-bandwidth contention.
     """
-    rows = []
+    from concurrent.futures import ThreadPoolExecutor
+
     store = None if out_dir is None else Path(out_dir) / "runs"
     if store is not None:
         store.mkdir(parents=True, exist_ok=True)
-    for spec in runs:
+
+    def one(spec):
         path = None if store is None else store / f"{_cache_key(spec, scene)}.json"
         rec = _cached(path, spec) if (path is not None and resume) else None
         if rec is None:
@@ -543,12 +550,22 @@ def run(scene: Scene, runs: list[RunSpec], out_dir=None, progress=print, resume:
             rec.update({"label": spec.label, "family": spec.family, **asdict(spec)})
             if path is not None:
                 path.write_text(json.dumps(rec, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
-        rows.append(rec)
         if progress:
             progress(f"  {spec.label:34} certified={_is_ok(rec)!s:5} time={rec.get('time_s', float('nan')):7.1f} s "
                      f"wall={rec['wall_s']:6.1f} s rss={rec['peak_rss_mb']:5.0f} MB "
                      f"angle={rec.get('opening_angle_deg')} F={rec.get('tip_force')}"
                      + (" (stored run)" if rec.get("cached") else ""))
+        return rec
+
+    if jobs <= 1:
+        rows = [one(spec) for spec in runs]
+    else:
+        # the continuum-limit runs (scale > 1) and the capped minimisers are the long ones
+        order = sorted(range(len(runs)), key=lambda i: -(runs[i].scale ** 4 * 30.0
+                                                         + (runs[i].max_time if runs[i].method in ("cg", "lbfgs") else 0.0)))
+        with ThreadPoolExecutor(max_workers=jobs) as ex:
+            futs = {i: ex.submit(one, runs[i]) for i in order}
+            rows = [futs[i].result() for i in range(len(runs))]
     add_errors(rows)
     if out_dir is not None:
         out = Path(out_dir)
@@ -569,6 +586,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_scene_arguments(p)
     p.add_argument("--quick", action="store_true", help="small preset, short ladder (minutes)")
     p.add_argument("--out", default="speed_accuracy", metavar="DIR", help="CSV/PNG directory")
+    p.add_argument("--jobs", type=int, default=1,
+                   help="runs at once, each in its own single-threaded child (default 1: "
+                        "wall times free of contention; 2 on a 2-core machine halves the chart's time)")
     p.add_argument("--cap", type=float, default=None, help="wall-time cap (s) of one CG/L-BFGS run")
     p.add_argument("--fem-meshes", default=None, help="comma-separated FEM mesh sizes")
     p.add_argument("--scales", default=None, help="comma-separated lattice continuum-limit scales")
@@ -611,7 +631,8 @@ def main(argv=None) -> int:
         runs = list({r.label: r for r in runs}.values())
     t0 = time.perf_counter()
     print(f"{len(runs)} runs on Rp={scene.Rp:g} R={scene.R:g} J={scene.J:g} eps={scene.eps}", flush=True)
-    rows = run(scene, runs, ns.out, progress=lambda s: print(s, flush=True), resume=not ns.fresh)
+    rows = run(scene, runs, ns.out, progress=lambda s: print(s, flush=True), resume=not ns.fresh,
+               jobs=ns.jobs)
     print()
     print(format_rows(rows))
     print()

@@ -93,10 +93,12 @@ def test_ladder_has_each_minimiser_and_the_continuum_limit():
 TINY = Scene(Rp=12.0, R=8.0, J=0.003, eps=0.12)
 
 
-def test_tiny_ladder_in_child_processes(tmp_path):
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_tiny_ladder_in_child_processes(tmp_path, jobs):
     runs = [sa.RunSpec("lattice", "newton", 1e-10, max_time=60),
             sa.RunSpec("lattice", "cg", 1e-8, max_time=1.0)]
-    rows = sa.run(TINY, runs, tmp_path, progress=None)
+    # rows come back in the ladder's order however many run at once
+    rows = sa.run(TINY, runs, tmp_path, progress=None, jobs=jobs)
     strict, cg = rows
     assert strict["converged"] and strict["lobes"] == 1
     # the child's own resources
