@@ -568,23 +568,50 @@ def plot_regime(rep: dict, out_dir) -> str:
     return str(path)
 
 
-def run(scene: Scene, regimes=None, quick: bool = False, out_dir=None, progress=None) -> dict:
-    """Probe the chosen regimes (default all); returns ``{name: report}``."""
+def _probe(name: str, scene: dict, quick: bool, one_thread: bool = False) -> dict:
+    """One regime, timed (wall and this process's CPU); in a worker process with
+    ``one_thread`` (single-threaded BLAS, so two workers share two cores)."""
+    from contextlib import nullcontext
+
+    from threadpoolctl import threadpool_limits
+    with threadpool_limits(1) if one_thread else nullcontext():
+        t0, c0 = time.perf_counter(), time.process_time()
+        rep = REGIMES[name](Scene.from_dict(scene), quick=quick)
+        rep["time_s"] = time.perf_counter() - t0
+        rep["cpu_s"] = time.process_time() - c0
+    return rep
+
+
+def run(scene: Scene, regimes=None, quick: bool = False, out_dir=None, progress=None,
+        jobs: int = 1) -> dict:
+    """Probe the chosen regimes (default all); returns ``{name: report}``.
+
+    ``jobs`` > 1 probes that many regimes at once, each in its own single-threaded
+    process (the regimes share nothing)."""
     names = list(REGIMES) if regimes is None else list(regimes)
     bad = [n for n in names if n not in REGIMES]
     if bad:
         raise ValueError(f"unknown regime(s) {bad}; choose from {list(REGIMES)}")
     out = {}
-    for n in names:
-        t0 = time.perf_counter()
-        rep = REGIMES[n](scene, quick=quick)
-        rep["time_s"] = time.perf_counter() - t0
+
+    def done(n, rep):
         if out_dir is not None:
             Path(out_dir).mkdir(parents=True, exist_ok=True)
             rep["png"] = plot_regime(rep, out_dir)
         out[n] = rep
         if progress:
             progress(rep)
+    if jobs <= 1 or len(names) == 1:
+        for n in names:
+            done(n, _probe(n, scene.to_dict(), quick))
+    else:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as ex:
+            futs = {ex.submit(_probe, n, scene.to_dict(), quick, True): n for n in names}
+            for f in as_completed(futs):
+                done(futs[f], f.result())
+        out = {n: out[n] for n in names}
     if out_dir is not None:
         (Path(out_dir) / "stability.json").write_text(json.dumps(out, indent=1, default=_json))
     return out
@@ -604,6 +631,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="short ladders")
     p.add_argument("--out", default="stability", metavar="DIR", help="PNG/JSON directory")
     p.add_argument("--json", action="store_true", help="print the JSON instead of the tables")
+    p.add_argument("--jobs", type=int, default=1,
+                   help="regimes probed at once, each in its own single-threaded process")
     return p
 
 
@@ -620,7 +649,7 @@ def main(argv=None) -> int:
     regimes = None if ns.regimes is None else [r.strip() for r in ns.regimes.split(",") if r.strip()]
     t0 = time.perf_counter()
     try:
-        rep = run(scene, regimes, ns.quick, ns.out,
+        rep = run(scene, regimes, ns.quick, ns.out, jobs=ns.jobs,
                   progress=None if ns.json else (lambda r: print(format_regime(r) + f"\n  [{r['time_s']:.0f} s]\n", flush=True)))
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)

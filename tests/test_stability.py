@@ -152,3 +152,16 @@ def test_the_whole_map_writes_a_png_per_regime(tmp_path):
         assert r["threshold"]["text"] and r["detected_by"]
     assert (tmp_path / "stability.json").exists()
     assert math.isfinite(sum(r["time_s"] for r in rep.values()))
+
+
+def test_regimes_in_parallel_processes_give_the_serial_map(tmp_path):
+    serial = st.run(TINY, regimes=["core", "continuation"], quick=True)
+    par = st.run(TINY, regimes=["core", "continuation"], quick=True, out_dir=tmp_path, jobs=2)
+    assert list(par) == ["core", "continuation"]                # the order asked for
+    for name in par:
+        assert (tmp_path / f"stability_{name}.png").exists() and par[name]["cpu_s"] > 0
+        assert par[name]["threshold"]["text"] and par[name]["detected_by"]
+    assert par["core"]["threshold"]["text"] == serial["core"]["threshold"]["text"]
+    # the same equilibria, to round-off (one BLAS thread against several)
+    np.testing.assert_allclose([r["max_curvature_a"] for r in par["core"]["rows"]],
+                               [r["max_curvature_a"] for r in serial["core"]["rows"]], rtol=1e-6)
