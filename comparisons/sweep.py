@@ -366,13 +366,20 @@ class SweepReport:
 
 
 def _progress_line(chains, keys, store: Store, t0: float) -> str:
+    """Per chain and in total; one-scene chains named ``NAME-<i>`` (e.g. the FEM's,
+    which does not continue) are counted together as ``NAME``."""
+    import re
     have = store.keys()
-    parts, done, total = [], 0, 0
+    groups, done, total = {}, 0, 0
     for c, ks in zip(chains, keys):
         n = sum(k in have for k in ks)
-        parts.append(f"{c.name} {n}/{len(ks)}")
+        name = re.sub(r"-\d+$", "", c.name) if len(ks) == 1 else c.name
+        g = groups.setdefault(name, [0, 0])
+        g[0] += n
+        g[1] += len(ks)
         done += n
         total += len(ks)
+    parts = [f"{name} {n}/{m}" for name, (n, m) in groups.items()]
     return f"[{time.perf_counter() - t0:7.1f} s] total {done}/{total} | " + ", ".join(parts)
 
 

@@ -146,3 +146,13 @@ def test_cli_killed_mid_chain_leaves_whole_files_and_resumes(tmp_path):
     assert f"{len(have)} already stored" in out.stdout
     assert st.keys() >= set(chain_keys(chain))
     assert json.loads(spec.read_text())["chains"][0]["name"] == "h"
+
+
+def test_progress_counts_one_scene_chains_together(tmp_path):
+    from comparisons.sweep import _progress_line
+    fem = [Chain(f"fem-h-{i}", (TINY.replace(J=j),), model="fem") for i, j in enumerate((0.002, 0.003))]
+    lat = tiny_chain("lat")
+    store = Store(tmp_path)
+    line = _progress_line(fem + [lat], [c.keys() for c in fem + [lat]], store, 0.0)
+    assert "fem-h 0/2" in line and f"lat 0/{len(lat.scenes)}" in line
+    assert f"total 0/{2 + len(lat.scenes)}" in line
