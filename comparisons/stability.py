@@ -308,13 +308,17 @@ def probe_rim(scene: Scene, quick: bool = False, cps=None, h_rims=None) -> dict:
     try:
         from dcone_fem.mesh import hexagon_mesh, spec_for_scene
         from dcone_fem.solve import DconeProblem
+        from dcone_fem.symmetry import on_mirror_line
     except Exception:  # noqa: BLE001
         hexagon_mesh = None
     if hexagon_mesh is not None:
         for hr in h_rims:
             spec = dataclasses.replace(spec_for_scene(scene, 1.5), h_rim=hr)
             try:
-                pb = DconeProblem(scene, hr, mesh=hexagon_mesh(spec))
+                # the mirror half whenever the buckle lies on the mirror line, as the
+                # solver's own default (10x cheaper than the whole sheet)
+                half = on_mirror_line(scene)
+                pb = DconeProblem(scene, hr, mesh=hexagon_mesh(spec, half=half), half=half)
                 res, t = _fem(scene, problem=pb)
             except Exception as e:  # noqa: BLE001 - a failed FEM is a row of the map
                 coarse.append({"h_rim": hr, "error": f"{type(e).__name__}: {e}"})
