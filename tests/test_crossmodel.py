@@ -197,15 +197,17 @@ def test_scene_certified_single_lobe(name):
 # default), mesh 1.0 (its change from mesh 2.0 in brackets); lattice Newton 1e-10
 KNOWN_UNMET = {
     ("canonical", "tip_force"): (
-        "tip force lattice 0.002203, FEM 0.002372 (+7.7 %; -3.7 % from mesh 2 to 1): FEM "
+        "tip force lattice 0.002203, FEM 0.002372 (+7.7 %; -3.7 % from mesh 2 to 1; +5.6 % "
+        "against the lattice's a -> 0 limit 0.002247): FEM "
         "stretching energy 1.16x the lattice's (1.41x at mesh 2), bending equal to 1 %; the FEM "
         "is still converging from above, and FvK's slopes reach 0.80 (the departure grows with "
         "eps: +1 % at eps = 0.05, +9 % at 0.15, +33 % at 0.25 on the small preset)"),
     ("canonical", "opening_angle_deg"): (
         "opening angle from the rim-force peaks lattice 102.4, FEM 97.2 deg (-5.2; -0.7 from mesh "
         "2 to 1, so not the mesh): the FEM's take-off points sit 2.6 deg a side closer to the "
-        "lifted centre; FvK small slopes (0.80) and the lattice's lattice-spacing error in the "
-        "angle (-1.7 deg from scale 1 to 1.5 on the small preset) are the suspects"),
+        "lifted centre.  The lattice spacing is most of it: the lattice's a -> 0 limit through "
+        "its continuum-limit runs (scale 1, 1.25, 1.5: 102.4, 100.6, 99.9 deg; Richardson "
+        "order 3.1) is 98.9 deg, -1.7 from the FEM (comparisons/figures/continuum_limit_canonical.json)"),
     ("canonical", "opening_angle_deg_curvature"): (
         "from the curvature profile lattice 128.0, FEM 120.9 deg (-7.0; -8.4 from mesh 2 to 1: mesh)"),
     ("canonical", "opening_angle_deg_gap"): (
