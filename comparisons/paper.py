@@ -208,6 +208,10 @@ def rim_curvature(surf, cv, theta_min: float = 2.0) -> dict:
             "C_rim_ratio_spread": float(np.subtract(*np.percentile(ratio, [75, 25])))}
 
 
+def _unique_keys(chains) -> set:
+    return {k for c in chains for k in chain_keys(c)}
+
+
 def measure_chains(chains: dict, store: Store) -> dict:
     """Per chain, the measured rows in chain order with the direction of travel."""
     out = {}
@@ -284,18 +288,21 @@ def _rc_plot(series, xlabel, theory_k, out, title):
         if math.isfinite(fit["exponent"]):
             xx = np.geomspace(min(x), max(x), 50)
             ax.plot(xx, fit["prefactor"] * xx ** fit["exponent"], "-", color=pts[0].get_color(), lw=1)
-    if series:
+    if series and len(next(iter(series.values()))[0]):
         x0, y0 = next(iter(series.values()))[:2]
         xx = np.geomspace(min(x0), max(x0), 50)
         ax.plot(xx, np.median(y0) * (xx / np.median(x0)) ** theory_k, "k--", lw=1,
                 label=f"slope {theory_k:.3g} (Cerda et al.)")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    from matplotlib.ticker import LogLocator, ScalarFormatter
-    for axis in (ax.xaxis, ax.yaxis):
-        axis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
-        axis.set_major_formatter(ScalarFormatter())
-        axis.set_minor_formatter(plt.NullFormatter())
+    if any(np.sum(np.asarray(v[1]) > 0) for v in series.values()):
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        from matplotlib.ticker import LogLocator, ScalarFormatter
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+            axis.set_major_formatter(ScalarFormatter())
+            axis.set_minor_formatter(plt.NullFormatter())
+    else:
+        ax.text(0.5, 0.5, "no stored single-lobe equilibria", ha="center", transform=ax.transAxes)
     ax.set_xlabel(xlabel)
     ax.set_ylabel("R_c (lattice units)")
     ax.set_title(title, fontsize=9)
@@ -331,7 +338,8 @@ def _reach_plot(rows, out):
         y = np.array([r[key] for r in rows if math.isfinite(r.get(key, math.nan))])
         ax.plot(x, y, mk, ms=3, label=lab, alpha=0.7)
     ax.axhline(0.5, color="k", ls="--", lw=1, label="|C|·a = 0.5")
-    ax.set_xscale("log")
+    if rows:
+        ax.set_xscale("log")
     ax.set_xlabel("R/h")
     ax.set_ylabel("max |C|·a")
     ax.legend(fontsize=7)
@@ -350,7 +358,8 @@ def _rim_plot(rows, out):
                     label=f"ε={eps:.2f}")
     ax.axhline(1.0, color="k", ls=":", lw=1, label="circular cone")
     ax.axhline(0.0, color="k", ls="--", lw=1, label="mean curvature cancelled")
-    ax.set_xscale("log")
+    if any(math.isfinite(r.get("C_rim_ratio", math.nan)) for r in rows):
+        ax.set_xscale("log")
     ax.set_xlabel("h/R")
     ax.set_ylabel("C on the rim (contact arc) / C of the cone")
     ax.legend(fontsize=7)
@@ -458,7 +467,8 @@ def analyse_plan(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
             "solve_cpu_s", "key"]
     lines = [",".join(cols)] + [",".join(str(r.get(c, "")) for c in cols) for r in flat]
     (out / "rc_points.csv").write_text("\n".join(lines) + "\n")
-    report["n_scenes"] = len(flat)
+    report["n_scenes"] = len({r["key"] for r in flat})
+    report["n_planned"] = len(_unique_keys(all_chains(chains)))
     report["n_unconverged"] = sum(not r["converged"] for r in flat)
     report["n_not_single_lobe"] = sum(r["lobes"] != 1 for r in flat)
     (out / "exponents.json").write_text(json.dumps(exps, indent=1, default=float))
@@ -543,7 +553,8 @@ def _beyond_section(b: dict, title: str) -> list[str]:
 
 def write_report(report: dict, timing: dict, out: Path) -> None:
     L = [f"# d-cone core size and force equation ({report['plan']})", "",
-         f"Base scene: {report['base']}.  {report['n_scenes']} equilibria "
+         f"Base scene: {report['base']}.  {report['n_scenes']} equilibria stored of "
+         f"{report.get('n_planned', '?')} planned "
          f"({report['n_unconverged']} not converged, {report['n_not_single_lobe']} not single-lobe).", "",
          "## R_c exponents (R_c ∼ h^p R^q Rp^λ; Cerda et al.: p = 1/3, q = 2/3, λ = 0)", ""]
     L += _exponent_table(report["exponents"])
@@ -560,7 +571,7 @@ def write_report(report: dict, timing: dict, out: Path) -> None:
     if "fem" in report:
         f = report["fem"]
         L += [f"## The same analysis on the FEM ({f['plan']}: every scene solved afresh, "
-              f"{f['n_scenes']} equilibria, {f['n_unconverged']} not converged, "
+              f"{f['n_scenes']} of {f.get('n_planned', '?')} planned equilibria, {f['n_unconverged']} not converged, "
               f"{f['n_not_single_lobe']} not single-lobe)", "",
               "FvK, so only at the ε where its small slopes hold; no hysteresis (no "
               "continuation), error bars are the fits' own.  Figures in fem/.", ""]
@@ -589,6 +600,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", help="address of an existing dask scheduler")
     p.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
     p.add_argument("--serial", action="store_true", help="solve in this process, no cluster")
+    p.add_argument("--analyse-only", action="store_true",
+                   help="solve nothing: write the report from the equilibria already stored "
+                        "(an interrupted sweep; missing scenes are counted, not guessed)")
     p.add_argument("--fem", action=argparse.BooleanOptionalAction, default=None,
                    help="also the same analysis on the FEM (default: on for the full report, "
                         "off for --quick)")
@@ -619,11 +633,24 @@ def main(argv=None) -> int:
     t0, c0 = time.perf_counter(), time.process_time()
     # the Rp chains and the up-only chains first: every ε row of the force table needs
     # them, while the hysteresis chains' down branches only add error bars
+    # (lattice) — after the FEM and the past-the-literature chains, which are short in
+    # number and each the only source of its part of the report
     first = {c.name for c in all_chains({"Rp": chains["Rp"]})}
-    rep = run_sweep(todo, store.root, scheduler="serial" if ns.serial else ns.scheduler,
-                    n_workers=ns.workers, progress=lambda s: print(s, flush=True),
-                    priority=lambda c: (1000 if c.name in first else 0) + (
-                        100 if c.scenes[0].eps not in plan.eps_hysteresis else 0) + len(c.scenes))
+    special = {c.name: p for p, group in ((5000, extra_fem), (4000, extra), (3000, fem_chains)) if group
+               for c in all_chains(group)}
+
+    def priority(c):
+        if c.name in special:
+            return special[c.name] + len(c.scenes)
+        return (1000 if c.name in first else 0) + (
+            100 if c.scenes[0].eps not in plan.eps_hysteresis else 0) + len(c.scenes)
+    if ns.analyse_only:
+        from .sweep import SweepReport
+        rep = SweepReport(records=[], wall_s=0.0, cpu_s=0.0)
+    else:
+        rep = run_sweep(todo, store.root, scheduler="serial" if ns.serial else ns.scheduler,
+                        n_workers=ns.workers, progress=lambda s: print(s, flush=True),
+                        priority=priority)
     t1, c1 = time.perf_counter(), time.process_time()
     report = analyse_plan(plan, chains, store, out)
     if fem_chains:
@@ -637,7 +664,9 @@ def main(argv=None) -> int:
               "skipped": rep.count("skipped"), "sweep_wall_s": round(t1 - t0, 1),
               "sweep_solver_cpu_s": round(rep.cpu_s, 1), "analysis_wall_s": round(t2 - t1, 1),
               "analysis_cpu_s": round(c2 - c1, 1), "total_wall_s": round(t2 - t0, 1),
-              "workers": "serial" if ns.serial else (ns.scheduler or f"LocalCluster({ns.workers})")}
+              "workers": "serial" if ns.serial else (ns.scheduler or f"LocalCluster({ns.workers})"),
+              "analyse_only": bool(ns.analyse_only),
+              "stored_of_planned": f"{sum(store.has(k) for k in _unique_keys(todo))}/{len(_unique_keys(todo))}"}
     (out / "timing.json").write_text(json.dumps(timing, indent=1))
     write_report(report, timing, out)
     print(f"report written to {out}/report.md; {rep.summary()}; total {t2 - t0:.0f} s")
