@@ -476,19 +476,25 @@ def analyse_plan(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
 
 
 # ----------------------------------------------------------------- past the literature
-#: R/h from 1000 to 2000 on a sheet large enough that R_c stays ~2a: R = 70, Rp = 84
-BEYOND = Plan("beyond", Scene(Rp=84.0, R=70.0, J=0.07 ** 2 / 8, eps=0.15),
+#: R/h from 1000 to 2000 on a sheet large enough that R_c stays ~2a: R = 70, and Rp = 90
+#: so that the rim stays 8a inside the hexagon's inradius (with Rp = 84, 2.7a, the chain
+#: fell into three-lobe states from h = 0.052)
+BEYOND = Plan("beyond", Scene(Rp=90.0, R=70.0, J=0.07 ** 2 / 8, eps=0.15),
               h_values=_geom(0.035, 0.07, 1.06)[::-1], R_values=(), Rp_values=(),
               eps_force=(0.15,), eps_hysteresis=())
 
 
 #: the FEM past the literature: the canonical sheet (R = 38) at R/h = 500 … 3000, the tip
-#: element 2.5 h (so 0.05 at R/h = 2000)
+#: element 2.5 h (so 0.05 at R/h = 2000), started from the developable one-lobe cone at
+#: the full ε = 0.15: through the default ε = 0.05 start, h = 0.042 (R/h = 900) landed on
+#: three lobes (F = 5.21e-4, 261 Newton iterations) and the full-depth start on the
+#: single-lobe d-cone (F = 5.29e-4, 73 iterations)
 BEYOND_FEM = Plan("beyond-fem", FULL.base, h_values=_geom(0.0127, 0.076, 1.25)[::-1], R_values=(),
-                  Rp_values=(), eps_force=(0.15,), eps_hysteresis=(), model="fem", tip_per_h=2.5)
+                  Rp_values=(), eps_force=(0.15,), eps_hysteresis=(), model="fem", tip_per_h=2.5,
+                  settings={"eps_start": 0.15})
 #: the tip-mesh check of the FEM beyond: R/h = 2000 at half the tip element
 BEYOND_FEM_CHECK = Chain("beyond-fem-check-h0.019", (FULL.base.replace(h=0.019),), model="fem",
-                         settings={"tip_size": round(0.5 * 2.5 * 0.019, 5)})
+                         settings={"tip_size": round(0.5 * 2.5 * 0.019, 5), "eps_start": 0.15})
 
 
 def beyond_chains(plan: Plan = BEYOND) -> dict:
@@ -607,7 +613,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also the same analysis on the FEM (default: on for the full report, "
                         "off for --quick)")
     p.add_argument("--beyond", action="store_true",
-                   help="also R/h up to 2000 (lattice: R = 70, Rp = 84) and beyond (FEM, "
+                   help="also R/h up to 2000 (lattice: R = 70, Rp = 90) and beyond (FEM, "
                         "canonical sheet, core-graded meshes)")
     return p
 
