@@ -48,6 +48,15 @@ def test_fem_plan_runs_measures_and_scales(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     report = paper.analyse_plan(plan, ch, store, out)
-    assert report["n_scenes"] == 9 and report["n_unconverged"] == 0
+    assert report["n_scenes"] == report["n_planned"] == 8 and report["n_unconverged"] == 0
     assert (out / "force_table.md").exists() and "0.15" in (out / "force_table.md").read_text()
     assert math.isfinite(report["exponents"]["R_c~h^k, eps=0.15"]["exponent"])
+
+
+def test_analyse_only_reports_an_empty_store_without_solving(tmp_path):
+    assert paper.main(["--quick", "--analyse-only", "--out", str(tmp_path)]) == 0
+    text = (tmp_path / "report.md").read_text()
+    n = len(paper._unique_keys(paper.all_chains(paper.plan_chains(paper.QUICK))))
+    assert f"0 equilibria stored of {n} planned" in text
+    assert not list((tmp_path / "store").glob("*.npz"))
+    assert '"stored_of_planned": "0/' in (tmp_path / "timing.json").read_text()
