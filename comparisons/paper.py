@@ -166,7 +166,7 @@ def measure_scene(store: Store, key: str) -> dict:
            "max_C_a_lattice": rec.meta.get("max_curvature_a", math.nan),
            "solve_wall_s": rec.meta.get("solve_wall_s", math.nan),
            "solve_cpu_s": rec.meta.get("solve_cpu_s", math.nan),
-           "R_c": math.nan, "R_c_err": math.nan, "R_c_hyperbola": math.nan}
+           "R_c": math.nan, "R_c_err": math.nan, "R_c_hyperbola": math.nan, "R_c_whole": math.nan}
     if not rec.converged or rec.lobes != 1:
         return row
     surf = rec.surface()
@@ -180,6 +180,9 @@ def measure_scene(store: Store, key: str) -> dict:
     try:
         cs = core_size(surf, curvature=cv)
         row.update(R_c=cs.R_c, R_c_err=cs.sigma, R_c_hyperbola=cs.hyperbola.get("R_c", math.nan))
+        # the same construction on whole triangles (no sub-element azimuth): the spread
+        # between the two is the method's systematic error at the mesh's resolution
+        row["R_c_whole"] = core_size(surf, curvature=cv, refine=False).R_c
     except CoreSizeError as e:
         log.warning("no R_c for %s: %s", key, e)
     return row
@@ -401,10 +404,13 @@ def analyse_plan(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
             series[f"ε={eps:.2f}"] = (x, y, tot, fit)
             xh, yh, _, _, toth = combine(rows[(group, eps)], "R_c_hyperbola")
             toth = np.where(toth > 0, toth, np.nan)
+            xw, yw, _, _, totw = combine(rows[(group, eps)], "R_c_whole")
+            totw = np.where(totw > 0, totw, np.nan)
             exps[f"R_c~{group}^k, eps={eps:.2f}"] = {**fit, "theory": k, "values": x.tolist(),
                                                     "R_c": y.tolist(), "hysteresis": hy.tolist(),
                                                     "fit_err": fe.tolist(),
-                                                    "hyperbola_fit": power_law(xh, yh, toth)}
+                                                    "hyperbola_fit": power_law(xh, yh, toth),
+                                                    "whole_triangle_fit": power_law(xw, yw, totw)}
         _rc_plot(series, xlabel, k, out / f"rc_vs_{group}.png",
                  f"R_c vs {group} at {fixed}, Rp = {plan.base.Rp:g} ({plan.name})")
     series = {}
@@ -462,7 +468,7 @@ def analyse_plan(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
     _reach_plot(flat, out / "curvature_reach.png")
     _rim_plot(flat, out / "rim_curvature.png")
     report["rim_curvature"] = _rim_table(flat)
-    cols = ["chain", "index", "branch", "h", "R", "Rp", "eps", "F", "R_c", "R_c_err", "R_c_hyperbola",
+    cols = ["chain", "index", "branch", "h", "R", "Rp", "eps", "F", "R_c", "R_c_err", "R_c_hyperbola", "R_c_whole",
             "C_rim_ratio", "C_rim_ratio_spread", "max_C_a", "max_C_a_r2", "max_C_a_lattice", "lobes", "converged", "solve_wall_s",
             "solve_cpu_s", "key"]
     lines = [",".join(cols)] + [",".join(str(r.get(c, "")) for c in cols) for r in flat]
@@ -511,14 +517,16 @@ def analyse_beyond(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
     x, y, _, fe, tot = combine(rows, "R_c", "R_c_err")
     fit = power_law(x, y, tot)
     xh, yh, _, _, toth = combine(rows, "R_c_hyperbola")
+    xw, yw, _, _, totw = combine(rows, "R_c_whole")
     series = {"ε=0.15": (x, y, tot, fit)}
     _rc_plot(series, "h", 1 / 3, out / "rc_vs_h_beyond.png",
              f"R_c vs h at R = {plan.base.R:g}, Rp = {plan.base.Rp:g}: R/h = "
              f"{plan.base.R / max(plan.h_values):.0f}…{plan.base.R / min(plan.h_values):.0f}")
-    keep = ("h", "R", "F", "R_c", "R_c_err", "R_c_hyperbola", "max_C_a", "max_C_a_r2",
+    keep = ("h", "R", "F", "R_c", "R_c_err", "R_c_hyperbola", "R_c_whole", "max_C_a", "max_C_a_r2",
             "max_C_a_lattice", "converged", "lobes", "solve_cpu_s", "C_rim_ratio")
     checks = [{**{k: r.get(k) for k in keep}, "chain": r["chain"]} for r in measured.get(("h", "check"), [])]
     return {"exponent": fit, "hyperbola_exponent": power_law(xh, yh, toth),
+            "whole_triangle_exponent": power_law(xw, yw, np.where(totw > 0, totw, np.nan)),
             "R": plan.base.R, "Rp": plan.base.Rp, "checks": checks,
             "rows": [{k: r.get(k) for k in keep} for r in rows]}
 
@@ -530,11 +538,13 @@ def _fmt(v, e=None, nd=3):
 
 
 def _exponent_table(exps: dict) -> list[str]:
-    L = ["| fit | exponent (asymptotes) | exponent (direct hyperbola) | theory | points |",
-         "|---|---|---|---|---|"]
+    L = ["| fit | exponent (asymptotes) | (asymptotes, whole triangles) | (direct hyperbola) | theory | points |",
+         "|---|---|---|---|---|---|"]
     for name, e in exps.items():
         hyp = e.get("hyperbola_fit", {})
+        wh = e.get("whole_triangle_fit", {})
         L.append(f"| {name} | {_fmt(e['exponent'], e['exponent_err'])} | "
+                 f"{_fmt(wh.get('exponent', math.nan), wh.get('exponent_err'))} | "
                  f"{_fmt(hyp.get('exponent', math.nan), hyp.get('exponent_err'))} | {e['theory']:.3f} | {e['n']} |")
     return L
 
@@ -543,6 +553,8 @@ def _beyond_section(b: dict, title: str) -> list[str]:
     e = b["exponent"]
     L = [f"## {title}", "",
          f"R_c ∼ h^p: p = {_fmt(e['exponent'], e['exponent_err'])} (asymptotes), "
+         f"{_fmt(b['whole_triangle_exponent']['exponent'], b['whole_triangle_exponent']['exponent_err'])} "
+         "(asymptotes through whole triangles), "
          f"{_fmt(b['hyperbola_exponent']['exponent'], b['hyperbola_exponent']['exponent_err'])} "
          "(direct hyperbola); Cerda et al. 1/3.", "",
          "| h | R/h | F | R_c | ± | R_c (hyperbola) | R_c / h^{1/3}R^{2/3} | rim C / cone C | max|C|·a "
