@@ -649,19 +649,22 @@ def main(argv=None) -> int:
         extra_fem["h"]["check"] = (BEYOND_FEM_CHECK,)
     todo = all_chains(chains) + sum((all_chains(c) for c in (fem_chains, extra, extra_fem) if c), [])
     t0, c0 = time.perf_counter(), time.process_time()
-    # the Rp chains and the up-only chains first: every ε row of the force table needs
-    # them, while the hysteresis chains' down branches only add error bars
-    # (lattice) — after the FEM and the past-the-literature chains, which are short in
-    # number and each the only source of its part of the report
-    first = {c.name for c in all_chains({"Rp": chains["Rp"]})}
+    # order: the FEM and past-the-literature chains (few, each the only source of its
+    # part of the report), then the lattice's R_c chains (h and R, up and down at the
+    # hysteresis ε: the core-size scaling), then the Rp chains, then the other ε's
+    # (force table only).  On the full plan the Rp chains' ε = 0.25 steps are the
+    # costliest solves (several step halvings), so they must not hold both workers
+    # before the core-size chains have run.
+    rp = {c.name for c in all_chains({"Rp": chains["Rp"]})}
     special = {c.name: p for p, group in ((5000, extra_fem), (4000, extra), (3000, fem_chains)) if group
                for c in all_chains(group)}
 
     def priority(c):
         if c.name in special:
             return special[c.name] + len(c.scenes)
-        return (1000 if c.name in first else 0) + (
-            100 if c.scenes[0].eps not in plan.eps_hysteresis else 0) + len(c.scenes)
+        if c.name in rp:
+            return 1000 + len(c.scenes)
+        return (2000 if c.scenes[0].eps in plan.eps_hysteresis else 0) + len(c.scenes)
     if ns.analyse_only:
         from .sweep import SweepReport
         rep = SweepReport(records=[], wall_s=0.0, cpu_s=0.0)
