@@ -148,8 +148,10 @@ def curvature_loci(surface: Surface, curvature: Curvature | None = None,
     ``refine``: the azimuth of the minimum is taken from a parabola C(θ) fitted to the
     band's triangles within 1.5 element widths of that triangle (kept only where the
     parabola opens upward and its vertex lies in that window), at the triangle's
-    projected distance from the tip.  Without it the locus steps by whole triangles,
-    which on the FEM's bulk elements (2–4 a) is most of the intercept that sets R_c."""
+    projected distance from the tip.  Without it the locus steps by whole triangles (on
+    the FEM's bulk elements of 2–4 a, a large share of the error of the asymptotes'
+    intercept, which sets R_c); on an irregular mesh of such elements the refined
+    azimuths are off by half as much (test)."""
     cv = triangle_curvature(surface) if curvature is None else curvature
     th0 = lifted_centre(surface) if theta0 is None else theta0
     sc = surface.scene
@@ -164,8 +166,8 @@ def curvature_loci(surface: Surface, curvature: Curvature | None = None,
     S = xy[:, 0] * c + xy[:, 1] * s_
     T = -xy[:, 0] * s_ + xy[:, 1] * c
     ok = np.isfinite(cv.C)
-    rho = np.hypot(S, T)
     if refine:
+        rho = np.hypot(S, T)
         size = np.sqrt(2.0 * surface.areas)
     rows = []
     for r in np.arange(a, r_max + 1e-9, dr):
