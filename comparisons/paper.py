@@ -269,6 +269,13 @@ def combine(rows, field_: str, err_field: str | None = None):
     return vals, mean, hyst, ferr, tot
 
 
+def field_power_law(rows, field_: str) -> dict:
+    """:func:`power_law` of one measured field over the parameter values of ``rows``
+    (:func:`combine`; points without a spread are fitted unweighted)."""
+    x, y, _, _, tot = combine(rows, field_)
+    return power_law(x, y, tot)
+
+
 def power_law(x, y, yerr) -> dict:
     """y = A x^k by a weighted line fit of ln y on ln x (errors σ_y/y)."""
     x, y, yerr = map(np.asarray, (x, y, yerr))
@@ -402,15 +409,11 @@ def analyse_plan(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
             x, y, hy, fe, tot = combine(rows[(group, eps)], "R_c", "R_c_err")
             fit = power_law(x, y, tot)
             series[f"ε={eps:.2f}"] = (x, y, tot, fit)
-            xh, yh, _, _, toth = combine(rows[(group, eps)], "R_c_hyperbola")
-            toth = np.where(toth > 0, toth, np.nan)
-            xw, yw, _, _, totw = combine(rows[(group, eps)], "R_c_whole")
-            totw = np.where(totw > 0, totw, np.nan)
             exps[f"R_c~{group}^k, eps={eps:.2f}"] = {**fit, "theory": k, "values": x.tolist(),
                                                     "R_c": y.tolist(), "hysteresis": hy.tolist(),
                                                     "fit_err": fe.tolist(),
-                                                    "hyperbola_fit": power_law(xh, yh, toth),
-                                                    "whole_triangle_fit": power_law(xw, yw, totw)}
+                                                    "hyperbola_fit": field_power_law(rows[(group, eps)], "R_c_hyperbola"),
+                                                    "whole_triangle_fit": field_power_law(rows[(group, eps)], "R_c_whole")}
         _rc_plot(series, xlabel, k, out / f"rc_vs_{group}.png",
                  f"R_c vs {group} at {fixed}, Rp = {plan.base.Rp:g} ({plan.name})")
     series = {}
@@ -500,7 +503,8 @@ BEYOND_FEM = Plan("beyond-fem", FULL.base, h_values=_geom(0.0127, 0.076, 1.25)[:
                   settings={"eps_start": 0.15})
 #: the tip-mesh check of the FEM beyond: R/h = 2000 at half the tip element
 BEYOND_FEM_CHECK = Chain("beyond-fem-check-h0.019", (FULL.base.replace(h=0.019),), model="fem",
-                         settings={"tip_size": round(0.5 * 2.5 * 0.019, 5), "eps_start": 0.15})
+                         settings={"tip_size": round(0.5 * BEYOND_FEM.tip_per_h * 0.019, 5),
+                                   **BEYOND_FEM.settings})
 
 
 def beyond_chains(plan: Plan = BEYOND) -> dict:
@@ -516,8 +520,6 @@ def analyse_beyond(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
     rows = measured[("h", 0.15)]
     x, y, _, fe, tot = combine(rows, "R_c", "R_c_err")
     fit = power_law(x, y, tot)
-    xh, yh, _, _, toth = combine(rows, "R_c_hyperbola")
-    xw, yw, _, _, totw = combine(rows, "R_c_whole")
     series = {"ε=0.15": (x, y, tot, fit)}
     _rc_plot(series, "h", 1 / 3, out / "rc_vs_h_beyond.png",
              f"R_c vs h at R = {plan.base.R:g}, Rp = {plan.base.Rp:g}: R/h = "
@@ -525,8 +527,8 @@ def analyse_beyond(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
     keep = ("h", "R", "F", "R_c", "R_c_err", "R_c_hyperbola", "R_c_whole", "max_C_a", "max_C_a_r2",
             "max_C_a_lattice", "converged", "lobes", "solve_cpu_s", "C_rim_ratio")
     checks = [{**{k: r.get(k) for k in keep}, "chain": r["chain"]} for r in measured.get(("h", "check"), [])]
-    return {"exponent": fit, "hyperbola_exponent": power_law(xh, yh, toth),
-            "whole_triangle_exponent": power_law(xw, yw, np.where(totw > 0, totw, np.nan)),
+    return {"exponent": fit, "hyperbola_exponent": field_power_law(rows, "R_c_hyperbola"),
+            "whole_triangle_exponent": field_power_law(rows, "R_c_whole"),
             "R": plan.base.R, "Rp": plan.base.Rp, "checks": checks,
             "rows": [{k: r.get(k) for k in keep} for r in rows]}
 
@@ -637,11 +639,12 @@ def main(argv=None) -> int:
     plan = QUICK if ns.quick else FULL
     out = Path(ns.out or ("paper_quick" if ns.quick else "paper_out"))
     out.mkdir(parents=True, exist_ok=True)
-    if ns.beyond or ns.fem or (ns.fem is None and not ns.quick):
+    with_fem = ns.fem if ns.fem is not None else not ns.quick
+    if ns.beyond or with_fem:
         (out / "fem").mkdir(exist_ok=True)
     store = Store(out / "store")
     chains = plan_chains(plan)
-    fem_plan = (FEM_QUICK if ns.quick else FEM_FULL) if (ns.fem or (ns.fem is None and not ns.quick)) else None
+    fem_plan = (FEM_QUICK if ns.quick else FEM_FULL) if with_fem else None
     fem_chains = plan_chains(fem_plan) if fem_plan else None
     extra = beyond_chains() if ns.beyond else None
     extra_fem = plan_chains(BEYOND_FEM) if ns.beyond else None
