@@ -19,7 +19,7 @@ import math
 import numpy as np
 import scipy.sparse as sp
 
-from .rim import rim_energy, rim_gradient, rim_hessian
+from .rim import rim_energy, rim_gradient, rim_hessian, rim_step
 from .scene import Scene
 from .sheet import Sheet
 
@@ -375,6 +375,43 @@ class LatticeEnergy:
             X[self.tip, 2] = self.tip_z
         return X
 
+    def _z_index(self) -> np.ndarray:
+        """For every node, the free coordinate that carries its z (−1: fixed)."""
+        if getattr(self, "_zq", None) is None:
+            n = self.sheet.n_nodes
+            red = -np.ones(3 * n, dtype=np.int64)
+            red[self.free] = np.arange(int(self.free.sum()))
+            src = np.arange(n)
+            if self.mirror:
+                src = np.where(np.isin(src, self.lower), self.partner, src)
+            self._zq = red[3 * src + 2]
+        return self._zq
+
+    def walls(self, q: np.ndarray, template: np.ndarray, d: np.ndarray,
+              band: float = 1e-6) -> np.ndarray:
+        """Free coordinates at the rim law's step (see :mod:`lattice.minimize`): the z of
+        nodes within ``band``·a below the rim plane that a move along d would lift
+        through it, where the step Cp/((ρ−R)⁸ + ξ⁸) is not lost in round-off
+        (above 1e-12 of the barrier's height).  Returns a bool mask over q."""
+        s = self.scene
+        X = self.full(q, template)
+        dz = self.full(q + d, template)[:, 2] - X[:, 2]
+        z = X[:, 2]
+        at = ((z <= 0.0) & (z > -band * s.a) & (z + dz > 0.0)
+              & (rim_step(X, s.R, s.Cp, s.xi) > 1e-12 * s.Cp / s.xi ** 8))
+        out = np.zeros(self.n, dtype=bool)
+        idx = self._z_index()[at]
+        out[idx[idx >= 0]] = True
+        return out
+
+    def held_nodes(self, held: np.ndarray | None) -> np.ndarray:
+        """Nodes whose z is one of the held free coordinates (a mask over q, see
+        :meth:`walls`); a mirror pair shares its coordinate, so both are returned."""
+        if held is None or not held.any():
+            return np.zeros(0, dtype=np.int64)
+        zq = self._z_index()
+        return np.flatnonzero((zq >= 0) & held[np.maximum(zq, 0)])
+
     def reduce(self, X: np.ndarray) -> np.ndarray:
         q = X.reshape(-1)[self.free].copy()
         return q * self.pattern.mirror.sqrtw if self.mirror else q
@@ -435,10 +472,17 @@ class LatticeEnergy:
         return self._reduce_hessian(H) if self.mirror else H
 
     # -- reactions ------------------------------------------------------------------
-    def rim_forces(self, X: np.ndarray) -> np.ndarray:
-        """Force of the rim on each node, −∂U_rim/∂x, shape (N, 3)."""
+    def rim_forces(self, X: np.ndarray, held_nodes=()) -> np.ndarray:
+        """Force of the rim on each node, −∂U_rim/∂x, shape (N, 3).  Nodes held at the
+        law's step H(z) (:meth:`walls`) feel its reaction too: the z force that holds
+        them below the rim plane, minus the rest of their z force."""
         s = self.scene
-        return -rim_gradient(X, s.R, s.Cp, s.xi)[1]
+        f = -rim_gradient(X, s.R, s.Cp, s.xi)[1]
+        held_nodes = np.asarray(held_nodes, dtype=np.int64)
+        if held_nodes.size:
+            g = self.gradient_full(X)[1]
+            f[held_nodes, 2] += g[held_nodes, 2]
+        return f
 
     def tip_force(self, X: np.ndarray) -> float:
         """Downward force on the tip: the reaction −∂E_int/∂z₀ (displacement control)

@@ -8,6 +8,16 @@ equilibrium when
 3. the Newton estimate of the energy still to be released, ½ gᵀH⁻¹g, is at most
    ``gap_rtol``·|E|.
 
+Walls.  An energy may jump where a coordinate crosses a surface (the rim law's step
+H(z) at the rim plane: a node inside the rim that rises through z = 0 gains
+Cp/(s⁸ + ξ⁸) at once).  A coordinate that sits at such a step with its force pushing it
+across is held there by the step, as by a wall: the state is a local minimum although
+that force is not zero.  ``Objective.walls(q, d)`` names the coordinates that sit at a
+step which a move along d would cross.  Newton holds those of a rejected step fixed and
+retries on the rest; the force test, the gap and the Hessian of the certificate are
+those of the coordinates not held (held ones are those whose force points across their
+step), and the result counts them (``n_held``).
+
 (3) is what a small gradient alone misses: along the soft mode that sets the width of
 the lifted lobe the Hessian eigenvalue is tiny, so a force of 1e-7 can still hide an
 energy gap of percent size.  All three are checked with one sparse Cholesky
@@ -86,6 +96,9 @@ class Objective:
     hessian: Callable
     feasible: Callable = lambda q: True
     max_step: float = math.inf
+    #: ``walls(q, d) -> bool mask`` over q, or None for an energy without steps (see
+    #: the module docstring)
+    walls: Callable | None = None
 
 
 @dataclass
@@ -105,6 +118,13 @@ class MinimizeResult:
     n_factor: int
     time_s: float
     history: list = field(default_factory=list)
+    #: bool mask over q of the coordinates held at an energy step at the end (not
+    #: counted by the force test), or None
+    held: np.ndarray | None = None
+
+    @property
+    def n_held(self) -> int:
+        return int(self.held.sum()) if self.held is not None else 0
 
 
 def _lanczos_start(n: int) -> np.ndarray:
@@ -118,12 +138,22 @@ def _hessian_scale(H) -> float:
     return max(1.0, float(np.max(np.abs(H.diagonal()))))
 
 
-def certify(obj: Objective, q, E, g, crit: Criterion) -> Certificate:
+def certify(obj: Objective, q, E, g, crit: Criterion, held=None) -> Certificate:
     """The certificate of ``crit`` at q: one factorisation, plus a few shift-invert
-    Lanczos iterations on it when a minimum is required."""
+    Lanczos iterations on it when a minimum is required.  ``held`` (bool mask): the
+    coordinates held at an energy step, left out of every test; a saddle's
+    eigenvector is returned over all coordinates (zero on the held ones)."""
     import scipy.sparse.linalg as spla
-    fmax = float(np.max(np.abs(g)))
     H = obj.hessian(q)
+    if held is not None and held.any():
+        keep = ~held
+        cert = certify(_Fixed(H[keep][:, keep]), None, E, g[keep], crit)
+        if cert.eigvec is not None:
+            v = np.zeros(len(g))
+            v[keep] = cert.eigvec
+            cert = Certificate(cert.ok, cert.max_force, cert.gap, cert.min_eig, cert.pd, v)
+        return cert
+    fmax = float(np.max(np.abs(g)))
     F = factor_spd(H, crit.shift)
     if F is None and not crit.require_minimum:
         # any equilibrium will do (an intermediate load step): the force test decides
@@ -156,12 +186,30 @@ def certify(obj: Objective, q, E, g, crit: Criterion) -> Certificate:
     return Certificate(ok, fmax, gap, lam, bool(pd), vec)
 
 
-def certify_or_escape(obj: Objective, q, E, g, crit: Criterion, may_escape: bool):
+class _Fixed:
+    """An objective reduced to one given Hessian (for :func:`certify` on a subset)."""
+
+    def __init__(self, H):
+        self.H = H
+
+    def hessian(self, q):
+        return self.H
+
+
+def held_coordinates(obj: Objective, q, g):
+    """Coordinates held at an energy step: at one, with the force (−g) pushing across."""
+    if obj.walls is None:
+        return None
+    held = obj.walls(q, -g)
+    return held if held.any() else None
+
+
+def certify_or_escape(obj: Objective, q, E, g, crit: Criterion, may_escape: bool, held=None):
     """At a point that passes the force test: its certificate, and where it is a saddle
     (and ``may_escape``), the state after stepping off along the negative mode.
 
     Returns ``(cert, escaped, attempted)``; ``escaped`` is ``(q, E, g)`` or None."""
-    cert = certify(obj, q, E, g, crit)
+    cert = certify(obj, q, E, g, crit, held)
     if cert.ok or cert.pd or cert.eigvec is None or not may_escape:
         return cert, None, False
     esc = escape_saddle(obj, q, E, cert.eigvec, obj.max_step)
@@ -209,7 +257,9 @@ def newton(obj: Objective, q0, crit: Criterion, max_iter=300, max_time=math.inf,
     positive definite (then the step is the exact Newton step) and raised tenfold while
     it is not; Armijo backtracking with feasibility checks.  When the force test passes
     the certificate decides; at a saddle the iteration steps off along the negative
-    direction (at most ``max_escapes`` times)."""
+    direction (at most ``max_escapes`` times).  Coordinates at an energy step
+    (``obj.walls``) that a rejected step would carry across are held from then on,
+    while their force pushes across (module docstring)."""
     t0 = time.perf_counter()
     q = np.array(q0, dtype=float)
     E, g = obj.fun_grad(q)
@@ -220,10 +270,12 @@ def newton(obj: Objective, q0, crit: Criterion, max_iter=300, max_time=math.inf,
     cert = None
     escapes = 0
     it = 0
+    rejected = False
+    held = None
     for it in range(1, max_iter + 1):
-        fmax = float(np.max(np.abs(g)))
+        fmax = float(np.max(np.abs(g if held is None else np.where(held, 0.0, g))))
         if fmax <= crit.tol:
-            cert, esc, tried = certify_or_escape(obj, q, E, g, crit, escapes < max_escapes)
+            cert, esc, tried = certify_or_escape(obj, q, E, g, crit, escapes < max_escapes, held)
             nfac[0] += 1
             nhev += 1
             escapes += tried
@@ -233,16 +285,25 @@ def newton(obj: Objective, q0, crit: Criterion, max_iter=300, max_time=math.inf,
                 break
             if esc is not None:
                 q, E, g = esc
+                held = None
                 continue
             if not cert.pd:
                 msg = saddle_message(cert)
                 break
         H = obj.hessian(q)
         nhev += 1
-        if mu <= 10.0 * mu_min:
+        # a negligible shift is dropped, except right after a rejected step: from the same
+        # point the same unshifted step would be rejected again, for ever
+        if mu <= 10.0 * mu_min and not rejected:
             mu = 0.0
-        F, mu = _shifted_factor(H, mu, mu_min, nfac)
-        p = -F(g)
+        if held is None:
+            F, mu = _shifted_factor(H, mu, mu_min, nfac)
+            p = -F(g)
+        else:
+            keep = ~held
+            F, mu = _shifted_factor(H[keep][:, keep], mu, mu_min, nfac)
+            p = np.zeros_like(g)
+            p[keep] = -F(g[keep])
         dec = -float(g @ p)
         if not np.all(np.isfinite(p)):
             msg = "non-finite Newton step"
@@ -272,10 +333,24 @@ def newton(obj: Objective, q0, crit: Criterion, max_iter=300, max_time=math.inf,
         hist.append(rec)
         if callback is not None:
             callback(rec)
+        rejected = not accepted
         if not accepted:
+            new = obj.walls(q, p) if obj.walls is not None else None
+            if new is not None and held is not None:
+                new &= ~held
+            if new is not None and new.any():
+                # the step would carry these across an energy step: hold them, retry
+                held = new if held is None else held | new
+                rejected = False
+                log.info("newton: %d coordinates held at an energy step", int(held.sum()))
+                continue
             mu = max(10.0 * mu, mu_min)
             continue
         q, E, g = qn, En, gn
+        if held is not None:
+            # release those whose force no longer pushes across their step
+            held &= obj.walls(q, -g)
+            held = held if held.any() else None
         # uncut steps relax the shift, cut steps raise it
         if alpha == alpha0:
             mu = 0.0 if mu <= mu_min else mu / 10.0
@@ -287,8 +362,13 @@ def newton(obj: Objective, q0, crit: Criterion, max_iter=300, max_time=math.inf,
     gap = cert.gap if cert is not None else math.inf
     pd = cert.pd if cert is not None else False
     lam = cert.min_eig if cert is not None else math.nan
-    return MinimizeResult(q, converged, "newton", msg, E, float(np.max(np.abs(g))), gap, pd, lam,
-                          it, nfev, nhev, nfac[0], time.perf_counter() - t0, hist)
+    n_held = int(held.sum()) if held is not None else 0
+    if n_held:
+        msg += f" ({n_held} coordinate{'s' if n_held > 1 else ''} held at an energy step)"
+    return MinimizeResult(q, converged, "newton", msg, E,
+                          float(np.max(np.abs(g if held is None else np.where(held, 0.0, g)))),
+                          gap, pd, lam, it, nfev, nhev, nfac[0], time.perf_counter() - t0, hist,
+                          held)
 
 
 class _Cache:

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["rim_energy", "rim_gradient", "rim_hessian", "pierced", "ContactPattern",
+__all__ = ["rim_energy", "rim_gradient", "rim_hessian", "rim_step", "pierced", "ContactPattern",
            "contact_pattern", "ring_height", "rim_barrier"]
 
 
@@ -66,6 +66,13 @@ def rim_hessian(x: np.ndarray, R: float, Cp: float, xi: float) -> np.ndarray:
     Hq[:, :2, :2] = 2.0 * (f[:, None, None] * np.eye(2) + g3[:, None, None] * xy[:, :, None] * xy[:, None, :])
     Hq[:, 2, 2] = 2.0
     return d2phi[:, None, None] * gq[:, :, None] * gq[:, None, :] + dphi[:, None, None] * Hq
+
+
+def rim_step(x: np.ndarray, R: float, Cp: float, xi: float) -> np.ndarray:
+    """The energy each point gains at once when it rises through the rim plane: the
+    step H(z) switches its rim term on at z = 0, worth Cp/((ρ − R)⁸ + ξ⁸) there."""
+    rho = np.hypot(x[:, 0], x[:, 1])
+    return Cp / ((rho - R) ** 8 + xi ** 8)
 
 
 def rim_barrier(Cp: float, xi: float) -> dict:

@@ -105,10 +105,12 @@ def _cone_predictor(X: np.ndarray, scene: Scene, dz: float, lift: float) -> np.n
     return X
 
 
-def analyse(energy: LatticeEnergy, X: np.ndarray) -> dict:
-    """Reactions, contact pattern and curvature of a configuration."""
+def analyse(energy: LatticeEnergy, X: np.ndarray, held=None) -> dict:
+    """Reactions, contact pattern and curvature of a configuration.  ``held``: the
+    minimiser's coordinates held at the rim law's step (their reaction is the rim's)."""
     sc = energy.scene
-    rim_f = energy.rim_forces(X)
+    held_nodes = energy.held_nodes(held)
+    rim_f = energy.rim_forces(X, held_nodes)
     F = energy.tip_force(X)
     Frim = float(rim_f[:, 2].sum())
     balance = abs(F - Frim) / abs(F) if F != 0 else abs(F - Frim)
@@ -123,7 +125,8 @@ def analyse(energy: LatticeEnergy, X: np.ndarray) -> dict:
     r_warn = float(np.hypot(ref[hot, 0], ref[hot, 1]).max()) if hot.any() else 0.0
     # the largest force on the whole sheet's free coordinates (the half sheet's reduced
     # gradient weighs a node off the mirror line by √2)
-    free = energy.free_all if energy.mirror else energy.free
+    free = (energy.free_all if energy.mirror else energy.free).copy()
+    free[3 * held_nodes + 2] = False
     fmax = float(np.max(np.abs(energy.gradient_full(X)[1].reshape(-1)[free])))
     return {"max_force": fmax, "rim_force": rim_f, "tip_force": F, "rim_total": Frim, "balance": balance,
             "contact": cp, "pierced": bool(np.any(pierced(X, sc.R))), "fields": fields,
@@ -253,7 +256,8 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
 
         obj = Objective(lambda q, e=energy, t=template: e.fun_grad(q, t),
                         lambda q, e=energy, t=template: e.hessian(q, t),
-                        feasible, max_step=0.5 * scene.a)
+                        feasible, max_step=0.5 * scene.a,
+                        walls=lambda q, d, e=energy, t=template: e.walls(q, t, d))
         c = crit if final else step_crit
         remaining = max_time - (time.perf_counter() - t0)
         r = minimize(obj, energy.reduce(X0), method, c, max_time=min(step_max_time, remaining),
@@ -263,7 +267,7 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
         totals["hev"] += r.n_hev
         totals["fac"] += r.n_factor
         Xn = energy.full(r.q, template)
-        a = analyse(energy, Xn)
+        a = analyse(energy, Xn, r.held)
         # a minimiser that failed while its line searches were being stopped at the rim
         # is pushing the sheet through it: the rim cannot hold this load
         if not r.converged and blocked[0] > 0:
