@@ -626,6 +626,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fem", action=argparse.BooleanOptionalAction, default=None,
                    help="also the same analysis on the FEM (default: on for the full report, "
                         "off for --quick)")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="solve again the scenes stored as not converged (after a solver fix)")
     p.add_argument("--beyond", action="store_true",
                    help="also R/h up to 2000 (lattice: R = 70, Rp = 90) and beyond (FEM, "
                         "canonical sheet, core-graded meshes)")
@@ -674,7 +676,7 @@ def main(argv=None) -> int:
     else:
         rep = run_sweep(todo, store.root, scheduler="serial" if ns.serial else ns.scheduler,
                         n_workers=ns.workers, progress=lambda s: print(s, flush=True),
-                        priority=priority)
+                        priority=priority, retry_failed=ns.retry_failed)
     t1, c1 = time.perf_counter(), time.process_time()
     report = analyse_plan(plan, chains, store, out)
     if fem_chains:

@@ -24,8 +24,9 @@ no cluster).  A scene that failed to converge is stored too (``converged`` false
 rest of its chain is skipped and reported; ``retry_failed=True`` solves it again.
 The store does not know about code changes: delete it (or use a new one) after changing
 the solver.  A continued solve that fails is retried through the scene halfway between
-(up to three halvings, :func:`_solve_continued`); the file records how many ``substeps``
-it took, and the key stays that of the chain's scene.
+(up to three halvings, :func:`_solve_continued`); a lattice solve that ran out of Newton
+iterations is first resumed once from where it stopped.  The file records how many
+``substeps`` it took, and the key stays that of the chain's scene.
 
 Progress is shown per chain and in total, read from the store by the client (so it works
 the same for local and remote workers).
@@ -275,6 +276,12 @@ def _solve_continued(model: str, scene: Scene, start, settings: dict, depth: int
     in 300, so too large a step is split rather than lost.  Returns (result, substeps).
     """
     r = _solve(model, scene, start, settings)
+    if (not r.converged and model == "lattice" and "iteration limit" in r.message
+            and not r.pierced and np.all(np.isfinite(r.positions))):
+        # Newton ran out of iterations on its way (a buckle rotating along a soft mode:
+        # canonical sheet, ε = 0.10, R 38 → 40 took 394): go on from where it stopped
+        log.info("continued solve hit the iteration limit; resuming from its last state")
+        r = _solve(model, scene, r, settings)
     if r.converged or start is None or depth >= max_depth or getattr(r, "pierced", False):
         return r, 0
     if start.scene.Rp != scene.Rp or start.scene == scene:

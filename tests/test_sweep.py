@@ -156,3 +156,30 @@ def test_progress_counts_one_scene_chains_together(tmp_path):
     line = _progress_line(fem + [lat], [c.keys() for c in fem + [lat]], store, 0.0)
     assert "fem-h 0/2" in line and f"lat 0/{len(lat.scenes)}" in line
     assert f"total 0/{2 + len(lat.scenes)}" in line
+
+
+def test_a_continued_solve_out_of_iterations_is_resumed_from_where_it_stopped(monkeypatch):
+    import functools
+
+    import lattice.minimize as lm
+    from lattice.solve import solve
+    first = solve(TINY)
+    nxt = TINY.replace(J=0.145 ** 2 / 8)
+    direct = solve(nxt, start=first)
+    real_newton, real_solve, calls = lm.newton, sw._solve, []
+
+    def starved_once(model, scene, start, settings):
+        calls.append(start)
+        if len(calls) == 1:                    # the first attempt gets 2 Newton iterations
+            monkeypatch.setattr(lm, "newton", functools.partial(real_newton, max_iter=2))
+        try:
+            return real_solve(model, scene, start, settings)
+        finally:
+            monkeypatch.setattr(lm, "newton", real_newton)
+    monkeypatch.setattr(sw, "_solve", starved_once)
+    r, substeps = sw._solve_continued("lattice", nxt, first, {})
+    assert len(calls) == 2 and calls[0] is first
+    assert not calls[1].converged and "iteration limit" in calls[1].message
+    assert r.converged and substeps == 0
+    np.testing.assert_allclose(r.positions, direct.positions, atol=1e-6)
+    assert r.tip_force == pytest.approx(direct.tip_force, rel=1e-8)
