@@ -50,6 +50,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "at most 3s in the bulk (lattice units)")
     p.add_argument("--tip-size", type=float, default=None,
                    help="element size at the tip (default s/4): a finer core for thin sheets")
+    p.add_argument("--rim-size", type=float, default=None,
+                   help="element size on the rim band (default s): the rim's boundary layer, "
+                        "of width ~ sqrt(hR), on thin sheets")
     p.add_argument("--element", choices=ELEMENTS, default="morley",
                    help="Morley w + P2 u; 'morley' integrates the membrane energy on the 3-point "
                         "rule (no membrane locking), 'morley-full' exactly on 6 points (locks)")
@@ -89,10 +92,12 @@ def main(argv=None) -> int:
             initial = types.SimpleNamespace(dofs=prev["arrays"]["dofs"], scene=prev["scene"],
                                             mesh_size=prev["meta"]["mesh_size"],
                                             tip_size=prev["meta"].get("tip_size"),
+                                            rim_size=prev["meta"].get("rim_size"),
                                             element=prev["meta"]["element"],
                                             half=bool(prev["meta"].get("half", False)))
         res = solve(scene, mesh_size=args.mesh_size, element=args.element, max_time=args.max_time,
                     start=args.start, initial=initial, tip_size=args.tip_size,
+                    rim_size=args.rim_size,
                     half=args.half if args.half is not None or initial is None else initial.half)
     except (SceneError, MeshError, ValueError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)

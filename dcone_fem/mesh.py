@@ -76,7 +76,8 @@ class MeshSpec:
         return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
 
 
-def spec_for_scene(scene, mesh_size: float = 1.0, tip_size: float | None = None) -> MeshSpec:
+def spec_for_scene(scene, mesh_size: float = 1.0, tip_size: float | None = None,
+                   rim_size: float | None = None) -> MeshSpec:
     """The mesh family of the d-cone solver, one parameter ``mesh_size`` = s.
 
     Graded by what the solution needs (measured on the canonical scene, see the
@@ -90,13 +91,18 @@ def spec_for_scene(scene, mesh_size: float = 1.0, tip_size: float | None = None)
 
     ``tip_size`` (default s/4) sets the element size at the tip on its own, for cores
     smaller than the default resolves (thin sheets: R_c ∼ h^{1/3} R^{2/3} shrinks); the
-    size still grows at slope 0.1·s away from the tip disc ρ < max(s, 8·tip_size)."""
+    size still grows at slope 0.1·s away from the tip disc ρ < max(s, 8·tip_size).
+    ``rim_size`` (default s) sets the element size on the rim band on its own, for the
+    rim's boundary layer, of width ∼ √(hR), on thin sheets."""
     band = max(3.0 * scene.xi, 1.5 * scene.a)
     s = float(mesh_size)
     ht = 0.25 * s if tip_size is None else float(tip_size)
     if not (math.isfinite(ht) and 0 < ht <= s):
         raise MeshError(f"tip_size must be in (0, mesh_size = {s:g}], got {tip_size!r}")
-    return MeshSpec(Rp=scene.Rp, R=scene.R, h_rim=s, h_tip=ht,
+    hr = s if rim_size is None else float(rim_size)
+    if not (math.isfinite(hr) and 0 < hr <= s):
+        raise MeshError(f"rim_size must be in (0, mesh_size = {s:g}], got {rim_size!r}")
+    return MeshSpec(Rp=scene.Rp, R=scene.R, h_rim=hr, h_tip=ht,
                     h_far=min(3.0 * s, scene.R / 6.0), rim_band=band,
                     tip_radius=s if tip_size is None else max(s, 8.0 * ht), grading=0.1 * s)
 

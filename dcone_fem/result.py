@@ -62,6 +62,7 @@ class FemResult(SheetResult):
     dofs: np.ndarray | None = None  # the FEM dof vector of the solved domain (for restarts)
     half: bool = False              # solved on the mirror half; the arrays are the full sheet
     tip_size: float | None = None   # element size at the tip (None: the family's s/4)
+    rim_size: float | None = None   # element size on the rim band (None: the family's s)
 
     def summary(self) -> dict:
         """The JSON object printed by ``python -m dcone_fem --json``."""
@@ -87,6 +88,7 @@ class FemResult(SheetResult):
             "n_dofs": int(self.n_dofs),
             "mesh_size": num(float(self.mesh_size)),
             "tip_size": None if self.tip_size is None else float(self.tip_size),
+            "rim_size": None if self.rim_size is None else float(self.rim_size),
             "mesh": self.mesh,
             "lobes": int(self.lobes),
             "buckle_azimuth": num(float(self.buckle_azimuth)),

@@ -66,15 +66,16 @@ class DconeProblem:
 
     def __init__(self, scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "morley",
                  material: Material | None = None, mesh=None, half: bool = False,
-                 tip_size: float | None = None):
+                 tip_size: float | None = None, rim_size: float | None = None):
         self.scene = scene
         self.mesh_size = mesh_size
         self.tip_size = tip_size
+        self.rim_size = rim_size
         self.half = bool(half)
         if self.half:
             check_buckle_azimuth(scene)
-        self.mesh = mesh if mesh is not None else hexagon_mesh(spec_for_scene(scene, mesh_size, tip_size),
-                                                               half=self.half)
+        self.mesh = mesh if mesh is not None else hexagon_mesh(
+            spec_for_scene(scene, mesh_size, tip_size, rim_size), half=self.half)
         # rim-band quadrature wherever the deformed sheet can come within ~3ξ of the ring
         self.space = PlateSpace(self.mesh, element, rim_band=(scene.R, 3.0 * scene.xi + 2.0 * scene.a))
         self.material = material if material is not None else material_for_scene(scene)
@@ -216,7 +217,7 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
           problem: DconeProblem | None = None, material: Material | None = None,
           start: str = "developable", eps_start: float = 0.05,
           initial: FemResult | None = None, half: bool | None = None,
-          tip_size: float | None = None) -> FemResult:
+          tip_size: float | None = None, rim_size: float | None = None) -> FemResult:
     """Load the plate to the scene's ε (or F) and certify the result.
 
     Parameters
@@ -227,6 +228,8 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
         band, s/4 at the tip, bulk growing at slope 0.1·s up to 3·s; lattice units).
     tip_size : float, optional
         Element size at the tip (default s/4): a finer core for thin sheets.
+    rim_size : float, optional
+        Element size on the rim band (default s): the rim's boundary layer on thin sheets.
     element : str
         Discretisation (:data:`dcone_fem.space.ELEMENTS`): ``"morley"`` (Morley w, P2 u,
         membrane energy on the 3-point rule, free of membrane locking) or
@@ -267,7 +270,8 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
     if problem is not None and problem.half != bool(half):
         raise ValueError(f"problem.half = {problem.half} but half = {half}")
     pb = problem if problem is not None else DconeProblem(scene, mesh_size, element, material,
-                                                          half=half, tip_size=tip_size)
+                                                          half=half, tip_size=tip_size,
+                                                          rim_size=rim_size)
     sp_ = pb.space
     sc = scene
     target = sc.eps if sc.control == "displacement" else sc.F
@@ -291,7 +295,8 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
             raise ValueError("initial must be a FemResult of the same scene, with its dofs")
         src_half = bool(getattr(initial, "half", False))
         src = DconeProblem(sc, initial.mesh_size, initial.element, pb.material, half=src_half,
-                           tip_size=getattr(initial, "tip_size", None))
+                           tip_size=getattr(initial, "tip_size", None),
+                           rim_size=getattr(initial, "rim_size", None))
         # a half state extends to the full sheet by reflection; a full state restricts to
         # the half (its asymmetric part is dropped by the mirror conditions)
         U_init = prolong(initial.dofs, src.space, sp_, mirror=src_half and not pb.half)
@@ -402,6 +407,7 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
         energy={k: pb.copies * v for k, v in energy.terms_full(Un).items()}, lobes=cp.lobes, buckle_azimuth=cp.buckle_azimuth,
         lifted_width=cp.lifted_width, pierced=is_pierced, iterations=total_it,
         time_s=time.perf_counter() - t0, element=element, mesh_size=pb.mesh_size, tip_size=pb.tip_size,
+        rim_size=pb.rim_size,
         n_dofs=int(energy.n_free), criterion=crit.describe() + f", force balance <= {balance_rtol:g}",
         max_force=r.max_force, energy_gap=r.gap, min_eig=r.min_eig, hessian_pd=r.hessian_pd,
         balance=balance, max_slope=slope, eps=eps_reached, material=pb.material.to_dict(),

@@ -68,3 +68,25 @@ def test_inverted_triangle_is_clear(tmp_path):
 def test_bad_spec():
     with pytest.raises(MeshError, match="inradius"):
         MeshSpec(Rp=10, R=8.5, h_rim=0.5, h_tip=0.5, h_far=2, rim_band=1, tip_radius=1)
+
+
+def test_rim_and_tip_sizes_refine_only_their_regions(tmp_path):
+    sc = PRESETS["small"]
+    base = hexagon_mesh(spec_for_scene(sc, 1.0), cache_dir=tmp_path)
+    fine = hexagon_mesh(spec_for_scene(sc, 1.0, rim_size=0.4), cache_dir=tmp_path)
+
+    def edges_at(m, lo, hi):
+        e = np.concatenate([m.t[:, [0, 1]], m.t[:, [1, 2]], m.t[:, [2, 0]]])
+        mid = np.hypot(*(0.5 * (m.p[e[:, 0]] + m.p[e[:, 1]])).T)
+        L = np.linalg.norm(m.p[e[:, 0]] - m.p[e[:, 1]], axis=1)
+        return np.median(L[(mid > lo) & (mid < hi)])
+    # on the rim band the edges follow rim_size; near the tip they are unchanged
+    assert edges_at(fine, sc.R - 0.5, sc.R + 0.5) == pytest.approx(0.4, rel=0.25)
+    assert edges_at(base, sc.R - 0.5, sc.R + 0.5) == pytest.approx(1.0, rel=0.25)
+    assert edges_at(fine, 0.0, 0.5) == pytest.approx(edges_at(base, 0.0, 0.5), rel=0.05)
+    on = np.abs(np.hypot(fine.p[:, 0], fine.p[:, 1]) - sc.R) < 1e-9
+    assert on.sum() >= 2 * math.pi * sc.R / 0.4 * 0.8
+    with pytest.raises(MeshError, match="rim_size"):
+        spec_for_scene(sc, 1.0, rim_size=1.5)
+    with pytest.raises(MeshError, match="rim_size"):
+        spec_for_scene(sc, 1.0, rim_size=-0.1)
