@@ -215,6 +215,29 @@ def _unique_keys(chains) -> set:
     return {k for c in chains for k in chain_keys(c)}
 
 
+def stored_cost(chains, store: Store) -> dict:
+    """What the stored equilibria of ``chains`` cost to compute, read from their files
+    (so it adds up every session that computed them): the scenes, their solver CPU
+    and wall time, and the longest chain's CPU (a sequential chain bounds the wall
+    time however many workers run: on n workers the sweep takes at least
+    max(longest chain, total / n))."""
+    seen, cpu, wall, longest = set(), 0.0, 0.0, 0.0
+    for c in chains:
+        c_cpu = 0.0
+        for k in chain_keys(c):
+            if not store.has(k):
+                break
+            m = store.meta(k)
+            c_cpu += m.get("solve_cpu_s", 0.0)
+            if k not in seen:
+                seen.add(k)
+                cpu += m.get("solve_cpu_s", 0.0)
+                wall += m.get("solve_wall_s", 0.0)
+        longest = max(longest, c_cpu)
+    return {"scenes": len(seen), "solver_cpu_s": round(cpu, 1), "solver_wall_s": round(wall, 1),
+            "longest_chain_cpu_s": round(longest, 1)}
+
+
 def measure_chains(chains: dict, store: Store) -> dict:
     """Per chain, the measured rows in chain order with the direction of travel."""
     out = {}
@@ -507,6 +530,26 @@ BEYOND_FEM_CHECK = Chain("beyond-fem-check-h0.019", (FULL.base.replace(h=0.019),
                                    **BEYOND_FEM.settings})
 
 
+def _beyond_fem_refined(kind: str, h: float, **mesh) -> Chain:
+    sc = FULL.base.replace(h=h)
+    return Chain(f"beyond-fem-{kind}-h{h:g}", (sc,), model="fem",
+                 settings={**fem_settings(BEYOND_FEM, sc), **mesh})
+
+
+#: mesh checks of the FEM beyond, each a one-scene chain and its label in the report:
+#: the tip at half size; the bulk at half size (s = 0.7, the tip unchanged), where R_c
+#: fell below 0.5 (R/h ≥ 2450) and at R/h = 2000 where it did not; the rim band at
+#: 0.25, a quarter of the rim boundary layer's width √(hR) = 0.85 … 1.14, where the
+#: default rim elements of 1.4 do not resolve it (R/h ≥ 1100)
+BEYOND_FEM_CHECKS = (
+    (BEYOND_FEM_CHECK, "half the tip element"),
+    *((_beyond_fem_refined("bulk", h, mesh_size=0.7), "bulk s = 0.7")
+      for h in (0.0189, 0.01549, 0.0127)),
+    *((_beyond_fem_refined("rim", h, rim_size=0.25), "rim elements 0.25")
+      for h in (0.03431, 0.0189)),
+)
+
+
 def beyond_chains(plan: Plan = BEYOND) -> dict:
     """One chain down in h (thick to thin: the flat start is easiest on the thickest)."""
     c = continuation_chain(plan.base.replace(h=plan.h_values[0]), "h", plan.h_values,
@@ -526,7 +569,9 @@ def analyse_beyond(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
              f"{plan.base.R / max(plan.h_values):.0f}…{plan.base.R / min(plan.h_values):.0f}")
     keep = ("h", "R", "F", "R_c", "R_c_err", "R_c_hyperbola", "R_c_whole", "max_C_a", "max_C_a_r2",
             "max_C_a_lattice", "converged", "lobes", "solve_cpu_s", "C_rim_ratio")
-    checks = [{**{k: r.get(k) for k in keep}, "chain": r["chain"]} for r in measured.get(("h", "check"), [])]
+    labels = {c.name: label for c, label in BEYOND_FEM_CHECKS}
+    checks = [{**{k: r.get(k) for k in keep}, "chain": r["chain"], "check": labels.get(r["chain"], "check")}
+              for r in measured.get(("h", "check"), [])]
     return {"exponent": fit, "hyperbola_exponent": field_power_law(rows, "R_c_hyperbola"),
             "whole_triangle_exponent": field_power_law(rows, "R_c_whole"),
             "R": plan.base.R, "Rp": plan.base.Rp, "checks": checks,
@@ -562,7 +607,7 @@ def _beyond_section(b: dict, title: str) -> list[str]:
          "| h | R/h | F | R_c | ± | R_c (hyperbola) | R_c / h^{1/3}R^{2/3} | rim C / cone C | max|C|·a "
          "| converged | lobes |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in b["rows"] + b.get("checks", []):
-        L.append(f"| {r['h']:.4g}{' (check: half the tip element)' if r in b.get('checks', []) else ''} | "
+        L.append(f"| {r['h']:.4g}{' (check: ' + r['check'] + ')' if 'check' in r else ''} | "
                  f"{r['R'] / r['h']:.0f} | {r['F']:.4g} | {_fmt(r['R_c'])} | "
                  f"{_fmt(r['R_c_err'])} | {_fmt(r['R_c_hyperbola'])} | "
                  f"{_fmt(r['R_c'] / theory_scale(r['h'], r['R']))} | {_fmt(r.get('C_rim_ratio', math.nan))} | "
@@ -651,7 +696,7 @@ def main(argv=None) -> int:
     extra = beyond_chains() if ns.beyond else None
     extra_fem = plan_chains(BEYOND_FEM) if ns.beyond else None
     if extra_fem:
-        extra_fem["h"]["check"] = (BEYOND_FEM_CHECK,)
+        extra_fem["h"]["check"] = tuple(c for c, _ in BEYOND_FEM_CHECKS)
     todo = all_chains(chains) + sum((all_chains(c) for c in (fem_chains, extra, extra_fem) if c), [])
     t0, c0 = time.perf_counter(), time.process_time()
     # order: the FEM and past-the-literature chains (few, each the only source of its
@@ -692,7 +737,10 @@ def main(argv=None) -> int:
               "analysis_cpu_s": round(c2 - c1, 1), "total_wall_s": round(t2 - t0, 1),
               "workers": "serial" if ns.serial else (ns.scheduler or f"LocalCluster({ns.workers})"),
               "analyse_only": bool(ns.analyse_only),
-              "stored_of_planned": f"{sum(store.has(k) for k in _unique_keys(todo))}/{len(_unique_keys(todo))}"}
+              "stored_of_planned": f"{sum(store.has(k) for k in _unique_keys(todo))}/{len(_unique_keys(todo))}",
+              "stored_cost": {name: stored_cost(all_chains(c), store) for name, c in
+                              (("lattice", chains), ("fem", fem_chains), ("beyond", extra),
+                               ("beyond_fem", extra_fem)) if c}}
     (out / "timing.json").write_text(json.dumps(timing, indent=1))
     write_report(report, timing, out)
     print(f"report written to {out}/report.md; {rep.summary()}; total {t2 - t0:.0f} s")
