@@ -514,6 +514,12 @@ def analyse_plan(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
 BEYOND = Plan("beyond", Scene(Rp=90.0, R=70.0, J=0.07 ** 2 / 8, eps=0.15),
               h_values=_geom(0.035, 0.07, 1.06)[::-1], R_values=(), Rp_values=(),
               eps_force=(0.15,), eps_hysteresis=())
+#: the same on a sheet 1.5× larger (R = 105, Rp = 130, the rim again 7.6a inside the
+#: inradius), so that at R/h = 2000 (h = 0.0525) the core is 1.5^{2/3} ≈ 1.3× larger in
+#: lattice units at equal R/h, and the same h reached at R = 70 sits at R/h = 1333
+BEYOND_LARGE = Plan("beyond-large", Scene(Rp=130.0, R=105.0, J=0.105 ** 2 / 8, eps=0.15),
+                    h_values=_geom(0.0525, 0.105, 1.09)[::-1], R_values=(), Rp_values=(),
+                    eps_force=(0.15,), eps_hysteresis=())
 
 
 #: the FEM past the literature: the canonical sheet (R = 38) at R/h = 500 … 3000, the tip
@@ -564,7 +570,7 @@ def analyse_beyond(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
     x, y, _, fe, tot = combine(rows, "R_c", "R_c_err")
     fit = power_law(x, y, tot)
     series = {"ε=0.15": (x, y, tot, fit)}
-    _rc_plot(series, "h", 1 / 3, out / "rc_vs_h_beyond.png",
+    _rc_plot(series, "h", 1 / 3, out / f"rc_vs_h_{plan.name}.png",
              f"R_c vs h at R = {plan.base.R:g}, Rp = {plan.base.Rp:g}: R/h = "
              f"{plan.base.R / max(plan.h_values):.0f}…{plan.base.R / min(plan.h_values):.0f}")
     keep = ("h", "R", "F", "R_c", "R_c_err", "R_c_hyperbola", "R_c_whole", "max_C_a", "max_C_a_r2",
@@ -642,7 +648,9 @@ def write_report(report: dict, timing: dict, out: Path) -> None:
               "continuation), error bars are the fits' own.  Figures in fem/.", ""]
         L += _exponent_table(f["exponents"])
         L += ["", (out / "fem" / "force_table.md").read_text(), ""]
-    for name, title in (("beyond", "Past the literature, lattice"), ("beyond_fem", "Past the literature, FEM")):
+    for name, title in (("beyond", "Past the literature, lattice"),
+                        ("beyond_large", "Past the literature, lattice on the larger sheet"),
+                        ("beyond_fem", "Past the literature, FEM")):
         if name in report:
             b = report[name]
             L += _beyond_section(b, f"{title}: R = {b['R']:g}, Rp = {b['Rp']:g}, ε = 0.15")
@@ -674,7 +682,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--retry-failed", action="store_true",
                    help="solve again the scenes stored as not converged (after a solver fix)")
     p.add_argument("--beyond", action="store_true",
-                   help="also R/h up to 2000 (lattice: R = 70, Rp = 90) and beyond (FEM, "
+                   help="also R/h up to 2000 (lattice: R = 70, Rp = 90 and R = 105, Rp = 130) and beyond (FEM, "
                         "canonical sheet, core-graded meshes)")
     return p
 
@@ -694,10 +702,12 @@ def main(argv=None) -> int:
     fem_plan = (FEM_QUICK if ns.quick else FEM_FULL) if with_fem else None
     fem_chains = plan_chains(fem_plan) if fem_plan else None
     extra = beyond_chains() if ns.beyond else None
+    extra_large = beyond_chains(BEYOND_LARGE) if ns.beyond else None
     extra_fem = plan_chains(BEYOND_FEM) if ns.beyond else None
     if extra_fem:
         extra_fem["h"]["check"] = tuple(c for c, _ in BEYOND_FEM_CHECKS)
-    todo = all_chains(chains) + sum((all_chains(c) for c in (fem_chains, extra, extra_fem) if c), [])
+    todo = all_chains(chains) + sum((all_chains(c) for c in (fem_chains, extra, extra_large, extra_fem)
+                                     if c), [])
     t0, c0 = time.perf_counter(), time.process_time()
     # order: the FEM and past-the-literature chains (few, each the only source of its
     # part of the report), then the lattice's R_c chains (h and R, up and down at the
@@ -706,7 +716,8 @@ def main(argv=None) -> int:
     # costliest solves (several step halvings), so they must not hold both workers
     # before the core-size chains have run.
     rp = {c.name for c in all_chains({"Rp": chains["Rp"]})}
-    special = {c.name: p for p, group in ((5000, extra_fem), (4000, extra), (3000, fem_chains)) if group
+    special = {c.name: p for p, group in ((5000, extra_fem), (4000, extra), (3500, extra_large),
+                                          (3000, fem_chains)) if group
                for c in all_chains(group)}
 
     def priority(c):
@@ -728,6 +739,7 @@ def main(argv=None) -> int:
         report["fem"] = analyse_plan(fem_plan, fem_chains, store, out / "fem")
     if extra:
         report["beyond"] = analyse_beyond(BEYOND, extra, store, out)
+        report["beyond_large"] = analyse_beyond(BEYOND_LARGE, extra_large, store, out)
         report["beyond_fem"] = analyse_beyond(BEYOND_FEM, extra_fem, store, out / "fem")
     t2, c2 = time.perf_counter(), time.process_time()
     timing = {"plan": plan.name, "scenes": len(rep.records), "computed": rep.count("computed"),
@@ -740,6 +752,7 @@ def main(argv=None) -> int:
               "stored_of_planned": f"{sum(store.has(k) for k in _unique_keys(todo))}/{len(_unique_keys(todo))}",
               "stored_cost": {name: stored_cost(all_chains(c), store) for name, c in
                               (("lattice", chains), ("fem", fem_chains), ("beyond", extra),
+                               ("beyond_large", extra_large),
                                ("beyond_fem", extra_fem)) if c}}
     (out / "timing.json").write_text(json.dumps(timing, indent=1))
     write_report(report, timing, out)
