@@ -555,6 +555,18 @@ BEYOND_FEM_CHECKS = (
       for h in (0.03431, 0.0189)),
 )
 
+#: the FEM beyond on refined meshes: bulk s = 0.7 and rim elements 0.25 together (each
+#: refinement alone moved F by 5 … 23 % at R/h ≥ 1100), at R/h = 744 … 2450
+BEYOND_FEM_FINE = Plan("beyond-fem-fine", FULL.base, h_values=(0.05107, 0.03431, 0.02306, 0.0189, 0.01549),
+                       R_values=(), Rp_values=(), eps_force=(0.15,), eps_hysteresis=(), model="fem",
+                       tip_per_h=2.5, settings={"eps_start": 0.15, "mesh_size": 0.7, "rim_size": 0.25})
+#: its own mesh check: R/h = 2000 with the bulk refined once more
+BEYOND_FEM_FINE_CHECKS = (
+    (Chain("beyond-fem-fine05-h0.0189", (FULL.base.replace(h=0.0189),), model="fem",
+           settings={**fem_settings(BEYOND_FEM_FINE, FULL.base.replace(h=0.0189)), "mesh_size": 0.5}),
+     "s = 0.5, rim elements 0.25"),
+)
+
 
 def beyond_chains(plan: Plan = BEYOND) -> dict:
     """One chain down in h (thick to thin: the flat start is easiest on the thickest)."""
@@ -575,7 +587,7 @@ def analyse_beyond(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
              f"{plan.base.R / max(plan.h_values):.0f}…{plan.base.R / min(plan.h_values):.0f}")
     keep = ("h", "R", "F", "R_c", "R_c_err", "R_c_hyperbola", "R_c_whole", "max_C_a", "max_C_a_r2",
             "max_C_a_lattice", "converged", "lobes", "solve_cpu_s", "C_rim_ratio")
-    labels = {c.name: label for c, label in BEYOND_FEM_CHECKS}
+    labels = {c.name: label for c, label in BEYOND_FEM_CHECKS + BEYOND_FEM_FINE_CHECKS}
     checks = [{**{k: r.get(k) for k in keep}, "chain": r["chain"], "check": labels.get(r["chain"], "check")}
               for r in measured.get(("h", "check"), [])]
     return {"exponent": fit, "hyperbola_exponent": field_power_law(rows, "R_c_hyperbola"),
@@ -650,7 +662,9 @@ def write_report(report: dict, timing: dict, out: Path) -> None:
         L += ["", (out / "fem" / "force_table.md").read_text(), ""]
     for name, title in (("beyond", "Past the literature, lattice"),
                         ("beyond_large", "Past the literature, lattice on the larger sheet"),
-                        ("beyond_fem", "Past the literature, FEM")):
+                        ("beyond_fem", "Past the literature, FEM"),
+                        ("beyond_fem_fine", "Past the literature, FEM on refined meshes (bulk s = 0.7, "
+                                            "rim elements 0.25)")):
         if name in report:
             b = report[name]
             L += _beyond_section(b, f"{title}: R = {b['R']:g}, Rp = {b['Rp']:g}, ε = 0.15")
@@ -704,10 +718,12 @@ def main(argv=None) -> int:
     extra = beyond_chains() if ns.beyond else None
     extra_large = beyond_chains(BEYOND_LARGE) if ns.beyond else None
     extra_fem = plan_chains(BEYOND_FEM) if ns.beyond else None
+    extra_fine = plan_chains(BEYOND_FEM_FINE) if ns.beyond else None
     if extra_fem:
         extra_fem["h"]["check"] = tuple(c for c, _ in BEYOND_FEM_CHECKS)
-    todo = all_chains(chains) + sum((all_chains(c) for c in (fem_chains, extra, extra_large, extra_fem)
-                                     if c), [])
+        extra_fine["h"]["check"] = tuple(c for c, _ in BEYOND_FEM_FINE_CHECKS)
+    todo = all_chains(chains) + sum((all_chains(c) for c in (fem_chains, extra, extra_large, extra_fem,
+                                                             extra_fine) if c), [])
     t0, c0 = time.perf_counter(), time.process_time()
     # order: the FEM and past-the-literature chains (few, each the only source of its
     # part of the report), then the lattice's R_c chains (h and R, up and down at the
@@ -716,7 +732,8 @@ def main(argv=None) -> int:
     # costliest solves (several step halvings), so they must not hold both workers
     # before the core-size chains have run.
     rp = {c.name for c in all_chains({"Rp": chains["Rp"]})}
-    special = {c.name: p for p, group in ((5000, extra_fem), (4000, extra), (3500, extra_large),
+    special = {c.name: p for p, group in ((5000, extra_fem), (4500, extra_fine), (4000, extra),
+                                          (3500, extra_large),
                                           (3000, fem_chains)) if group
                for c in all_chains(group)}
 
@@ -741,6 +758,7 @@ def main(argv=None) -> int:
         report["beyond"] = analyse_beyond(BEYOND, extra, store, out)
         report["beyond_large"] = analyse_beyond(BEYOND_LARGE, extra_large, store, out)
         report["beyond_fem"] = analyse_beyond(BEYOND_FEM, extra_fem, store, out / "fem")
+        report["beyond_fem_fine"] = analyse_beyond(BEYOND_FEM_FINE, extra_fine, store, out / "fem")
     t2, c2 = time.perf_counter(), time.process_time()
     timing = {"plan": plan.name, "scenes": len(rep.records), "computed": rep.count("computed"),
               "already_stored": rep.count("stored"), "failed": rep.count("failed"),
@@ -752,7 +770,7 @@ def main(argv=None) -> int:
               "stored_of_planned": f"{sum(store.has(k) for k in _unique_keys(todo))}/{len(_unique_keys(todo))}",
               "stored_cost": {name: stored_cost(all_chains(c), store) for name, c in
                               (("lattice", chains), ("fem", fem_chains), ("beyond", extra),
-                               ("beyond_large", extra_large),
+                               ("beyond_large", extra_large), ("beyond_fem_fine", extra_fine),
                                ("beyond_fem", extra_fem)) if c}}
     (out / "timing.json").write_text(json.dumps(timing, indent=1))
     write_report(report, timing, out)
