@@ -475,7 +475,7 @@ class LatticeEnergy:
     def rim_forces(self, X: np.ndarray, held_nodes=()) -> np.ndarray:
         """Force of the rim on each node, −∂U_rim/∂x, shape (N, 3).  Nodes held at the
         law's step H(z) (:meth:`walls`) feel its reaction too: the z force that holds
-        them below the rim plane, minus the rest of their z force."""
+        them below the rim plane, equal and opposite to the rest of the force on them."""
         s = self.scene
         f = -rim_gradient(X, s.R, s.Cp, s.xi)[1]
         held_nodes = np.asarray(held_nodes, dtype=np.int64)

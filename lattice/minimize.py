@@ -196,14 +196,6 @@ class _Fixed:
         return self.H
 
 
-def held_coordinates(obj: Objective, q, g):
-    """Coordinates held at an energy step: at one, with the force (−g) pushing across."""
-    if obj.walls is None:
-        return None
-    held = obj.walls(q, -g)
-    return held if held.any() else None
-
-
 def certify_or_escape(obj: Objective, q, E, g, crit: Criterion, may_escape: bool, held=None):
     """At a point that passes the force test: its certificate, and where it is a saddle
     (and ``may_escape``), the state after stepping off along the negative mode.
