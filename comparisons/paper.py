@@ -560,13 +560,13 @@ BEYOND_FEM_CHECKS = (
 BEYOND_FEM_FINE = Plan("beyond-fem-fine", FULL.base, h_values=(0.05107, 0.03431, 0.02306, 0.0189, 0.01549),
                        R_values=(), Rp_values=(), eps_force=(0.15,), eps_hysteresis=(), model="fem",
                        tip_per_h=2.5, settings={"eps_start": 0.15, "mesh_size": 0.7, "rim_size": 0.25})
-#: its own mesh check, R/h = 2000 with the bulk refined once more; and the same refined
+#: its own mesh checks, R/h = 1108, 1648 and 2011 with the bulk refined once more; and the same refined
 #: mesh on the canonical plan's thinnest and thickest sheets (R/h = 543 and 253, tip s/4
 #: as that plan's)
 BEYOND_FEM_FINE_CHECKS = (
-    (Chain("beyond-fem-fine05-h0.0189", (FULL.base.replace(h=0.0189),), model="fem",
-           settings={**fem_settings(BEYOND_FEM_FINE, FULL.base.replace(h=0.0189)), "mesh_size": 0.5}),
-     "s = 0.5, rim elements 0.25"),
+    *((Chain(f"beyond-fem-fine05-h{h:g}", (FULL.base.replace(h=h),), model="fem",
+             settings={**fem_settings(BEYOND_FEM_FINE, FULL.base.replace(h=h)), "mesh_size": 0.5}),
+       "s = 0.5, rim elements 0.25") for h in (0.03431, 0.02306, 0.0189)),
     *((Chain(f"fem-fine-check-h{h:g}", (FULL.base.replace(h=h),), model="fem",
              settings={"mesh_size": 0.7, "rim_size": 0.25}),
        "the canonical plan's sheet, s = 0.7, rim elements 0.25") for h in (0.07, 0.15)),
