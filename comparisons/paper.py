@@ -530,16 +530,17 @@ BEYOND_LARGE = Plan("beyond-large", Scene(Rp=130.0, R=105.0, J=0.105 ** 2 / 8, e
 BEYOND_FEM = Plan("beyond-fem", FULL.base, h_values=_geom(0.0127, 0.076, 1.25)[::-1], R_values=(),
                   Rp_values=(), eps_force=(0.15,), eps_hysteresis=(), model="fem", tip_per_h=2.5,
                   settings={"eps_start": 0.15})
-#: the tip-mesh check of the FEM beyond: R/h = 2000 at half the tip element
-BEYOND_FEM_CHECK = Chain("beyond-fem-check-h0.019", (FULL.base.replace(h=0.019),), model="fem",
-                         settings={"tip_size": round(0.5 * BEYOND_FEM.tip_per_h * 0.019, 5),
-                                   **BEYOND_FEM.settings})
 
 
-def _beyond_fem_refined(kind: str, h: float, **mesh) -> Chain:
+def _beyond_fem_refined(kind: str, h: float, plan: Plan = BEYOND_FEM, **mesh) -> Chain:
+    """One scene of ``plan``'s sheet at thickness h, its settings overridden by ``mesh``."""
     sc = FULL.base.replace(h=h)
     return Chain(f"beyond-fem-{kind}-h{h:g}", (sc,), model="fem",
-                 settings={**fem_settings(BEYOND_FEM, sc), **mesh})
+                 settings={**fem_settings(plan, sc), **mesh})
+
+
+#: the tip-mesh check of the FEM beyond: R/h = 2000 at half the tip element
+BEYOND_FEM_CHECK = _beyond_fem_refined("check", 0.019, tip_size=round(0.5 * BEYOND_FEM.tip_per_h * 0.019, 5))
 
 
 #: mesh checks of the FEM beyond, each a one-scene chain and its label in the report:
@@ -564,9 +565,8 @@ BEYOND_FEM_FINE = Plan("beyond-fem-fine", FULL.base, h_values=(0.05107, 0.03431,
 #: mesh on the canonical plan's thinnest and thickest sheets (R/h = 543 and 253, tip s/4
 #: as that plan's)
 BEYOND_FEM_FINE_CHECKS = (
-    *((Chain(f"beyond-fem-fine05-h{h:g}", (FULL.base.replace(h=h),), model="fem",
-             settings={**fem_settings(BEYOND_FEM_FINE, FULL.base.replace(h=h)), "mesh_size": 0.5}),
-       "s = 0.5, rim elements 0.25") for h in (0.03431, 0.02306, 0.0189)),
+    *((_beyond_fem_refined("fine05", h, BEYOND_FEM_FINE, mesh_size=0.5), "s = 0.5, rim elements 0.25")
+      for h in (0.03431, 0.02306, 0.0189)),
     *((Chain(f"fem-fine-check-h{h:g}", (FULL.base.replace(h=h),), model="fem",
              settings={"mesh_size": 0.7, "rim_size": 0.25}),
        "the canonical plan's sheet, s = 0.7, rim elements 0.25") for h in (0.07, 0.15)),
@@ -727,8 +727,12 @@ def main(argv=None) -> int:
     if extra_fem:
         extra_fem["h"]["check"] = tuple(c for c, _ in BEYOND_FEM_CHECKS)
         extra_fine["h"]["check"] = tuple(c for c, _ in BEYOND_FEM_FINE_CHECKS)
-    todo = all_chains(chains) + sum((all_chains(c) for c in (fem_chains, extra, extra_large, extra_fem,
-                                                             extra_fine) if c), [])
+    # the report's parts, with their priority (None: the lattice plan's own order, below)
+    parts = [("lattice", chains, None), ("fem", fem_chains, 3000), ("beyond", extra, 4000),
+             ("beyond_large", extra_large, 3500), ("beyond_fem", extra_fem, 5000),
+             ("beyond_fem_fine", extra_fine, 4500)]
+    parts = [(name, c, p) for name, c, p in parts if c]
+    todo = sum((all_chains(c) for _, c, _ in parts), [])
     t0, c0 = time.perf_counter(), time.process_time()
     # order: the FEM and past-the-literature chains (few, each the only source of its
     # part of the report), then the lattice's R_c chains (h and R, up and down at the
@@ -737,10 +741,7 @@ def main(argv=None) -> int:
     # costliest solves (several step halvings), so they must not hold both workers
     # before the core-size chains have run.
     rp = {c.name for c in all_chains({"Rp": chains["Rp"]})}
-    special = {c.name: p for p, group in ((5000, extra_fem), (4500, extra_fine), (4000, extra),
-                                          (3500, extra_large),
-                                          (3000, fem_chains)) if group
-               for c in all_chains(group)}
+    special = {c.name: p for _, group, p in parts if p is not None for c in all_chains(group)}
 
     def priority(c):
         if c.name in special:
@@ -773,10 +774,7 @@ def main(argv=None) -> int:
               "workers": "serial" if ns.serial else (ns.scheduler or f"LocalCluster({ns.workers})"),
               "analyse_only": bool(ns.analyse_only),
               "stored_of_planned": f"{sum(store.has(k) for k in _unique_keys(todo))}/{len(_unique_keys(todo))}",
-              "stored_cost": {name: stored_cost(all_chains(c), store) for name, c in
-                              (("lattice", chains), ("fem", fem_chains), ("beyond", extra),
-                               ("beyond_large", extra_large), ("beyond_fem_fine", extra_fine),
-                               ("beyond_fem", extra_fem)) if c}}
+              "stored_cost": {name: stored_cost(all_chains(c), store) for name, c, _ in parts}}
     (out / "timing.json").write_text(json.dumps(timing, indent=1))
     write_report(report, timing, out)
     print(f"report written to {out}/report.md; {rep.summary()}; total {t2 - t0:.0f} s")
