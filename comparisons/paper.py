@@ -54,7 +54,7 @@ from .sweep import Chain, Store, chain_keys, continuation_chain, run_sweep
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Plan", "FULL", "QUICK", "BEYOND", "plan_chains", "beyond_chains", "measure_chains", "analyse_plan", "main"]
+__all__ = ["Plan", "FULL", "QUICK", "BEYOND", "FEM_FINE", "mesh_change", "plan_chains", "beyond_chains", "measure_chains", "analyse_plan", "main"]
 
 EPS_FORCE = (0.10, 0.15, 0.20, 0.25)
 EPS_HYSTERESIS = (0.10, 0.15)
@@ -116,6 +116,15 @@ FEM_FULL = Plan("fem", FULL.base, h_values=FULL.h_values, R_values=FULL.R_values
                 Rp_values=FULL.Rp_values, eps_force=(0.10, 0.15), model="fem")
 FEM_QUICK = Plan("fem-quick", FULL.base, h_values=FULL.h_values[::3], R_values=FULL.R_values[::2],
                  Rp_values=FULL.Rp_values, eps_force=(0.10, 0.15), model="fem")
+
+
+#: the FEM canonical plan on the refined mesh of the FEM beyond (bulk s = 0.7, rim
+#: elements 0.25, the tip s/4): on the default mesh R_c is 2.56 and 1.99 on the plan's
+#: thickest and thinnest sheets, on this one 2.31 and 1.69, so the default mesh's h
+#: exponents are biased low.  About 185 s of solver CPU a scene (the default: 10 s)
+FEM_FINE = Plan("fem-fine", FULL.base, h_values=FULL.h_values, R_values=FULL.R_values,
+                Rp_values=FULL.Rp_values, eps_force=(0.10, 0.15), model="fem",
+                settings={"mesh_size": 0.7, "rim_size": 0.25})
 
 
 def plan_chains(plan: Plan) -> dict:
@@ -258,6 +267,25 @@ def measure_chains(chains: dict, store: Store) -> dict:
                 row.update(chain=names[i], index=i, value=v, branch="up" if i == first else "down")
                 rows.append(row)
             out[(group, label)] = rows
+    return out
+
+
+def mesh_change(coarse: dict, fine: dict) -> dict:
+    """How F and R_c move from one FEM mesh to a finer one, over the scenes both hold.
+
+    ``coarse`` and ``fine`` are :func:`measure_chains` outputs of the same plan on two
+    meshes; scenes are matched by (h, R, Rp, ε).  Gives, per quantity, the median,
+    min and max of fine/coarse − 1 and the number of scenes compared."""
+    def by_scene(rows):
+        return {(r["h"], r["R"], r["Rp"], r["eps"]): r for rs in rows.values() for r in rs
+                if r["converged"] and r["lobes"] == 1}
+    a, b = by_scene(coarse), by_scene(fine)
+    out = {}
+    for q in ("F", "R_c"):
+        d = np.array([b[k][q] / a[k][q] - 1 for k in sorted(set(a) & set(b))
+                      if math.isfinite(a[k][q]) and math.isfinite(b[k][q]) and a[k][q] != 0])
+        out[q] = ({"median": float(np.median(d)), "min": float(d.min()), "max": float(d.max()), "n": int(d.size)}
+                  if d.size else {"median": math.nan, "min": math.nan, "max": math.nan, "n": 0})
     return out
 
 
@@ -656,15 +684,25 @@ def write_report(report: dict, timing: dict, out: Path) -> None:
         for m in report["minor_radius"]:
             L.append(f"| {m['h']:.4g} | {m['R_c']:.3f} | {m['radius']:.3f} | {m['radius_over_Rc']:.3f} |")
         L.append("")
-    if "fem" in report:
-        f = report["fem"]
-        L += [f"## The same analysis on the FEM ({f['plan']}: every scene solved afresh, "
+    for name, folder, mesh in (("fem", "fem", "the default mesh"),
+                               ("fem_fine", "fem-fine", "the refined mesh: bulk s = 0.7, rim elements 0.25")):
+        if name not in report:
+            continue
+        f = report[name]
+        L += [f"## The same analysis on the FEM, {mesh} ({f['plan']}: every scene solved afresh, "
               f"{f['n_scenes']} of {f.get('n_planned', '?')} planned equilibria, {f['n_unconverged']} not converged, "
               f"{f['n_not_single_lobe']} not single-lobe)", "",
               "FvK, so only at the ε where its small slopes hold; no hysteresis (no "
-              "continuation), error bars are the fits' own.  Figures in fem/.", ""]
+              f"continuation), error bars are the fits' own.  Figures in {folder}/.", ""]
         L += _exponent_table(f["exponents"])
-        L += ["", (out / "fem" / "force_table.md").read_text(), ""]
+        L += ["", (out / folder / "force_table.md").read_text(), ""]
+        if "mesh_change" in f:
+            L += ["Change from the default mesh, over the scenes both hold (fine/default − 1):", "",
+                  "| quantity | median | min | max | scenes |", "|---|---|---|---|---|"]
+            for q, m in f["mesh_change"].items():
+                L.append(f"| {q} | {_fmt(100 * m['median'], nd=1)} % | {_fmt(100 * m['min'], nd=1)} % | "
+                         f"{_fmt(100 * m['max'], nd=1)} % | {m['n']} |")
+            L.append("")
     for name, title in (("beyond", "Past the literature, lattice"),
                         ("beyond_large", "Past the literature, lattice on the larger sheet"),
                         ("beyond_fem", "Past the literature, FEM"),
@@ -698,6 +736,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fem", action=argparse.BooleanOptionalAction, default=None,
                    help="also the same analysis on the FEM (default: on for the full report, "
                         "off for --quick)")
+    p.add_argument("--fem-fine", action="store_true",
+                   help="also the FEM plan on the refined mesh (bulk s = 0.7, rim elements 0.25: "
+                        "about 10,000 s of solver CPU, the default mesh's 540 s)")
     p.add_argument("--retry-failed", action="store_true",
                    help="solve again the scenes stored as not converged (after a solver fix)")
     p.add_argument("--beyond", action="store_true",
@@ -716,10 +757,13 @@ def main(argv=None) -> int:
     with_fem = ns.fem if ns.fem is not None else not ns.quick
     if ns.beyond or with_fem:
         (out / "fem").mkdir(exist_ok=True)
+    if ns.fem_fine:
+        (out / "fem-fine").mkdir(exist_ok=True)
     store = Store(out / "store")
     chains = plan_chains(plan)
     fem_plan = (FEM_QUICK if ns.quick else FEM_FULL) if with_fem else None
     fem_chains = plan_chains(fem_plan) if fem_plan else None
+    fine_chains = plan_chains(FEM_FINE) if ns.fem_fine else None
     extra = beyond_chains() if ns.beyond else None
     extra_large = beyond_chains(BEYOND_LARGE) if ns.beyond else None
     extra_fem = plan_chains(BEYOND_FEM) if ns.beyond else None
@@ -728,7 +772,8 @@ def main(argv=None) -> int:
         extra_fem["h"]["check"] = tuple(c for c, _ in BEYOND_FEM_CHECKS)
         extra_fine["h"]["check"] = tuple(c for c, _ in BEYOND_FEM_FINE_CHECKS)
     # the report's parts, with their priority (None: the lattice plan's own order, below)
-    parts = [("lattice", chains, None), ("fem", fem_chains, 3000), ("beyond", extra, 4000),
+    parts = [("lattice", chains, None), ("fem", fem_chains, 3000), ("fem_fine", fine_chains, 2900),
+             ("beyond", extra, 4000),
              ("beyond_large", extra_large, 3500), ("beyond_fem", extra_fem, 5000),
              ("beyond_fem_fine", extra_fine, 4500)]
     parts = [(name, c, p) for name, c, p in parts if c]
@@ -760,6 +805,11 @@ def main(argv=None) -> int:
     report = analyse_plan(plan, chains, store, out)
     if fem_chains:
         report["fem"] = analyse_plan(fem_plan, fem_chains, store, out / "fem")
+    if fine_chains:
+        report["fem_fine"] = analyse_plan(FEM_FINE, fine_chains, store, out / "fem-fine")
+        if fem_chains and fem_plan is FEM_FULL:
+            report["fem_fine"]["mesh_change"] = mesh_change(measure_chains(fem_chains, store),
+                                                            measure_chains(fine_chains, store))
     if extra:
         report["beyond"] = analyse_beyond(BEYOND, extra, store, out)
         report["beyond_large"] = analyse_beyond(BEYOND_LARGE, extra_large, store, out)

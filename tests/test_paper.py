@@ -60,3 +60,29 @@ def test_analyse_only_reports_an_empty_store_without_solving(tmp_path):
     assert f"0 equilibria stored of {n} planned" in text
     assert not list((tmp_path / "store").glob("*.npz"))
     assert '"stored_of_planned": "0/' in (tmp_path / "timing.json").read_text()
+
+
+def _row(h, F, R_c, converged=True, lobes=1):
+    return {"h": h, "R": 38.0, "Rp": 60.0, "eps": 0.15, "F": F, "R_c": R_c, "converged": converged, "lobes": lobes}
+
+
+def test_mesh_change_matches_scenes_and_skips_failed_ones():
+    coarse = {("h", 0.15): [_row(0.07, 2.0, 2.0), _row(0.10, 4.0, 2.5), _row(0.15, 8.0, 3.0)]}
+    fine = {("h", 0.15): [_row(0.07, 1.9, 1.7), _row(0.10, 3.96, 2.25, converged=False), _row(0.12, 5.0, 2.6),
+                          _row(0.15, 7.92, 2.7)]}
+    m = paper.mesh_change(coarse, fine)
+    # only h = 0.07 and 0.15 are held converged by both meshes
+    assert m["F"]["n"] == m["R_c"]["n"] == 2
+    assert m["F"]["min"] == pytest.approx(-0.05) and m["F"]["max"] == pytest.approx(-0.01)
+    assert m["R_c"]["min"] == pytest.approx(-0.15) and m["R_c"]["max"] == pytest.approx(-0.10)
+    assert m["R_c"]["median"] == pytest.approx(-0.125)
+
+
+def test_fem_fine_section_is_reported_from_an_empty_store(tmp_path):
+    assert paper.main(["--quick", "--analyse-only", "--fem-fine", "--out", str(tmp_path)]) == 0
+    text = (tmp_path / "report.md").read_text()
+    n = len(paper._unique_keys(paper.all_chains(paper.plan_chains(paper.FEM_FINE))))
+    assert f"the refined mesh: bulk s = 0.7, rim elements 0.25 (fem-fine: every scene solved afresh, 0 of {n}" in text
+    assert (tmp_path / "fem-fine" / "force_table.md").exists()
+    assert all(c.settings == {"mesh_size": 0.7, "rim_size": 0.25}
+               for c in paper.all_chains(paper.plan_chains(paper.FEM_FINE)))
