@@ -629,6 +629,69 @@ def analyse_beyond(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
             "rows": [{k: r.get(k) for k in keep} for r in rows]}
 
 
+def size_extrapolation(small: dict, large: dict) -> dict:
+    """The lattice's R_c at R/h = 1000 … 2000 carried to an infinitely fine lattice.
+
+    ``small`` and ``large`` are :func:`analyse_beyond` outputs on two sheets (radii
+    R₁ < R₂, lattice spacing a = 1 on both).  At equal R/h the continuum core is
+    R₂/R₁ times larger in lattice units on the larger sheet, so the ratio
+    r = R_c / h^{1/3}R^{2/3} of the two sheets differs only by the lattice's
+    discreteness.  At each of the larger sheet's R/h inside the smaller one's range,
+    the smaller sheet's r is interpolated (linearly in ln R/h, its error too) and r is
+    extrapolated to R → ∞ as r∞ − c/R (the leading correction in a/R_c, R_c ∝ R at
+    fixed R/h) and as r∞ − c/R² (a correction of second order); the difference is
+    stated as the form's systematic error.  With two sheets the form cannot be tested."""
+    R1, R2 = small["R"], large["R"]
+
+    def arrays(b):
+        rows = [r for r in b["rows"] if r["converged"] and r["lobes"] == 1 and math.isfinite(r["R_c"])]
+        rows.sort(key=lambda r: r["R"] / r["h"])
+        x = np.log([r["R"] / r["h"] for r in rows])
+        scale = np.array([theory_scale(r["h"], r["R"]) for r in rows])
+        return rows, x, np.array([r["R_c"] for r in rows]) / scale, np.array([r["R_c_err"] for r in rows]) / scale
+    _, x1, r1, e1 = arrays(small)
+    rows2, x2, r2, e2 = arrays(large)
+    out = []
+    for row, x, r, e in zip(rows2, x2, r2, e2):
+        if x1.size < 2 or not (x1[0] - 1e-9 <= x <= x1[-1] + 1e-9):
+            continue
+        ri, ei = float(np.interp(x, x1, r1)), float(np.interp(x, x1, e1))
+        lin = (R2 * r - R1 * ri) / (R2 - R1)
+        lin_err = math.hypot(R2 * e, R1 * ei) / (R2 - R1)
+        quad = (R2 ** 2 * r - R1 ** 2 * ri) / (R2 ** 2 - R1 ** 2)
+        out.append({"h": row["h"], "R_over_h": float(math.exp(x)), "ratio_small": ri, "ratio_large": float(r),
+                    "ratio_inf": lin, "ratio_inf_err": lin_err, "ratio_inf_quadratic": quad,
+                    "R_c_inf": lin * theory_scale(row["h"], R2)})
+    res = {"R_small": R1, "R_large": R2, "rows": out}
+    if len(out) >= 3:
+        h = np.array([o["h"] for o in out])
+        tot = np.hypot([o["ratio_inf_err"] for o in out], [o["ratio_inf"] - o["ratio_inf_quadratic"] for o in out])
+        rc = np.array([o["R_c_inf"] for o in out])
+        res["exponent"] = power_law(h, rc, tot * rc / np.array([o["ratio_inf"] for o in out]))
+        res["exponent_quadratic"] = power_law(h, [o["ratio_inf_quadratic"] * theory_scale(o["h"], R2) for o in out],
+                                              tot * rc / np.array([o["ratio_inf"] for o in out]))
+    return res
+
+
+def _size_section(s: dict) -> list[str]:
+    L = [f"## Past the literature, lattice: the two sheets (R = {s['R_small']:g} and {s['R_large']:g}) "
+         "carried to a fine lattice", "",
+         "At equal R/h the continuum core is larger in lattice units on the larger sheet, so the two sheets' "
+         "ratio R_c / h^{1/3}R^{2/3} differs by the lattice's discreteness alone.  Extrapolated as r∞ − c/R "
+         "(and r∞ − c/R², the column after); two sheets cannot test the form.", ""]
+    if "exponent" in s:
+        e, q = s["exponent"], s["exponent_quadratic"]
+        L += [f"R_c∞ ∼ h^p: p = {_fmt(e['exponent'], e['exponent_err'])} (c/R), "
+              f"{_fmt(q['exponent'], q['exponent_err'])} (c/R²); Cerda et al. 1/3.", ""]
+    L += ["| R/h | ratio, small sheet | ratio, large sheet | ratio∞ (c/R) | ± | ratio∞ (c/R²) |",
+          "|---|---|---|---|---|---|"]
+    for o in s["rows"]:
+        L.append(f"| {o['R_over_h']:.0f} | {_fmt(o['ratio_small'])} | {_fmt(o['ratio_large'])} | "
+                 f"{_fmt(o['ratio_inf'])} | {_fmt(o['ratio_inf_err'])} | {_fmt(o['ratio_inf_quadratic'])} |")
+    L.append("")
+    return L
+
+
 def _fmt(v, e=None, nd=3):
     if v is None or not math.isfinite(v):
         return "–"
@@ -711,6 +774,8 @@ def write_report(report: dict, timing: dict, out: Path) -> None:
         if name in report:
             b = report[name]
             L += _beyond_section(b, f"{title}: R = {b['R']:g}, Rp = {b['Rp']:g}, ε = 0.15")
+        if name == "beyond_large" and "lattice_size" in report:
+            L += _size_section(report["lattice_size"])
     if report.get("rim_curvature"):
         L += ["## Mean curvature on the rim (contact arc), as a fraction of the cone's", "",
               "| ε | median | min | max | h/R range | d(ratio)/d ln(h/R) |", "|---|---|---|---|---|---|"]
@@ -813,6 +878,7 @@ def main(argv=None) -> int:
     if extra:
         report["beyond"] = analyse_beyond(BEYOND, extra, store, out)
         report["beyond_large"] = analyse_beyond(BEYOND_LARGE, extra_large, store, out)
+        report["lattice_size"] = size_extrapolation(report["beyond"], report["beyond_large"])
         report["beyond_fem"] = analyse_beyond(BEYOND_FEM, extra_fem, store, out / "fem")
         report["beyond_fem_fine"] = analyse_beyond(BEYOND_FEM_FINE, extra_fine, store, out / "fem")
     t2, c2 = time.perf_counter(), time.process_time()

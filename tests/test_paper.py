@@ -86,3 +86,33 @@ def test_fem_fine_section_is_reported_from_an_empty_store(tmp_path):
     assert (tmp_path / "fem-fine" / "force_table.md").exists()
     assert all(c.settings == {"mesh_size": 0.7, "rim_size": 0.25}
                for c in paper.all_chains(paper.plan_chains(paper.FEM_FINE)))
+
+
+def test_size_extrapolation_recovers_a_continuum_with_a_one_over_R_correction():
+    # a continuum ratio r∞ = 0.4 (R/h / 1000)^(-1), so R_c ∼ h^{1/3 + 1}, seen through a
+    # lattice correction −c/R on sheets of R = 70 and 105
+    from comparisons.core_size import theory_scale
+
+    def sheet(R, hs, c=9.0):
+        rows = []
+        for h in hs:
+            r = 0.4 * (R / h / 1000) ** -1 - c / R
+            rows.append({"h": h, "R": R, "R_c": r * theory_scale(h, R), "R_c_err": 0.05, "converged": True,
+                         "lobes": 1})
+        return {"R": R, "rows": rows}
+    small = sheet(70.0, 70.0 / np.geomspace(900, 2100, 9))
+    large = sheet(105.0, 105.0 / np.geomspace(1000, 2000, 6))
+    s = paper.size_extrapolation(small, large)
+    assert len(s["rows"]) == 6
+    for o in s["rows"]:
+        # the small sheet is interpolated, not sampled at the large one's R/h: the error
+        # of that interpolation is second order in the R/h spacing
+        assert o["ratio_inf"] == pytest.approx(0.4 * 1000 / o["R_over_h"], rel=0.01)
+        assert o["ratio_large"] < o["ratio_inf"]
+    assert s["exponent"]["exponent"] == pytest.approx(1 / 3 + 1, abs=0.02)
+    # without a lattice correction both forms return the sheets' common ratio
+    s0 = paper.size_extrapolation(sheet(70.0, 70.0 / np.geomspace(900, 2100, 9), c=0.0),
+                                  sheet(105.0, 105.0 / np.geomspace(1000, 2000, 6), c=0.0))
+    for o in s0["rows"]:
+        assert o["ratio_inf"] == pytest.approx(o["ratio_large"], rel=0.02)
+        assert o["ratio_inf_quadratic"] == pytest.approx(o["ratio_large"], rel=0.02)
