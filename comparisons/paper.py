@@ -50,7 +50,7 @@ from .profiles import lifted_centre, wrap
 from .force_equation import ForceSweep, analyse, linear_fit, table_csv, table_markdown, table_rows
 from .minor_radius import minor_radius, plot_sections
 from .plots import _plt
-from .sweep import Chain, Store, chain_keys, continuation_chain, run_sweep
+from .sweep import Chain, Store, chain_keys, continuation_chain, run_sweep, scene_key
 
 log = logging.getLogger(__name__)
 
@@ -125,6 +125,12 @@ FEM_QUICK = Plan("fem-quick", FULL.base, h_values=FULL.h_values[::3], R_values=F
 FEM_FINE = Plan("fem-fine", FULL.base, h_values=FULL.h_values, R_values=FULL.R_values,
                 Rp_values=FULL.Rp_values, eps_force=(0.10, 0.15), model="fem",
                 settings={"mesh_size": 0.7, "rim_size": 0.25})
+
+
+#: its mesh check: the plan's thinnest sheet at ε = 0.15 (R/h = 543, the finest core)
+#: with the bulk refined once more
+FEM_FINE_CHECKS = ((Chain("fem-fine05-check-h0.07", (FULL.base.replace(h=0.07),), model="fem",
+                          settings={"mesh_size": 0.5, "rim_size": 0.25}), "s = 0.5, rim elements 0.25"),)
 
 
 def plan_chains(plan: Plan) -> dict:
@@ -759,6 +765,11 @@ def write_report(report: dict, timing: dict, out: Path) -> None:
               f"continuation), error bars are the fits' own.  Figures in {folder}/.", ""]
         L += _exponent_table(f["exponents"])
         L += ["", (out / folder / "force_table.md").read_text(), ""]
+        for c in f.get("checks", []):
+            L.append(f"Mesh check ({c['check']}) at h = {c['h']:.4g}, R/h = {c['R'] / c['h']:.0f}, ε = {c['eps']:.2f}: "
+                     f"F = {c['F']:.5g}, R_c = {_fmt(c['R_c'])} ± {_fmt(c['R_c_err'])}; on this plan's mesh "
+                     f"F = {c['F_plan']:.5g}, R_c = {_fmt(c['R_c_plan'])} ± {_fmt(c['R_c_err_plan'])}.")
+            L.append("")
         if "mesh_change" in f:
             L += ["Change from the default mesh, over the scenes both hold (fine/default − 1):", "",
                   "| quantity | median | min | max | scenes |", "|---|---|---|---|---|"]
@@ -786,6 +797,18 @@ def write_report(report: dict, timing: dict, out: Path) -> None:
         L.append("")
     L += ["## Timing", "", "```", json.dumps(timing, indent=1), "```", ""]
     (out / "report.md").write_text("\n".join(L))
+
+
+def _fine_checks(store: Store) -> list[dict]:
+    """The stored mesh checks of FEM_FINE, each beside the same scene on the plan's mesh."""
+    out = []
+    for c, label in FEM_FINE_CHECKS:
+        sc = c.scenes[0]
+        k, k_plan = chain_keys(c)[0], scene_key(sc, "fem", FEM_FINE.settings)
+        if store.has(k) and store.has(k_plan):
+            r, rp = measure_scene(store, k), measure_scene(store, k_plan)
+            out.append({**r, "check": label, "F_plan": rp["F"], "R_c_plan": rp["R_c"], "R_c_err_plan": rp["R_c_err"]})
+    return out
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -829,6 +852,7 @@ def main(argv=None) -> int:
     fem_plan = (FEM_QUICK if ns.quick else FEM_FULL) if with_fem else None
     fem_chains = plan_chains(fem_plan) if fem_plan else None
     fine_chains = plan_chains(FEM_FINE) if ns.fem_fine else None
+    fine_checks = {"h": {"check": tuple(c for c, _ in FEM_FINE_CHECKS)}} if ns.fem_fine else None
     extra = beyond_chains() if ns.beyond else None
     extra_large = beyond_chains(BEYOND_LARGE) if ns.beyond else None
     extra_fem = plan_chains(BEYOND_FEM) if ns.beyond else None
@@ -838,6 +862,7 @@ def main(argv=None) -> int:
         extra_fine["h"]["check"] = tuple(c for c, _ in BEYOND_FEM_FINE_CHECKS)
     # the report's parts, with their priority (None: the lattice plan's own order, below)
     parts = [("lattice", chains, None), ("fem", fem_chains, 3000), ("fem_fine", fine_chains, 2900),
+             ("fem_fine_checks", fine_checks, 2800),
              ("beyond", extra, 4000),
              ("beyond_large", extra_large, 3500), ("beyond_fem", extra_fem, 5000),
              ("beyond_fem_fine", extra_fine, 4500)]
@@ -872,6 +897,7 @@ def main(argv=None) -> int:
         report["fem"] = analyse_plan(fem_plan, fem_chains, store, out / "fem")
     if fine_chains:
         report["fem_fine"] = analyse_plan(FEM_FINE, fine_chains, store, out / "fem-fine")
+        report["fem_fine"]["checks"] = _fine_checks(store)
         if fem_chains and fem_plan is FEM_FULL:
             report["fem_fine"]["mesh_change"] = mesh_change(measure_chains(fem_chains, store),
                                                             measure_chains(fine_chains, store))
