@@ -646,7 +646,9 @@ def size_extrapolation(small: dict, large: dict) -> dict:
     the smaller sheet's r is interpolated (linearly in ln R/h, its error too) and r is
     extrapolated to R → ∞ as r∞ − c/R (the leading correction in a/R_c, R_c ∝ R at
     fixed R/h) and as r∞ − c/R² (a correction of second order); the difference is
-    stated as the form's systematic error.  With two sheets the form cannot be tested."""
+    stated as the form's systematic error.  With two sheets the form cannot be tested.
+    Neighbouring rows share the smaller sheet's points, so the exponent's error, from a
+    fit that takes the rows as independent, is a lower bound."""
     R1, R2 = small["R"], large["R"]
 
     def arrays(b):
@@ -684,7 +686,8 @@ def _size_section(s: dict) -> list[str]:
          "carried to a fine lattice", "",
          "At equal R/h the continuum core is larger in lattice units on the larger sheet, so the two sheets' "
          "ratio R_c / h^{1/3}R^{2/3} differs by the lattice's discreteness alone.  Extrapolated as r∞ − c/R "
-         "(and r∞ − c/R², the column after); two sheets cannot test the form.", ""]
+         "(and r∞ − c/R², the column after); two sheets cannot test the form.  Neighbouring rows share the "
+         "smaller sheet's points, so the exponent's error is a lower bound.", ""]
     if "exponent" in s:
         e, q = s["exponent"], s["exponent_quadratic"]
         L += [f"R_c∞ ∼ h^p: p = {_fmt(e['exponent'], e['exponent_err'])} (c/R), "
