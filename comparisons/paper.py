@@ -595,12 +595,13 @@ BEYOND_FEM_CHECKS = (
 BEYOND_FEM_FINE = Plan("beyond-fem-fine", FULL.base, h_values=(0.05107, 0.03431, 0.02306, 0.0189, 0.01549),
                        R_values=(), Rp_values=(), eps_force=(0.15,), eps_hysteresis=(), model="fem",
                        tip_per_h=2.5, settings={"eps_start": 0.15, "mesh_size": 0.7, "rim_size": 0.25})
-#: its own mesh checks, R/h = 1108, 1648 and 2011 with the bulk refined once more; and the same refined
-#: mesh on the canonical plan's thinnest and thickest sheets (R/h = 543 and 253, tip s/4
-#: as that plan's)
+#: its own mesh checks, R/h = 1108, 1648 and 2011 with the bulk refined once and twice more
+#: (s = 0.5, 0.35: at R/h = 1108 R_c = 1.016, 0.881, 0.849, differences shrinking 4×, and
+#: F to 0.03 %); and the same refined mesh on the canonical plan's thinnest and thickest
+#: sheets (R/h = 543 and 253, tip s/4 as that plan's)
 BEYOND_FEM_FINE_CHECKS = (
-    *((_beyond_fem_refined("fine05", h, BEYOND_FEM_FINE, mesh_size=0.5), "s = 0.5, rim elements 0.25")
-      for h in (0.03431, 0.02306, 0.0189)),
+    *((_beyond_fem_refined(kind, h, BEYOND_FEM_FINE, mesh_size=s), f"s = {s:g}, rim elements 0.25")
+      for kind, s in (("fine05", 0.5), ("fine035", 0.35)) for h in (0.03431, 0.02306, 0.0189)),
     *((Chain(f"fem-fine-check-h{h:g}", (FULL.base.replace(h=h),), model="fem",
              settings={"mesh_size": 0.7, "rim_size": 0.25}),
        "the canonical plan's sheet, s = 0.7, rim elements 0.25") for h in (0.07, 0.15)),
@@ -632,7 +633,50 @@ def analyse_beyond(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
     return {"exponent": fit, "hyperbola_exponent": field_power_law(rows, "R_c_hyperbola"),
             "whole_triangle_exponent": field_power_law(rows, "R_c_whole"),
             "R": plan.base.R, "Rp": plan.base.Rp, "checks": checks,
+            "mesh_limit": mesh_limit(plan, rows, checks),
             "rows": [{k: r.get(k) for k in keep} for r in rows]}
+
+
+def mesh_limit(plan: Plan, rows: list[dict], checks: list[dict]) -> list[dict]:
+    """The bulk element size s → 0 limit of R_c and F on a FEM plan, per h.
+
+    The plan's own rows and those of its checks that differ from the plan's settings in
+    ``mesh_size`` alone form a family in s; where it has three sizes, the three finest
+    are extrapolated by :func:`comparisons.speed_accuracy.richardson` (R_c∞ at the
+    fitted order, and at orders 1 and 2 as the spread)."""
+    from dcone_fem.solve import DEFAULT_MESH_SIZE
+
+    from .speed_accuracy import richardson
+    if plan.model != "fem":
+        return []
+    names = {c.name: c for c, _ in BEYOND_FEM_CHECKS + BEYOND_FEM_FINE_CHECKS}
+    fam = {}
+    s0 = plan.settings.get("mesh_size", DEFAULT_MESH_SIZE)
+    for r in rows:
+        if r["converged"] and r["lobes"] == 1:
+            fam.setdefault(r["h"], {})[s0] = r
+    for r in checks:
+        c = names.get(r["chain"])
+        if c is None or not (r["converged"] and r["lobes"] == 1):
+            continue
+        own = fem_settings(plan, c.scenes[0])
+        if {k: v for k, v in c.settings.items() if k != "mesh_size"} == {k: v for k, v in own.items() if k != "mesh_size"}:
+            fam.setdefault(r["h"], {})[c.settings.get("mesh_size", DEFAULT_MESH_SIZE)] = r
+    out = []
+    for h, by_s in sorted(fam.items()):
+        if len(by_s) < 3:
+            continue
+        sizes = sorted(by_s)[:3]
+        res = {"h": h, "R": plan.base.R, "s": sizes}
+        for q in ("R_c", "F"):
+            y = [by_s[v][q] for v in sizes]
+            try:
+                res[q] = richardson(sizes, y)
+            except ValueError as e:
+                res[q] = {"note": str(e)}
+        res["R_c_err_finest"] = by_s[sizes[0]]["R_c_err"]
+        out.append(res)
+    return out
 
 
 def size_extrapolation(small: dict, large: dict) -> dict:
@@ -729,13 +773,31 @@ def _beyond_section(b: dict, title: str) -> list[str]:
          "(direct hyperbola); Cerda et al. 1/3.", "",
          "| h | R/h | F | R_c | ± | R_c (hyperbola) | R_c / h^{1/3}R^{2/3} | rim C / cone C | max|C|·a "
          "| converged | lobes |", "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in b["rows"] + b.get("checks", []):
+    rows_ = b["rows"] + b.get("checks", [])
+    for r in rows_:
         L.append(f"| {r['h']:.4g}{' (check: ' + r['check'] + ')' if 'check' in r else ''} | "
                  f"{r['R'] / r['h']:.0f} | {r['F']:.4g} | {_fmt(r['R_c'])} | "
                  f"{_fmt(r['R_c_err'])} | {_fmt(r['R_c_hyperbola'])} | "
                  f"{_fmt(r['R_c'] / theory_scale(r['h'], r['R']))} | {_fmt(r.get('C_rim_ratio', math.nan))} | "
                  f"{_fmt(r.get('max_C_a', math.nan))} | {r['converged']} | {r['lobes']} |")
     L.append("")
+    if b.get("mesh_limit"):
+        L += ["The bulk element size s → 0 (three finest s, Richardson; the order fitted, and the limits at "
+              "orders 1 and 2 as the spread):", "",
+              "| h | R/h | s | R_c | order | R_c (s → 0) | order 1 | order 2 | ratio (s → 0) | F's spread over the three s |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+        for m in b["mesh_limit"]:
+            rc, F = m["R_c"], m["F"]
+            if "y" not in rc:
+                L.append(f"| {m['h']:.4g} | {m['R'] / m['h']:.0f} | – | {rc.get('note', '')} | | | | | | |")
+                continue
+            dF = np.ptp(F["y"]) / np.mean(F["y"]) if "y" in F else math.nan
+            L.append(f"| {m['h']:.4g} | {m['R'] / m['h']:.0f} | {', '.join(f'{v:g}' for v in sorted(m['s'], reverse=True))} | "
+                     f"{', '.join(_fmt(v) for v in rc['y'])} | {_fmt(rc['p'], nd=2)} | {_fmt(rc['y_inf'])} | "
+                     f"{_fmt(rc['y_inf_p1'])} | {_fmt(rc['y_inf_p2'])} | "
+                     f"{_fmt(rc['y_inf'] / theory_scale(m['h'], m['R']))} | {_fmt(100 * dF, nd=2)} % |"
+                     + (f" {rc['note']}" if rc.get("note") else ""))
+        L.append("")
     return L
 
 

@@ -116,3 +116,28 @@ def test_size_extrapolation_recovers_a_continuum_with_a_one_over_R_correction():
     for o in s0["rows"]:
         assert o["ratio_inf"] == pytest.approx(o["ratio_large"], rel=0.02)
         assert o["ratio_inf_quadratic"] == pytest.approx(o["ratio_large"], rel=0.02)
+
+
+def test_mesh_limit_extrapolates_the_bulk_size_family_only():
+    # R_c(s) = 0.8 + 0.5 s² on the refined plan's mesh (s = 0.7) and its s = 0.5, 0.35 checks
+    plan = paper.BEYOND_FEM_FINE
+    h = 0.03431
+
+    def row(s, chain=None):
+        r = {"h": h, "R": 38.0, "converged": True, "lobes": 1, "R_c": 0.8 + 0.5 * s * s, "R_c_err": 0.05,
+             "F": 3.6e-4 * (1 + 0.01 * s ** 2)}
+        return {**r, "chain": chain} if chain else r
+    checks = [row(c.settings["mesh_size"], c.name) for c, _ in paper.BEYOND_FEM_FINE_CHECKS
+              if c.scenes[0].h == h and "mesh_size" in c.settings and c.settings["mesh_size"] < 0.7]
+    assert len(checks) == 2
+    # the rim check on the default bulk (s = 1.4) is of the family but not of its three
+    # finest; the half-tip check changes the tip as well, so it is not of the family
+    coarse = row(1.4, "beyond-fem-rim-h0.03431")
+    odd = {**row(0.2, paper.BEYOND_FEM_CHECK.name), "R_c": 5.0}
+    lim = paper.mesh_limit(plan, [row(0.7)], checks + [coarse, odd])
+    assert len(lim) == 1 and lim[0]["s"] == [0.35, 0.5, 0.7]
+    assert lim[0]["R_c"]["p"] == pytest.approx(2.0, abs=1e-6)
+    assert lim[0]["R_c"]["y_inf"] == pytest.approx(0.8, abs=1e-9)
+    assert lim[0]["F"]["y_inf"] == pytest.approx(3.6e-4, rel=1e-9)
+    # two sizes only: no limit is claimed
+    assert paper.mesh_limit(plan, [row(0.7)], checks[:1]) == []
