@@ -595,13 +595,16 @@ BEYOND_FEM_CHECKS = (
 BEYOND_FEM_FINE = Plan("beyond-fem-fine", FULL.base, h_values=(0.05107, 0.03431, 0.02306, 0.0189, 0.01549),
                        R_values=(), Rp_values=(), eps_force=(0.15,), eps_hysteresis=(), model="fem",
                        tip_per_h=2.5, settings={"eps_start": 0.15, "mesh_size": 0.7, "rim_size": 0.25})
-#: its own mesh checks, R/h = 1108, 1648 and 2011 with the bulk refined once and twice more
-#: (s = 0.5, 0.35: at R/h = 1108 R_c = 1.016, 0.881, 0.849, differences shrinking 4×, and
-#: F to 0.03 %); and the same refined mesh on the canonical plan's thinnest and thickest
-#: sheets (R/h = 543 and 253, tip s/4 as that plan's)
+#: its own mesh checks: R/h = 1108, 1648 and 2011 with the bulk refined once more (s = 0.5),
+#: and R/h = 1108 and 2011 twice more (s = 0.35; 460 and 1,630 s of solver CPU).  At
+#: R/h = 1108 R_c = 1.016, 0.881, 0.849 at s = 0.7, 0.5, 0.35 (differences shrinking 4×)
+#: and F moves by 0.2 %; at 2011 R_c = 0.51, 0.45, 0.52, within its errors of 0.04 … 0.10.
+#: And the same refined mesh on the canonical plan's thinnest and thickest sheets
+#: (R/h = 543 and 253, tip s/4 as that plan's)
 BEYOND_FEM_FINE_CHECKS = (
     *((_beyond_fem_refined(kind, h, BEYOND_FEM_FINE, mesh_size=s), f"s = {s:g}, rim elements 0.25")
-      for kind, s in (("fine05", 0.5), ("fine035", 0.35)) for h in (0.03431, 0.02306, 0.0189)),
+      for kind, s, hs in (("fine05", 0.5, (0.03431, 0.02306, 0.0189)), ("fine035", 0.35, (0.03431, 0.0189)))
+      for h in hs),
     *((Chain(f"fem-fine-check-h{h:g}", (FULL.base.replace(h=h),), model="fem",
              settings={"mesh_size": 0.7, "rim_size": 0.25}),
        "the canonical plan's sheet, s = 0.7, rim elements 0.25") for h in (0.07, 0.15)),
