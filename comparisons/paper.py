@@ -121,7 +121,7 @@ FEM_QUICK = Plan("fem-quick", FULL.base, h_values=FULL.h_values[::3], R_values=F
 #: the FEM canonical plan on the refined mesh of the FEM beyond (bulk s = 0.7, rim
 #: elements 0.25, the tip s/4): on the default mesh R_c is 2.56 and 1.99 on the plan's
 #: thickest and thinnest sheets, on this one 2.31 and 1.69, so the default mesh's h
-#: exponents are biased low.  About 185 s of solver CPU a scene (the default: 10 s)
+#: exponents are biased low.  About 260 s of solver CPU a scene (the default: 10 s)
 FEM_FINE = Plan("fem-fine", FULL.base, h_values=FULL.h_values, R_values=FULL.R_values,
                 Rp_values=FULL.Rp_values, eps_force=(0.10, 0.15), model="fem",
                 settings={"mesh_size": 0.7, "rim_size": 0.25})
@@ -894,7 +894,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "off for --quick)")
     p.add_argument("--fem-fine", action="store_true",
                    help="also the FEM plan on the refined mesh (bulk s = 0.7, rim elements 0.25: "
-                        "about 10,000 s of solver CPU, the default mesh's 540 s)")
+                        "about 14,000 s of solver CPU, the default mesh's 540 s)")
     p.add_argument("--retry-failed", action="store_true",
                    help="solve again the scenes stored as not converged (after a solver fix)")
     p.add_argument("--beyond", action="store_true",
