@@ -456,7 +456,8 @@ def analyse_plan(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
     """Measure every stored equilibrium and write the figures and tables."""
     rows = measure_chains(chains, store)
     flat = [r for rs in rows.values() for r in rs]
-    report = {"plan": plan.name, "base": plan.base.to_dict()}
+    # the measured rows ride along for comparisons between plans (mesh_change)
+    report = {"plan": plan.name, "base": plan.base.to_dict(), "measured": rows}
     # ---- R_c scaling
     exps = {}
     for group, xlabel, k, fixed in (("h", "h", 1 / 3, f"R = {plan.base.R:g}"),
@@ -967,8 +968,8 @@ def main(argv=None) -> int:
         report["fem_fine"] = analyse_plan(FEM_FINE, fine_chains, store, out / "fem-fine")
         report["fem_fine"]["checks"] = _fine_checks(store)
         if fem_chains and fem_plan is FEM_FULL:
-            report["fem_fine"]["mesh_change"] = mesh_change(measure_chains(fem_chains, store),
-                                                            measure_chains(fine_chains, store))
+            report["fem_fine"]["mesh_change"] = mesh_change(report["fem"]["measured"],
+                                                            report["fem_fine"]["measured"])
     if extra:
         report["beyond"] = analyse_beyond(BEYOND, extra, store, out)
         report["beyond_large"] = analyse_beyond(BEYOND_LARGE, extra_large, store, out)
