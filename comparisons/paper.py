@@ -721,11 +721,12 @@ def size_extrapolation(small: dict, large: dict) -> dict:
     res = {"R_small": R1, "R_large": R2, "rows": out}
     if len(out) >= 3:
         h = np.array([o["h"] for o in out])
-        tot = np.hypot([o["ratio_inf_err"] for o in out], [o["ratio_inf"] - o["ratio_inf_quadratic"] for o in out])
-        rc = np.array([o["R_c_inf"] for o in out])
-        res["exponent"] = power_law(h, rc, tot * rc / np.array([o["ratio_inf"] for o in out]))
-        res["exponent_quadratic"] = power_law(h, [o["ratio_inf_quadratic"] * theory_scale(o["h"], R2) for o in out],
-                                              tot * rc / np.array([o["ratio_inf"] for o in out]))
+        scale = np.array([theory_scale(o["h"], R2) for o in out])
+        # the error of R_c∞: the extrapolation's in quadrature with the two forms' difference
+        err = np.hypot([o["ratio_inf_err"] for o in out],
+                       [o["ratio_inf"] - o["ratio_inf_quadratic"] for o in out]) * scale
+        res["exponent"] = power_law(h, [o["R_c_inf"] for o in out], err)
+        res["exponent_quadratic"] = power_law(h, [o["ratio_inf_quadratic"] for o in out] * scale, err)
     return res
 
 
@@ -777,8 +778,7 @@ def _beyond_section(b: dict, title: str) -> list[str]:
          "(direct hyperbola); Cerda et al. 1/3.", "",
          "| h | R/h | F | R_c | ± | R_c (hyperbola) | R_c / h^{1/3}R^{2/3} | rim C / cone C | max|C|·a "
          "| converged | lobes |", "|---|---|---|---|---|---|---|---|---|---|---|"]
-    rows_ = b["rows"] + b.get("checks", [])
-    for r in rows_:
+    for r in b["rows"] + b.get("checks", []):
         L.append(f"| {r['h']:.4g}{' (check: ' + r['check'] + ')' if 'check' in r else ''} | "
                  f"{r['R'] / r['h']:.0f} | {r['F']:.4g} | {_fmt(r['R_c'])} | "
                  f"{_fmt(r['R_c_err'])} | {_fmt(r['R_c_hyperbola'])} | "
