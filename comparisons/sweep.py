@@ -443,13 +443,25 @@ def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 
         else:
             client = Client(scheduler)
         try:
-            futs = {client.submit(run_chain, c, str(store.root.resolve()), retry_failed,
-                                  pure=False, key=f"chain-{c.name}-{chain_keys(c)[-1][:8]}",
-                                  priority=prio(c)): c
-                    for c in pending}
+            # Chains go to dask only as threads free up, highest priority first.  Submitted
+            # all at once, dask does not keep the order: it queues large task groups on the
+            # scheduler but hands small ones straight to the workers, whose local queues then
+            # run ahead of the queued ones whatever their priority (a full-plan run did its
+            # one-scene FEM chains, priority 3000, after the lattice's ε = 0.20 chains, 0).
+            queue = list(pending)            # sorted, highest priority first
+            futs = {}
             last = ""
-            remaining = set(futs)
-            while remaining:
+            remaining = set()
+            while queue or remaining:
+                room = max(1, sum(client.nthreads().values())) - len(remaining)
+                while queue and room > 0:
+                    c = queue.pop(0)
+                    f = client.submit(run_chain, c, str(store.root.resolve()), retry_failed,
+                                      pure=False, key=f"chain-{c.name}-{chain_keys(c)[-1][:8]}",
+                                      priority=prio(c))
+                    futs[f] = c
+                    remaining.add(f)
+                    room -= 1
                 ready = [f for f in remaining if f.done()]
                 for f in ready:
                     remaining.discard(f)
@@ -458,7 +470,7 @@ def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 
                 if line.split("|", 1)[1] != last:
                     say(line)
                     last = line.split("|", 1)[1]
-                if remaining:
+                if remaining and not ready:
                     time.sleep(poll)
         finally:
             client.close()

@@ -183,3 +183,19 @@ def test_a_continued_solve_out_of_iterations_is_resumed_from_where_it_stopped(mo
     assert r.converged and substeps == 0
     np.testing.assert_allclose(r.positions, direct.positions, atol=1e-6)
     assert r.tip_force == pytest.approx(direct.tip_force, rel=1e-8)
+
+
+def test_chains_start_in_priority_order_on_a_cluster(tmp_path):
+    # Six high-priority one-scene chains (one dask task group, which dask queues on the
+    # scheduler) and two low-priority ones named apart (groups of one, which dask hands
+    # straight to a worker): on one single-threaded worker every high one must finish
+    # before either low one starts.
+    high = [Chain(f"hi-{i}", (TINY.replace(h=0.15 + 0.002 * i),)) for i in range(6)]
+    low = [Chain(name, (TINY.replace(h=h),)) for name, h in (("lowA", 0.135), ("lowB", 0.14))]
+    prio = {**{c.name: 10 for c in high}, **{c.name: 0 for c in low}}
+    rep = run_sweep(low + high, tmp_path, n_workers=1, poll=0.05, priority=lambda c: prio[c.name])
+    assert rep.count("computed") == 8, rep.records
+    st = Store(tmp_path)
+    end = {c.name: st.meta(chain_keys(c)[0])["finished"] for c in high + low}
+    start_low = min(end[c.name] - st.meta(chain_keys(c)[0])["solve_wall_s"] for c in low)
+    assert max(end[c.name] for c in high) <= start_low, end
