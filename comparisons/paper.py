@@ -597,15 +597,15 @@ BEYOND_FEM_FINE = Plan("beyond-fem-fine", FULL.base, h_values=(0.05107, 0.03431,
                        R_values=(), Rp_values=(), eps_force=(0.15,), eps_hysteresis=(), model="fem",
                        tip_per_h=2.5, settings={"eps_start": 0.15, "mesh_size": 0.7, "rim_size": 0.25})
 #: its own mesh checks: R/h = 1108, 1648 and 2011 with the bulk refined once more (s = 0.5),
-#: and R/h = 1108 and 2011 twice more (s = 0.35; 460 and 1,630 s of solver CPU).  At
+#: and all three twice more (s = 0.35; 460, 980 and 1,630 s of solver CPU).  At
 #: R/h = 1108 R_c = 1.016, 0.881, 0.849 at s = 0.7, 0.5, 0.35 (differences shrinking 4×)
-#: and F moves by 0.2 %; at 2011 R_c = 0.51, 0.45, 0.52, within its errors of 0.04 … 0.10.
+#: and F moves by 0.2 %; at 1648 R_c = 0.54, 0.50, 0.40 and at 2011 0.51, 0.45, 0.52,
+#: each step within 1.5 combined errors (0.04 … 0.10): no s → 0 limit there.
 #: And the same refined mesh on the canonical plan's thinnest and thickest sheets
 #: (R/h = 543 and 253, tip s/4 as that plan's)
 BEYOND_FEM_FINE_CHECKS = (
-    *((_beyond_fem_refined(kind, h, BEYOND_FEM_FINE, mesh_size=s), f"s = {s:g}, rim elements 0.25")
-      for kind, s, hs in (("fine05", 0.5, (0.03431, 0.02306, 0.0189)), ("fine035", 0.35, (0.03431, 0.0189)))
-      for h in hs),
+    *((_beyond_fem_refined("fine" + f"{s:g}".replace(".", ""), h, BEYOND_FEM_FINE, mesh_size=s),
+       f"s = {s:g}, rim elements 0.25") for s in (0.5, 0.35) for h in (0.03431, 0.02306, 0.0189)),
     *((Chain(f"fem-fine-check-h{h:g}", (FULL.base.replace(h=h),), model="fem",
              settings={"mesh_size": 0.7, "rim_size": 0.25}),
        "the canonical plan's sheet, s = 0.7, rim elements 0.25") for h in (0.07, 0.15)),
