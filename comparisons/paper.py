@@ -604,8 +604,8 @@ BEYOND_FEM_FINE = Plan("beyond-fem-fine", FULL.base, h_values=(0.05107, 0.03431,
 #: And the same refined mesh on the canonical plan's thinnest and thickest sheets
 #: (R/h = 543 and 253, tip s/4 as that plan's)
 BEYOND_FEM_FINE_CHECKS = (
-    *((_beyond_fem_refined("fine" + f"{s:g}".replace(".", ""), h, BEYOND_FEM_FINE, mesh_size=s),
-       f"s = {s:g}, rim elements 0.25") for s in (0.5, 0.35) for h in (0.03431, 0.02306, 0.0189)),
+    *((_beyond_fem_refined(kind, h, BEYOND_FEM_FINE, mesh_size=s), f"s = {s:g}, rim elements 0.25")
+      for kind, s in (("fine05", 0.5), ("fine035", 0.35)) for h in (0.03431, 0.02306, 0.0189)),
     *((Chain(f"fem-fine-check-h{h:g}", (FULL.base.replace(h=h),), model="fem",
              settings={"mesh_size": 0.7, "rim_size": 0.25}),
        "the canonical plan's sheet, s = 0.7, rim elements 0.25") for h in (0.07, 0.15)),
