@@ -14,7 +14,7 @@ the origin).  The mesh is written as a gmsh 4.1 ``.msh`` file by :func:`build` (
 hexagon), :func:`build_half` (its mirror half y >= 0, with the extra group ``mirror``)
 or :func:`build_disk` (the plate checks); they need nothing but the ``gmsh`` Python API.
 
-Run as a script to build one mesh: ``python meshes/hexagon.py 60 38 --h-rim 0.5 out.msh``.
+Run as a script to build one mesh: ``python -m meshes.hexagon 60 38 --h-rim 0.5 out.msh``.
 """
 
 from __future__ import annotations
