@@ -1,4 +1,4 @@
-r"""The force equation of the d-cone and the exponents of R_c it implies (SPEC §4).
+r"""The force equation of the d-cone and the exponents of R_c it implies (PHYSICS.md §4).
 
 Energy and force.  With the bending energy of the cone outside the core and a core term,
 
@@ -44,7 +44,7 @@ unknowns x = (p, q, B, f) this is the homogeneous system M x = 0,
 rows: b₁q + a₁(B L_{P1} − pL_{h1} + f) = 0, b₂p + a₂(B L_{P2} − qL_{R2} + f) = 0,
 b₃B − a₃(−pL_{h3} − qL_{R3} + f) = 0, a₁p − a₂q = 0.  If the force equation holds,
 det M = 0 (measured: det M with its error; and the scale-free det M/∏‖rows‖).  Its null
-vector gives the ratios q/p, B/p and f/p; directly from the slopes, q/p = a₁/a₂ and
+vector gives the ratios q/p, B/p = (1 − λ)/p and f/p; directly from the slopes, q/p = a₁/a₂ and
 B/p = −a₃/a₂.  Under λ = 0 (B = 1) the scale is fixed: G = a₃, p = −a₂/a₃,
 q = −a₁/a₃.  Cerda et al.'s R_c ∼ h^{1/3}R^{2/3} with λ = 0 is q/p = 2, B/p = 3.
 
@@ -52,7 +52,7 @@ Errors: each line fit's slope–intercept covariance (weighted by the given erro
 when all are positive, the fit's covariance then scaled by the reduced χ² if that
 exceeds 1; else from the residual scatter), propagated to first order through every
 derived number.  The literature behind this analysis is the lattice d-cone work that
-SPEC §4 follows (Seung–Nelson lattice; Cerda et al., Nature 401, 46 (1999)).
+PHYSICS.md §4 follows (Seung–Nelson lattice; Cerda et al., Nature 401, 46 (1999)).
 """
 
 from __future__ import annotations
@@ -236,10 +236,70 @@ _COLUMNS = [
     ("det", "det M", "{:.3g}"), ("det_err", "±", "{:.2g}"),
     ("det_normalised", "det M/∏‖row‖", "{:.2g}"),
     ("q_over_p", "q/p", "{:.3f}"), ("q_over_p_err", "±", "{:.2g}"),
-    ("B_over_p", "B/p", "{:.3f}"), ("B_over_p_err", "±", "{:.2g}"),
+    ("B_over_p", "(1−λ)/p", "{:.3f}"), ("B_over_p_err", "±", "{:.2g}"),
     ("p_lambda0", "p (λ=0)", "{:.3f}"), ("p_lambda0_err", "±", "{:.2g}"),
     ("q_lambda0", "q (λ=0)", "{:.3f}"), ("q_lambda0_err", "±", "{:.2g}"),
 ]
+
+
+def paper_definitions(S1, I1, S2, I2, errs=None, h1: float = 0.102, R2: float = 37.0,
+                      Rp1: float = 60.0, Rp2: float = 60.0) -> dict:
+    """The published study's Table I from the R and h sweeps, in its own definitions.
+
+    Its force equation F ≈ h²/(B R)(−p ln h − q ln R + (p+q) ln Rp + D) has the unknowns
+    (p, q, D, B): B = h²/(2G₁κε) is a normalisation (here 1/G), not this module's
+    B ≡ 1 − λ, and the Rp coefficient p + q is 1 − λ by dimensions (p + q + λ = 1).  Its
+    4×4 system, rows (ln Rp − ln h₁, ln Rp, 1, −I₁/h₁²), (0, 1, 0, S₁/h₁²),
+    (ln R′p, ln R′p − ln R₂, 1, −I₂R₂), (1, 0, 0, S₂R₂), from the R sweep (slope S₁,
+    intercept I₁ of F·R against ln R, at h₁, Rp = Rp1) and the h sweep (S₂, I₂ of F/h²
+    against ln h, at R₂, R′p = Rp2), has the determinant
+
+        (ln R₂/h₁²) S₁ + I₁/h₁² − R₂ ln(h₁R′p/Rp) S₂ − R₂ I₂   (as the study writes it);
+
+    its rows 2 and 4 give q/p = S₁/(h₁² S₂ R₂) and B/p = −1/(S₂R₂); under λ = 0
+    (p + q = 1), p = S₂R₂/(S₁/h₁² + S₂R₂).  ``errs``: the four standard errors,
+    propagated to first order as independent."""
+    x = np.array([S1, I1, S2, I2], float)
+    cov = np.diag(np.square(np.asarray(errs if errs is not None else np.zeros(4), float)))
+    L = math.log
+
+    def det(v):
+        s1, i1, s2, i2 = v
+        return (L(R2) / h1 ** 2) * s1 + i1 / h1 ** 2 - R2 * L(h1 * Rp2 / Rp1) * s2 - R2 * i2
+
+    out = {}
+    for name, fun in (("det", det),
+                      ("q_over_p", lambda v: v[0] / (h1 ** 2 * v[2] * R2)),
+                      ("B_over_p", lambda v: -1.0 / (v[2] * R2)),
+                      ("p_lambda0", lambda v: v[2] * R2 / (v[0] / h1 ** 2 + v[2] * R2))):
+        out[name], out[name + "_err"] = propagate(fun, x, cov)
+    out["fixed"] = {"h1": h1, "R2": R2, "Rp1": Rp1, "Rp2": Rp2}
+    return out
+
+
+def paper_rp_prediction(S1, I1, S2, I2, errs=None, h1: float = 0.102, R2: float = 37.0,
+                        Rp1: float = 60.0, h3: float = 0.1549, R3: float = 25.0) -> dict:
+    """The F-against-ln Rp line the study predicts from its R and h sweeps (λ = 0).
+
+    From rows 2 and 4 of :func:`paper_definitions` with p + q = 1: B = −1/(S₁/h₁² + S₂R₂),
+    q = −S₁B/h₁², p = −S₂R₂B; row 1 gives D = (I₁/h₁²)B − (ln Rp − ln h₁)p − q ln Rp.
+    Then F = h₃²/(B R₃)(−p ln h₃ − q ln R₃ + ln Rp + D): slope h₃²/(B R₃), intercept
+    h₃²/(B R₃)(−p ln h₃ − q ln R₃ + D)."""
+    x = np.array([S1, I1, S2, I2], float)
+    cov = np.diag(np.square(np.asarray(errs if errs is not None else np.zeros(4), float)))
+    L = math.log
+
+    def line(v):
+        s1, i1, s2, i2 = v
+        B = -1.0 / (s1 / h1 ** 2 + s2 * R2)
+        q, p = -s1 * B / h1 ** 2, -s2 * R2 * B
+        D = (i1 / h1 ** 2) * B - (L(Rp1) - L(h1)) * p - q * L(Rp1)
+        k = h3 ** 2 / (B * R3)
+        return np.array([k, k * (-p * L(h3) - q * L(R3) + D)])
+
+    (slope, icpt), (se, ie) = propagate(line, x, cov)
+    return {"slope": float(slope), "slope_err": float(se), "intercept": float(icpt),
+            "intercept_err": float(ie)}
 
 
 def table_rows(analyses) -> list[dict]:

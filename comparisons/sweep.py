@@ -219,7 +219,11 @@ class Store:
                 "time_s": float(getattr(result, "time_s", math.nan)),
                 "max_curvature_a": float(getattr(result, "max_curvature_a", math.nan)),
                 "warnings": list(getattr(result, "warnings", []) or []),
-                "summary": _summary(result), **(extra or {})}
+                "summary": _summary(result),
+                # the loading path, step by step (load, iterations, stop reason)
+                "steps": [{k: v for k, v in st.items() if isinstance(v, (int, float, str, bool, type(None)))}
+                          for st in (getattr(result, "steps", None) or [])],
+                **(extra or {})}
         arrays["meta"] = np.array(_canonical(meta))
         path = self.path(key)
         atomic_write(path, lambda p: np.savez_compressed(p, **arrays), suffix=".npz")
@@ -250,6 +254,12 @@ def _solve(model: str, scene: Scene, start, settings: dict):
     """One solve; the lattice continues from ``start``, the FEM starts afresh (its
     continuation from a stored state is not supported: use chains of one scene)."""
     if model == "lattice":
+        if "paper_protocol" in settings:
+            # the published study's loading (force control, CG stopped by its rule)
+            from lattice.paper_protocol import PaperProtocol, solve_paper_protocol
+            if start is not None:
+                raise ValueError("a paper-protocol chain loads from the flat sheet: give one scene")
+            return solve_paper_protocol(scene, PaperProtocol(**settings["paper_protocol"]))
         from lattice.solve import solve
         return solve(scene, start=start, **settings)
     from dcone_fem.solve import solve
@@ -276,6 +286,8 @@ def _solve_continued(model: str, scene: Scene, start, settings: dict, depth: int
     in 300, so too large a step is split rather than lost.  Returns (result, substeps).
     """
     r = _solve(model, scene, start, settings)
+    if "paper_protocol" in settings:
+        return r, 0      # the published protocol is run as it is: no resume, no split
     if (not r.converged and model == "lattice" and "iteration limit" in r.message
             and not r.pierced and np.all(np.isfinite(r.positions))):
         # Newton ran out of iterations on its way (a buckle rotating along a soft mode:

@@ -454,9 +454,15 @@ def lbfgs(obj: Objective, q0, crit: Criterion, max_iter=200000, max_time=math.in
 
 
 def cg(obj: Objective, q0, crit: Criterion, max_iter=10 ** 7, max_time=math.inf,
-       callback=None) -> MinimizeResult:
+       callback=None, etol: float = 0.0) -> MinimizeResult:
     """Polak–Ribière+ nonlinear conjugate gradient with a strong-Wolfe line search
-    (Nocedal & Wright, Alg. 5.4), restarted along −g when the direction fails to descend."""
+    (Nocedal & Wright, Alg. 5.4), restarted along −g when the direction fails to descend.
+
+    ``etol`` > 0 adds the stopping rule of the classic CG codes (Numerical Recipes'
+    ``frprmn``, LAMMPS' ``etol``): stop when one iteration changes the energy by
+    2|ΔE| <= etol (|E| + |E_old|).  It is the rule a first-order code stops on when no
+    force tolerance is set; a state it stops at is reported (not certified) unless it
+    also passes ``crit``."""
     t0 = time.perf_counter()
     cache = _Cache(obj)
     f = lambda q: cache(q)[0]      # noqa: E731
@@ -499,6 +505,9 @@ def cg(obj: Objective, q0, crit: Criterion, max_iter=10 ** 7, max_time=math.inf,
             E_old = E
             q, E, g = qn, En, gn
             state["it"] += 1
+            if etol > 0 and 2 * abs(E - E_old) <= etol * (abs(E) + abs(E_old)):
+                if float(np.max(np.abs(g))) > crit.tol:
+                    return q, state["it"] - it0, h, "energy-change limit (etol) reached"
             rec = {"it": state["it"], "E": E, "max_force": float(np.max(np.abs(g))),
                    "t": time.perf_counter() - t0}
             if state["it"] % 10 == 0 or rec["max_force"] <= crit.tol:
