@@ -3,7 +3,7 @@
 Every measurement reads a :class:`~comparisons.surface.Surface`, built from either
 solver's result by :meth:`Surface.from_result`:
 
-- :mod:`comparisons.curvature`  per-triangle quadratic-fit curvature (SPEC §4)
+- :mod:`comparisons.curvature`  per-triangle quadratic-fit curvature (PHYSICS.md §4)
 - :mod:`comparisons.profiles`   azimuthal profiles C·r, C·r/ε about the lifted centre
 - :mod:`comparisons.angles`     take-off points, opening angle, rim-force profile
 - :mod:`comparisons.stress`     virial / membrane stress, power laws, force balance

@@ -1,4 +1,4 @@
-r"""Take-off points, the opening angle, and the rim-force profile (SPEC §4–5).
+r"""Take-off points, the opening angle, and the rim-force profile (PHYSICS.md §4–§5).
 
 The opening angle is the angular separation, across the lifted region, of the two
 azimuths where the sheet leaves the rim.  It is measured three independent ways:
@@ -323,7 +323,7 @@ def takeoff_from_curvature(prof: Profile, lo: float = 0.1, hi: float = 0.4,
 
 
 def delta_ratio(prof: RimForceProfile, takeoff: Takeoff, margin: float = 0.4) -> dict:
-    """Force in one take-off peak over the whole uniform part (SPEC §5).
+    """Force in one take-off peak over the whole uniform part (PHYSICS.md §5).
 
     The uniform level f_u is the mean of f(θ) over the far contact arc (in contact, at
     least ``margin`` rad from any lifted bin, :func:`contact_lookup`, and from the peaks); the uniform part

@@ -1,4 +1,4 @@
-r"""Core size R_c of a d-cone from the two loci of most negative curvature (SPEC §4).
+r"""Core size R_c of a d-cone from the two loci of most negative curvature (PHYSICS.md §4).
 
 Far from the tip an ideal d-cone's curvature is C·r = f(θ): on each side of the lifted
 region it has a minimum at a fixed azimuth, ±θ_m (the exact cone: θ_m = π/n ≈ 0.83 rad,
@@ -27,7 +27,7 @@ vertex at the tip, s' = A(sqrt(1 + t'²/B²) − 1) in a frame rotated by a free
 φ, over all radii; R_c = B²/A.  It uses the points inside the core that the asymptote
 fit leaves out, so the two differ where the loci are not one hyperbola.
 
-Theory (SPEC §5): R_c ∼ h^{1/3} R^{2/3} (E. Cerda, S. Chaieb, F. Melo & L. Mahadevan,
+Theory (PHYSICS.md §5): R_c ∼ h^{1/3} R^{2/3} (E. Cerda, S. Chaieb, F. Melo & L. Mahadevan,
 Nature 401, 46 (1999)).  On the lattice R_c is a few lattice spacings at the canonical
 scene, so the triangle-by-triangle loci step by a; the fits average over many radii.
 """
@@ -234,7 +234,7 @@ def hyperbola_fit(s, t, guess_A: float = 2.0, guess_B: float = 2.0) -> dict:
 class CoreSize:
     """R_c with its uncertainty, the asymptote fits, and the direct hyperbola cross-check.
 
-    ``R_c``, ``sigma`` by the asymptotes (SPEC §4); ``hyperbola`` the direct fit
+    ``R_c``, ``sigma`` by the asymptotes (PHYSICS.md §4); ``hyperbola`` the direct fit
     (dict with ``R_c``, ``sigma``, ...); ``fit_range`` the radii of the asymptote fit.
     """
 

@@ -1,4 +1,4 @@
-"""Lattice versus FEM on the same scene: every SPEC §4 measurement, side by side, each
+"""Lattice versus FEM on the same scene: every PHYSICS.md §4 measurement, side by side, each
 with a stated tolerance and the reason for it.
 
 ``python -m comparisons.crossmodel [scene options] [--mesh-size H] [--json]`` solves
@@ -326,7 +326,7 @@ def compare(lat: dict, fem: dict, coarse: dict | None = None, a: float = 1.0,
 
     for key in ("opening_angle_deg", "opening_angle_deg_curvature", "opening_angle_deg_gap"):
         add(key, "opening_angle", lat.get(key), fem.get(key))
-    # take-off azimuths from each model's own lifted centre θ₀ (SPEC §1: θ = 0 there) ...
+    # take-off azimuths from each model's own lifted centre θ₀ (PHYSICS.md §1: θ = 0 there) ...
     for i, side in enumerate(("minus", "plus")):
         q = f"takeoff_{side}"
         tl, tf = lat["takeoff_rad"][i], fem["takeoff_rad"][i]

@@ -1,4 +1,4 @@
-r"""Curvature per triangle from a local quadratic fit (SPEC §4).
+r"""Curvature per triangle from a local quadratic fit (PHYSICS.md §4).
 
 For each triangle take its 3 vertices and the vertex opposite each edge in the
 neighbour across it (6 points, the nodes of a P2 triangle on a regular lattice, so
@@ -11,7 +11,7 @@ The curvature tensor is C_uu = 2b₄, C_vv = 2b₆, C_uv = b₅, the total curva
 C = C_uu + C_vv, principal curvatures its eigenvalues, Gaussian curvature its
 determinant.  (Slope terms b₂, b₃ are O(a·C) in this frame, so the Hessian equals
 the second fundamental form to O(a²C³).)  The lattice model is that of Seung & Nelson
-(PRA 38, 1005 (1988)); the fit is the one SPEC §4 prescribes for both models.
+(PRA 38, 1005 (1988)); the fit is the one PHYSICS.md §4 prescribes for both models.
 
 Accuracy (tests/test_comparisons_curvature.py): on surfaces of constant curvature the
 error is O(a²C²) (sphere of radius 40 on the unit lattice: 0.03 %).  Where C varies the
@@ -20,7 +20,7 @@ errs at first order, O(a|∇C|/C) (a cone: ≈ 0.6 a/r); the error has opposite 
 point-reflected stencils of up and down triangles, so averages over a band (the
 profiles) are second-order accurate again (< 1 % at r ≥ 6a on a cone).
 
-Sign (SPEC §4): w is measured along the **downward** normal, so a circular cone
+Sign (PHYSICS.md §4): w is measured along the **downward** normal, so a circular cone
 z = −d + ε r resting on the rim has C·r/ε = −1/sqrt(1+ε²) (−1 at small slope) and
 the centre of the lifted region of a d-cone is large and positive.  Boundary triangles
 (an edge without a neighbour) get NaN.

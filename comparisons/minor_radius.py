@@ -1,5 +1,5 @@
 r"""The minor radius of the crescent: the section of the d-cone through the tip along the
-buckle direction, scaled by R_c (SPEC §4).
+buckle direction, scaled by R_c (PHYSICS.md §4).
 
 The vertical plane through the tip that contains the buckle direction e = (cos θ₀,
 sin θ₀) (θ₀ the lifted centre, :func:`comparisons.profiles.lifted_centre`) cuts every

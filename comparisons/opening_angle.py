@@ -1,7 +1,7 @@
 """The main job: solve a d-cone with every model available and compare its opening angle,
 take-off points and rim-force peaks with the exact small-slope solution and experiment.
 
-``python -m comparisons.opening_angle`` solves the canonical scene (SPEC §1).  Options
+``python -m comparisons.opening_angle`` solves the canonical scene (PHYSICS.md §1).  Options
 set any scene field (``--Rp --R --k --J --h --eps --Cp --xi --buckle-azimuth``), load one
 (``--scene FILE.toml``), choose models (``--models lattice,fem``), print JSON (``--json``),
 write pictures (``--plot DIR``) and ParaView files (``--vtk DIR``).
@@ -87,7 +87,7 @@ def _f(v):
 
 
 def measure(surface: Surface, curvature=None) -> dict:
-    """Every SPEC §4 measurement of one surface that the opening-angle job reports.
+    """Every PHYSICS.md §4 measurement of one surface that the opening-angle job reports.
 
     Returns a JSON-ready dict: opening angle and take-off azimuths by the rim force
     (main value), the curvature profile and the contact gap, each with its uncertainty;
@@ -128,11 +128,11 @@ def measure(surface: Surface, curvature=None) -> dict:
     fb = force_balance(surface, [f * R for f in BALANCE_RADII], ps=ps)
     cut = lattice_cut_forces(surface, fb["r"]) if surface.model == "lattice" else None
     Cabs = np.abs(curv.C[np.isfinite(curv.C)])
-    # a model's own curvature (FEM: −Δw) against the common fit, SPEC §4
+    # a model's own curvature (FEM: −Δw) against the common fit, PHYSICS.md §4
     own = {}
     for key in ("curvature_fem", "curvature_lattice"):
         if key in surface.fields:
-            c_own = np.asarray(surface.fields[key], float)   # same sign convention (SPEC §4)
+            c_own = np.asarray(surface.fields[key], float)   # same sign convention (PHYSICS.md §4)
             ok = np.isfinite(c_own) & np.isfinite(curv.C)
             if ok.any():
                 own[key] = _f(np.median(np.abs(c_own[ok] - curv.C[ok])) / np.median(np.abs(curv.C[ok])))

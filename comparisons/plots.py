@@ -1,7 +1,7 @@
 """Figures and ParaView files of a measured d-cone (``--plot DIR``, ``--vtk DIR``).
 
 Every figure carries the exact small-slope d-cone (Cerda & Mahadevan, PRL 80, 2358
-(1998)) where it has a counterpart.  Profiles are shown as C·r/ε with ε = d/R (SPEC §4);
+(1998)) where it has a counterpart.  Profiles are shown as C·r/ε with ε = d/R (PHYSICS.md §4);
 the effective slope ε_eff = (d + h_c)/R of the cone that actually rests on the rim
 potential (h_c its contact height) is shown beside it, because the sheet does not touch
 z = 0 but floats on the potential.

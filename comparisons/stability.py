@@ -48,7 +48,7 @@ __all__ = ["core_curvature_check", "rim_resolution", "slope_check", "first_cross
            "format_regime", "main", "CORE_WARN", "CORE_LIMIT", "RIM_RESOLVED"]
 
 CORE_WARN = 0.3    # |C|·a above which a triangle is no longer a piece of a continuum sheet
-CORE_LIMIT = 0.5   # SPEC §2: "in the core |C|·a can reach 0.5"
+CORE_LIMIT = 0.5   # PHYSICS.md §2: in the core |C|·a can approach 0.5
 #: FEM rim-band element size over ξ above which the rim law is not resolved (measured by
 #: the ``rim`` regime on the small preset; see the README)
 RIM_RESOLVED = 2.0
@@ -59,7 +59,7 @@ def core_curvature_check(surface: Surface, warn: float = CORE_WARN, limit: float
                          core: float = 0.5) -> dict:
     """How far from the tip the lattice is not a continuum sheet.
 
-    From the common curvature fit (SPEC §4), over the inner region r < ``core``·R (the
+    From the common curvature fit (PHYSICS.md §4), over the inner region r < ``core``·R (the
     core and the inner cone; the sheet's bend over the rim, whose radius is set by ξ,
     is reported apart as ``max_curvature_a_outer``): max |C|·a, and the largest distance
     from the tip of a triangle with |C|·a > ``warn`` (``r_warn``) and > ``limit``

@@ -41,7 +41,7 @@ The ratio of one peak to the whole uniform part is therefore
 
 .. math::  \frac{n^2 ε \tan θ_c}{2(π − θ_c) n^2 ε} = \frac{\tan θ_c}{2(π − θ_c)} .
 
-Curvature sign of the measurements (SPEC §4): C is measured with the downward normal,
+Curvature sign of the measurements (PHYSICS.md §4): C is measured with the downward normal,
 so C·r/ε = −φ/ε: −1 on the contact arc, large and positive at θ = 0.
 """
 
@@ -189,7 +189,7 @@ def exact_dcone() -> DCone:
 
 
 def extrapolate_eps0(eps, profiles) -> np.ndarray:
-    """Extrapolate profiles measured at several ε to ε = 0 (SPEC §4).
+    """Extrapolate profiles measured at several ε to ε = 0 (PHYSICS.md §4).
 
     Each θ-bin is fitted with y = a₀ + a₁ε² + a₂ε⁴ (least squares; exact for three ε)
     and a₀ is returned.

@@ -1,4 +1,4 @@
-"""dcone_fem: the d-cone as a Föppl–von Kármán plate by FEM (SPEC §3).
+"""dcone_fem: the d-cone as a Föppl–von Kármán plate by FEM (PHYSICS.md §3).
 
 Same scene (:class:`lattice.scene.Scene`) and rim law (:mod:`lattice.rim`) as the
 lattice; in-plane u by P2 Lagrange, deflection w by the Morley element (scikit-fem) on
@@ -14,7 +14,7 @@ one concept each:
 ``newton``    Newton with a convexified Hessian and the lattice's certificate
 ``solve``     continuation in ε, one-lobe start, the certified :class:`FemResult`
 ``result``    :class:`FemResult` and its files
-``verify``    SPEC §6 plate checks (``python -m dcone_fem.verify --json``)
+``verify``    PHYSICS.md §6 plate checks (``python -m dcone_fem.verify --json``)
 """
 
 from .result import FemResult, load_result

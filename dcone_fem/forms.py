@@ -1,4 +1,4 @@
-r"""The Föppl–von Kármán plate energy and its exact derivatives (SPEC §3).
+r"""The Föppl–von Kármán plate energy and its exact derivatives (PHYSICS.md §3).
 
 With in-plane displacement u and deflection w of the flat reference X,
 
@@ -415,7 +415,7 @@ class PlateEnergy:
 
         ``stretch_density``, ``bend_density``, ``rim_density`` (energy per reference
         area), ``stress_xx``, ``stress_yy``, ``stress_xy`` (membrane stress resultant
-        N = ∂W/∂e), ``curvature_fem`` = −Δw (sign of SPEC §4: a downward cone counts
+        N = ∂W/∂e), ``curvature_fem`` = −Δw (sign of PHYSICS.md §4: a downward cone counts
         negative), ``gauss_fem`` = det∇∇w."""
         sp_ = self.space
         Q = sp_.quantities(U)

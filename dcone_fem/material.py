@@ -1,4 +1,4 @@
-"""Continuum constants of the plate, taken from the lattice (SPEC §2, §3).
+"""Continuum constants of the plate, taken from the lattice (PHYSICS.md §2, §3).
 
 The measured values come from ``lattice.calibrate.continuum_constants`` when that
 module exists.  Until then the Seung–Nelson mapping of the literature is used,

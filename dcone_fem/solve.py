@@ -145,7 +145,7 @@ class DconeProblem:
         (Δθ from the buckle azimuth) and ε elsewhere, with A fixed by small-slope
         inextensibility ∫(ψ'² − ψ²) dθ = 0; u is the in-plane field that makes the FvK
         strain vanish: u_r = −½ r ψ², u_θ = r χ(θ), χ' = ½(ψ² − ψ'²).  The literature
-        (SPEC §2) saw a non-developable start end in a three-lobe state and a
+        (PHYSICS.md §2) saw a non-developable start end in a three-lobe state and a
         developable one-lobe start reach the single-lobe d-cone."""
         sc, sp_ = self.scene, self.space
         phi = half_width

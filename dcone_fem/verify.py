@@ -1,4 +1,4 @@
-"""Plate checks with known answers for the FEM path (SPEC §6).
+"""Plate checks with known answers for the FEM path (PHYSICS.md §6).
 
 ``python -m dcone_fem.verify --json`` prints a JSON list, one object per check, with
 ``name``, ``computed``, ``reference``, ``rel_error``, ``mesh_size``:
@@ -166,7 +166,7 @@ def convergence_rate(hs, errors) -> float:
 
 
 def run_checks(hs=(0.1, 0.05, 0.025), large_h: float = 0.025) -> list:
-    """All checks of SPEC §6 (see module docstring) as a list of dicts."""
+    """All checks of PHYSICS.md §6 (see module docstring) as a list of dicts."""
     out = []
     for support in ("clamped", "simply_supported"):
         rows = [point_load_plate(h, support) for h in hs]

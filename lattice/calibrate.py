@@ -1,13 +1,13 @@
 r"""Continuum constants of the Seung–Nelson lattice, measured from the lattice itself.
 
-The lattice energy (SPEC §2, :mod:`lattice.energy`)
+The lattice energy (PHYSICS.md §2, :mod:`lattice.energy`)
 
 .. math::
 
     E = \sum_{\rm bonds} \frac{k}{2}(|x_i - x_j| - a)^2
       + \sum_{\rm hinges} J\,(1 - n_1\cdot n_2)
 
-is matched, for slowly varying deformations, to the continuum plate of SPEC §3,
+is matched, for slowly varying deformations, to the continuum plate of PHYSICS.md §3,
 
 .. math::
 
@@ -65,7 +65,7 @@ in 2φ) gives
     \kappa_G = -\frac{2}{\sqrt3} J = -\frac{4}{3}\,\kappa ,
 
 isotropic at this order.  κ agrees with Seung & Nelson, Phys. Rev. A 38, 1005
-(1988).  κ_G is *not* −κ: in the sign convention of SPEC §3 the lattice has
+(1988).  κ_G is *not* −κ: in the sign convention of PHYSICS.md §3 the lattice has
 κ_G/κ = −4/3, i.e. a "bending Poisson ratio" 1 + κ_G/κ = −1/3, unlike the
 stretching Poisson ratio +1/3 (a continuum plate of one material would have
 κ_G = −(1 − ν)κ = −(2/3)κ).  On a sphere the lattice therefore costs
@@ -130,8 +130,8 @@ STRAIN = 1e-3
 
 # ------------------------------------------------------------------ references
 def literature_constants(k: float = 1.0, J: float = 1.0) -> dict:
-    """The mapping quoted in SPEC §2 (Seung & Nelson 1988): κ = √3J/2, Yh = 2k/√3,
-    ν = 1/3.  SPEC gives no κ_G; the value listed, κ_G = −κ, is the expectation
+    """The mapping quoted in PHYSICS.md §2 (Seung & Nelson 1988): κ = √3J/2, Yh = 2k/√3,
+    ν = 1/3.  The mapping gives no κ_G; the value listed, κ_G = −κ, is the expectation
     quoted for this discretisation "in some conventions" — the lattice does not
     follow it (see the module docstring)."""
     return {"kappa": SQRT3 / 2.0 * J, "kappa_G": -SQRT3 / 2.0 * J,
@@ -539,7 +539,7 @@ def report() -> dict:
         "ratio_to_literature": {key: meas[key] / lit[key] for key in meas},
         "notes": {
             "kappa_G": "measured kappa_G = -2J/sqrt(3) = -(4/3) kappa (saddle; the sphere agrees), "
-                       "convention of SPEC §3: (kappa/2)(Lap w)^2 + kappa_G det(grad grad w). "
+                       "convention of PHYSICS.md §3: (kappa/2)(Lap w)^2 + kappa_G det(grad grad w). "
                        "The literature value listed, kappa_G = -kappa, does not hold.",
             "method": "kappa: cylinders (3 axis orientations), rho = %s a extrapolated to rho -> inf; "
                       "kappa_G: saddle and sphere apex (r0 = %g a); Yh, nu: homogeneous uniaxial "

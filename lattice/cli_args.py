@@ -24,7 +24,7 @@ _HELP = {
 
 
 def add_scene_arguments(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("scene (defaults: the canonical scene of SPEC §1)")
+    g = p.add_argument_group("scene (defaults: the canonical scene, PHYSICS.md §1)")
     g.add_argument("--scene", metavar="FILE.toml", help="read the scene from a TOML file")
     g.add_argument("--preset", choices=sorted(PRESETS), help="start from a named scene")
     for f in dataclasses.fields(Scene):

@@ -6,7 +6,7 @@ r"""Energy terms of the Seung–Nelson lattice, with exact gradients and Hessian
       + \sum_{\rm hinges} J (1 - n_1\cdot n_2)
       + \sum_i U_{\rm rim}(x_i) + F z_0
 
-(Seung & Nelson, Phys. Rev. A 38, 1005 (1988); SPEC §2).  Each term is a pure
+(Seung & Nelson, Phys. Rev. A 38, 1005 (1988); PHYSICS.md §2).  Each term is a pure
 function of the (N, 3) positions, vectorised over bonds or hinges; its Hessian comes
 as dense local blocks (B, 6, 6) or (H, 12, 12) that :class:`LatticeEnergy` scatters
 into one sparse matrix over the free degrees of freedom.
@@ -98,7 +98,7 @@ def bend_energy(x, hinges, J):
 
 def hinge_angles(x, hinges):
     """Signed dihedral angle of each hinge (rad): positive where the sheet bends
-    towards −z (the sign that makes a cone resting on the rim negative, SPEC §4)."""
+    towards −z (the sign that makes a cone resting on the rim negative, PHYSICS.md §4)."""
     P, Q, U, V, n1, n2, s1, s2, c = _hinge_geometry(x, hinges)
     e = Q - P
     e /= np.linalg.norm(e, axis=1)[:, None]

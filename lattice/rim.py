@@ -6,7 +6,7 @@ The rim is the circle ρ = R in the plane z = 0.  A point at (x, y, z) with
     U = Cp · H(z) / (s⁸ + ξ⁸),     s² = (ρ − R)² + z²,
 
 a smooth, short-ranged repulsive ring of finite height Cp/ξ⁸ acting only on the
-sheet's side (z > 0) of the rim plane (SPEC §2).  Because the height is finite a
+sheet's side (z > 0) of the rim plane (PHYSICS.md §2).  Because the height is finite a
 sheet pushed hard enough can pass through it; :func:`pierced` detects that.
 
 Functions take points as an (M, 3) array and return per-point values, so the

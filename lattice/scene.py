@@ -1,6 +1,6 @@
 """The d-cone scene: geometry, material, load and contact, shared by both solvers.
 
-A scene is an immutable, validated value (SPEC §1).  Lengths are in lattice units
+A scene is an immutable, validated value (PHYSICS.md §1).  Lengths are in lattice units
 (spacing ``a``), energies in units of the spring constant times ``a**2``.
 
 Frame: z points up, the rim is the circle x² + y² = R² in the plane z = 0, the
@@ -176,7 +176,7 @@ class Scene:
 
 
 def canonical() -> Scene:
-    """The canonical scene of SPEC §1: Rp = 60, R = 38, J = 0.0013, ε = 0.15, k = 1."""
+    """The canonical scene (PHYSICS.md §1): Rp = 60, R = 38, J = 0.0013, ε = 0.15, k = 1."""
     return Scene()
 
 

@@ -61,7 +61,7 @@ def developable_state(sheet: Sheet, scene: Scene, eps: float, gap: float | None 
     length, so every generator and every circle about the tip keeps its length: the
     state is developable except at the apex.  ψ_c puts the contact region ``gap``
     above the rim (default ξ).  Such a start leads to the single-lobe d-cone, where a
-    non-developable cone plus noise can end in a three-lobe state (SPEC §2).
+    non-developable cone plus noise can end in a three-lobe state (PHYSICS.md §2).
     """
     from scipy.optimize import brentq
 

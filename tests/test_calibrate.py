@@ -2,7 +2,7 @@ r"""The continuum constants measured from the lattice (``lattice.calibrate``).
 
 What is asserted, and against what:
 
-* κ, Yh, ν against the Seung–Nelson mapping of SPEC §2 (κ = √3J/2, Yh = 2k/√3,
+* κ, Yh, ν against the Seung–Nelson mapping of PHYSICS.md §2 (κ = √3J/2, Yh = 2k/√3,
   ν = 1/3), which holds.  Tolerances are far tighter than the 1 % asked for, because
   the measurement has no modelling error left: the only approximations are the
   extrapolation ρ → ∞ (κ, estimated uncertainty < 1e-9) and the strain amplitude
@@ -16,7 +16,7 @@ What is asserted, and against what:
   Tolerance 2e-5: the apex disc (r₀ = 2a) adds O((r₀/ρ)²) terms that the
   extrapolation removes to about 1e-7; the extrapolation's own uncertainty estimate
   is ≤ 6e-6.
-* The sign convention of SPEC §3, f = (κ/2)(Δw)² + κ_G det∇∇w, on a generic
+* The sign convention of PHYSICS.md §3, f = (κ/2)(Δw)² + κ_G det∇∇w, on a generic
   (rotated, anisotropic) quadratic surface, with the measured κ and κ_G.
 * That the measurement is boundary-free: on a cylinder every hinge of one lattice
   direction has the same energy, and a homogeneous strain leaves the interior of a
@@ -79,7 +79,7 @@ def test_kappa_G_closed_form_not_literature(c):
 
 
 def test_spec_sign_convention_on_generic_surface(c):
-    """ρ² f_b at the apex of z = ½XᵀĈX/ρ equals (κ/2)(tr Ĉ)² + κ_G det Ĉ, SPEC §3, for a
+    """ρ² f_b at the apex of z = ½XᵀĈX/ρ equals (κ/2)(tr Ĉ)² + κ_G det Ĉ, PHYSICS.md §3, for a
     rotated anisotropic Ĉ; a saddle (det < 0) costs positive energy, so κ_G < 0."""
     C = np.array([[0.7, 0.3], [0.3, -0.2]])
     got = cal.bending_coefficient(C)["value"]

@@ -1,4 +1,4 @@
-"""SPEC §6 plate checks on coarse meshes: closed forms, convergence rates, von Kármán."""
+"""PHYSICS.md §6 plate checks on coarse meshes: closed forms, convergence rates, von Kármán."""
 
 import json
 

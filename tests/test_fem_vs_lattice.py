@@ -1,4 +1,4 @@
-"""Tip force of the FvK plate against the lattice along the loading path (SPEC §5).
+"""Tip force of the FvK plate against the lattice along the loading path (PHYSICS.md §5).
 
 The two models share the scene, the rim law and the calibrated constants; along one
 continuation path both record the tip force at ε = 0.05, 0.10, 0.15.  Where slopes are
