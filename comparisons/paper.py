@@ -816,7 +816,9 @@ def write_report(report: dict, timing: dict, out: Path) -> None:
           "asymptote fit's error; the power-law error is the weighted fit's, scaled by the "
           "reduced χ² when above 1.", "", "## Force equation", "",
           (out / "force_table.md").read_text(), "",
-          "B = 1 − λ.  Under λ = 0: p and q as listed.  Cerda et al. with λ = 0: q/p = 2, B/p = 3.", ""]
+          "(1−λ)/p is this project's B/p with B ≡ 1 − λ, not the published study's B/p (its B is a normalisation, "
+          "h²/(2G₁κε); `python -m comparisons.reproduce` gives that column).  Under λ = 0: p and q as listed.  "
+          "Cerda et al. with λ = 0: q/p = 2, (1−λ)/p = 3.", ""]
     if "minor_radius" in report:
         L += ["## Minor radius (ε = 0.15)", "", "| h | R_c | minor radius | / R_c |", "|---|---|---|---|"]
         for m in report["minor_radius"]:
@@ -898,6 +900,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "about 14,000 s of solver CPU, the default mesh's 540 s)")
     p.add_argument("--retry-failed", action="store_true",
                    help="solve again the scenes stored as not converged (after a solver fix)")
+    p.add_argument("--reproduce", action="store_true",
+                   help="the published lattice study's numbers beside ours instead (comparisons.reproduce; "
+                        "its own store in OUT/store, default OUT reproduce_out)")
+    p.add_argument("--json", action="store_true", help="with --reproduce: print the rows as JSON")
     p.add_argument("--beyond", action="store_true",
                    help="also R/h up to 2000 (lattice: R = 70, Rp = 90 and R = 105, Rp = 130) and beyond (FEM, "
                         "canonical sheet, core-graded meshes)")
@@ -906,6 +912,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     ns = build_parser().parse_args(argv)
+    if ns.reproduce:
+        from .reproduce import main as reproduce_main
+        args = ["--out", ns.out or "reproduce_out", "--workers", str(ns.workers)]
+        args += ["--serial"] * ns.serial + ["--analyse-only"] * ns.analyse_only + ["--json"] * ns.json
+        return reproduce_main(args)
     logging.basicConfig(level=logging.WARNING)
     logging.getLogger("distributed").setLevel(logging.ERROR)
     plan = QUICK if ns.quick else FULL

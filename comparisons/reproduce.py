@@ -1,0 +1,751 @@
+"""The published lattice study's numbers beside ours: reproduced, or the measured reason why not.
+
+``python -m comparisons.reproduce [--out DIR] [--store DIR] [--report DIR] [--json]
+[--workers N | --serial] [--analyse-only]``  (also ``python -m comparisons.paper --reproduce``)
+
+Every number the study prints (``comparisons/data/seed_paper.json``, with where each
+comes from) gets one row: the paper's value and error, ours from the certified lattice,
+ours under the paper's protocol (:mod:`lattice.paper_protocol`), the FEM where it
+applies, the difference in units of the combined error, a verdict and the measured
+cause.  The runs it needs are continuation chains in a store (:mod:`comparisons.sweep`),
+so a rerun only re-analyses:
+
+- ``eps``: the canonical scene certified at ε = 0.10, 0.15, 0.20 (one chain), for the
+  take-off, rim-force and curvature rows and the ε → 0 extrapolation;
+- ``fem``: the FvK plate on the canonical scene;
+- ``rim``: the canonical scene with the rim potential's Cp and ξ changed, one at a time
+  (mirror half sheet, like its own reference run ``rim-base``);
+- ``Rp*``: F against ln Rp at J = 0.003, R = 25, ε = 0.10 (the study's Rp sweep);
+- ``h-eps*``: F/h² against ln h at R = 37 for ε = 0.10 … 0.25 (the study's h sweep), with
+  the contact height and the energy split of each state, for the F/h²-slope question;
+- ``protocol-*``: the paper's protocol at three CG efforts, from loose to tight;
+- phase two, from what phase one measured: the same scenes with ε counted from the height
+  the sheet rides on the rim instead of the rim plane (``epsdef-*``), and the certified
+  minimum at exactly the ε each protocol run stopped at (``protocol-*-certified``), which
+  gives the protocol's energy above the minimum.
+
+Rows built on parameter sweeps (the R_c exponents, the force equation, Table I) take
+their "ours" from the full report (``comparisons/figures/paper_full``, written by
+``python -m comparisons.paper``; ``--report DIR`` for another), so they are the report's
+numbers, not a second measurement of them.
+
+Verdicts: ``agrees`` when |ours − paper| <= 2 combined errors, else ``differs``; where the
+paper gives no error the combined error is ours alone (said in the row).  A cause is named
+only where a run here moved our number towards the paper's when the suspected ingredient
+was changed; the row says by how much, and otherwise lists what was tried and did not.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import logging
+import math
+import sys
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from lattice.scene import Scene
+
+from .angles import contact_lookup, delta_ratio, rim_force_profile, takeoff_from_curvature, takeoff_from_rim_force
+from .core_size import CoreSizeError, core_size
+from .curvature import triangle_curvature
+from .force_equation import linear_fit, paper_definitions, paper_rp_prediction
+from .opening_angle import measure
+from .profiles import Profile, azimuthal_profile, collapsed_profile, lifted_centre
+from .sweep import Chain, Store, chain_keys, continuation_chain, run_sweep
+from .theory import exact_dcone, extrapolate_eps0
+
+log = logging.getLogger(__name__)
+
+__all__ = ["load_paper", "phase_one", "phase_two", "rim_torque", "measure_state", "build_rows", "main"]
+
+CANONICAL = Scene(Rp=60.0, R=38.0, J=0.0013, eps=0.15)
+EPS_SERIES = (0.10, 0.15, 0.20)
+#: the rim potential's two constants, each changed alone from (1e-5, 0.5)
+RIM_VARIANTS = ((1e-7, 0.5), (1e-6, 0.5), (1e-4, 0.5), (1e-5, 0.25), (1e-5, 1.0))
+#: the study's h sweep: R = 37, Rp = 60
+H_SWEEP_R = 37.0
+H_VALUES = (0.07, 0.085, 0.102, 0.125, 0.15)
+EPS_FORCE = (0.10, 0.15, 0.20, 0.25)
+#: the study's Rp sweep: J = 0.003 (h = 0.1549), R = 25, ε = 0.10
+RP_SWEEP = Scene(Rp=60.0, R=25.0, J=0.003, eps=0.10)
+RP_VALUES = (40.0, 48.0, 60.0, 72.0)
+#: the paper's protocol from loose to tight: (name, relative energy change per CG
+#: iteration, CG iterations per force step)
+PROTOCOL_LEVELS = (("loose", 1e-6, 1000), ("moderate", 1e-8, 4000), ("tight", 1e-10, 15000))
+#: curvature profiles at the study's radii (lattice units)
+PAPER_RADII = (30.0, 40.0, 50.0)
+DEFAULT_REPORT = Path(__file__).resolve().parent / "figures" / "paper_full"
+
+
+def load_paper() -> dict:
+    """The published numbers: ``{"source", "scene", "protocol", "numbers": {id: row}}``."""
+    text = resources.files("comparisons").joinpath("data/seed_paper.json").read_text()
+    d = json.loads(text)
+    d["numbers"] = {n["id"]: n for n in d["numbers"]}
+    return d
+
+
+# ------------------------------------------------------------------ the runs
+def _one(name, scene, **settings) -> Chain:
+    return Chain(name, (scene,), model=settings.pop("model", "lattice"), settings=settings)
+
+
+def phase_one(protocol: bool = True, fem: bool = True) -> dict:
+    """The chains that need nothing measured first: ``{group: [Chain]}``."""
+    c = {"eps": [continuation_chain(CANONICAL.replace(eps=EPS_SERIES[0]), "eps", EPS_SERIES,
+                                    name="reproduce-eps", hysteresis=False)],
+         "rim": [_one("reproduce-rim-base", CANONICAL, half=True)]
+         + [_one(f"reproduce-rim-Cp{cp:g}-xi{xi:g}", CANONICAL.replace(Cp=cp, xi=xi), half=True)
+            for cp, xi in RIM_VARIANTS],
+         "h": [continuation_chain(CANONICAL.replace(R=H_SWEEP_R, eps=e, h=H_VALUES[0]), "h", H_VALUES,
+                                  name=f"reproduce-h-eps{e:.2f}", hysteresis=False) for e in EPS_FORCE],
+         "Rp": [_one(f"reproduce-Rp{rp:g}", RP_SWEEP.replace(Rp=rp)) for rp in RP_VALUES]}
+    if fem:
+        c["fem"] = [_one("reproduce-fem", CANONICAL, model="fem")]
+    if protocol:
+        c["protocol"] = [_one(f"reproduce-protocol-{n}", CANONICAL,
+                              paper_protocol={"etol": et, "max_iter": it})
+                         for n, et, it in PROTOCOL_LEVELS]
+    return c
+
+
+def _stored(store: Store, chain: Chain) -> list:
+    """The stored results of a chain, in order (None where missing)."""
+    return [store.load(k) if store.has(k) else None for k in chain_keys(chain)]
+
+
+def phase_two(store: Store, one: dict) -> dict:
+    """Chains built from phase one's stored results: ε counted from the contact height,
+    and the certified minimum at each protocol run's final ε."""
+    out = {"epsdef": [], "protocol_cert": []}
+    eps_states = _stored(store, one["eps"][0])
+    h_chain = next(ch for ch in one["h"] if abs(ch.scenes[0].eps - 0.10) < 1e-12)
+    h_states = _stored(store, h_chain)
+    i102 = H_VALUES.index(0.102)
+    for name, st, R in (("canonical", eps_states[EPS_SERIES.index(0.15)], CANONICAL.R),
+                        ("h-R37-eps0.10", h_states[i102], H_SWEEP_R)):
+        if st is None or not st.converged:
+            continue
+        hc = contact_height(st.surface())
+        e_new = round(st.scene.eps - hc / R, 5)
+        out["epsdef"].append(_one(f"reproduce-epsdef-{name}", st.scene.replace(eps=e_new)))
+    for ch in one.get("protocol", []):
+        st = _stored(store, ch)[0]
+        if st is None or not (st.eps and math.isfinite(st.eps)) or st.lobes != 1:
+            continue
+        out["protocol_cert"].append(_one(f"{ch.name}-certified", CANONICAL.replace(eps=round(st.eps, 6))))
+    return out
+
+
+def all_chains(groups: dict) -> list:
+    return [c for g in groups.values() for c in g]
+
+
+# ------------------------------------------------------------------ measurements
+def contact_height(surface) -> float:
+    """The height above the rim plane at which the sheet rides on the rim (median over
+    the far contact arc), as :func:`comparisons.opening_angle.measure` reports it."""
+    return float(measure_light(surface)["contact_height"])
+
+
+def measure_light(surface) -> dict:
+    m = measure(surface)
+    return {k: m[k] for k in ("contact_height", "tip_force", "eps", "eps_eff")}
+
+
+def rim_torque(surface) -> dict:
+    """The rim's torque about the tip, over F·R, and what torque balance implies for
+    the rim-force peaks.
+
+    At equilibrium the tip force passes through the tip, so the rim forces carry no net
+    torque about it: Σ rᵢ × fᵢ = 0.  For a rim force made of a uniform part f_u over the
+    contact arc |θ| > θ_p and two peaks P at ±θ_p, the torque about the axis normal to
+    the buckle is 2P cos θ_p − 2 f_u sin θ_p, so P/(uniform part) = tan θ_p/(2(π − θ_p))
+    (the exact solution's 0.693 at θ_p = θ_c).  ``torque_rel``: |Σ r × f|/(F R)."""
+    X, f = surface.positions, surface.rim_force
+    tip = X[surface.tip]
+    tau = np.cross(X - tip, f).sum(axis=0)
+    F = float(surface.tip_force)
+    return {"torque_rel": float(np.linalg.norm(tau[:2]) / (abs(F) * surface.scene.R))}
+
+
+def torque_ratio(theta_p: float) -> float:
+    """One peak over the uniform part that torque balance allows for peaks at ±θ_p."""
+    return math.tan(theta_p) / (2 * (math.pi - theta_p))
+
+
+def curvature_takeoffs(surface, curv=None, radii=PAPER_RADII) -> dict:
+    """Take-off azimuths from the curvature profile C·r at each of ``radii`` (where the
+    sheet reaches them; the study's r = 30, 40, 50 a)."""
+    curv = triangle_curvature(surface) if curv is None else curv
+    th0 = lifted_centre(surface)
+    rf = rim_force_profile(surface, th0)
+    inc = contact_lookup(rf)
+    out = {}
+    for r in radii:
+        try:
+            prof = azimuthal_profile(surface, r, th0, curv)
+        except ValueError:
+            continue
+        t = takeoff_from_curvature(prof, in_contact=inc)
+        out[f"{r:g}"] = {"takeoff_rad": [t.minus, t.plus], "opening_deg": t.opening_deg,
+                         "sigma_deg": t.sigma_deg}
+    return out
+
+
+def definition_spread(surface) -> dict:
+    """The rim-force peaks and the peak/uniform ratio under other bin widths and
+    smoothings (1–4 a of rim per bin, Gaussian smoothing 0–2 bins) and a wider or
+    narrower margin for the uniform level: how much the method alone moves them."""
+    th0 = lifted_centre(surface)
+    R = surface.scene.R
+    opens, ratios, peaks = [], [], []
+    for per_bin in (1.0, 2.0, 4.0):
+        nb = int(round(2 * math.pi * R / per_bin))
+        rf = rim_force_profile(surface, th0, nbins=nb)
+        for sm in (0.0, 1.0, 2.0):
+            t = takeoff_from_rim_force(rf, smooth_bins=sm)
+            for margin in (0.2, 0.4, 0.6):
+                r = delta_ratio(rf, t, margin=margin)
+                if math.isfinite(r["ratio"]):
+                    ratios.append(r["ratio"])
+            opens.append(t.opening_deg)
+            peaks.append(0.5 * (t.plus - t.minus))
+    return {"opening_deg": [min(opens), max(opens)], "ratio": [min(ratios), max(ratios)],
+            "peak_rad": [min(peaks), max(peaks)]}
+
+
+def measure_state(st) -> dict:
+    """Everything the rows read from one stored state."""
+    s = st.surface()
+    curv = triangle_curvature(s)
+    m = measure(s, curv)
+    m["scene"] = st.scene.to_dict()
+    m["lobes"] = int(st.lobes)
+    m["stored_converged"] = bool(st.converged)
+    m["message"] = st.meta.get("message", "")
+    m.update(rim_torque(s))
+    m["curvature_at_radii"] = curvature_takeoffs(s, curv)
+    m["definitions"] = definition_spread(s)
+    try:
+        m["R_c"] = core_size(s, curv).R_c
+        m["R_c_window_paper"] = core_size(s, curv, fit_range=(4.0, 0.95 * s.scene.R)).R_c
+    except CoreSizeError as e:
+        m["R_c"] = m["R_c_window_paper"] = math.nan
+        log.warning("core size of %s: %s", st.key, e)
+    en = st.meta.get("summary", {}).get("energy", {})
+    m["energy_terms"] = en if isinstance(en, dict) else {}
+    m["steps"] = st.meta.get("steps", [])
+    return m
+
+
+def measure_groups(store: Store, groups: dict) -> dict:
+    out = {}
+    for g, chains in groups.items():
+        for ch in chains:
+            for sc, st in zip(ch.scenes, _stored(store, ch)):
+                key = ch.name if len(ch.scenes) == 1 else f"{ch.name}@{sc.eps if g == 'eps' else sc.h:g}"
+                out[key] = measure_state(st) if st is not None else None
+    return out
+
+
+# ------------------------------------------------------------------ the report's numbers
+def read_report(report_dir) -> dict:
+    """Exponents and the force table from a report written by ``comparisons.paper``."""
+    d = Path(report_dir)
+    out = {"dir": str(d)}
+    try:
+        out["exponents"] = json.loads((d / "exponents.json").read_text())
+        with open(d / "force_table.csv", newline="") as fh:
+            out["force"] = {round(float(r["eps"]), 2): {k: float(v) for k, v in r.items()}
+                            for r in csv.DictReader(fh)}
+    except (OSError, ValueError, KeyError) as e:
+        raise SystemExit(f"--report {d}: cannot read exponents.json / force_table.csv ({e})") from e
+    fine = d / "fem-fine" / "exponents.json"
+    out["fem_exponents"] = json.loads(fine.read_text()) if fine.exists() else {}
+    ff = d / "fem-fine" / "force_table.csv"
+    out["fem_force"] = {}
+    if ff.exists():
+        with open(ff, newline="") as fh:
+            out["fem_force"] = {round(float(r["eps"]), 2): {k: float(v) for k, v in r.items()}
+                                for r in csv.DictReader(fh)}
+    return out
+
+
+# ------------------------------------------------------------------ analysis
+def _fin(v):
+    return v is not None and isinstance(v, (int, float)) and math.isfinite(v)
+
+
+def h_sweep_analysis(meas: dict) -> dict:
+    """F/h² against ln h at R = 37 for each ε: the slope S₂ and intercept I₂, the contact
+    height against h, and the slope once ε is held at the sheet's own contact slope
+    ε_eff = (d + h_c)/R instead of the rim plane's (the correction uses ∂(F/h²)/∂ε from
+    the neighbouring ε at the same h)."""
+    table = {}
+    for e in EPS_FORCE:
+        pts = [meas.get(f"reproduce-h-eps{e:.2f}@{h:g}") for h in H_VALUES]
+        table[e] = pts
+    out = {}
+    for i, e in enumerate(EPS_FORCE):
+        pts = table[e]
+        ok = [j for j, m in enumerate(pts) if m and m["converged"] and m["lobes"] == 1]
+        if len(ok) < 3:
+            out[e] = None
+            continue
+        h = np.array([H_VALUES[j] for j in ok])
+        F = np.array([pts[j]["tip_force"] for j in ok])
+        hc = np.array([pts[j]["contact_height"] for j in ok])
+        y = F / h ** 2
+        fit = linear_fit(np.log(h), y)
+        # ∂(F/h²)/∂ε at each h from the neighbouring ε (one-sided at the ends)
+        lo, hi = EPS_FORCE[max(i - 1, 0)], EPS_FORCE[min(i + 1, len(EPS_FORCE) - 1)]
+        dyde = []
+        for j in ok:
+            a, b = table[lo][j], table[hi][j]
+            if a and b and a["converged"] and b["converged"] and hi > lo:
+                dyde.append((b["tip_force"] - a["tip_force"]) / H_VALUES[j] ** 2 / (hi - lo))
+            else:
+                dyde.append(math.nan)
+        dyde = np.array(dyde)
+        eps_eff = e + hc / H_SWEEP_R
+        y_fixed = y - dyde * (eps_eff - eps_eff.mean())
+        fit_eff = linear_fit(np.log(h), y_fixed) if np.all(np.isfinite(y_fixed)) else None
+        hc_fit = linear_fit(np.log(h), hc)
+        bend = [pts[j]["energy_terms"].get("bend", math.nan) for j in ok]
+        stretch = [pts[j]["energy_terms"].get("stretch", math.nan) for j in ok]
+        out[e] = {"h": h.tolist(), "F": F.tolist(), "contact_height": hc.tolist(),
+                  "S2": fit["slope"], "S2_err": fit["slope_err"], "I2": fit["intercept"],
+                  "I2_err": fit["intercept_err"],
+                  "S2_fixed_eps_eff": fit_eff["slope"] if fit_eff else math.nan,
+                  "S2_fixed_eps_eff_err": fit_eff["slope_err"] if fit_eff else math.nan,
+                  "dhc_dlnh": hc_fit["slope"], "eps_eff_mean": float(eps_eff.mean()),
+                  "stretch_over_bend": (np.array(stretch) / np.array(bend)).tolist(),
+                  "max_curvature_a": [pts[j]["max_curvature_a"] for j in ok]}
+    return out
+
+
+def rp_sweep_analysis(meas: dict) -> dict:
+    pts = [(rp, meas.get(f"reproduce-Rp{rp:g}")) for rp in RP_VALUES]
+    ok = [(rp, m) for rp, m in pts if m and m["converged"] and m["lobes"] == 1]
+    if len(ok) < 3:
+        return {}
+    x = np.log([rp for rp, _ in ok])
+    fit = linear_fit(x, np.array([m["tip_force"] for _, m in ok]))
+    return {"Rp": [rp for rp, _ in ok], "F": [m["tip_force"] for _, m in ok],
+            "R_c": [m["R_c"] for _, m in ok], "S3": fit["slope"], "S3_err": fit["slope_err"],
+            "I3": fit["intercept"], "I3_err": fit["intercept_err"]}
+
+
+def eps0_curvature_opening(surfaces: dict, radii=None) -> dict:
+    """The opening angle of the C·r/ε profile extrapolated to ε → 0 through the given
+    equilibria (a₀ + a₁ε² + a₂ε⁴ per θ bin), from the collapse window 0.5R–0.9R and from
+    the mean of the profiles at the study's radii r = 30, 40, 50 a."""
+    eps = sorted(surfaces)
+    if len(eps) < 3:
+        return {}
+    out = {}
+    for name, rad in (("collapse", None), ("paper_radii", PAPER_RADII)):
+        profs = []
+        for e in eps:
+            s = surfaces[e]
+            if rad is None:
+                p = collapsed_profile(s, 0.5 * s.scene.R, 0.9 * s.scene.R)
+            else:
+                ps = [azimuthal_profile(s, r) for r in rad]
+                p = Profile(r=float(np.mean(rad)), theta=ps[0].theta,
+                            Cr=np.nanmean([q.Cr for q in ps], axis=0), Cr_eps=None, count=None, eps=s.eps)
+            profs.append(p.Cr / s.eps)
+        a0 = extrapolate_eps0(np.array(eps), np.array(profs))
+        prof0 = Profile(r=0.0, theta=p.theta, Cr=a0, Cr_eps=a0, count=None, eps=0.0)
+        t = takeoff_from_curvature(prof0)
+        out[name] = {"opening_deg": t.opening_deg, "sigma_deg": t.sigma_deg,
+                     "takeoff_rad": [t.minus, t.plus]}
+    return out
+
+
+# ------------------------------------------------------------------ rows
+def _tested(paper_v, ours_v, candidates) -> tuple[str, list]:
+    """How far each tested ingredient moves our number towards the paper's.
+
+    ``candidates``: (label, value) pairs, value None where the run is missing.  Returns
+    (the cause, the list of what was tried with its value and the fraction of the gap it
+    closes); an ingredient counts as a cause when it closes at least half the gap."""
+    gap = paper_v - ours_v
+    tried, causes = [], []
+    for label, v in candidates:
+        if not _fin(v):
+            tried.append({"test": label, "value": None, "gap_closed": None})
+            continue
+        frac = (v - ours_v) / gap if gap else math.nan
+        tried.append({"test": label, "value": float(v), "gap_closed": float(frac)})
+        if _fin(frac) and frac >= 0.5:
+            causes.append(f"{label} ({v:.4g}, closes {frac:.0%} of the gap)")
+    if causes:
+        return "moves ours most of the way to the paper's: " + "; ".join(causes), tried
+    return "none of the tested ingredients closes half the gap", tried
+
+
+def _row(paper, pid, ours, ours_err, protocol=None, fem=None, cause="", tried=None, note="",
+         verdict=None) -> dict:
+    n = paper["numbers"][pid]
+    pv, pe = n["value"], n["err"]
+    comb = math.hypot(pe or 0.0, ours_err if _fin(ours_err) else 0.0)
+    z = (ours - pv) / comb if _fin(ours) and comb > 0 else math.nan
+    if verdict is None:
+        if not _fin(ours):
+            verdict = "not measured"
+        elif _fin(z):
+            verdict = "agrees" if abs(z) <= 2 else "differs"
+        else:
+            verdict = "agrees" if ours == pv else "differs"
+    if pe is None:
+        note = (note + "; " if note else "") + "the paper gives no error: the combined error is ours alone"
+    return {"id": pid, "quantity": n["quantity"], "unit": n["unit"], "paper": pv, "paper_err": pe,
+            "ours": ours if _fin(ours) else None, "ours_err": ours_err if _fin(ours_err) else None,
+            "protocol": protocol, "fem": fem if _fin(fem) else None,
+            "difference_in_errors": z if _fin(z) else None, "verdict": verdict,
+            "cause": cause, "tried": tried or [], "note": note}
+
+
+def _g(m, *path):
+    """A nested value of a measurement dict, None where any step is missing."""
+    for p in path:
+        if m is None:
+            return None
+        m = m[p] if isinstance(m, (list, tuple)) and isinstance(p, int) and p < len(m) else (
+            m.get(p) if isinstance(m, dict) else None)
+    return m
+
+
+def build_rows(meas: dict, report: dict, paper: dict, eps0: dict, hs: dict, rps: dict) -> tuple[list, dict]:
+    """Every row of the comparison, and the derived analyses behind them (``eps0``:
+    :func:`eps0_curvature_opening`; ``hs``: :func:`h_sweep_analysis`; ``rps``:
+    :func:`rp_sweep_analysis`)."""
+    can = meas.get("reproduce-eps@0.15")
+    fem = meas.get("reproduce-fem")
+    base = meas.get("reproduce-rim-base")
+    rims = {f"Cp = {cp:g}, ξ = {xi:g}": meas.get(f"reproduce-rim-Cp{cp:g}-xi{xi:g}") for cp, xi in RIM_VARIANTS}
+    prot = {n: meas.get(f"reproduce-protocol-{n}") for n, _, _ in PROTOCOL_LEVELS}
+    prot_cert = {n: meas.get(f"reproduce-protocol-{n}-certified") for n, _, _ in PROTOCOL_LEVELS}
+    epsdef = meas.get("reproduce-epsdef-canonical")
+    extra = {}
+    rows = []
+    if can is None:
+        raise SystemExit("the canonical equilibrium is not in the store: run without --analyse-only")
+
+    def protocol_values(fn):
+        return {n: fn(m) if m else None for n, m in prot.items()}
+
+    def common(fn, defs_key=None, side=None):
+        """Candidates shared by the rim-force rows."""
+        c = [("FEM (FvK plate, same scene)", fn(fem) if fem else None)]
+        if defs_key:
+            lo, hi = can["definitions"][defs_key]
+            c.append(("bins 1-4 a, smoothing 0-2 bins, margin 0.2-0.6 rad (extreme)",
+                      (hi if side is None or side > 0 else -hi)))
+        for lab, m in rims.items():
+            c.append((f"rim {lab}", fn(m) if m else None))
+        c.append(("ε from the contact height", fn(epsdef) if epsdef else None))
+        for n, m in prot.items():
+            c.append((f"paper protocol, {n}", fn(m) if m else None))
+        c.append(("ε = 0.10", fn(meas.get("reproduce-eps@0.1"))))
+        c.append(("ε = 0.20", fn(meas.get("reproduce-eps@0.2"))))
+        return c
+
+    def takeoff_curv(m, i):
+        return _g(m, "takeoff_rad_curvature", i)
+
+    # rim-force peaks and the opening angle
+    for pid, i, sgn in (("peak_right_rad", 1, 1), ("peak_left_rad", 0, -1)):
+        fn = lambda m, i=i: _g(m, "takeoff_rad", i)     # noqa: E731
+        ours = fn(can)
+        err = math.hypot(math.radians(can["opening_angle_sigma_deg"]) / math.sqrt(2),
+                         0.5 * (can["definitions"]["peak_rad"][1] - can["definitions"]["peak_rad"][0]))
+        cands = common(fn, "peak_rad", sgn) + [("curvature-profile take-off (not a force peak)", takeoff_curv(can, i))]
+        cause, tried = _tested(paper["numbers"][pid]["value"], ours, cands)
+        rows.append(_row(paper, pid, ours, err, protocol_values(fn), fn(fem), cause, tried))
+    fn = lambda m: _g(m, "opening_angle_deg")     # noqa: E731
+    lo, hi = can["definitions"]["opening_deg"]
+    err = math.hypot(can["opening_angle_sigma_deg"], 0.5 * (hi - lo))
+    cands = common(fn, "opening_deg") + [("opening from the curvature profile", can["opening_angle_deg_curvature"])]
+    cause, tried = _tested(127.0, fn(can), cands)
+    rows.append(_row(paper, "opening_force_deg", fn(can), err, protocol_values(fn), fn(fem), cause, tried))
+    # the peak/uniform ratio, and what torque balance allows at the paper's own peaks
+    fn = lambda m: _g(m, "delta_ratio")     # noqa: E731
+    lo, hi = can["definitions"]["ratio"]
+    err = 0.5 * (hi - lo)
+    th_paper = 0.5 * (paper["numbers"]["peak_right_rad"]["value"] - paper["numbers"]["peak_left_rad"]["value"])
+    th_ours = 0.5 * (can["takeoff_rad"][1] - can["takeoff_rad"][0])
+    extra["torque"] = {"paper_peaks_rad": th_paper, "ratio_allowed_at_paper_peaks": torque_ratio(th_paper),
+                       "ours_peaks_rad": th_ours, "ratio_allowed_at_our_peaks": torque_ratio(th_ours),
+                       "ours_ratio": fn(can), "ours_torque_rel": can["torque_rel"],
+                       "protocol_torque_rel": {n: _g(m, "torque_rel") for n, m in prot.items()}}
+    cands = common(fn, "ratio")
+    cause, tried = _tested(0.70, fn(can), cands)
+    cause += (f".  Torque balance about the tip (ours holds it to {can['torque_rel']:.1e} F R) "
+              f"allows one peak / uniform = tan θ_p/(2(π − θ_p)) = {torque_ratio(th_paper):.3f} for the "
+              f"paper's own peaks at ±{th_paper:.3f} rad, not its 0.70; at our peaks ±{th_ours:.3f} rad it "
+              f"allows {torque_ratio(th_ours):.3f} and we measure {fn(can):.3f}: the paper's peak positions "
+              f"and its ratio cannot both hold in an equilibrium with a uniform contact force")
+    rows.append(_row(paper, "delta_ratio", fn(can), err, protocol_values(fn), fn(fem), cause, tried))
+    # the curvature opening angle as ε → 0
+    e0 = eps0 or {}
+    ours = _g(e0, "paper_radii", "opening_deg")
+    err = _g(e0, "paper_radii", "sigma_deg")
+    cands = [("collapse window 0.5R-0.9R", _g(e0, "collapse", "opening_deg")),
+             ("curvature opening at ε = 0.15 (no extrapolation)", can["opening_angle_deg_curvature"])]
+    for r, v in (can.get("curvature_at_radii") or {}).items():
+        cands.append((f"curvature opening at r = {r} a, ε = 0.15", v["opening_deg"]))
+    cause, tried = _tested(138.0, ours if _fin(ours) else math.nan, cands) if _fin(ours) else ("", [])
+    rows.append(_row(paper, "opening_curvature_eps0_deg", ours if _fin(ours) else math.nan, err, None,
+                     None, cause, tried, note="profiles at r = 30, 40, 50 a averaged, extrapolated "
+                     "through ε = 0.10, 0.15, 0.20"))
+    fn = lambda m: _g(m, "max_curvature_a")     # noqa: E731
+    rows.append(_row(paper, "max_curvature_a", fn(can), 0.05, protocol_values(fn), fn(fem),
+                     "", [], note="the paper states an order of magnitude ('about 0.5'); ±0.05 taken as its resolution"))
+    rows += _sweep_rows(meas, report, paper, hs, rps, extra)
+    return rows, extra
+
+
+def _sweep_rows(meas, report, paper, hs, rps, extra) -> list:
+    """The rows built on parameter sweeps: R_c exponents, force equation, Table I."""
+    rows = []
+    ex, fex = report["exponents"], report.get("fem_exponents", {})
+    for e in (0.10, 0.15):
+        for kind, var in (("p", "h"), ("q", "R")):
+            key = f"R_c~{var}^k, eps={e:.2f}"
+            r = ex.get(key, {})
+            ours, err = r.get("exponent"), r.get("exponent_err")
+            hyst = np.nanmax(np.abs(r.get("hysteresis", [np.nan]) or [np.nan]))
+            cands = [("FEM on refined meshes (fem-fine report)", _g(fex, key, "exponent")),
+                     ("R_c through whole triangles", _g(r, "whole_triangle_fit", "exponent")),
+                     ("direct hyperbola fit", _g(r, "hyperbola_fit", "exponent"))]
+            cause, tried = _tested(paper["numbers"][f"{kind}_eps{e:.2f}"]["value"], ours, cands)
+            cause += (f".  Our R_c is {min(r.get('R_c', [math.nan])):.2f}-{max(r.get('R_c', [math.nan])):.2f} a "
+                      f"here, at the lattice's resolution; the largest up/down difference is {hyst:.2g} a")
+            rows.append(_row(paper, f"{kind}_eps{e:.2f}", ours, err, None, _g(fex, key, "exponent"), cause,
+                             tried, note=f"ours from {report['dir']}/exponents.json (R/h 253-543)"))
+    f10 = report["force"].get(0.10, {})
+    ff10 = report.get("fem_force", {}).get(0.10, {})
+    h10 = hs.get(0.10) or {}
+    # R sweep (h = 0.102, Rp = 60: the paper's own) from the report
+    for pid, k in (("S1", "FR_slope"), ("I1", "FR_intercept")):
+        rows.append(_row(paper, pid, f10.get(k), f10.get(k + "_err"), None, ff10.get(k),
+                         *_tested(paper["numbers"][pid]["value"], f10.get(k), [("FEM on refined meshes", ff10.get(k))]),
+                         note="ours: the report's R sweep at h = 0.102, Rp = 60 (R = 26-46)"))
+    # h sweep at R = 37 (the paper's), measured here
+    for pid, k, rk in (("S2", "S2", "Fh2_slope"), ("I2", "I2", "Fh2_intercept")):
+        cands = [("the report's h sweep at R = 38", f10.get(rk)), ("FEM on refined meshes (R = 38)", ff10.get(rk))]
+        if pid == "S2":
+            cands.append(("ε held at the contact slope (d + h_c)/R", h10.get("S2_fixed_eps_eff")))
+        rows.append(_row(paper, pid, h10.get(k), h10.get(k + "_err"), None, ff10.get(rk),
+                         *_tested(paper["numbers"][pid]["value"], h10.get(k, math.nan), cands),
+                         note=f"ours: h = {', '.join(f'{v:g}' for v in H_VALUES)} at R = 37, Rp = 60"))
+    # the tip force the paper's h-sweep line gives at h = 0.102, against ours
+    pS2, pI2 = paper["numbers"]["S2"], paper["numbers"]["I2"]
+    hh = 0.102
+    F_paper = (pI2["value"] + pS2["value"] * math.log(hh)) * hh ** 2
+    F_paper_err = hh ** 2 * math.hypot(pI2["err"], pS2["err"] * math.log(hh))
+    m102 = meas.get("reproduce-h-eps0.10@0.102")
+    md = meas.get("reproduce-epsdef-h-R37-eps0.10")
+    F_ours = _g(m102, "tip_force")
+    cause, tried = _tested(F_paper, F_ours if _fin(F_ours) else math.nan,
+                           [("ε from the contact height (d + h_c)/R = 0.10", _g(md, "tip_force"))]
+                           + [(f"rim {lab} (F scaled by its change on the canonical scene)",
+                               F_ours * m["tip_force"] / meas["reproduce-rim-base"]["tip_force"]
+                               if m and meas.get("reproduce-rim-base") and _fin(F_ours) else None)
+                              for lab, m in ((f"Cp = {cp:g}, ξ = {xi:g}", meas.get(f"reproduce-rim-Cp{cp:g}-xi{xi:g}"))
+                                             for cp, xi in RIM_VARIANTS)])
+    rows.append({"id": "F_eps0.10_R37_h0.102", "quantity": "tip force at ε = 0.10, R = 37, h = 0.102 (the paper's h-sweep line)",
+                 "unit": "k a", "paper": F_paper, "paper_err": F_paper_err, "ours": F_ours, "ours_err": None,
+                 "protocol": None, "fem": None,
+                 "difference_in_errors": (F_ours - F_paper) / F_paper_err if _fin(F_ours) else None,
+                 "verdict": ("agrees" if _fin(F_ours) and abs(F_ours - F_paper) <= 2 * F_paper_err else "differs"),
+                 "cause": cause, "tried": tried,
+                 "note": "derived, not printed: I2 + S2 ln h times h^2 from the paper's own fit"})
+    # Rp sweep at the paper's scene, and the paper's prediction of it
+    for pid, k in (("S3", "S3"), ("I3", "I3")):
+        rows.append(_row(paper, pid, rps.get(k), rps.get(k + "_err"), None, None, "", [],
+                         note=f"ours: Rp = {', '.join(f'{v:g}' for v in RP_VALUES)} at J = 0.003, R = 25, ε = 0.10"))
+    S1, I1 = f10.get("FR_slope"), f10.get("FR_intercept")
+    errs = [f10.get("FR_slope_err"), f10.get("FR_intercept_err"), h10.get("S2_err"), h10.get("I2_err")]
+    if all(_fin(v) for v in (S1, I1, h10.get("S2"), h10.get("I2"))):
+        pred = paper_rp_prediction(S1, I1, h10["S2"], h10["I2"], errs, R2=H_SWEEP_R)
+        rows.append(_row(paper, "S3_pred", pred["slope"], pred["slope_err"], None, None, "", [],
+                         note=f"ours predicted the paper's way from our R and h sweeps; our measured slope "
+                              f"{rps.get('S3', math.nan):.4g}"))
+        rows.append(_row(paper, "I3_pred", pred["intercept"], pred["intercept_err"], None, None, "", [],
+                         note=f"ours predicted the paper's way; our measured intercept {rps.get('I3', math.nan):.4g}"))
+    # Table I in the paper's definitions, for each ε
+    tab = {}
+    for e in EPS_FORCE:
+        fr, he = report["force"].get(round(e, 2), {}), hs.get(e) or {}
+        if not all(_fin(v) for v in (fr.get("FR_slope"), fr.get("FR_intercept"), he.get("S2"), he.get("I2"))):
+            continue
+        errs = [fr["FR_slope_err"], fr["FR_intercept_err"], he["S2_err"], he["I2_err"]]
+        t = paper_definitions(fr["FR_slope"], fr["FR_intercept"], he["S2"], he["I2"], errs, R2=H_SWEEP_R)
+        t_eff = (paper_definitions(fr["FR_slope"], fr["FR_intercept"], he["S2_fixed_eps_eff"], he["I2"], errs,
+                                   R2=H_SWEEP_R) if _fin(he.get("S2_fixed_eps_eff")) else {})
+        tab[e] = {"ours": t, "fixed_eps_eff": t_eff, "project_B_over_p": fr.get("B_over_p")}
+        if e == 0.10:
+            rows.append(_row(paper, "q_over_p_eps0.10", t["q_over_p"], t["q_over_p_err"], None, None,
+                             *_tested(1.879, t["q_over_p"], [("S2 at fixed contact slope", t_eff.get("q_over_p"))]),
+                             note="q/p = S1/(h1^2 S2 R2), rows 2 and 4 of the paper's system"))
+        for col, pid in (("det", f"det_eps{e:.2f}"), ("B_over_p", f"Bp_eps{e:.2f}"), ("p_lambda0", f"p_lam0_eps{e:.2f}")):
+            cands = [("S2 at fixed contact slope (d + h_c)/R", t_eff.get(col))]
+            rows.append(_row(paper, pid, t[col], t[col + "_err"], None, None,
+                             *_tested(paper["numbers"][pid]["value"], t[col], cands),
+                             note="the paper's definitions (B a normalisation, p + q = 1 under λ = 0); "
+                                  "S1, I1 from the report's R sweep, S2, I2 from the h sweep at R = 37 here"))
+    extra["table_I"] = tab
+    return rows
+
+
+# ------------------------------------------------------------------ output
+def _num(v, nd=4):
+    if isinstance(v, dict):
+        return ", ".join(f"{k} {_num(x, nd)}" for k, x in v.items())
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "–"
+    return f"{v:.{nd}g}" if isinstance(v, (int, float)) else str(v)
+
+
+def rows_markdown(rows) -> str:
+    L = ["| quantity | paper | ± | ours (certified) | ± | paper protocol | FEM | Δ/σ | verdict |",
+         "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        L.append(f"| {r['quantity']} | {_num(r['paper'])} | {_num(r['paper_err'], 2)} | {_num(r['ours'])} | "
+                 f"{_num(r['ours_err'], 2)} | {_num(r['protocol'], 3)} | {_num(r['fem'])} | "
+                 f"{_num(r['difference_in_errors'], 2)} | {r['verdict']} |")
+    return "\n".join(L) + "\n"
+
+
+def rows_csv(rows) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["id", "quantity", "unit", "paper", "paper_err", "ours", "ours_err", "protocol", "fem",
+                "difference_in_errors", "verdict", "cause", "note"])
+    for r in rows:
+        w.writerow([r["id"], r["quantity"], r["unit"], r["paper"], r["paper_err"], r["ours"], r["ours_err"],
+                    json.dumps(r["protocol"]), r["fem"], r["difference_in_errors"], r["verdict"],
+                    r["cause"], r["note"]])
+    return buf.getvalue()
+
+
+def json_ready(o):
+    if isinstance(o, dict):
+        return {str(k): json_ready(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [json_ready(v) for v in o]
+    if isinstance(o, (np.floating, float)):
+        return float(o) if math.isfinite(o) else None
+    if isinstance(o, np.integer):
+        return int(o)
+    return o
+
+
+def write_outputs(out: Path, rows, extra, meas, paper, figures) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "reproduce.csv").write_text(rows_csv(rows))
+    (out / "reproduce.json").write_text(json.dumps(json_ready({"rows": rows, "analyses": extra}), indent=1))
+    L = ["# The published lattice study's numbers beside ours", "",
+         f"Source: {paper['source']}", "",
+         "Written by `python -m comparisons.reproduce`.  Ours: the certified lattice equilibrium "
+         "(Newton, max|force| <= 1e-10 k a, positive definite Hessian); paper protocol: the same "
+         "lattice loaded by force control with CG stopped by a relative energy change "
+         + ", ".join(f"{n} = {et:g} / {it} iterations per force step" for n, et, it in PROTOCOL_LEVELS)
+         + " (`lattice.paper_protocol`); Δ/σ: (ours − paper) over the combined error.", "",
+         rows_markdown(rows), "", "## Causes, row by row", ""]
+    for r in rows:
+        L.append(f"- **{r['quantity']}** ({r['verdict']}): {r['cause'] or '–'}"
+                 + (f" ({r['note']})" if r["note"] else ""))
+        for t in r["tried"]:
+            gc = t["gap_closed"]
+            L.append(f"  - {t['test']}: {_num(t['value'])}"
+                     + ("" if gc is None else f", closes {gc:+.0%} of the gap"))
+    L += ["", "## Figures", ""] + [f"- `{Path(f).name}`" for f in figures]
+    (out / "reproduce.md").write_text("\n".join(L) + "\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m comparisons.reproduce", description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", default="reproduce_out", help="report folder (default reproduce_out)")
+    p.add_argument("--store", help="equilibrium store (default OUT/store)")
+    p.add_argument("--report", default=str(DEFAULT_REPORT),
+                   help="the full sweep report whose exponents and force table the sweep rows read")
+    p.add_argument("--json", action="store_true", help="print {\"rows\": [...]} as JSON")
+    p.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
+    p.add_argument("--serial", action="store_true", help="solve in this process, no cluster")
+    p.add_argument("--analyse-only", action="store_true", help="solve nothing; report what is stored")
+    p.add_argument("--no-protocol", action="store_true", help="leave out the paper-protocol runs")
+    return p
+
+
+def _priority(c: Chain) -> int:
+    """The longest run (the tight protocol) first, so it holds one worker while the
+    other takes the short chains; the other protocol runs last."""
+    if c.name.endswith("protocol-tight"):
+        return 100
+    if "protocol" in c.name:
+        return 0
+    return {"reproduce-eps": 90}.get(c.name, 10 + len(c.scenes))
+
+
+def run(ns) -> tuple[list, dict]:
+    paper = load_paper()
+    report = read_report(ns.report)
+    out = Path(ns.out)
+    store = Store(ns.store or out / "store")
+    one = phase_one(protocol=not ns.no_protocol)
+    say = (lambda s: print(s, file=sys.stderr, flush=True))
+    sched = "serial" if ns.serial else None
+    if not ns.analyse_only:
+        run_sweep(all_chains(one), store.root, scheduler=sched, n_workers=ns.workers, progress=say,
+                  priority=_priority)
+    two = phase_two(store, one)
+    if not ns.analyse_only and all_chains(two):
+        run_sweep(all_chains(two), store.root, scheduler=sched, n_workers=ns.workers, progress=say)
+    meas = measure_groups(store, {**one, **two})
+    eps_states = _stored(store, one["eps"][0])
+    surfaces = {sc.eps: st.surface() for sc, st in zip(one["eps"][0].scenes, eps_states)
+                if st is not None and st.converged}
+    eps0 = eps0_curvature_opening(surfaces)
+    hs = h_sweep_analysis(meas)
+    rps = rp_sweep_analysis(meas)
+    rows, extra = build_rows(meas, report, paper, eps0, hs, rps)
+    extra.update({"eps0_curvature": eps0, "h_sweep": hs, "Rp_sweep": rps,
+                  "protocol": {n: {k: _g(meas.get(f"reproduce-protocol-{n}"), k) for k in
+                                   ("tip_force", "eps", "converged", "message", "steps", "energy_terms")}
+                               for n, _, _ in PROTOCOL_LEVELS},
+                  "protocol_certified": {n: {k: _g(meas.get(f"reproduce-protocol-{n}-certified"), k)
+                                             for k in ("tip_force", "eps", "energy_terms")}
+                                         for n, _, _ in PROTOCOL_LEVELS}})
+    from .reproduce_plots import plot_all
+    figures = plot_all(out, store, one, two, meas, extra, paper)
+    write_outputs(out, rows, extra, meas, paper, figures)
+    return rows, extra
+
+
+def main(argv=None) -> int:
+    ns = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.WARNING)
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+    rows, _ = run(ns)
+    if ns.json:
+        print(json.dumps(json_ready({"rows": [{k: r[k] for k in ("quantity", "paper", "paper_err", "ours", "ours_err",
+                                                                 "protocol", "verdict", "cause")} for r in rows]})))
+    else:
+        print(rows_markdown(rows))
+        print(f"written to {ns.out}/reproduce.md")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
