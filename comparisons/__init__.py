@@ -14,4 +14,13 @@ solver's result by :meth:`Surface.from_result`:
 
 from .surface import Surface, SurfaceError
 
-__all__ = ["Surface", "SurfaceError"]
+__all__ = ["Surface", "SurfaceError", "measure"]
+
+
+def __getattr__(name):
+    # ``comparisons.measure(surface)``: every measurement of one surface (the main job's),
+    # imported on first use so that ``import comparisons`` stays light
+    if name == "measure":
+        from .opening_angle import measure
+        return measure
+    raise AttributeError(f"module 'comparisons' has no attribute {name!r}")

@@ -143,6 +143,37 @@ def phase_two(store: Store, one: dict) -> dict:
     return out
 
 
+def _elastic(m) -> float:
+    e = (m or {}).get("energy_terms") or {}
+    return sum(e.get(k, math.nan) for k in ("stretch", "bend", "rim"))
+
+
+def protocol_summary(meas: dict) -> dict:
+    """Along the CG effort: where each protocol run stopped, what it measures, and its
+    elastic energy (springs, hinges, rim) above the certified minimum at the same ε."""
+    keys = ("eps", "tip_force", "converged", "message", "opening_angle_deg", "opening_angle_deg_gap",
+            "opening_angle_deg_curvature", "takeoff_rad", "delta_ratio", "R_c", "lobes", "torque_rel",
+            "max_curvature_a")
+    out = {}
+    for n, et, it in PROTOCOL_LEVELS:
+        m = meas.get(f"reproduce-protocol-{n}")
+        c = meas.get(f"reproduce-protocol-{n}-certified")
+        if m is None:
+            out[n] = {"etol": et, "max_iter": it, "stored": False}
+            continue
+        d = {"etol": et, "max_iter": it, "stored": True, **{k: m.get(k) for k in keys},
+             "force_steps": len(m.get("steps") or []),
+             "cg_iterations": sum(st.get("iterations", 0) for st in (m.get("steps") or []))}
+        if c is not None:
+            d.update({"certified_tip_force": c["tip_force"],
+                      "tip_force_over_certified": m["tip_force"] / c["tip_force"],
+                      "elastic_energy_above_certified": _elastic(m) - _elastic(c),
+                      "certified_opening_angle_deg": c["opening_angle_deg"],
+                      "certified_delta_ratio": c["delta_ratio"]})
+        out[n] = d
+    return out
+
+
 def all_chains(groups: dict) -> list:
     return [c for g in groups.values() for c in g]
 
@@ -327,7 +358,11 @@ def h_sweep_analysis(meas: dict) -> dict:
                   "S2_fixed_eps_eff_err": fit_eff["slope_err"] if fit_eff else math.nan,
                   "dhc_dlnh": hc_fit["slope"], "eps_eff_mean": float(eps_eff.mean()),
                   "stretch_over_bend": (np.array(stretch) / np.array(bend)).tolist(),
-                  "max_curvature_a": [pts[j]["max_curvature_a"] for j in ok]}
+                  "max_curvature_a": [pts[j]["max_curvature_a"] for j in ok],
+                  "opening_force_deg": [pts[j]["opening_angle_deg"] for j in ok],
+                  "opening_gap_deg": [pts[j]["opening_angle_deg_gap"] for j in ok],
+                  "opening_curvature_deg": [pts[j]["opening_angle_deg_curvature"] for j in ok],
+                  "delta_ratio": [pts[j]["delta_ratio"] for j in ok]}
     return out
 
 
@@ -497,16 +532,17 @@ def build_rows(meas: dict, report: dict, paper: dict, eps0: dict, hs: dict, rps:
     rows.append(_row(paper, "delta_ratio", fn(can), err, protocol_values(fn), fn(fem), cause, tried))
     # the curvature opening angle as ε → 0
     e0 = eps0 or {}
-    ours = _g(e0, "paper_radii", "opening_deg")
-    err = _g(e0, "paper_radii", "sigma_deg")
-    cands = [("collapse window 0.5R-0.9R", _g(e0, "collapse", "opening_deg")),
+    ours = _g(e0, "collapse", "opening_deg")
+    err = _g(e0, "collapse", "sigma_deg")
+    cands = [("profiles at the paper's r = 30, 40, 50 a (40 and 50 lie beyond the rim R = 38)",
+              _g(e0, "paper_radii", "opening_deg")),
              ("curvature opening at ε = 0.15 (no extrapolation)", can["opening_angle_deg_curvature"])]
     for r, v in (can.get("curvature_at_radii") or {}).items():
         cands.append((f"curvature opening at r = {r} a, ε = 0.15", v["opening_deg"]))
-    cause, tried = _tested(138.0, ours if _fin(ours) else math.nan, cands) if _fin(ours) else ("", [])
+    cause, tried = _tested(138.0, ours, cands) if _fin(ours) else ("", [])
     rows.append(_row(paper, "opening_curvature_eps0_deg", ours if _fin(ours) else math.nan, err, None,
-                     None, cause, tried, note="profiles at r = 30, 40, 50 a averaged, extrapolated "
-                     "through ε = 0.10, 0.15, 0.20"))
+                     None, cause, tried, note="the collapsed profile over r = 0.5R-0.9R, extrapolated "
+                     "through ε = 0.10, 0.15, 0.20 (the toolkit's definition)"))
     fn = lambda m: _g(m, "max_curvature_a")     # noqa: E731
     rows.append(_row(paper, "max_curvature_a", fn(can), 0.05, protocol_values(fn), fn(fem),
                      "", [], note="the paper states an order of magnitude ('about 0.5'); ±0.05 taken as its resolution"))
@@ -530,6 +566,10 @@ def _sweep_rows(meas, report, paper, hs, rps, extra) -> list:
             cause, tried = _tested(paper["numbers"][f"{kind}_eps{e:.2f}"]["value"], ours, cands)
             cause += (f".  Our R_c is {min(r.get('R_c', [math.nan])):.2f}-{max(r.get('R_c', [math.nan])):.2f} a "
                       f"here, at the lattice's resolution; the largest up/down difference is {hyst:.2g} a")
+            can = meas.get("reproduce-eps@0.15")
+            if can and _fin(can.get("R_c")) and _fin(can.get("R_c_window_paper")):
+                cause += (f"; the asymptotes fitted out to 0.95R instead of 0.8R move the canonical R_c "
+                          f"from {can['R_c']:.3f} to {can['R_c_window_paper']:.3f} a")
             rows.append(_row(paper, f"{kind}_eps{e:.2f}", ours, err, None, _g(fex, key, "exponent"), cause,
                              tried, note=f"ours from {report['dir']}/exponents.json (R/h 253-543)"))
     f10 = report["force"].get(0.10, {})
@@ -567,7 +607,8 @@ def _sweep_rows(meas, report, paper, hs, rps, extra) -> list:
                  "unit": "k a", "paper": F_paper, "paper_err": F_paper_err, "ours": F_ours, "ours_err": None,
                  "protocol": None, "fem": None,
                  "difference_in_errors": (F_ours - F_paper) / F_paper_err if _fin(F_ours) else None,
-                 "verdict": ("agrees" if _fin(F_ours) and abs(F_ours - F_paper) <= 2 * F_paper_err else "differs"),
+                 "verdict": ("not measured" if not _fin(F_ours) else
+                             "agrees" if abs(F_ours - F_paper) <= 2 * F_paper_err else "differs"),
                  "cause": cause, "tried": tried,
                  "note": "derived, not printed: I2 + S2 ln h times h^2 from the paper's own fit"})
     # Rp sweep at the paper's scene, and the paper's prediction of it
@@ -583,6 +624,13 @@ def _sweep_rows(meas, report, paper, hs, rps, extra) -> list:
                               f"{rps.get('S3', math.nan):.4g}"))
         rows.append(_row(paper, "I3_pred", pred["intercept"], pred["intercept_err"], None, None, "", [],
                          note=f"ours predicted the paper's way; our measured intercept {rps.get('I3', math.nan):.4g}"))
+    Rc = [v for v in rps.get("R_c", []) if _fin(v)]
+    spread = (max(Rc) - min(Rc)) / (2 * float(np.mean(Rc))) if len(Rc) >= 2 else math.nan
+    rows.append(_row(paper, "Rc_Rp_spread", spread, None, None, None, "", [],
+                     verdict=("not measured" if not _fin(spread) else "agrees" if spread <= 0.03 else "differs"),
+                     note=f"'a couple percent' read as at most 3 %; half the range of R_c over Rp = {', '.join(f'{v:g}' for v in RP_VALUES)} "
+                          f"(J = 0.003, R = 25, ε = 0.10), over its mean: R_c = "
+                          + ", ".join(f"{v:.3f}" for v in Rc)))
     # Table I in the paper's definitions, for each ε
     tab = {}
     for e in EPS_FORCE:
@@ -670,6 +718,52 @@ def write_outputs(out: Path, rows, extra, meas, paper, figures) -> None:
             gc = t["gap_closed"]
             L.append(f"  - {t['test']}: {_num(t['value'])}"
                      + ("" if gc is None else f", closes {gc:+.0%} of the gap"))
+    pr = extra.get("protocol") or {}
+    if pr:
+        L += ["", "## The paper's protocol along the CG effort (canonical scene)", "",
+              "Force control stepped to |ε − 0.15| <= 0.002 from the one-lobe developable cone at "
+              "ε = 0.05, each force step a CG from the last state, stopped at 2|ΔE| <= etol(|E| + |E_old|) "
+              "or after the iteration budget (`lattice.paper_protocol.PaperProtocol`, mirror half sheet).  "
+              "'Above the minimum': elastic energy (springs, hinges, rim) over the certified equilibrium "
+              "at the same ε.", "",
+              "| effort | etol | CG its/step | force steps | CG its | ε reached | F | F/F_certified | energy above the minimum (k a²) | opening: force | gap | curvature | one peak / uniform | R_c | lobes | rim torque / F R | stop |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for n, d in pr.items():
+            if not d.get("stored"):
+                L.append(f"| {n} | {d['etol']:g} | {d['max_iter']} | not run | | | | | | | | | | | | | |")
+                continue
+            L.append(f"| {n} | {d['etol']:g} | {d['max_iter']} | {d['force_steps']} | {d['cg_iterations']} | "
+                     f"{_num(d['eps'])} | {_num(d['tip_force'])} | {_num(d.get('tip_force_over_certified'))} | "
+                     f"{_num(d.get('elastic_energy_above_certified'), 3)} | {_num(d['opening_angle_deg'])} | "
+                     f"{_num(d['opening_angle_deg_gap'])} | {_num(d['opening_angle_deg_curvature'])} | "
+                     f"{_num(d['delta_ratio'], 3)} | {_num(d['R_c'], 3)} | {d['lobes']} | "
+                     f"{_num(d['torque_rel'], 2)} | {d['message']} |")
+    hs = extra.get("h_sweep") or {}
+    if hs:
+        L += ["", "## The F/h² slope against ε (R = 37, Rp = 60)", "",
+              "The force equation at fixed p makes S₂ = d(F/h²)/d ln h grow in proportion to ε "
+              "(S₂/ε constant), as the paper's Table I does.  Measured here on the certified lattice, "
+              "with ε from the rim plane and with ε held at the sheet's own contact slope (d + h_c)/R:", "",
+              "| ε | S₂ | ± | S₂/ε | S₂ at fixed (d + h_c)/R | ± | dh_c/d ln h (a) | stretching/bending energy (h = 0.07 … 0.15) | max abs(C)·a |",
+              "|---|---|---|---|---|---|---|---|---|"]
+        for e, v in sorted(hs.items()):
+            if not v:
+                L.append(f"| {e:.2f} | not stored | | | | | | | |")
+                continue
+            L.append(f"| {e:.2f} | {v['S2']:.4g} | {v['S2_err']:.2g} | {v['S2'] / e:.4g} | {_num(v['S2_fixed_eps_eff'])} | "
+                     f"{_num(v['S2_fixed_eps_eff_err'], 2)} | {v['dhc_dlnh']:.3g} | "
+                     + ", ".join(f"{x:.2f}" for x in v["stretch_over_bend"]) + " | "
+                     + ", ".join(f"{x:.2f}" for x in v["max_curvature_a"]) + " |")
+    if hs:
+        L += ["", "## Force peaks against curvature take-off, by thickness (R = 37)", "",
+              "| ε | h | opening: rim-force peaks | contact gap | curvature profile | one peak / uniform |",
+              "|---|---|---|---|---|---|"]
+        for e, v in sorted(hs.items()):
+            if not v:
+                continue
+            for k, h in enumerate(v["h"]):
+                L.append(f"| {e:.2f} | {h:g} | {v['opening_force_deg'][k]:.1f} | {v['opening_gap_deg'][k]:.1f} | "
+                         f"{v['opening_curvature_deg'][k]:.1f} | {v['delta_ratio'][k]:.3f} |")
     L += ["", "## Figures", ""] + [f"- `{Path(f).name}`" for f in figures]
     (out / "reproduce.md").write_text("\n".join(L) + "\n")
 
@@ -721,12 +815,7 @@ def run(ns) -> tuple[list, dict]:
     rps = rp_sweep_analysis(meas)
     rows, extra = build_rows(meas, report, paper, eps0, hs, rps)
     extra.update({"eps0_curvature": eps0, "h_sweep": hs, "Rp_sweep": rps,
-                  "protocol": {n: {k: _g(meas.get(f"reproduce-protocol-{n}"), k) for k in
-                                   ("tip_force", "eps", "converged", "message", "steps", "energy_terms")}
-                               for n, _, _ in PROTOCOL_LEVELS},
-                  "protocol_certified": {n: {k: _g(meas.get(f"reproduce-protocol-{n}-certified"), k)
-                                             for k in ("tip_force", "eps", "energy_terms")}
-                                         for n, _, _ in PROTOCOL_LEVELS}})
+                  "protocol": protocol_summary(meas)})
     from .reproduce_plots import plot_all
     figures = plot_all(out, store, one, two, meas, extra, paper)
     write_outputs(out, rows, extra, meas, paper, figures)

@@ -77,9 +77,7 @@ def plot_protocol(out: Path, meas: dict, extra: dict, paper: dict) -> str | None
     x = np.arange(len(levels))
     names = [n for n, _, _ in levels]
 
-    def el(m):
-        e = (m or {}).get("energy_terms") or {}
-        return sum(e.get(k, math.nan) for k in ("stretch", "bend", "rim"))
+    from .reproduce import _elastic as el
     series = [("opening angle, rim-force peaks (deg)", [m["opening_angle_deg"] for _, m, _ in levels],
                can["opening_angle_deg"], 127.0),
               ("one peak / uniform rim force", [m["delta_ratio"] for _, m, _ in levels], can["delta_ratio"], 0.70),

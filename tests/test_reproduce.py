@@ -25,7 +25,7 @@ def _p(pid):
 
 def test_data_file_holds_every_published_number_once():
     ids = list(PAPER["numbers"])
-    assert len(ids) == 31
+    assert len(ids) == 32
     for pid, n in PAPER["numbers"].items():
         assert isinstance(n["value"], float) and math.isfinite(n["value"]), pid
         assert n["err"] is None or n["err"] > 0, pid
