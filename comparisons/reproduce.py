@@ -18,7 +18,8 @@ so a rerun only re-analyses:
 - ``Rp*``: F against ln Rp at J = 0.003, R = 25, ε = 0.10 (the study's Rp sweep);
 - ``h-eps*``: F/h² against ln h at R = 37 for ε = 0.10 … 0.25 (the study's h sweep), with
   the contact height and the energy split of each state, for the F/h²-slope question;
-- ``protocol-*``: the paper's protocol at three CG efforts, from loose to tight;
+- ``protocol-loose``: the paper's protocol with a loose CG, and the same stopped state
+  relaxed further by CG at its own force to 1,000 … 30,000 iterations (the effort sweep);
 - phase two, from what phase one measured: the same scenes with ε counted from the height
   the sheet rides on the rim instead of the rim plane (``epsdef-*``), and the certified
   minimum at exactly the ε each protocol run stopped at (``protocol-*-certified``), which
@@ -57,7 +58,7 @@ from .curvature import triangle_curvature
 from .force_equation import linear_fit, paper_definitions, paper_rp_prediction
 from .opening_angle import measure
 from .profiles import Profile, azimuthal_profile, collapsed_profile, lifted_centre
-from .sweep import Chain, Store, chain_keys, continuation_chain, run_sweep
+from .sweep import Chain, Store, chain_keys, continuation_chain, run_sweep, scene_key
 from .theory import exact_dcone, extrapolate_eps0
 
 log = logging.getLogger(__name__)
@@ -75,9 +76,15 @@ EPS_FORCE = (0.10, 0.15, 0.20, 0.25)
 #: the study's Rp sweep: J = 0.003 (h = 0.1549), R = 25, ε = 0.10
 RP_SWEEP = Scene(Rp=60.0, R=25.0, J=0.003, eps=0.10)
 RP_VALUES = (40.0, 48.0, 60.0, 72.0)
-#: the paper's protocol from loose to tight: (name, relative energy change per CG
-#: iteration, CG iterations per force step)
-PROTOCOL_LEVELS = (("loose", 1e-6, 1000), ("moderate", 1e-8, 4000), ("tight", 1e-10, 15000))
+#: the paper's protocol: (name, relative energy change per CG iteration, CG iterations
+#: per force step).  The effort sweep from there to equilibrium is the relaxation at
+#: fixed force (:data:`RELAX_BUDGETS`): stepped runs with tighter CG spend most of their
+#: budget chasing ε, which creeps at a fixed force while the state relaxes (a run at
+#: etol 1e-10 and 15,000 iterations per step had not reached the target after an hour
+#: of one core on the canonical scene)
+PROTOCOL_LEVELS = (("loose", 1e-6, 1000),)
+#: CG continued at fixed force from the loose protocol's stop: cumulative iterations
+RELAX_BUDGETS = (1000, 3000, 10000, 30000)
 #: curvature profiles at the study's radii (lattice units)
 PAPER_RADII = (30.0, 40.0, 50.0)
 DEFAULT_REPORT = Path(__file__).resolve().parent / "figures" / "paper_full"
@@ -140,7 +147,33 @@ def phase_two(store: Store, one: dict) -> dict:
         if st is None or not (st.eps and math.isfinite(st.eps)) or st.lobes != 1:
             continue
         out["protocol_cert"].append(_one(f"{ch.name}-certified", CANONICAL.replace(eps=round(st.eps, 6))))
+        if ch.name.endswith("-loose"):
+            out["protocol_cert"].append(_one(f"{ch.name}-certified-at-F",
+                                             CANONICAL.replace(eps=None, F=float(st.tip_force))))
     return out
+
+
+def relax_keys(loose: Chain) -> dict:
+    lk = chain_keys(loose)[0]
+    return {b: scene_key(CANONICAL, "lattice", {"relax_at_force": {"budget": b}}, start=lk)
+            for b in RELAX_BUDGETS}
+
+
+def run_relaxation(store: Store, one: dict) -> None:
+    """The loose protocol's stopped state relaxed further by CG at its own force, one
+    stored snapshot per budget of :data:`RELAX_BUDGETS` (computed once, in this process)."""
+    from lattice.paper_protocol import relax_at_force
+    loose = next((c for c in one.get("protocol", []) if c.name.endswith("-loose")), None)
+    if loose is None or not store.has(chain_keys(loose)[0]):
+        return
+    keys = relax_keys(loose)
+    if all(store.has(k) for k in keys.values()):
+        return
+    start = store.load(chain_keys(loose)[0])
+    start_r = type("Start", (), {"scene": CANONICAL, "positions": start.positions, "tip_force": start.tip_force,
+                                 "half": True})()
+    for b, res in zip(RELAX_BUDGETS, relax_at_force(start_r, RELAX_BUDGETS)):
+        store.save(keys[b], res, "lattice", {"chain": "reproduce-relax", "budget": b})
 
 
 def _elastic(m) -> float:
@@ -172,6 +205,29 @@ def protocol_summary(meas: dict) -> dict:
                       "certified_delta_ratio": c["delta_ratio"]})
         out[n] = d
     return out
+
+
+def relax_summary(meas: dict) -> list:
+    """The loose protocol's stop and its relaxation at fixed force: per snapshot the CG
+    iterations, ε, total energy (with the load's F·z) above the certified minimum at the
+    same force, and the measurements."""
+    cert = meas.get("reproduce-protocol-loose-certified-at-F")
+    e_cert = ((cert or {}).get("energy_terms") or {}).get("total", math.nan)
+    rows = []
+    snaps = [("protocol stop", meas.get("reproduce-protocol-loose"))]
+    snaps += [(f"{b}", meas.get(f"reproduce-relax-{b}")) for b in RELAX_BUDGETS]
+    snaps += [("certified at this F", cert)]
+    for name, m in snaps:
+        if m is None:
+            rows.append({"state": name, "stored": False})
+            continue
+        e = (m.get("energy_terms") or {}).get("total", math.nan)
+        rows.append({"state": name, "stored": True, "eps": m["eps"], "energy_above_minimum": e - e_cert,
+                     "opening_force_deg": m["opening_angle_deg"], "opening_gap_deg": m["opening_angle_deg_gap"],
+                     "opening_curvature_deg": m["opening_angle_deg_curvature"], "delta_ratio": m["delta_ratio"],
+                     "R_c": m["R_c"], "lobes": m["lobes"], "torque_rel": m["torque_rel"],
+                     "max_curvature_a": m["max_curvature_a"]})
+    return rows
 
 
 def all_chains(groups: dict) -> list:
@@ -290,7 +346,12 @@ def measure_groups(store: Store, groups: dict) -> dict:
 def read_report(report_dir) -> dict:
     """Exponents and the force table from a report written by ``comparisons.paper``."""
     d = Path(report_dir)
-    out = {"dir": str(d)}
+    root = Path(__file__).resolve().parents[1]
+    try:
+        shown = str(d.resolve().relative_to(root))
+    except ValueError:
+        shown = str(d)
+    out = {"dir": shown}
     try:
         out["exponents"] = json.loads((d / "exponents.json").read_text())
         with open(d / "force_table.csv", newline="") as fh:
@@ -339,11 +400,14 @@ def h_sweep_analysis(meas: dict) -> dict:
         lo, hi = EPS_FORCE[max(i - 1, 0)], EPS_FORCE[min(i + 1, len(EPS_FORCE) - 1)]
         dyde = []
         for j in ok:
-            a, b = table[lo][j], table[hi][j]
-            if a and b and a["converged"] and b["converged"] and hi > lo:
-                dyde.append((b["tip_force"] - a["tip_force"]) / H_VALUES[j] ** 2 / (hi - lo))
-            else:
-                dyde.append(math.nan)
+            d = math.nan
+            # central where both neighbours are stored, else one-sided
+            for e1, e2 in ((lo, hi), (e, hi), (lo, e)):
+                a, b = table[e1][j], table[e2][j]
+                if e2 > e1 and a and b and a["converged"] and b["converged"]:
+                    d = (b["tip_force"] - a["tip_force"]) / H_VALUES[j] ** 2 / (e2 - e1)
+                    break
+            dyde.append(d)
         dyde = np.array(dyde)
         eps_eff = e + hc / H_SWEEP_R
         y_fixed = y - dyde * (eps_eff - eps_eff.mean())
@@ -475,8 +539,12 @@ def build_rows(meas: dict, report: dict, paper: dict, eps0: dict, hs: dict, rps:
     if can is None:
         raise SystemExit("the canonical equilibrium is not in the store: run without --analyse-only")
 
+    relax = {f"loose + CG to {b}": meas.get(f"reproduce-relax-{b}") for b in RELAX_BUDGETS}
+
     def protocol_values(fn):
-        return {n: fn(m) if m else None for n, m in prot.items()}
+        vals = {n: fn(m) if m else None for n, m in prot.items()}
+        vals.update({n: fn(m) if m else None for n, m in relax.items()})
+        return {n: v for n, v in vals.items() if v is not None} or None
 
     def common(fn, defs_key=None, side=None):
         """Candidates shared by the rim-force rows."""
@@ -490,6 +558,8 @@ def build_rows(meas: dict, report: dict, paper: dict, eps0: dict, hs: dict, rps:
         c.append(("ε from the contact height", fn(epsdef) if epsdef else None))
         for n, m in prot.items():
             c.append((f"paper protocol, {n}", fn(m) if m else None))
+        for n, m in relax.items():
+            c.append((f"paper protocol, {n} iterations at its force", fn(m) if m else None))
         c.append(("ε = 0.10", fn(meas.get("reproduce-eps@0.1"))))
         c.append(("ε = 0.20", fn(meas.get("reproduce-eps@0.2"))))
         return c
@@ -641,14 +711,19 @@ def _sweep_rows(meas, report, paper, hs, rps, extra) -> list:
         t = paper_definitions(fr["FR_slope"], fr["FR_intercept"], he["S2"], he["I2"], errs, R2=H_SWEEP_R)
         t_eff = (paper_definitions(fr["FR_slope"], fr["FR_intercept"], he["S2_fixed_eps_eff"], he["I2"], errs,
                                    R2=H_SWEEP_R) if _fin(he.get("S2_fixed_eps_eff")) else {})
-        tab[e] = {"ours": t, "fixed_eps_eff": t_eff, "project_B_over_p": fr.get("B_over_p")}
+        fe = report.get("fem_force", {}).get(round(e, 2), {})
+        t_fem = (paper_definitions(fe["FR_slope"], fe["FR_intercept"], fe["Fh2_slope"], fe["Fh2_intercept"],
+                                   [fe["FR_slope_err"], fe["FR_intercept_err"], fe["Fh2_slope_err"],
+                                    fe["Fh2_intercept_err"]], R2=38.0) if fe else {})
+        tab[e] = {"ours": t, "fixed_eps_eff": t_eff, "fem_refined": t_fem, "project_B_over_p": fr.get("B_over_p")}
         if e == 0.10:
             rows.append(_row(paper, "q_over_p_eps0.10", t["q_over_p"], t["q_over_p_err"], None, None,
                              *_tested(1.879, t["q_over_p"], [("S2 at fixed contact slope", t_eff.get("q_over_p"))]),
                              note="q/p = S1/(h1^2 S2 R2), rows 2 and 4 of the paper's system"))
         for col, pid in (("det", f"det_eps{e:.2f}"), ("B_over_p", f"Bp_eps{e:.2f}"), ("p_lambda0", f"p_lam0_eps{e:.2f}")):
-            cands = [("S2 at fixed contact slope (d + h_c)/R", t_eff.get(col))]
-            rows.append(_row(paper, pid, t[col], t[col + "_err"], None, None,
+            cands = [("S2 at fixed contact slope (d + h_c)/R", t_eff.get(col)),
+                     ("FEM on refined meshes (its R and h sweeps, R = 38)", t_fem.get(col))]
+            rows.append(_row(paper, pid, t[col], t[col + "_err"], None, t_fem.get(col),
                              *_tested(paper["numbers"][pid]["value"], t[col], cands),
                              note="the paper's definitions (B a normalisation, p + q = 1 under λ = 0); "
                                   "S1, I1 from the report's R sweep, S2, I2 from the h sweep at R = 37 here"))
@@ -709,7 +784,8 @@ def write_outputs(out: Path, rows, extra, meas, paper, figures) -> None:
          "(Newton, max|force| <= 1e-10 k a, positive definite Hessian); paper protocol: the same "
          "lattice loaded by force control with CG stopped by a relative energy change "
          + ", ".join(f"{n} = {et:g} / {it} iterations per force step" for n, et, it in PROTOCOL_LEVELS)
-         + " (`lattice.paper_protocol`); Δ/σ: (ours − paper) over the combined error.", "",
+         + ", then CG at its own force to " + ", ".join(f"{b}" for b in RELAX_BUDGETS)
+         + " iterations (`lattice.paper_protocol`); Δ/σ: (ours − paper) over the combined error.", "",
          rows_markdown(rows), "", "## Causes, row by row", ""]
     for r in rows:
         L.append(f"- **{r['quantity']}** ({r['verdict']}): {r['cause'] or '–'}"
@@ -738,19 +814,36 @@ def write_outputs(out: Path, rows, extra, meas, paper, figures) -> None:
                      f"{_num(d['opening_angle_deg_gap'])} | {_num(d['opening_angle_deg_curvature'])} | "
                      f"{_num(d['delta_ratio'], 3)} | {_num(d['R_c'], 3)} | {d['lobes']} | "
                      f"{_num(d['torque_rel'], 2)} | {d['message']} |")
+    rx = extra.get("relaxation") or []
+    if rx:
+        L += ["", "## The loose protocol's stop relaxed by CG at its own force", "",
+              "CG iterations counted from the stop; energy: total (with the load term F·z_tip) above the "
+              "certified minimum at the same force.", "",
+              "| state (CG its) | ε | energy above the minimum (k a²) | opening: force | gap | curvature | one peak / uniform | R_c | lobes | rim torque / F R | max abs(C)·a |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
+        for d in rx:
+            if not d["stored"]:
+                L.append(f"| {d['state']} | not stored | | | | | | | | | |")
+                continue
+            L.append(f"| {d['state']} | {_num(d['eps'])} | {_num(d['energy_above_minimum'], 3)} | "
+                     f"{_num(d['opening_force_deg'])} | {_num(d['opening_gap_deg'])} | "
+                     f"{_num(d['opening_curvature_deg'])} | {_num(d['delta_ratio'], 3)} | {_num(d['R_c'], 3)} | "
+                     f"{d['lobes']} | {_num(d['torque_rel'], 2)} | {_num(d['max_curvature_a'], 3)} |")
     hs = extra.get("h_sweep") or {}
     if hs:
         L += ["", "## The F/h² slope against ε (R = 37, Rp = 60)", "",
               "The force equation at fixed p makes S₂ = d(F/h²)/d ln h grow in proportion to ε "
               "(S₂/ε constant), as the paper's Table I does.  Measured here on the certified lattice, "
               "with ε from the rim plane and with ε held at the sheet's own contact slope (d + h_c)/R:", "",
-              "| ε | S₂ | ± | S₂/ε | S₂ at fixed (d + h_c)/R | ± | dh_c/d ln h (a) | stretching/bending energy (h = 0.07 … 0.15) | max abs(C)·a |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "| ε | S₂ | ± | S₂/ε | FEM S₂/ε (refined, R = 38) | S₂ at fixed (d + h_c)/R | ± | dh_c/d ln h (a) | stretching/bending energy (h = 0.07 … 0.15) | max abs(C)·a |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+        ffe = extra.get("_fem_force") or {}
         for e, v in sorted(hs.items()):
             if not v:
-                L.append(f"| {e:.2f} | not stored | | | | | | | |")
+                L.append(f"| {e:.2f} | not stored | | | | | | | | |")
                 continue
-            L.append(f"| {e:.2f} | {v['S2']:.4g} | {v['S2_err']:.2g} | {v['S2'] / e:.4g} | {_num(v['S2_fixed_eps_eff'])} | "
+            fem_se = (ffe[round(e, 2)]["Fh2_slope"] / e) if round(e, 2) in ffe else None
+            L.append(f"| {e:.2f} | {v['S2']:.4g} | {v['S2_err']:.2g} | {v['S2'] / e:.4g} | {_num(fem_se)} | {_num(v['S2_fixed_eps_eff'])} | "
                      f"{_num(v['S2_fixed_eps_eff_err'], 2)} | {v['dhc_dlnh']:.3g} | "
                      + ", ".join(f"{x:.2f}" for x in v["stretch_over_bend"]) + " | "
                      + ", ".join(f"{x:.2f}" for x in v["max_curvature_a"]) + " |")
@@ -806,7 +899,13 @@ def run(ns) -> tuple[list, dict]:
     two = phase_two(store, one)
     if not ns.analyse_only and all_chains(two):
         run_sweep(all_chains(two), store.root, scheduler=sched, n_workers=ns.workers, progress=say)
+    if not ns.analyse_only:
+        run_relaxation(store, one)
     meas = measure_groups(store, {**one, **two})
+    loose = next((c for c in one.get("protocol", []) if c.name.endswith("-loose")), None)
+    if loose is not None:
+        for b, k in relax_keys(loose).items():
+            meas[f"reproduce-relax-{b}"] = measure_state(store.load(k)) if store.has(k) else None
     eps_states = _stored(store, one["eps"][0])
     surfaces = {sc.eps: st.surface() for sc, st in zip(one["eps"][0].scenes, eps_states)
                 if st is not None and st.converged}
@@ -815,7 +914,8 @@ def run(ns) -> tuple[list, dict]:
     rps = rp_sweep_analysis(meas)
     rows, extra = build_rows(meas, report, paper, eps0, hs, rps)
     extra.update({"eps0_curvature": eps0, "h_sweep": hs, "Rp_sweep": rps,
-                  "protocol": protocol_summary(meas)})
+                  "_fem_force": report.get("fem_force", {}),
+                  "protocol": protocol_summary(meas), "relaxation": relax_summary(meas)})
     from .reproduce_plots import plot_all
     figures = plot_all(out, store, one, two, meas, extra, paper)
     write_outputs(out, rows, extra, meas, paper, figures)

@@ -32,12 +32,20 @@ def plot_rim_force(out: Path, store, one: dict, paper: dict) -> str | None:
     curves = [("lattice, certified", can, "k-", 1.4)]
     if "fem" in one:
         curves.append(("FEM (FvK), certified", _state(store, one["fem"][0]), "b-", 1.0))
-    styles = {"loose": "r--", "moderate": "m--", "tight": "g--"}
+    styles = {"loose": "r--"}
     for ch in one.get("protocol", []):
         n = ch.name.rsplit("-", 1)[-1]
         st = _state(store, ch)
         if st is not None:
             curves.append((f"lattice, paper protocol ({n}; ε = {st.eps:.3f})", st, styles.get(n, "c--"), 0.9))
+    loose = next((c for c in one.get("protocol", []) if c.name.endswith("-loose")), None)
+    if loose is not None:
+        from .reproduce import RELAX_BUDGETS, relax_keys
+        k = relax_keys(loose)[RELAX_BUDGETS[-1]]
+        if store.has(k):
+            st = store.load(k)
+            curves.append((f"lattice, paper protocol + {RELAX_BUDGETS[-1]} CG its at its F (ε = {st.eps:.3f})",
+                           st, "m-", 0.9))
     for lab, st, sty, lw in curves:
         if st is None:
             continue
@@ -55,7 +63,7 @@ def plot_rim_force(out: Path, store, one: dict, paper: dict) -> str | None:
     ax.set_xlabel("θ from the lifted centre (deg)")
     ax.set_ylabel("vertical rim force per radian / F  (1/rad)")
     ax.set_title("Rim force, canonical scene (Rp = 60, R = 38, h = 0.102, ε = 0.15)", fontsize=10)
-    ax.legend(fontsize=7, loc="upper center")
+    ax.legend(fontsize=7, loc="center")
     fig.tight_layout()
     path = out / "rim_force_vs_paper.png"
     fig.savefig(path, dpi=140)
@@ -64,40 +72,40 @@ def plot_rim_force(out: Path, store, one: dict, paper: dict) -> str | None:
 
 
 def plot_protocol(out: Path, meas: dict, extra: dict, paper: dict) -> str | None:
-    """Along the CG effort: opening angle, peak/uniform ratio, tip force over the
-    certified one and elastic energy above the certified minimum at the same ε."""
-    levels = [(n, meas.get(f"reproduce-protocol-{n}"), meas.get(f"reproduce-protocol-{n}-certified"))
-              for n in ("loose", "moderate", "tight")]
-    levels = [(n, m, c) for n, m, c in levels if m is not None]
-    can = meas.get("reproduce-eps@0.15")
-    if not levels or can is None:
+    """The loose protocol's stop relaxed further by CG at its own force: opening angles,
+    peak/uniform ratio, energy above the certified minimum at that force, and ε, against
+    the CG iterations after the stop; the certified values and the paper's as lines."""
+    rx = [d for d in (extra.get("relaxation") or []) if d.get("stored")]
+    snaps = [d for d in rx if d["state"] not in ("certified at this F",)]
+    cert = next((d for d in rx if d["state"] == "certified at this F"), None)
+    if not snaps:
         return None
     plt = _plt()
-    fig, axes = plt.subplots(1, 4, figsize=(14, 3.6))
-    x = np.arange(len(levels))
-    names = [n for n, _, _ in levels]
-
-    from .reproduce import _elastic as el
-    series = [("opening angle, rim-force peaks (deg)", [m["opening_angle_deg"] for _, m, _ in levels],
-               can["opening_angle_deg"], 127.0),
-              ("one peak / uniform rim force", [m["delta_ratio"] for _, m, _ in levels], can["delta_ratio"], 0.70),
-              ("tip force / certified at that ε", [m["tip_force"] / c["tip_force"] if c else math.nan
-                                                  for _, m, c in levels], 1.0, None),
-              ("elastic energy above the certified minimum (k a²)",
-               [el(m) - el(c) if c else math.nan for _, m, c in levels], 0.0, None)]
-    for ax, (lab, ys, ref, pap) in zip(axes, series):
-        ax.plot(x, ys, "ro-", label="paper protocol")
-        ax.axhline(ref, color="k", lw=1, label="certified lattice")
+    x = [0.5 if d["state"] == "protocol stop" else float(d["state"]) for d in snaps]
+    fig, axes = plt.subplots(1, 4, figsize=(15, 3.8))
+    panels = [("opening angle (deg)", [("opening_force_deg", "ro-", "rim-force peaks"),
+                                        ("opening_curvature_deg", "bs-", "curvature profile"),
+                                        ("opening_gap_deg", "g^-", "contact gap")], 127.0),
+              ("one peak / uniform rim force", [("delta_ratio", "ro-", "paper protocol")], 0.70),
+              ("total energy above the minimum at F (k a²)", [("energy_above_minimum", "ko-", "paper protocol")], None),
+              ("ε reached", [("eps", "ko-", "paper protocol")], 0.15)]
+    for ax, (title, curves, pap) in zip(axes, panels):
+        for key, sty, lab in curves:
+            ax.plot(x, [d[key] for d in snaps], sty, label=lab, ms=4)
+            if cert is not None and key != "energy_above_minimum":
+                ax.axhline(cert[key], color=sty[0], lw=0.8, ls="--")
         if pap is not None:
-            ax.axhline(pap, color="orange", ls=":", lw=1.2, label="paper")
-        ax.set_xticks(x, names)
-        ax.set_xlabel("CG effort")
-        ax.set_title(lab, fontsize=9)
+            ax.axhline(pap, color="orange", ls=":", lw=1.4, label="paper" if title != "ε reached" else "target")
+        ax.set_xscale("log")
+        ax.set_xlabel("CG iterations after the protocol's stop (0.5: the stop)")
+        ax.set_title(title, fontsize=9)
         ax.legend(fontsize=7)
-    fig.suptitle("The paper's protocol (force control, CG from the last state) on the canonical scene, lattice",
-                 fontsize=10)
+    axes[2].set_yscale("symlog", linthresh=1e-6)
+    fig.suptitle("Lattice, canonical scene (Rp = 60, R = 38, h = 0.102): the paper's protocol (loose: etol 1e-6, "
+                 "1000 CG its per force step) relaxed at its own force; dashed: certified minimum at that force",
+                 fontsize=9)
     fig.tight_layout()
-    path = out / "paper_protocol.png"
+    path = out / "paper_protocol_relaxation.png"
     fig.savefig(path, dpi=140)
     plt.close(fig)
     return str(path)
@@ -117,6 +125,11 @@ def plot_h_slope(out: Path, extra: dict, paper: dict) -> str | None:
                 label="lattice, certified (ε from the rim plane)")
     ax.errorbar(eps, [hs[e]["S2_fixed_eps_eff"] for e in eps], [hs[e]["S2_fixed_eps_eff_err"] for e in eps],
                 fmt="bs--", label="lattice, ε held at the contact slope (d + h_c)/R")
+    ff = extra.get("_fem_force") or {}
+    fe = [e for e in sorted(ff)]
+    if fe:
+        ax.errorbar(fe, [ff[e]["Fh2_slope"] for e in fe], [ff[e]["Fh2_slope_err"] for e in fe], fmt="g^-",
+                    label="FEM (FvK), refined meshes, R = 38 (report)")
     pe, ps = [], []
     for e in (0.10, 0.15, 0.20, 0.25):
         n = paper["numbers"].get(f"Bp_eps{e:.2f}")

@@ -44,7 +44,7 @@ from .solve import CURVATURE_WARN, analyse, developable_state
 
 log = logging.getLogger(__name__)
 
-__all__ = ["PaperProtocol", "solve_paper_protocol"]
+__all__ = ["PaperProtocol", "solve_paper_protocol", "relax_at_force"]
 
 
 @dataclass(frozen=True)
@@ -199,3 +199,40 @@ def solve_paper_protocol(scene: Scene, protocol: PaperProtocol = PaperProtocol()
         curvature_warn_radius=a["curvature_warn_radius"], iterations=total_it, n_fev=r.n_fev,
         n_hev=r.n_hev, n_factor=r.n_factor, time_s=time.perf_counter() - t0, steps=steps,
         history=r.history, fields=a["fields"], warnings=warnings, eps=eps_k)
+
+
+def relax_at_force(start: LatticeResult, budgets, etol: float = 0.0):
+    """CG continued at the stopped state's own force, from its configuration: the
+    snapshots after each of ``budgets`` (cumulative CG iterations, increasing) as
+    results, so one run shows how every measurement moves as the effort grows from
+    the protocol's stop towards equilibrium.  The force stays F (force control, as in
+    the study); ε drifts as the state relaxes.  Each snapshot says where it stopped."""
+    sc = start.scene
+    half = bool(getattr(start, "half", True))
+    sheet = hexagon_sheet(sc.Rp, sc.a)
+    F = float(start.tip_force)
+    energy = LatticeEnergy(sheet, sc, force=F, mirror=half)
+    X = np.asarray(start.positions, float).copy()
+    out, done = [], 0
+    t0 = time.perf_counter()
+    for b in budgets:
+        p = PaperProtocol(etol=etol, max_iter=max(1, int(b) - done), half=half)
+        r, X = _cg_at(energy, X, sc, p)
+        done += r.iterations
+        a = analyse(energy, X)
+        cp = a["contact"]
+        eps_k = -float(X[sheet.centre, 2]) / sc.R
+        msg = f"CG at F = {F:.6g} continued to {done} iterations after the protocol's stop ({r.message})"
+        out.append(LatticeResult(
+            scene=sc, method="cg", criterion="relaxation at fixed force (not certified)", half=half,
+            converged=False, message=msg, positions=X.copy(), reference=sheet.ref.copy(),
+            triangles=sheet.triangles, energy=a["energy"], tip_force=F, rim_force=a["rim_force"],
+            max_force=a["max_force"], energy_gap=r.gap, hessian_pd=False, min_eig=math.nan,
+            balance=a["balance"], lobes=cp.lobes, buckle_azimuth=cp.buckle_azimuth,
+            lifted_width=cp.lifted_width, pierced=a["pierced"], max_curvature_a=a["max_curvature_a"],
+            curvature_warn_radius=a["curvature_warn_radius"], iterations=done, n_fev=r.n_fev,
+            n_hev=r.n_hev, n_factor=r.n_factor, time_s=time.perf_counter() - t0,
+            steps=[{"control": "force", "tip_force": F, "eps": eps_k, "iterations": done,
+                    "message": r.message, "max_force": r.max_force}],
+            history=r.history, fields=a["fields"], warnings=[], eps=eps_k))
+    return out

@@ -174,3 +174,14 @@ def test_tested_names_only_what_closes_half_the_gap():
     assert [t["gap_closed"] for t in tried] == [0.6, 0.3, None]
     cause, _ = _tested(10.0, 0.0, [("b", 3.0)])
     assert cause.startswith("none")
+
+
+def test_relaxation_at_fixed_force_only_lowers_the_energy():
+    from lattice.paper_protocol import relax_at_force
+    sc = PRESETS["small"]
+    stop = solve_paper_protocol(sc, PaperProtocol(etol=0.0, max_iter=30, max_steps=2))
+    snaps = relax_at_force(stop, (50, 200))
+    E = [stop.energy["total"]] + [s.energy["total"] for s in snaps]
+    assert E[0] >= E[1] >= E[2]
+    assert [s.iterations for s in snaps] == [50, 200]
+    assert all(s.tip_force == stop.tip_force and not s.converged for s in snaps)
