@@ -19,7 +19,7 @@ so a rerun only re-analyses:
 - ``h-eps*``: F/h² against ln h at R = 37 for ε = 0.10 … 0.25 (the study's h sweep), with
   the contact height and the energy split of each state, for the F/h²-slope question;
 - ``protocol-loose``: the paper's protocol with a loose CG, and the same stopped state
-  relaxed further by CG at its own force to 1,000 … 30,000 iterations (the effort sweep);
+  relaxed further by CG at its own force to 1,000, 3,000 and 10,000 iterations (the effort sweep);
 - phase two, from what phase one measured: the same scenes with ε counted from the height
   the sheet rides on the rim instead of the rim plane (``epsdef-*``), and the certified
   minimum at exactly the ε each protocol run stopped at (``protocol-*-certified``), which
@@ -80,11 +80,11 @@ RP_VALUES = (40.0, 48.0, 60.0, 72.0)
 #: per force step).  The effort sweep from there to equilibrium is the relaxation at
 #: fixed force (:data:`RELAX_BUDGETS`): stepped runs with tighter CG spend most of their
 #: budget chasing ε, which creeps at a fixed force while the state relaxes (a run at
-#: etol 1e-10 and 15,000 iterations per step had not reached the target after an hour
-#: of one core on the canonical scene)
+#: etol 1e-10 and 15,000 iterations per step had not reached the target after 85 minutes
+#: of one shared core on the canonical scene; the loose run itself took over 30)
 PROTOCOL_LEVELS = (("loose", 1e-6, 1000),)
 #: CG continued at fixed force from the loose protocol's stop: cumulative iterations
-RELAX_BUDGETS = (1000, 3000, 10000, 30000)
+RELAX_BUDGETS = (1000, 3000, 10000)
 #: curvature profiles at the study's radii (lattice units)
 PAPER_RADII = (30.0, 40.0, 50.0)
 DEFAULT_REPORT = Path(__file__).resolve().parent / "figures" / "paper_full"
@@ -484,7 +484,7 @@ def _tested(paper_v, ours_v, candidates) -> tuple[str, list]:
             continue
         frac = (v - ours_v) / gap if gap else math.nan
         tried.append({"test": label, "value": float(v), "gap_closed": float(frac)})
-        if _fin(frac) and frac >= 0.5:
+        if _fin(frac) and frac >= 0.5 and "not counted" not in label:
             causes.append(f"{label} ({v:.4g}, closes {frac:.0%} of the gap)")
     if causes:
         return "moves ours most of the way to the paper's: " + "; ".join(causes), tried
@@ -546,16 +546,20 @@ def build_rows(meas: dict, report: dict, paper: dict, eps0: dict, hs: dict, rps:
         vals.update({n: fn(m) if m else None for n, m in relax.items()})
         return {n: v for n, v in vals.items() if v is not None} or None
 
+    def lab(text, m):
+        # a run that did not converge is listed with its value but never named a cause
+        return text if (m is None or m.get("stored_converged")) else text + " (not converged: not counted)"
+
     def common(fn, defs_key=None, side=None):
         """Candidates shared by the rim-force rows."""
-        c = [("FEM (FvK plate, same scene)", fn(fem) if fem else None)]
+        c = [(lab("FEM (FvK plate, same scene)", fem), fn(fem) if fem else None)]
         if defs_key:
             lo, hi = can["definitions"][defs_key]
             c.append(("bins 1-4 a, smoothing 0-2 bins, margin 0.2-0.6 rad (extreme)",
                       (hi if side is None or side > 0 else -hi)))
-        for lab, m in rims.items():
-            c.append((f"rim {lab}", fn(m) if m else None))
-        c.append(("ε from the contact height", fn(epsdef) if epsdef else None))
+        for name, m in rims.items():
+            c.append((lab(f"rim {name}", m), fn(m) if m else None))
+        c.append((lab("ε from the contact height", epsdef), fn(epsdef) if epsdef else None))
         for n, m in prot.items():
             c.append((f"paper protocol, {n}", fn(m) if m else None))
         for n, m in relax.items():
@@ -667,8 +671,11 @@ def _sweep_rows(meas, report, paper, hs, rps, extra) -> list:
     md = meas.get("reproduce-epsdef-h-R37-eps0.10")
     F_ours = _g(m102, "tip_force")
     cause, tried = _tested(F_paper, F_ours if _fin(F_ours) else math.nan,
-                           [("ε from the contact height (d + h_c)/R = 0.10", _g(md, "tip_force"))]
-                           + [(f"rim {lab} (F scaled by its change on the canonical scene)",
+                           [("ε from the contact height (d + h_c)/R = 0.10"
+                             + ("" if (md or {}).get("stored_converged") else " (not converged: not counted)"),
+                             _g(md, "tip_force"))]
+                           + [(f"rim {lab} (F scaled by its change on the canonical scene)"
+                               + ("" if (m or {}).get("stored_converged") else " (not converged: not counted)"),
                                F_ours * m["tip_force"] / meas["reproduce-rim-base"]["tip_force"]
                                if m and meas.get("reproduce-rim-base") and _fin(F_ours) else None)
                               for lab, m in ((f"Cp = {cp:g}, ξ = {xi:g}", meas.get(f"reproduce-rim-Cp{cp:g}-xi{xi:g}"))
