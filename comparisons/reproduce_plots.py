@@ -100,7 +100,7 @@ def plot_protocol(out: Path, meas: dict, extra: dict, paper: dict) -> str | None
         ax.set_xlabel("CG iterations after the protocol's stop (0.5: the stop)")
         ax.set_title(title, fontsize=9)
         ax.legend(fontsize=7)
-    axes[2].set_yscale("symlog", linthresh=1e-6)
+    axes[2].set_yscale("log")
     fig.suptitle("Lattice, canonical scene (Rp = 60, R = 38, h = 0.102): the paper's protocol (loose: etol 1e-6, "
                  "1000 CG its per force step) relaxed at its own force; dashed: certified minimum at that force",
                  fontsize=9)
