@@ -81,7 +81,7 @@ RP_VALUES = (40.0, 48.0, 60.0, 72.0)
 #: fixed force (:data:`RELAX_BUDGETS`): stepped runs with tighter CG spend most of their
 #: budget chasing ε, which creeps at a fixed force while the state relaxes (a run at
 #: etol 1e-10 and 15,000 iterations per step had not reached the target after 85 minutes
-#: of one shared core on the canonical scene; the loose run itself took over 30)
+#: of one shared core on the canonical scene; the loose run itself costs 15 minutes of CPU)
 PROTOCOL_LEVELS = (("loose", 1e-6, 1000),)
 #: CG continued at fixed force from the loose protocol's stop: cumulative iterations
 RELAX_BUDGETS = (1000, 3000, 10000)
