@@ -242,6 +242,12 @@ _COLUMNS = [
 ]
 
 
+def _independent(S1, I1, S2, I2, errs):
+    """The four fitted numbers and their covariance, taken as independent."""
+    x = np.array([S1, I1, S2, I2], float)
+    return x, np.diag(np.square(np.asarray(errs if errs is not None else np.zeros(4), float)))
+
+
 def paper_definitions(S1, I1, S2, I2, errs=None, h1: float = 0.102, R2: float = 37.0,
                       Rp1: float = 60.0, Rp2: float = 60.0) -> dict:
     """The published study's Table I from the R and h sweeps, in its own definitions.
@@ -259,8 +265,7 @@ def paper_definitions(S1, I1, S2, I2, errs=None, h1: float = 0.102, R2: float = 
     its rows 2 and 4 give q/p = S₁/(h₁² S₂ R₂) and B/p = −1/(S₂R₂); under λ = 0
     (p + q = 1), p = S₂R₂/(S₁/h₁² + S₂R₂).  ``errs``: the four standard errors,
     propagated to first order as independent."""
-    x = np.array([S1, I1, S2, I2], float)
-    cov = np.diag(np.square(np.asarray(errs if errs is not None else np.zeros(4), float)))
+    x, cov = _independent(S1, I1, S2, I2, errs)
     L = math.log
 
     def det(v):
@@ -285,8 +290,7 @@ def paper_rp_prediction(S1, I1, S2, I2, errs=None, h1: float = 0.102, R2: float 
     q = −S₁B/h₁², p = −S₂R₂B; row 1 gives D = (I₁/h₁²)B − (ln Rp − ln h₁)p − q ln Rp.
     Then F = h₃²/(B R₃)(−p ln h₃ − q ln R₃ + ln Rp + D): slope h₃²/(B R₃), intercept
     h₃²/(B R₃)(−p ln h₃ − q ln R₃ + D)."""
-    x = np.array([S1, I1, S2, I2], float)
-    cov = np.diag(np.square(np.asarray(errs if errs is not None else np.zeros(4), float)))
+    x, cov = _independent(S1, I1, S2, I2, errs)
     L = math.log
 
     def line(v):

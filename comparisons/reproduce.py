@@ -169,10 +169,8 @@ def run_relaxation(store: Store, one: dict) -> None:
     keys = relax_keys(loose)
     if all(store.has(k) for k in keys.values()):
         return
-    start = store.load(chain_keys(loose)[0])
-    start_r = type("Start", (), {"scene": CANONICAL, "positions": start.positions, "tip_force": start.tip_force,
-                                 "half": True})()
-    for b, res in zip(RELAX_BUDGETS, relax_at_force(start_r, RELAX_BUDGETS)):
+    start = store.load(chain_keys(loose)[0])     # a mirror half-sheet run (its default)
+    for b, res in zip(RELAX_BUDGETS, relax_at_force(start, RELAX_BUDGETS)):
         store.save(keys[b], res, "lattice", {"chain": "reproduce-relax", "budget": b})
 
 
@@ -238,12 +236,7 @@ def all_chains(groups: dict) -> list:
 def contact_height(surface) -> float:
     """The height above the rim plane at which the sheet rides on the rim (median over
     the far contact arc), as :func:`comparisons.opening_angle.measure` reports it."""
-    return float(measure_light(surface)["contact_height"])
-
-
-def measure_light(surface) -> dict:
-    m = measure(surface)
-    return {k: m[k] for k in ("contact_height", "tip_force", "eps", "eps_eff")}
+    return float(measure(surface)["contact_height"])
 
 
 def rim_torque(surface) -> dict:

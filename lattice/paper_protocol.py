@@ -30,7 +30,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -76,9 +76,6 @@ class PaperProtocol:
             raise SceneError("paper protocol: with etol = 0 and ftol = 0 only max_iter stops CG; "
                              f"max_iter = {self.max_iter} is too large")
 
-    def as_dict(self) -> dict:
-        return asdict(self)
-
     def describe(self) -> str:
         rules = []
         if self.etol > 0:
@@ -120,6 +117,25 @@ def _next_force(hist, target: float, max_step: float) -> float:
     F_new = F_cur * target / max(e_cur, 1e-9)
     cap = max_step * F_cur
     return float(np.clip(F_new, F_cur - cap, F_cur + cap))
+
+
+def _stopped_result(scene: Scene, sheet, energy: LatticeEnergy, X, r, *, criterion: str, half: bool,
+                    converged: bool, message: str, tip_force: float, iterations: int, steps: list,
+                    warnings: list, t0: float, a: dict | None = None) -> LatticeResult:
+    """The result of a state a CG stopped at: never certified (no Hessian test).
+    ``a``: :func:`lattice.solve.analyse` of X, where the caller has it already."""
+    a = analyse(energy, X) if a is None else a
+    cp = a["contact"]
+    return LatticeResult(
+        scene=scene, method="cg", criterion=criterion, half=half,
+        converged=converged, message=message, positions=X.copy(), reference=sheet.ref.copy(),
+        triangles=sheet.triangles, energy=a["energy"], tip_force=tip_force,
+        rim_force=a["rim_force"], max_force=a["max_force"], energy_gap=r.gap, hessian_pd=False,
+        min_eig=math.nan, balance=a["balance"], lobes=cp.lobes, buckle_azimuth=cp.buckle_azimuth,
+        lifted_width=cp.lifted_width, pierced=a["pierced"], max_curvature_a=a["max_curvature_a"],
+        curvature_warn_radius=a["curvature_warn_radius"], iterations=iterations, n_fev=r.n_fev,
+        n_hev=r.n_hev, n_factor=r.n_factor, time_s=time.perf_counter() - t0, steps=steps,
+        history=r.history, fields=a["fields"], warnings=warnings, eps=-float(X[sheet.centre, 2]) / scene.R)
 
 
 def solve_paper_protocol(scene: Scene, protocol: PaperProtocol = PaperProtocol(),
@@ -185,20 +201,12 @@ def solve_paper_protocol(scene: Scene, protocol: PaperProtocol = PaperProtocol()
         warnings.append(f"max |C|·a = {a['max_curvature_a']:.3g} > {CURVATURE_WARN}")
     for w in warnings:
         log.warning(w)
-    cp = a["contact"]
     converged = bool(reached and not a["pierced"])
     msg = (f"target eps reached within {p.eps_tol:g} in {len(steps)} steps (CG: {r.message})"
            if reached else f"target not reached (CG: {r.message})")
-    return LatticeResult(
-        scene=scene, method="cg", criterion=p.describe(), half=p.half,
-        converged=converged, message=msg, positions=X, reference=sheet.ref.copy(),
-        triangles=sheet.triangles, energy=a["energy"], tip_force=a["tip_force"],
-        rim_force=a["rim_force"], max_force=a["max_force"], energy_gap=r.gap, hessian_pd=False,
-        min_eig=math.nan, balance=a["balance"], lobes=cp.lobes, buckle_azimuth=cp.buckle_azimuth,
-        lifted_width=cp.lifted_width, pierced=a["pierced"], max_curvature_a=a["max_curvature_a"],
-        curvature_warn_radius=a["curvature_warn_radius"], iterations=total_it, n_fev=r.n_fev,
-        n_hev=r.n_hev, n_factor=r.n_factor, time_s=time.perf_counter() - t0, steps=steps,
-        history=r.history, fields=a["fields"], warnings=warnings, eps=eps_k)
+    return _stopped_result(scene, sheet, energy, X, r, criterion=p.describe(), half=p.half,
+                           converged=converged, message=msg, tip_force=a["tip_force"],
+                           iterations=total_it, steps=steps, warnings=warnings, t0=t0, a=a)
 
 
 def relax_at_force(start: LatticeResult, budgets, etol: float = 0.0):
@@ -219,20 +227,11 @@ def relax_at_force(start: LatticeResult, budgets, etol: float = 0.0):
         p = PaperProtocol(etol=etol, max_iter=max(1, int(b) - done), half=half)
         r, X = _cg_at(energy, X, sc, p)
         done += r.iterations
-        a = analyse(energy, X)
-        cp = a["contact"]
         eps_k = -float(X[sheet.centre, 2]) / sc.R
         msg = f"CG at F = {F:.6g} continued to {done} iterations after the protocol's stop ({r.message})"
-        out.append(LatticeResult(
-            scene=sc, method="cg", criterion="relaxation at fixed force (not certified)", half=half,
-            converged=False, message=msg, positions=X.copy(), reference=sheet.ref.copy(),
-            triangles=sheet.triangles, energy=a["energy"], tip_force=F, rim_force=a["rim_force"],
-            max_force=a["max_force"], energy_gap=r.gap, hessian_pd=False, min_eig=math.nan,
-            balance=a["balance"], lobes=cp.lobes, buckle_azimuth=cp.buckle_azimuth,
-            lifted_width=cp.lifted_width, pierced=a["pierced"], max_curvature_a=a["max_curvature_a"],
-            curvature_warn_radius=a["curvature_warn_radius"], iterations=done, n_fev=r.n_fev,
-            n_hev=r.n_hev, n_factor=r.n_factor, time_s=time.perf_counter() - t0,
+        out.append(_stopped_result(
+            sc, sheet, energy, X, r, criterion="relaxation at fixed force (not certified)", half=half,
+            converged=False, message=msg, tip_force=F, iterations=done,
             steps=[{"control": "force", "tip_force": F, "eps": eps_k, "iterations": done,
-                    "message": r.message, "max_force": r.max_force}],
-            history=r.history, fields=a["fields"], warnings=[], eps=eps_k))
+                    "message": r.message, "max_force": r.max_force}], warnings=[], t0=t0))
     return out
