@@ -106,7 +106,7 @@ def _one(name, scene, **settings) -> Chain:
 def phase_one(protocol: bool = True, fem: bool = True) -> dict:
     """The chains that need nothing measured first: ``{group: [Chain]}``."""
     c = {"eps": [continuation_chain(CANONICAL.replace(eps=EPS_SERIES[0]), "eps", EPS_SERIES,
-                                    name="reproduce-eps", hysteresis=False)],
+                                    name="reproduce-eps", hysteresis=True)],
          "rim": [_one("reproduce-rim-base", CANONICAL, half=True)]
          + [_one(f"reproduce-rim-Cp{cp:g}-xi{xi:g}", CANONICAL.replace(Cp=cp, xi=xi), half=True)
             for cp, xi in RIM_VARIANTS],
@@ -325,12 +325,21 @@ def measure_state(st) -> dict:
     return m
 
 
+def state_names(group: str, chain: Chain) -> list:
+    """The name of each state of a chain in the measurements: the chain's name, or
+    ``name@value`` along a chain, with ``-down`` on the way back of a hysteresis loop."""
+    if len(chain.scenes) == 1:
+        return [chain.name]
+    vals = [sc.eps if group == "eps" else sc.h for sc in chain.scenes]
+    turn = int(np.argmax(vals)) if vals[-1] < max(vals) else len(vals) - 1
+    return [f"{chain.name}@{v:g}" + ("-down" if i > turn else "") for i, v in enumerate(vals)]
+
+
 def measure_groups(store: Store, groups: dict) -> dict:
     out = {}
     for g, chains in groups.items():
         for ch in chains:
-            for sc, st in zip(ch.scenes, _stored(store, ch)):
-                key = ch.name if len(ch.scenes) == 1 else f"{ch.name}@{sc.eps if g == 'eps' else sc.h:g}"
+            for key, st in zip(state_names(g, ch), _stored(store, ch)):
                 out[key] = measure_state(st) if st is not None else None
     return out
 
@@ -462,6 +471,40 @@ def eps0_curvature_opening(surfaces: dict, radii=None) -> dict:
     return out
 
 
+def hysteresis_summary(meas: dict) -> dict:
+    """The canonical scene reached from below (ε = 0.10 → 0.15) and from above
+    (0.20 → 0.15), and ε = 0.10 both ways: the up − down difference of each number the
+    rim-force rows use (the study's error bars are such differences)."""
+    keys = ("tip_force", "opening_angle_deg", "opening_angle_deg_curvature", "delta_ratio", "R_c", "lobes")
+    out = {}
+    for e in EPS_SERIES[:-1]:
+        up, down = meas.get(f"reproduce-eps@{e:g}"), meas.get(f"reproduce-eps@{e:g}-down")
+        if not (up and down):
+            out[f"{e:g}"] = {"stored": False}
+            continue
+        out[f"{e:g}"] = {"stored": True, "both_converged": bool(up["stored_converged"] and down["stored_converged"]),
+                         **{k: {"up": up.get(k), "down": down.get(k),
+                                "up_minus_down": (up[k] - down[k]) if _fin(up.get(k)) and _fin(down.get(k)) else None}
+                            for k in keys}}
+    return out
+
+
+def rc_exponent_windows(meas: dict, eps: float) -> dict:
+    """p in R_c ∼ h^p from the h sweep at R = 37 here, with the asymptotes fitted over the
+    toolkit's window (4a–0.8R) and over the study's 'big distances' (4a–0.95R)."""
+    pts = [meas.get(f"reproduce-h-eps{eps:.2f}@{h:g}") for h in H_VALUES]
+    out = {}
+    for name, k in (("window 4a-0.8R", "R_c"), ("window 4a-0.95R", "R_c_window_paper")):
+        ok = [(h, m[k]) for h, m in zip(H_VALUES, pts)
+              if m and m["stored_converged"] and m["lobes"] == 1 and _fin(m.get(k)) and m[k] > 0]
+        if len(ok) < 3:
+            out[name] = None
+            continue
+        f = linear_fit(np.log([h for h, _ in ok]), np.log([v for _, v in ok]))
+        out[name] = {"p": f["slope"], "p_err": f["slope_err"], "h": [h for h, _ in ok], "R_c": [v for _, v in ok]}
+    return out
+
+
 # ------------------------------------------------------------------ rows
 def _tested(paper_v, ours_v, candidates) -> tuple[str, list]:
     """How far each tested ingredient moves our number towards the paper's.
@@ -559,10 +602,14 @@ def build_rows(meas: dict, report: dict, paper: dict, eps0: dict, hs: dict, rps:
             c.append((f"paper protocol, {n} iterations at its force", fn(m) if m else None))
         c.append(("ε = 0.10", fn(meas.get("reproduce-eps@0.1"))))
         c.append(("ε = 0.20", fn(meas.get("reproduce-eps@0.2"))))
+        down = meas.get("reproduce-eps@0.15-down")
+        c.append((lab("down branch (ε = 0.20 back to 0.15)", down), fn(down) if down else None))
         return c
 
     def takeoff_curv(m, i):
         return _g(m, "takeoff_rad_curvature", i)
+
+    extra["hysteresis"] = hysteresis_summary(meas)
 
     # rim-force peaks and the opening angle
     for pid, i, sgn in (("peak_right_rad", 1, 1), ("peak_left_rad", 0, -1)):
@@ -630,6 +677,10 @@ def _sweep_rows(meas, report, paper, hs, rps, extra) -> list:
             cands = [("FEM on refined meshes (fem-fine report)", _g(fex, key, "exponent")),
                      ("R_c through whole triangles", _g(r, "whole_triangle_fit", "exponent")),
                      ("direct hyperbola fit", _g(r, "hyperbola_fit", "exponent"))]
+            if kind == "p":
+                win = rc_exponent_windows(meas, e)
+                extra.setdefault("rc_windows", {})[f"{e:.2f}"] = win
+                cands += [(f"h sweep at R = 37 here, {w}", _g(win, w, "p")) for w in win]
             cause, tried = _tested(paper["numbers"][f"{kind}_eps{e:.2f}"]["value"], ours, cands)
             cause += (f".  Our R_c is {min(r.get('R_c', [math.nan])):.2f}-{max(r.get('R_c', [math.nan])):.2f} a "
                       f"here, at the lattice's resolution; the largest up/down difference is {hyst:.2g} a")
@@ -857,6 +908,28 @@ def write_outputs(out: Path, rows, extra, meas, paper, figures) -> None:
             for k, h in enumerate(v["h"]):
                 L.append(f"| {e:.2f} | {h:g} | {v['opening_force_deg'][k]:.1f} | {v['opening_gap_deg'][k]:.1f} | "
                          f"{v['opening_curvature_deg'][k]:.1f} | {v['delta_ratio'][k]:.3f} |")
+    hy = extra.get("hysteresis") or {}
+    if hy:
+        L += ["", "## Up and down branches (canonical scene, ε = 0.10 → 0.20 → 0.10)", "",
+              "The same scene reached on the way up and on the way back down, each certified; the study's "
+              "error bars are such up/down differences.", "",
+              "| ε | both converged | quantity | up | down | up − down |", "|---|---|---|---|---|---|"]
+        for e, d in hy.items():
+            if not d.get("stored"):
+                L.append(f"| {e} | not stored | | | | |")
+                continue
+            for k, v in d.items():
+                if isinstance(v, dict):
+                    L.append(f"| {e} | {d['both_converged']} | {k} | {_num(v['up'])} | {_num(v['down'])} | "
+                             f"{_num(v['up_minus_down'], 3)} |")
+    rw = extra.get("rc_windows") or {}
+    if rw:
+        L += ["", "## R_c ∼ h^p by the asymptote window (h sweep at R = 37 here)", "",
+              "| ε | window | p | ± | R_c (h = " + ", ".join(f"{h:g}" for h in H_VALUES) + ") |", "|---|---|---|---|---|"]
+        for e, win in rw.items():
+            for w, v in win.items():
+                L.append(f"| {e} | {w} | " + ("not enough states | | |" if not v else
+                         f"{v['p']:.3f} | {v['p_err']:.3f} | " + ", ".join(f"{x:.3f}" for x in v["R_c"]) + " |"))
     L += ["", "## Figures", ""] + [f"- `{Path(f).name}`" for f in figures]
     (out / "reproduce.md").write_text("\n".join(L) + "\n")
 
@@ -907,7 +980,8 @@ def run(ns) -> tuple[list, dict]:
         for b, k in relax_keys(loose).items():
             meas[f"reproduce-relax-{b}"] = measure_state(store.load(k)) if store.has(k) else None
     eps_states = _stored(store, one["eps"][0])
-    surfaces = {sc.eps: st.surface() for sc, st in zip(one["eps"][0].scenes, eps_states)
+    up = len(EPS_SERIES)     # the way up only: the way back is the hysteresis check
+    surfaces = {sc.eps: st.surface() for sc, st in zip(one["eps"][0].scenes[:up], eps_states[:up])
                 if st is not None and st.converged}
     eps0 = eps0_curvature_opening(surfaces)
     hs = h_sweep_analysis(meas)

@@ -185,3 +185,35 @@ def test_relaxation_at_fixed_force_only_lowers_the_energy():
     assert E[0] >= E[1] >= E[2]
     assert [s.iterations for s in snaps] == [50, 200]
     assert all(s.tip_force == stop.tip_force and not s.converged for s in snaps)
+
+
+def test_hysteresis_chain_names_the_way_back_and_its_differences():
+    from comparisons.reproduce import EPS_SERIES, hysteresis_summary, phase_one, state_names
+    ch = phase_one(protocol=False, fem=False)["eps"][0]
+    names = state_names("eps", ch)
+    assert names == ["reproduce-eps@0.1", "reproduce-eps@0.15", "reproduce-eps@0.2",
+                     "reproduce-eps@0.15-down", "reproduce-eps@0.1-down"]
+    assert [sc.eps for sc in ch.scenes] == [0.10, 0.15, 0.20, 0.15, 0.10] and len(EPS_SERIES) == 3
+
+    def m(F, conv=True):
+        return {"tip_force": F, "opening_angle_deg": 100.0, "opening_angle_deg_curvature": math.nan,
+                "delta_ratio": 0.25, "R_c": 2.0, "lobes": 1, "stored_converged": conv}
+    hy = hysteresis_summary({"reproduce-eps@0.15": m(1.0), "reproduce-eps@0.15-down": m(0.9, False),
+                             "reproduce-eps@0.1": m(0.5)})
+    assert hy["0.15"]["tip_force"]["up_minus_down"] == pytest.approx(0.1)
+    assert hy["0.15"]["both_converged"] is False
+    assert hy["0.15"]["opening_angle_deg_curvature"]["up_minus_down"] is None   # NaN is not a difference
+    assert hy["0.1"] == {"stored": False}
+
+
+def test_rc_exponent_windows_recover_a_power_law_and_skip_unusable_states():
+    from comparisons.reproduce import H_VALUES, rc_exponent_windows
+    meas = {}
+    for i, h in enumerate(H_VALUES):
+        meas[f"reproduce-h-eps0.10@{h:g}"] = {"R_c": 3.0 * h ** 0.4, "R_c_window_paper": 2.0 * h ** 0.25,
+                                              "stored_converged": i != 0, "lobes": 1}
+    w = rc_exponent_windows(meas, 0.10)
+    assert w["window 4a-0.8R"]["p"] == pytest.approx(0.4, rel=1e-9)
+    assert w["window 4a-0.95R"]["p"] == pytest.approx(0.25, rel=1e-9)
+    assert w["window 4a-0.8R"]["h"] == list(H_VALUES[1:])     # the unconverged state left out
+    assert rc_exponent_windows(meas, 0.15) == {"window 4a-0.8R": None, "window 4a-0.95R": None}
