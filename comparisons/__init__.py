@@ -9,7 +9,8 @@ solver's result by :meth:`Surface.from_result`:
 - :mod:`comparisons.stress`     virial / membrane stress, power laws, force balance
 - :mod:`comparisons.theory`     the exact small-slope d-cone, ε → 0 extrapolation
 - :mod:`comparisons.opening_angle`  the main job (``python -m comparisons.opening_angle``)
-- :mod:`comparisons.plots`      figures and ParaView files
+- :mod:`comparisons.plots`      figures
+- :mod:`comparisons.vtk`        ParaView files
 """
 
 from .surface import Surface, SurfaceError

@@ -333,7 +333,7 @@ def main(argv=None) -> int:
     surfaces = report.pop("_surfaces", {})
     results = report.pop("_results", {})
     if ns.vtk:
-        from .plots import write_vtk
+        from .vtk import write_vtk
         for name, s in surfaces.items():
             report["models"][name]["vtk"] = write_vtk(s, Path(ns.vtk) / f"dcone_{name}.vtu")
     if ns.plot:

@@ -25,7 +25,7 @@ from .theory import exact_dcone, extrapolate_eps0
 
 log = logging.getLogger(__name__)
 
-__all__ = ["write_vtk", "plot_profiles", "plot_eps_series", "plot_rim_force", "plot_stress",
+__all__ = ["plot_profiles", "plot_eps_series", "plot_rim_force", "plot_stress",
            "render_3d", "make_all", "eps_series"]
 
 EPS_SERIES = (0.10, 0.15, 0.20)
@@ -46,24 +46,6 @@ def _radii(surface: Surface, wanted=(30.0, 40.0, 50.0)):
     if max(wanted) <= reach:
         return list(wanted)
     return [w * sc.R / 38.0 for w in wanted if w * sc.R / 38.0 <= reach] or [0.8 * sc.R]
-
-
-def write_vtk(surface: Surface, path) -> str:
-    """The surface with every per-triangle field (curvature, stresses, the model's own)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    c = triangle_curvature(surface)
-    extra = dict(c.as_fields())
-    try:
-        ps = polar_stress(surface)
-        extra.update({"stress_rr": ps.srr, "stress_tt": ps.stt, "stress_rt": ps.srt})
-    except ValueError as e:
-        log.warning("no stress in the .vtu: %s", e)
-    r, th = surface.polar
-    extra["r"] = r
-    extra["theta"] = wrap(th - lifted_centre(surface))
-    surface.to_meshio(extra).write(path, file_format="vtu")
-    return str(path)
 
 
 def plot_profiles(surface: Surface, out, name: str = "lattice", curvature=None) -> str:
