@@ -188,14 +188,15 @@ class Surface:
         out[tri[b], slot[b]] = opp[a]
         return out
 
-    def to_meshio(self, extra_cell_data: dict | None = None):
-        """The deformed surface as a ``meshio.Mesh`` with the shared field names."""
-        import meshio
-        cell = {k: [np.nan_to_num(np.asarray(v, float)).reshape(len(self.triangles), -1)]
-                for k, v in self.fields.items()}
-        for k, v in (extra_cell_data or {}).items():
-            cell[k] = [np.nan_to_num(np.asarray(v, float)).reshape(len(self.triangles), -1)]
-        point = {"displacement": self.positions - self.reference, "rim_force": self.rim_force,
-                 "reference": self.reference}
-        return meshio.Mesh(self.positions, [("triangle", self.triangles)],
-                           point_data=point, cell_data=cell)
+    def to_vtk(self, measured: dict | None = None):
+        """The deformed surface in the shared ``.vtu`` layout of :mod:`lattice.files`:
+        the model's own fields, then ``measured`` ones (and any other per-triangle
+        scalar the model carries) under their own names."""
+        from lattice.files import CELL_FIELDS, surface_grid
+        own = {k: v for k, v in self.fields.items() if k in CELL_FIELDS}
+        more = {k: v for k, v in self.fields.items()
+                if k not in CELL_FIELDS and np.shape(v) == (len(self.triangles),)}
+        more.update(measured or {})
+        return surface_grid(self.positions, self.reference, self.triangles, self.rim_force, own,
+                            self.scene, self.model, measured=more,
+                            info={"tip_force": float(self.tip_force), "converged": float(bool(self.converged))})

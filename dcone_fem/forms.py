@@ -415,8 +415,8 @@ class PlateEnergy:
 
         ``stretch_density``, ``bend_density``, ``rim_density`` (energy per reference
         area), ``stress_xx``, ``stress_yy``, ``stress_xy`` (membrane stress resultant
-        N = ∂W/∂e), ``curvature_fem`` = −Δw (sign of PHYSICS.md §4: a downward cone counts
-        negative), ``gauss_fem`` = det∇∇w."""
+        N = ∂W/∂e), ``curvature_model`` = −Δw (sign of PHYSICS.md §4: a downward cone counts
+        negative), ``gauss_model`` = det∇∇w (:data:`lattice.files.CELL_FIELDS`)."""
         sp_ = self.space
         Q = sp_.quantities(U)
         Wm, _, _, N = membrane_density(Q, self.material, 0)
@@ -431,6 +431,6 @@ class PlateEnergy:
             out["rim_density"] = rd
         for i, k in enumerate(("stress_xx", "stress_yy", "stress_xy")):
             out[k] = sp_.per_triangle(N[..., i])
-        out["curvature_fem"] = -sp_.per_triangle(Q[..., WXX] + Q[..., WYY])
-        out["gauss_fem"] = sp_.per_triangle(Q[..., WXX] * Q[..., WYY] - Q[..., WXY] ** 2)
+        out["curvature_model"] = -sp_.per_triangle(Q[..., WXX] + Q[..., WYY])
+        out["gauss_model"] = sp_.per_triangle(Q[..., WXX] * Q[..., WYY] - Q[..., WXY] ** 2)
         return out

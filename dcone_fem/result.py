@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lattice.files import SheetResult, json_number, read_result_files, surface_mesh, write_result_files
+from lattice.files import SheetResult, json_number, read_result_files, write_result_files
 from lattice.scene import Scene
 
 __all__ = ["FemResult", "load_result"]
@@ -27,6 +27,8 @@ class FemResult(SheetResult):
     balances the vertical rim force to ``balance_rtol`` and the sheet has not been
     pushed through the rim.
     """
+
+    MODEL = "fem"     # the name the files and the comparisons know it by
 
     scene: Scene
     converged: bool
@@ -113,12 +115,7 @@ class FemResult(SheetResult):
         arrays.update({f"cell_{k}": v for k, v in self.fields.items()})
         meta = self.summary()
         meta["steps"] = self.steps
-        return write_result_files(out_dir, stem, arrays, meta, self.to_meshio())
-
-    def to_meshio(self):
-        """The deformed surface as a ``meshio.Mesh`` with the field names of the lattice."""
-        return surface_mesh(self.positions, self.reference, self.triangles, self.rim_force,
-                            self.fields)
+        return write_result_files(out_dir, stem, arrays, meta, self.to_vtk())
 
 
 def load_result(out_dir, stem: str = "fem") -> dict:

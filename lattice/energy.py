@@ -160,10 +160,15 @@ def bend_hessian(x, hinges, J):
 
 
 # ------------------------------------------------------------------ per triangle
-def triangle_fields(sheet: Sheet, x: np.ndarray, k: float, J: float) -> dict:
-    """Per-triangle fields of a configuration: stretching and bending energy density
-    (energy per reference area; a bond or hinge shares its energy equally between its
-    triangles) and the lattice's own total curvature C_t = Σ_e θ_e |e| / (2 A_t)."""
+def triangle_fields(sheet: Sheet, x: np.ndarray, k: float, J: float, rim: tuple | None = None) -> dict:
+    """Per-triangle fields of a configuration, named as in :data:`lattice.files.CELL_FIELDS`:
+    stretching and bending energy density (energy per reference area; a bond or hinge
+    shares its energy equally between its triangles), with ``rim = (R, Cp, ξ)`` the rim
+    potential's energy density (a node's share split equally between its triangles),
+    the lattice's own total curvature C_t = Σ_e θ_e |e| / (2 A_t) and its Gaussian
+    curvature from the angle deficit (2π − Σ angles at a node over a third of its
+    triangles' area, averaged over the triangle's corners).  NaN on boundary triangles,
+    which miss hinges or have a corner without a full ring of triangles."""
     T = len(sheet.triangles)
     area0 = math.sqrt(3.0) / 4.0 * sheet.a ** 2
     eb = stretch_energy(x, sheet.bonds, k, sheet.a)
@@ -184,8 +189,24 @@ def triangle_fields(sheet: Sheet, x: np.ndarray, k: float, J: float) -> dict:
     # boundary triangles miss hinges: their curvature estimate is biased, mark it
     nh_per_tri = np.bincount(ht.ravel(), minlength=T)
     curv = np.where(nh_per_tri == 3, curv, np.nan)
-    return {"stretch_density": es / area0, "bend_density": ebend / area0,
-            "curvature_lattice": curv}
+    # angle deficit at the nodes: the three corner angles of every triangle
+    N = len(x)
+    P = x[t]
+    ang = np.empty((T, 3))
+    for c in range(3):
+        u, v = P[:, (c + 1) % 3] - P[:, c], P[:, (c + 2) % 3] - P[:, c]
+        ang[:, c] = np.arctan2(np.linalg.norm(np.cross(u, v), axis=1), (u * v).sum(1))
+    angle_sum = np.bincount(t.ravel(), ang.ravel(), N)
+    node_area = np.bincount(t.ravel(), np.repeat(area / 3.0, 3), N)
+    full_ring = np.bincount(t.ravel(), minlength=N) == 6      # an interior node of the hexagonal lattice
+    K_node = np.where(full_ring, (2 * math.pi - angle_sum) / np.where(node_area > 0, node_area, np.nan), np.nan)
+    out = {"stretch_density": es / area0, "bend_density": ebend / area0,
+           "curvature_model": curv, "gauss_model": K_node[t].mean(axis=1)}
+    if rim is not None:
+        e_node = rim_energy(x, *rim)
+        per_tri = e_node / np.maximum(np.bincount(t.ravel(), minlength=N), 1)
+        out["rim_density"] = per_tri[t].sum(axis=1) / area0
+    return out
 
 
 # ----------------------------------------------------------------- total energy

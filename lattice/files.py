@@ -1,10 +1,21 @@
-"""Result files, written the same way for both models.
+"""Result files, written the same way for every model.
 
 Every result is saved as ``stem.npz`` (arrays), ``stem.json`` (scene, certificates,
-metadata) and ``stem.vtu`` (the deformed surface for ParaView, with the field names
-shared by both models: point data ``displacement``, ``rim_force``, ``reference``; cell
-data the per-triangle fields).  Each file is written to a temporary name and renamed,
-so an interrupted run never leaves a half-written result.
+metadata) and ``stem.vtu`` (the deformed surface for ParaView).  Each file is written to
+a temporary name and renamed, so an interrupted run never leaves a half-written result.
+
+The ``.vtu`` has one layout for every model, so one ParaView pipeline opens any of them:
+
+- point data :data:`POINT_FIELDS` (3-vectors per node);
+- cell data every name of :data:`CELL_FIELDS`, one scalar per triangle, NaN where the
+  model has no value there (a boundary triangle without its three hinges, a field the
+  model does not compute), never a made-up 0;
+- field data: the scene's parameters (``scene_R``, ``scene_J``, …, one number each) and
+  the tip force; a comment in the file's header names the model and the units.
+
+The comparisons add their measured fields (:mod:`comparisons.vtk`) under their own
+names, again the same for every model.  A continuation path is a ParaView time series:
+one ``.vtu`` per load step and a ``.pvd`` listing them (:func:`write_pvd`).
 """
 
 from __future__ import annotations
@@ -19,8 +30,28 @@ import numpy as np
 
 from .scene import Scene
 
-__all__ = ["json_number", "surface_mesh", "write_result_files", "read_result_files", "atomic_write",
-           "SheetResult"]
+__all__ = ["json_number", "surface_grid", "write_result_files", "read_result_files", "atomic_write",
+           "write_pvd", "save_vtu", "StepWriter", "SheetResult", "POINT_FIELDS", "CELL_FIELDS", "UNITS"]
+
+#: point data of every ``.vtu``: name -> meaning (lattice units: length a, force k a)
+POINT_FIELDS = {
+    "displacement": "position minus reference position (a)",
+    "rim_force": "force of the rim potential on the node (k a)",
+    "reference": "reference (flat) position (a)",
+}
+#: cell data every model writes, one value per triangle: name -> meaning
+CELL_FIELDS = {
+    "stretch_density": "stretching energy per reference area (k)",
+    "bend_density": "bending energy per reference area (k)",
+    "rim_density": "rim-potential energy per reference area (k)",
+    "stress_xx": "membrane stress resultant N_xx in the reference frame (k)",
+    "stress_yy": "membrane stress resultant N_yy in the reference frame (k)",
+    "stress_xy": "membrane stress resultant N_xy in the reference frame (k)",
+    "curvature_model": "the model's own mean-curvature estimate, sum of principal curvatures (1/a)",
+    "gauss_model": "the model's own Gaussian-curvature estimate (1/a^2)",
+}
+UNITS = ("lattice units: lengths in a (lattice spacing), forces in k a, energies in k a^2, "
+         "energy densities and stresses in k, curvatures in 1/a")
 
 
 def json_number(v):
@@ -49,6 +80,12 @@ class SheetResult:
         """Total vertical force of the rim on the sheet."""
         return float(self.rim_force[:, 2].sum())
 
+    def to_vtk(self):
+        """The deformed surface in the shared ``.vtu`` layout (:func:`surface_grid`)."""
+        return surface_grid(self.positions, self.reference, self.triangles, self.rim_force, self.fields,
+                            self.scene, self.MODEL, info={"tip_force": float(self.tip_force),
+                                                          "converged": float(bool(self.converged))})
+
 
 def atomic_write(path: Path, write, suffix=""):
     """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it into place:
@@ -63,24 +100,105 @@ def atomic_write(path: Path, write, suffix=""):
             os.remove(tmp)
 
 
-def surface_mesh(positions, reference, triangles, rim_force, fields):
-    """The deformed surface as a ``meshio.Mesh`` with the shared field names."""
-    import meshio
-    point_data = {"displacement": positions - reference, "rim_force": rim_force,
-                  "reference": reference}
-    cell_data = {k: [np.nan_to_num(np.asarray(v, float))] for k, v in fields.items()}
-    return meshio.Mesh(positions, [("triangle", triangles)], point_data=point_data,
-                       cell_data=cell_data)
+def _cell_array(v, T: int) -> np.ndarray:
+    a = np.asarray(v, float)
+    if a.ndim == 2 and a.shape[1] == 1:
+        a = a[:, 0]
+    if a.shape != (T,):
+        raise ValueError(f"a per-triangle field must have shape ({T},), got {a.shape}")
+    return a
 
 
-def write_result_files(out_dir, stem: str, arrays: dict, meta: dict, mesh) -> dict:
+def surface_grid(positions, reference, triangles, rim_force, fields: dict, scene: Scene | None = None,
+                 model: str = "", measured: dict | None = None, info: dict | None = None):
+    """The deformed surface as a ``pyvista.UnstructuredGrid`` in the shared layout (module
+    docstring).  ``fields``: the model's own per-triangle fields (names of
+    :data:`CELL_FIELDS`; the missing ones are written as NaN, an unknown one is an
+    error); ``measured``: further per-triangle fields under their own names;
+    ``info``: further numbers for the field data."""
+    import pyvista as pv
+    tri = np.asarray(triangles, np.int64)
+    T = len(tri)
+    unknown = sorted(set(fields) - set(CELL_FIELDS))
+    if unknown:
+        raise ValueError(f"fields {unknown} are not in the shared layout {sorted(CELL_FIELDS)}")
+    grid = pv.UnstructuredGrid({pv.CellType.TRIANGLE: tri}, np.asarray(positions, float))
+    ref = np.asarray(reference, float)
+    grid.point_data["displacement"] = np.asarray(positions, float) - ref
+    grid.point_data["rim_force"] = np.asarray(rim_force, float)
+    grid.point_data["reference"] = ref
+    for k in CELL_FIELDS:
+        grid.cell_data[k] = _cell_array(fields[k], T) if k in fields else np.full(T, np.nan)
+    for k, v in (measured or {}).items():
+        if k in CELL_FIELDS or k in POINT_FIELDS:
+            raise ValueError(f"measured field {k!r} would hide the model's own")
+        grid.cell_data[k] = _cell_array(v, T)
+    if scene is not None:
+        for k, v in scene.to_dict().items():
+            if isinstance(v, (int, float)) and v is not None:
+                grid.field_data[f"scene_{k}"] = np.array([float(v)])
+        grid.field_data["scene_h"] = np.array([float(scene.h)])
+    for k, v in (info or {}).items():
+        if v is not None and isinstance(v, (int, float, np.floating)):
+            grid.field_data[k] = np.array([float(v)])
+    grid._dcone_model = model or "unknown"      # for save_vtu's header comment
+    return grid
+
+
+def save_vtu(grid, path) -> None:
+    """Write ``grid`` as ``.vtu`` with a header comment naming the model and the units.
+    Field data stay numeric (meshio cannot read VTK string arrays)."""
+    grid.save(path)
+    raw = Path(path).read_bytes()
+    head, sep, rest = raw.partition(b"\n")
+    note = f"<!-- d-cone toolkit: model {getattr(grid, '_dcone_model', 'unknown')}; {UNITS} -->".encode()
+    Path(path).write_bytes(head + sep + note + b"\n" + rest if head.startswith(b"<?xml") else note + b"\n" + raw)
+
+
+def write_pvd(path, entries) -> str:
+    """A ParaView time series: ``entries`` are (time, file) pairs, the files given
+    relative to the ``.pvd``'s folder.  Written atomically."""
+    path = Path(path)
+    lines = ['<?xml version="1.0"?>', '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',
+             "<Collection>"]
+    lines += [f'<DataSet timestep="{float(t):.10g}" group="" part="0" file="{f}"/>' for t, f in entries]
+    lines += ["</Collection>", "</VTKFile>", ""]
+    atomic_write(path, lambda p: Path(p).write_text("\n".join(lines)), suffix=".pvd")
+    return str(path)
+
+
+class StepWriter:
+    """An ``on_state`` hook of the solvers: one ``stem_NNN.vtu`` per accepted continuation
+    step in ``out_dir`` and ``stem.pvd`` listing them (time = load fraction), rewritten
+    after every step, so an interrupted run keeps a valid series of what it computed."""
+
+    def __init__(self, out_dir, scene: Scene, model: str, stem: str | None = None):
+        self.out = Path(out_dir)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.scene, self.model = scene, model
+        self.stem = stem or f"{model}_steps"
+        self.entries: list = []
+
+    def __call__(self, rec: dict, state: dict) -> None:
+        if not rec.get("converged"):
+            return          # a rejected step: the continuation retries it with a shorter one
+        name = f"{self.stem}_{len(self.entries):03d}.vtu"
+        info = {k: rec.get(k) for k in ("load_fraction", "eps", "tip_force", "energy")}
+        grid = surface_grid(state["positions"], state["reference"], state["triangles"], state["rim_force"],
+                            state["fields"], self.scene, self.model, info=info)
+        atomic_write(self.out / name, lambda p: save_vtu(grid, p), suffix=".vtu")
+        self.entries.append((float(rec["load_fraction"]), name))
+        self.pvd = write_pvd(self.out / f"{self.stem}.pvd", self.entries)
+
+
+def write_result_files(out_dir, stem: str, arrays: dict, meta: dict, grid) -> dict:
     """Write ``stem.npz``, ``stem.json`` and ``stem.vtu`` atomically; their paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"npz": out / f"{stem}.npz", "json": out / f"{stem}.json", "vtu": out / f"{stem}.vtu"}
     atomic_write(paths["npz"], lambda p: np.savez_compressed(p, **arrays), suffix=".npz")
     atomic_write(paths["json"], lambda p: Path(p).write_text(json.dumps(meta, indent=1, default=_js)))
-    atomic_write(paths["vtu"], lambda p: mesh.write(p, file_format="vtu"), suffix=".vtu")
+    atomic_write(paths["vtu"], lambda p: save_vtu(grid, p), suffix=".vtu")
     return {k: str(v) for k, v in paths.items()}
 
 

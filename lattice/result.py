@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .files import SheetResult, json_number, read_result_files, surface_mesh, write_result_files
+from .files import SheetResult, json_number, read_result_files, write_result_files
 from .scene import Scene
 
 __all__ = ["LatticeResult", "SavedState", "load_result", "load_state"]
@@ -20,6 +20,8 @@ class LatticeResult(SheetResult):
     :mod:`lattice.minimize`), the tip force balances the total vertical rim force to
     ``balance_rtol`` and the sheet has not been pushed through the rim.
     """
+
+    MODEL = "lattice"     # the name the files and the comparisons know it by
 
     scene: Scene
     method: str
@@ -100,12 +102,7 @@ class LatticeResult(SheetResult):
         meta = self.summary()
         meta["steps"] = self.steps
         meta["history"] = self.history[-200:]
-        return write_result_files(out_dir, stem, arrays, meta, self.to_meshio())
-
-    def to_meshio(self):
-        """The deformed surface as a ``meshio.Mesh`` with the shared field names."""
-        return surface_mesh(self.positions, self.reference, self.triangles, self.rim_force,
-                            self.fields)
+        return write_result_files(out_dir, stem, arrays, meta, self.to_vtk())
 
 
 @dataclass(frozen=True)

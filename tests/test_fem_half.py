@@ -61,7 +61,7 @@ def test_mirrored_half_state_is_an_equilibrium_of_the_full_sheet(half):
     assert -e.reaction(U, full.tip_w) == pytest.approx(r.tip_force, rel=1e-6)
     assert np.abs(e.rim_forces(U) - r.rim_force).max() < 1e-6 * np.abs(r.rim_force).max()
     f = e.fields(U)
-    for k in ("stretch_density", "bend_density", "stress_xy", "curvature_fem"):
+    for k in ("stretch_density", "bend_density", "stress_xy", "curvature_model"):
         assert np.abs(f[k] - r.fields[k]).max() < 1e-5 * np.abs(f[k]).max(), k
     assert {k: e.terms_full(U)[k] for k in ("stretch", "bend", "rim")} == pytest.approx(
         {k: r.energy[k] for k in ("stretch", "bend", "rim")}, rel=1e-6)
