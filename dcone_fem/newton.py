@@ -98,7 +98,13 @@ def newton(obj: Objective, q0, crit: Criterion, hessian_convex: Callable | None 
             if hessian_convex is not None:
                 H = hessian_convex(q)
                 kind = "convex"
-            F, mu = _factor(H, mu)
+            try:
+                F, mu = _factor(H, mu)
+            except FloatingPointError as e:
+                # no shift makes the Hessian positive definite: the energy is unbounded
+                # below here (e.g. a soft rim giving way); stop and let the caller see it
+                msg = f"{e} at iteration {it}"
+                break
             nfac += 1
         p = -F(g)
         if not np.all(np.isfinite(p)):

@@ -42,6 +42,7 @@ import numpy as np
 import scipy.optimize as so
 
 from .linsolve import factor_spd
+from .scene import check_option
 
 log = logging.getLogger(__name__)
 
@@ -65,6 +66,11 @@ class Criterion:
     gap_rtol: float = 1e-10
     require_minimum: bool = True
     shift: float = 1e-12
+
+    def __post_init__(self):
+        check_option("tol", self.tol)
+        check_option("gap_rtol", self.gap_rtol, allow_inf=True)     # inf: no Newton-gap test (CG)
+        check_option("shift", self.shift, inclusive=True)
 
     def describe(self) -> str:
         s = (f"max|force| <= {self.tol:g} k*a, Newton energy gap 0.5 g^T H^-1 g <= "

@@ -22,6 +22,23 @@ class SceneError(ValueError):
     """A scene whose parameters make no physical sense."""
 
 
+class OptionError(ValueError):
+    """A solver option outside its range (its name and value in the message)."""
+
+
+def check_option(name: str, value, low: float = 0.0, inclusive: bool = False, allow_inf: bool = False) -> float:
+    """``value`` as a float if it is a number above ``low`` (or equal, with
+    ``inclusive``), finite unless ``allow_inf``; else :class:`OptionError` naming it."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise OptionError(f"{name} must be a number, got {value!r}")
+    v = float(value)
+    if math.isnan(v) or (math.isinf(v) and not (allow_inf and v > 0)):
+        raise OptionError(f"{name} must be a finite number, got {value!r}")
+    if v < low or (v == low and not inclusive):
+        raise OptionError(f"{name} must be {'>=' if inclusive else '>'} {low:g}, got {value!r}")
+    return v
+
+
 @dataclass(frozen=True)
 class Scene:
     """One d-cone scene.
@@ -75,10 +92,16 @@ class Scene:
             raise SceneError(
                 f"give exactly one load: eps (displacement control) or F (force control); "
                 f"got eps={self.eps!r}, F={self.F!r}")
-        if self.eps is not None and not 0.0 <= self.eps < 0.5:
-            raise SceneError(f"eps must lie in [0, 0.5), got {self.eps!r}")
-        if self.F is not None and self.F < 0:
-            raise SceneError(f"F is a downward force and must be >= 0, got {self.F!r}")
+        if self.eps is not None and not 0.0 < self.eps < 0.5:
+            raise SceneError(f"eps must lie in (0, 0.5): a d-cone needs the tip pushed down, got {self.eps!r}")
+        if self.F is not None and self.F <= 0:
+            raise SceneError(f"F is a downward force and must be > 0, got {self.F!r}")
+        n = self.Rp / self.a
+        if abs(n - round(n)) > 1e-9 * max(1.0, n):
+            lo, hi = math.floor(n) * self.a, math.ceil(n) * self.a
+            raise SceneError(f"Rp must be a whole number of lattice spacings (the lattice's hexagon has "
+                             f"side n·a, and the FEM meshes the same hexagon); got Rp={self.Rp!r} with "
+                             f"a={self.a!r}: use Rp={lo:g} or Rp={hi:g}")
         inradius = self.Rp * math.sqrt(3.0) / 2.0
         if self.R >= inradius - self.a:
             raise SceneError(

@@ -1,0 +1,68 @@
+"""Bad input is refused at the edge, before any work, with a message that names the
+option and the value (the solvers' and the scene's checks; the command lines turn these
+into exit status 2)."""
+
+import math
+
+import pytest
+
+from lattice.minimize import Criterion
+from lattice.scene import PRESETS, OptionError, Scene, SceneError
+
+SMALL = PRESETS["small"]
+
+
+@pytest.mark.parametrize("kw, words", [
+    (dict(Rp=12.7, R=9.9), "Rp=12 or Rp=13"),        # the lattice builds whole spacings only
+    (dict(Rp=12.6, R=9.9), "whole number of lattice spacings"),
+    (dict(Rp=20.51, R=13.0), "Rp=20 or Rp=21"),
+    (dict(Rp=10.0, R=7.0, a=0.3), "whole number"),
+    (dict(eps=0.0), "eps must lie in \\(0, 0.5\\)"),
+    (dict(eps=None, F=0.0), "F is a downward force and must be > 0"),
+])
+def test_scenes_that_cannot_be_built_or_loaded(kw, words):
+    with pytest.raises(SceneError, match=words):
+        SMALL.replace(**kw) if "a" not in kw else Scene(**{**SMALL.to_dict(), **kw})
+
+
+def test_a_whole_number_of_spacings_is_accepted_in_any_unit():
+    assert Scene(Rp=10.0, R=7.0, a=0.5).Rp == 10.0
+
+
+@pytest.mark.parametrize("kw, words", [
+    (dict(tol=0.0), "tol must be > 0, got 0.0"),
+    (dict(tol=-1.0), "tol must be > 0"),
+    (dict(tol=math.nan), "tol must be a finite number"),
+    (dict(gap_rtol=-1.0), "gap_rtol must be > 0"),
+])
+def test_criterion_options(kw, words):
+    with pytest.raises(OptionError, match=words):
+        Criterion(**kw)
+
+
+@pytest.mark.parametrize("kw, words", [
+    (dict(d_eps=0.0), "d_eps must be > 0, got 0.0"),         # hung at eps = 0 before
+    (dict(d_eps=-0.05), "d_eps must be > 0"),                  # pushed the tip upwards before
+    (dict(max_time=-5.0), "max_time must be > 0"),
+    (dict(seed=-1.0), "seed must be >= 0"),
+    (dict(method="newtn"), "method must be one of"),
+    (dict(balance_rtol=math.nan), "balance_rtol must be a finite number"),
+    (dict(balance_rtol=0.0), "balance_rtol must be > 0"),
+])
+def test_lattice_solver_options_refused_before_any_work(kw, words):
+    from lattice.solve import solve
+    with pytest.raises(OptionError, match=words):
+        solve(SMALL, **kw)
+
+
+@pytest.mark.parametrize("kw, words", [
+    (dict(mesh_size=0.0), "mesh_size must be > 0"),
+    (dict(d_eps=-0.01), "d_eps must be > 0"),
+    (dict(max_time=-1.0), "max_time must be > 0"),
+    (dict(tip_size=math.nan), "tip_size must be a finite number"),
+    (dict(start="flatt"), "start must be"),
+])
+def test_fem_solver_options_refused_before_meshing(kw, words):
+    from dcone_fem.solve import solve
+    with pytest.raises(OptionError, match=words):
+        solve(SMALL, **kw)
