@@ -42,6 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
+from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_arguments, run_main,
+                         setup_logging)
 from lattice.scene import Scene
 
 from .core_size import CoreSizeError, core_size, theory_scale
@@ -346,12 +348,50 @@ def power_law(x, y, yerr) -> dict:
 
 
 # ----------------------------------------------------------------- figures
-def _rc_plot(series, xlabel, theory_k, out, title):
+def _model_text(model: str = "lattice", settings: dict | None = None) -> str:
+    """The model of a plan as its figures name it, with the FEM's mesh."""
+    from .plots import model_label
+    if model != "fem":
+        return model_label(model)
+    st = settings or {}
+    try:
+        from dcone_fem.solve import DEFAULT_MESH_SIZE
+    except Exception:  # noqa: BLE001 - the FEM package is optional for drawing
+        DEFAULT_MESH_SIZE = math.nan
+    mesh = f"mesh s = {st.get('mesh_size', DEFAULT_MESH_SIZE):g}"
+    if "rim_size" in st:
+        mesh += f", rim elements {st['rim_size']:g}"
+    return f"{model_label(model)}, {mesh}"
+
+
+def _plan_model_text(plan: Plan) -> str:
+    return _model_text(plan.model, plan.settings)
+
+
+def _plan_title(plan: Plan, what: str) -> str:
+    """A plan figure's title: the model, what is drawn and the sheet swept."""
+    b = plan.base
+    parts = [f"{n} = {min(v):{f}}–{max(v):{f}}" for n, v, f in (("h", plan.h_values, ".3g"), ("R", plan.R_values, "g"),
+                                                              ("Rp", plan.Rp_values, "g")) if v]
+    eps = ", ".join(f"{e:g}" for e in sorted(set(plan.eps_force) | set(plan.eps_hysteresis)))
+    return (f"{_plan_model_text(plan)}: {what}\n{plan.name} plan about Rp = {b.Rp:g}, R = {b.R:g}, "
+            f"h = {b.h:.3g}: " + ", ".join(parts) + f"; ε = {eps}")
+
+
+def _rc_plot(series, xlabel, theory_k, out, title, model: str | None = None):
+    """R_c against one parameter on log–log axes, a power-law fit per ε and the Cerda et
+    al. slope; ``model`` is named in the title, the axes carry several labelled ticks
+    (:func:`comparisons.plots.log_ticks`) however narrow the range."""
+    from .plots import LENGTH_UNIT, log_ticks
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(6, 4.5))
+    fig, ax = plt.subplots(figsize=(7.5, 4.8), layout="constrained")
+    xs, ys = [], []
     for lab, (x, y, e, fit) in series.items():
         pts = ax.errorbar(x, y, yerr=e, fmt="o", ms=4, capsize=2,
                           label=f"{lab}: exponent {fit['exponent']:.3f} ± {fit['exponent_err']:.3f}")
+        xs.append(np.asarray(x, float))
+        ys.append(np.asarray(y, float) - np.nan_to_num(np.asarray(e, float)))
+        ys.append(np.asarray(y, float) + np.nan_to_num(np.asarray(e, float)))
         if math.isfinite(fit["exponent"]):
             xx = np.geomspace(min(x), max(x), 50)
             ax.plot(xx, fit["prefactor"] * xx ** fit["exponent"], "-", color=pts[0].get_color(), lw=1)
@@ -359,46 +399,79 @@ def _rc_plot(series, xlabel, theory_k, out, title):
         x0, y0 = next(iter(series.values()))[:2]
         xx = np.geomspace(min(x0), max(x0), 50)
         ax.plot(xx, np.median(y0) * (xx / np.median(x0)) ** theory_k, "k--", lw=1,
-                label=f"slope {theory_k:.3g} (Cerda et al.)")
+                label=f"theory: slope {theory_k:.3g} (Cerda et al.)")
     if any(np.sum(np.asarray(v[1]) > 0) for v in series.values()):
         ax.set_xscale("log")
         ax.set_yscale("log")
-        from matplotlib.ticker import LogLocator, ScalarFormatter
-        for axis in (ax.xaxis, ax.yaxis):
-            axis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
-            axis.set_major_formatter(ScalarFormatter())
-            axis.set_minor_formatter(plt.NullFormatter())
+        x = np.concatenate(xs)
+        x = x[np.isfinite(x) & (x > 0)]
+        y = np.concatenate(ys)
+        y = y[np.isfinite(y) & (y > 0)]
+        if x.size:
+            lo, hi = x.min() / 1.04, x.max() * 1.04
+            ax.set_xlim(lo, hi)
+            log_ticks(ax.xaxis, lo, hi)
+        if y.size:
+            lo, hi = y.min() / 1.05, y.max() * 1.05
+            ax.set_ylim(lo, hi)
+            log_ticks(ax.yaxis, lo, hi)
     else:
         ax.text(0.5, 0.5, "no stored single-lobe equilibria", ha="center", transform=ax.transAxes)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel("R_c (lattice units)")
-    ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out, dpi=130)
+    ax.set_xlabel(f"{xlabel} [{LENGTH_UNIT}]")
+    ax.set_ylabel(f"core radius R_c [{LENGTH_UNIT}]")
+    ax.set_title((f"{model}: " if model else "") + title, fontsize=9, wrap=True)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
+    fig.savefig(out, dpi=130, bbox_inches="tight")
     plt.close(fig)
 
 
-def _force_plot(analyses, kind, xlabel, ylabel, out):
+#: the force figures' axes: (x label, y label with units, the held values' names)
+FORCE_AXES = {"R": ("ln(R/a)", "F·R  [k·a²]", (("h", "h1"), ("Rp", "P1"))),
+              "h": ("ln(h/a)", "F/h²  [k·a / a² = k/a]", (("R", "R2"), ("Rp", "P2"))),
+              "Rp": ("ln(Rp/a)", "F  [k·a]", (("h", "h3"), ("R", "R3")))}
+FORCE_Y = {"R": "F·R", "h": "F/h²", "Rp": "F"}
+#: the force equation's line for each sweep (:mod:`comparisons.force_equation`)
+FORCE_LAW = {"R": "F·R = α ln R + β, α = −G h² q", "h": "F/h² = α ln h + β, α = −G p/R",
+             "Rp": "F = α ln Rp + β, α = G h² (1 − λ)/R"}
+
+
+def _force_plot(analyses, kind, xlabel, ylabel, out, model: str | None = None, plan_name: str = ""):
+    """One sweep of the force equation (``kind`` = "R", "h" or "Rp") at each ε: the
+    measured points and the line the force equation predicts, fitted by least squares
+    (:func:`comparisons.force_equation.analyse`, the report's force table), with the
+    model, the held scene values and the units."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(6, 4.5))
+    xl, yl, held = FORCE_AXES.get(kind, (xlabel, ylabel, ()))
+    fig, ax = plt.subplots(figsize=(8, 4.8), layout="constrained")
     for a in analyses:
         f = a["fits"][kind]
         pts = ax.errorbar(f["x"], f["y"], yerr=f["y_err"], fmt="o", ms=4, capsize=2,
-                          label=f"ε={a['eps']:.2f}: slope {f['slope']:.3g} ± {f['slope_err']:.2g}")
+                          label=f"ε = {a['eps']:.2f}: slope {f['slope']:.3g} ± {f['slope_err']:.2g}, "
+                                f"intercept {f['intercept']:.4g}")
         xx = np.linspace(f["x"].min(), f["x"].max(), 20)
         ax.plot(xx, f["slope"] * xx + f["intercept"], "-", color=pts[0].get_color(), lw=1)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out, dpi=130)
+    var = {"R": "R", "h": "h", "Rp": "Rp"}.get(kind, kind)
+    ax.plot([], [], "k-", lw=1, label=f"lines: the force equation {FORCE_LAW.get(kind, '')}\n"
+                                      "(least-squares fit, the report's force table)")
+    fixed = ""
+    if analyses and held:
+        fx = analyses[0].get("fixed", {})
+        fixed = ", ".join(f"{n} = {fx[k]:.4g}" for n, k in held if k in fx)
+    ax.set_xlabel(xl)
+    ax.set_ylabel(yl)
+    head = f"{model}: " if model else ""
+    ax.set_title(f"{head}{FORCE_Y.get(kind, ylabel)} against ln {var}" + (f" at {fixed}" if fixed else "")
+                 + (f" ({plan_name} plan)" if plan_name else ""), fontsize=9)
+    if not analyses:
+        ax.text(0.5, 0.5, "no force-equation fit (too few stored scenes)", ha="center", transform=ax.transAxes)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
+    fig.savefig(out, dpi=130, bbox_inches="tight")
     plt.close(fig)
 
 
-def _reach_plot(rows, out):
+def _reach_plot(rows, out, title: str | None = None):
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(6, 4.5))
+    fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
     for key, lab, mk in (("max_C_a", "max |C|·a, all triangles", "o"),
                          ("max_C_a_r2", "max |C|·a, r ≥ 2a", "s")):
         x = np.array([r["R"] / r["h"] for r in rows if math.isfinite(r.get(key, math.nan))])
@@ -407,17 +480,23 @@ def _reach_plot(rows, out):
     ax.axhline(0.5, color="k", ls="--", lw=1, label="|C|·a = 0.5")
     if rows:
         ax.set_xscale("log")
-    ax.set_xlabel("R/h")
-    ax.set_ylabel("max |C|·a")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out, dpi=130)
+        from .plots import log_ticks
+        x = np.array([r["R"] / r["h"] for r in rows])
+        if x.size:
+            log_ticks(ax.xaxis, x.min() / 1.05, x.max() * 1.05)
+            ax.set_xlim(x.min() / 1.05, x.max() * 1.05)
+    ax.set_xlabel("R/h (dimensionless)")
+    ax.set_ylabel("max |C|·a (dimensionless)")
+    if title:
+        ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
+    fig.savefig(out, dpi=130, bbox_inches="tight")
     plt.close(fig)
 
 
-def _rim_plot(rows, out):
+def _rim_plot(rows, out, title: str | None = None):
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(6, 4.5))
+    fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
     for eps in sorted({r["eps"] for r in rows}):
         rs = [r for r in rows if r["eps"] == eps and math.isfinite(r.get("C_rim_ratio", math.nan))]
         ax.errorbar([r["h"] / r["R"] for r in rs], [r["C_rim_ratio"] for r in rs],
@@ -425,13 +504,18 @@ def _rim_plot(rows, out):
                     label=f"ε={eps:.2f}")
     ax.axhline(1.0, color="k", ls=":", lw=1, label="circular cone")
     ax.axhline(0.0, color="k", ls="--", lw=1, label="mean curvature cancelled")
-    if any(math.isfinite(r.get("C_rim_ratio", math.nan)) for r in rows):
+    xs = [r["h"] / r["R"] for r in rows if math.isfinite(r.get("C_rim_ratio", math.nan))]
+    if xs:
+        from .plots import log_ticks
         ax.set_xscale("log")
-    ax.set_xlabel("h/R")
+        ax.set_xlim(min(xs) / 1.05, max(xs) * 1.05)
+        log_ticks(ax.xaxis, min(xs) / 1.05, max(xs) * 1.05)
+    ax.set_xlabel("h/R (dimensionless)")
     ax.set_ylabel("C on the rim (contact arc) / C of the cone")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out, dpi=130)
+    if title:
+        ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
+    fig.savefig(out, dpi=130, bbox_inches="tight")
     plt.close(fig)
 
 
@@ -449,6 +533,218 @@ def _rim_table(rows) -> dict:
                              "h_over_R": [float(np.exp(x.min())), float(np.exp(x.max()))],
                              "slope_vs_ln_h_over_R": fit["slope"], "slope_err": fit["slope_err"]}
     return out
+
+
+def _points_rows(plan: Plan, path) -> dict:
+    """The measured rows of a written report, read back from its ``rc_points.csv``, in the
+    layout of :func:`measure_chains` (``{(group, label): [row, …]}``), the chain of each
+    row found among ``plan``'s chains by name."""
+    import csv
+    where = {}
+    for group, d in plan_chains(plan).items():
+        for label, entry in d.items():
+            for c in _chain_list(entry):
+                where[c.name] = (group, label)
+    ints, bools = {"index", "lobes"}, {"converged"}
+    out = {k: [] for k in set(where.values())}
+    with open(path, newline="") as f:
+        for rec in csv.DictReader(f):
+            if rec["chain"] not in where:
+                continue
+            row = {}
+            for k, v in rec.items():
+                if k in bools:
+                    row[k] = v == "True"
+                elif k in ints:
+                    row[k] = int(v)
+                elif k in ("chain", "branch", "key"):
+                    row[k] = v
+                else:
+                    row[k] = float(v) if v not in ("", "None") else math.nan
+            group, label = where[rec["chain"]]
+            row["value"] = {"h": row["h"], "R": row["R"], "Rp": row["eps"]}[group]
+            out[(group, label)].append(row)
+    return out
+
+
+def replot(plan: Plan, out) -> dict:
+    """Redraw a written report's R_c, force, curvature-reach and rim-curvature figures from
+    its ``rc_points.csv`` (no store, nothing solved): the same series and fits as
+    :func:`analyse_plan`.  Returns the refitted exponents and force-fit slopes, to be
+    checked against the report's ``exponents.json`` and force table."""
+    out = Path(out)
+    rows = _points_rows(plan, out / "rc_points.csv")
+    model = _plan_model_text(plan)
+    exps = {}
+    for group, xlabel, k, fixed in (("h", "h", 1 / 3, f"R = {plan.base.R:g}"),
+                                    ("R", "R", 2 / 3, f"h = {plan.base.h:.4g}")):
+        series = {}
+        for eps in plan.eps_hysteresis:
+            x, y, _, _, tot = combine(rows.get((group, eps), []), "R_c", "R_c_err")
+            fit = power_law(x, y, tot)
+            series[f"ε={eps:.2f}"] = (x, y, tot, fit)
+            exps[f"R_c~{group}^k, eps={eps:.2f}"] = fit
+        _rc_plot(series, xlabel, k, out / f"rc_vs_{group}.png",
+                 f"R_c vs {group} at {fixed}, Rp = {plan.base.Rp:g} ({plan.name} plan)", model=model)
+    series = {}
+    for eps in plan.eps_hysteresis:
+        pts = [(Rp, r) for (g, Rp), rs in rows.items() if g == "Rp" for r in rs
+               if abs(r["eps"] - eps) < 1e-9 and math.isfinite(r["R_c"])]
+        x = np.array([p[0] for p in pts])
+        y = np.array([p[1]["R_c"] for p in pts])
+        e = np.array([p[1]["R_c_err"] for p in pts])
+        fit = power_law(x, y, e)
+        series[f"ε={eps:.2f}"] = (x, y, e, fit)
+        exps[f"R_c~Rp^k, eps={eps:.2f}"] = fit
+    _rc_plot(series, "Rp", 0.0, out / "rc_vs_Rp.png",
+             f"R_c vs Rp at h = {plan.base.h:.4g}, R = {plan.base.R:g} ({plan.name} plan)", model=model)
+    analyses = []
+    for eps in plan.eps_force:
+        sw = {}
+        for group, fixed in (("R", {"h": plan.base.h, "Rp": plan.base.Rp}),
+                             ("h", {"R": plan.base.R, "Rp": plan.base.Rp})):
+            x, y, hy, _, _ = combine(rows.get((group, eps), []), "F")
+            err = hy if np.all(np.isfinite(hy)) and np.all(hy > 0) else None
+            sw[group] = ForceSweep(group, x, y, fixed, err)
+        pts = sorted((Rp, r["F"]) for (g, Rp), rs in rows.items() if g == "Rp" for r in rs
+                     if abs(r["eps"] - eps) < 1e-9 and r["converged"] and r["lobes"] == 1)
+        sw["Rp"] = ForceSweep("Rp", [p[0] for p in pts], [p[1] for p in pts],
+                              {"h": plan.base.h, "R": plan.base.R})
+        try:
+            analyses.append(analyse(eps, sw["R"], sw["h"], sw["Rp"]))
+        except ValueError as e:
+            log.warning("force equation at eps=%.2f: %s", eps, e)
+    for kind, xl, yl in (("R", "ln R", "F·R"), ("h", "ln h", "F/h²"), ("Rp", "ln Rp", "F")):
+        _force_plot(analyses, kind, xl, yl, out / f"force_{kind}.png", model=model, plan_name=plan.name)
+    flat = [r for rs in rows.values() for r in rs]
+    _reach_plot(flat, out / "curvature_reach.png", _plan_title(plan, "largest curvature × lattice spacing"))
+    _rim_plot(flat, out / "rim_curvature.png", _plan_title(plan, "mean curvature on the rim's contact arc"))
+    return {"exponents": exps,
+            "force_slopes": {f"{a['eps']:.2f}": {k: a["fits"][k]["slope"] for k in ("R", "h", "Rp")}
+                             for a in analyses}}
+
+
+def _beyond_table(text: str, plan: Plan, title: str) -> tuple[list[dict], dict]:
+    """A :func:`_beyond_section` read back: the plan's own rows (mesh checks left out, as
+    :func:`analyse_beyond` fits them) in :func:`measure_chains`' layout, each row's
+    printed R_c and ± strings kept, and the printed p and its error."""
+    import re
+    head = f"## {title}: R = {plan.base.R:g}, Rp = {plan.base.Rp:g}, ε = 0.15"
+    lines = text.splitlines()
+    if lines.count(head) != 1:
+        raise ValueError(f"{plan.name}: {lines.count(head)} sections {head!r} in the report")
+    sec = lines[lines.index(head) + 1:]
+    sec = sec[:next((i for i, ln in enumerate(sec) if ln.startswith("## ")), len(sec))]
+    m = [re.fullmatch(r"R_c ∼ h\^p: p = (-?\d+\.\d+) ± (\d+\.\d+) \(asymptotes\), .*", ln) for ln in sec]
+    m = [v for v in m if v]
+    if len(m) != 1:
+        raise ValueError(f"{plan.name}: {len(m)} lines 'R_c ∼ h^p: p = …' in its section")
+    cols = ["h", "R/h", "F", "R_c", "±", "R_c (hyperbola)", "R_c / h^{1/3}R^{2/3}", "rim C / cone C",
+            "max|C|·a", "converged", "lobes"]
+    start = next((i for i, ln in enumerate(sec) if ln.startswith("| h | R/h | F | R_c | ± |")), None)
+    if start is None:
+        raise ValueError(f"{plan.name}: no table in its section")
+    by_h = {f"{v:.4g}": v for v in plan.h_values}
+    num = (lambda s: math.nan if s == "–" else float(s))
+    rows = []
+    for ln in sec[start + 2:]:
+        if not ln.startswith("|"):
+            break
+        # (the header's "max|C|·a" holds a bar, a row's cells do not)
+        c = [s.strip() for s in ln.strip()[1:-1].split("|")]
+        if len(c) != len(cols):
+            raise ValueError(f"{plan.name}: a row of {len(c)} cells, not {len(cols)}: {ln!r}")
+        if "(check:" in c[0]:
+            continue
+        if c[0] not in by_h:
+            raise ValueError(f"{plan.name}: h = {c[0]} is not one of the plan's {sorted(by_h)}")
+        if any(r["h"] == by_h[c[0]] for r in rows):
+            raise ValueError(f"{plan.name}: h = {c[0]} twice (its chain reaches each h once)")
+        h, R = by_h[c[0]], plan.base.R
+        r = {"value": h, "h": h, "R": R, "F": float(c[2]), "R_c": num(c[3]), "R_c_err": num(c[4]),
+             "converged": {"True": True, "False": False}[c[9]], "lobes": int(c[10]), "_printed": (c[3], c[4])}
+        # the other columns are the same numbers: a shifted column or a wrong plan shows here
+        if f"{R / h:.0f}" != c[1]:
+            raise ValueError(f"{plan.name}: R/h printed {c[1]}, the plan's R/h at h = {c[0]} is {R / h:.0f}")
+        if math.isfinite(r["R_c"]) and abs(r["R_c"] / theory_scale(h, R) - num(c[6])) > 1e-3:
+            raise ValueError(f"{plan.name}: at h = {c[0]} R_c = {c[3]} is not the ratio column's {c[6]}")
+        rows.append(r)
+    if not rows:
+        raise ValueError(f"{plan.name}: no rows of the plan in its table")
+    return rows, {"exponent": m[0].group(1), "exponent_err": m[0].group(2)}
+
+
+def _rounding_shift(rows: list[dict], fit: dict) -> dict:
+    """How far the fit's exponent and its error can move when each printed R_c and ± moves
+    by half its last digit (linear worst case, derivatives by finite differences)."""
+    out = {"exponent": 0.0, "exponent_err": 0.0}
+    for i, r in enumerate(rows):
+        for k, s in zip(("R_c", "R_c_err"), r["_printed"]):
+            if not math.isfinite(r[k]):
+                continue
+            half = 0.5 * 10.0 ** -(len(s.split(".")[1]) if "." in s else 0)
+            d = 1e-4 * half
+            moved = [dict(q, **({k: q[k] + d} if j == i else {})) for j, q in enumerate(rows)]
+            x, y, _, _, tot = combine(moved, "R_c", "R_c_err")
+            f = power_law(x, y, tot)
+            for q in out:
+                out[q] += abs(f[q] - fit[q]) / d * half
+    return out
+
+
+def replot_beyond(report_md, out_dir, strict: bool = True) -> dict:
+    """Redraw the past-the-literature R_c figures (``rc_vs_h_beyond*.png``) from the tables
+    of a written ``report.md`` (no store, nothing solved): the series and fit of
+    :func:`analyse_beyond`, from the printed h, R_c and ± (one branch per h, so the ± is
+    :func:`combine`'s total error), into ``out_dir`` and ``out_dir / "fem"``.
+
+    Every section's refitted p and its error are checked against the printed ones before
+    any figure is drawn.  The tables give R_c and ± to three decimals, which can move the
+    fit by more than the last printed digit: with ``strict`` a refit that does not print
+    as the report's raises; without, it is accepted if within half the last digit plus
+    the shift the table's rounding allows (:func:`_rounding_shift`), and raises beyond.
+    Returns per plan its figure, the printed and refitted exponents and that shift."""
+    report_md, out_dir = Path(report_md), Path(out_dir)
+    text = report_md.read_text()
+    # the plans' report sections (write_report's titles, each followed by ": R = …, Rp = …,
+    # ε = 0.15") and the folder of each one's figure (_main: out, or out / "fem")
+    sections = ((BEYOND, "Past the literature, lattice", ""),
+                (BEYOND_LARGE, "Past the literature, lattice on the larger sheet", ""),
+                (BEYOND_FEM, "Past the literature, FEM", "fem"),
+                (BEYOND_FEM_FINE, "Past the literature, FEM on refined meshes (bulk s = 0.7, rim elements 0.25)",
+                 "fem"))
+    done = {}
+    for plan, title, sub in sections:
+        rows, printed = _beyond_table(text, plan, title)
+        x, y, _, _, tot = combine(rows, "R_c", "R_c_err")
+        fit = power_law(x, y, tot)
+        shift = _rounding_shift(rows, fit)
+        for q in ("exponent", "exponent_err"):
+            s = printed[q]
+            nd = len(s.split(".")[1])
+            if f"{fit[q]:.{nd}f}" == s:
+                continue
+            lim = 0.5 * 10.0 ** -nd + shift[q]
+            msg = (f"{plan.name}: refitted {q} {fit[q]:.{nd + 2}f} prints as {fit[q]:.{nd}f}, the report "
+                   f"says {s} (the table's rounding allows ± {shift[q]:.{nd + 1}f})")
+            if strict or abs(fit[q] - float(s)) > lim:
+                raise ValueError(msg)
+            log.warning("%s: accepted", msg)
+        done[plan.name] = {"path": out_dir / sub / f"rc_vs_h_{plan.name}.png", "plan": plan,
+                           "series": {"ε=0.15": (x, y, tot, fit)}, "printed": printed, "fit": fit,
+                           "rounding_shift": shift,
+                           "exact": all(f"{fit[q]:.{len(printed[q].split('.')[1])}f}" == printed[q]
+                                        for q in printed)}
+    for d in done.values():
+        plan = d.pop("plan")
+        d["path"].parent.mkdir(parents=True, exist_ok=True)
+        # the title and model text of analyse_beyond's figure
+        _rc_plot(d.pop("series"), "h", 1 / 3, d["path"],
+                 f"R_c vs h at R = {plan.base.R:g}, Rp = {plan.base.Rp:g}: R/h = "
+                 f"{plan.base.R / max(plan.h_values):.0f}…{plan.base.R / min(plan.h_values):.0f} ({plan.name} plan)",
+                 model=_plan_model_text(plan))
+        d["path"] = str(d["path"])
+    return done
 
 
 # ----------------------------------------------------------------- analysis
@@ -473,7 +769,8 @@ def analyse_plan(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
                                                     "hyperbola_fit": field_power_law(rows[(group, eps)], "R_c_hyperbola"),
                                                     "whole_triangle_fit": field_power_law(rows[(group, eps)], "R_c_whole")}
         _rc_plot(series, xlabel, k, out / f"rc_vs_{group}.png",
-                 f"R_c vs {group} at {fixed}, Rp = {plan.base.Rp:g} ({plan.name})")
+                 f"R_c vs {group} at {fixed}, Rp = {plan.base.Rp:g} ({plan.name} plan)",
+                 model=_plan_model_text(plan))
     series = {}
     for eps in plan.eps_hysteresis:
         pts = [(Rp, r) for (g, Rp), rs in rows.items() if g == "Rp" for r in rs
@@ -485,7 +782,8 @@ def analyse_plan(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
         series[f"ε={eps:.2f}"] = (x, y, e, fit)
         exps[f"R_c~Rp^k, eps={eps:.2f}"] = {**fit, "theory": 0.0, "values": x.tolist(), "R_c": y.tolist()}
     _rc_plot(series, "Rp", 0.0, out / "rc_vs_Rp.png",
-             f"R_c vs Rp at h = {plan.base.h:.4g}, R = {plan.base.R:g} ({plan.name})")
+             f"R_c vs Rp at h = {plan.base.h:.4g}, R = {plan.base.R:g} ({plan.name} plan)",
+             model=_plan_model_text(plan))
     report["exponents"] = exps
     # ---- force equation
     analyses = []
@@ -507,9 +805,9 @@ def analyse_plan(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
     trows = table_rows(analyses)
     (out / "force_table.md").write_text(table_markdown(trows))
     (out / "force_table.csv").write_text(table_csv(trows))
-    _force_plot(analyses, "R", "ln R", "F·R", out / "force_R.png")
-    _force_plot(analyses, "h", "ln h", "F/h²", out / "force_h.png")
-    _force_plot(analyses, "Rp", "ln Rp", "F", out / "force_Rp.png")
+    for kind, xl, yl in (("R", "ln R", "F·R"), ("h", "ln h", "F/h²"), ("Rp", "ln Rp", "F")):
+        _force_plot(analyses, kind, xl, yl, out / f"force_{kind}.png", model=_plan_model_text(plan),
+                    plan_name=plan.name)
     report["force_table"] = trows
     report["force_f_estimates"] = {a["eps"]: a["f_estimates_lambda0"] for a in analyses}
     # ---- minor radius: four thicknesses, eps = 0.15, up branch
@@ -526,8 +824,8 @@ def analyse_plan(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
         except ValueError as e:
             log.warning("minor radius: %s", e)
     # ---- lattice reach, and the mean curvature on the rim against h/R
-    _reach_plot(flat, out / "curvature_reach.png")
-    _rim_plot(flat, out / "rim_curvature.png")
+    _reach_plot(flat, out / "curvature_reach.png", _plan_title(plan, "largest curvature × lattice spacing"))
+    _rim_plot(flat, out / "rim_curvature.png", _plan_title(plan, "mean curvature on the rim's contact arc"))
     report["rim_curvature"] = _rim_table(flat)
     cols = ["chain", "index", "branch", "h", "R", "Rp", "eps", "F", "R_c", "R_c_err", "R_c_hyperbola", "R_c_whole",
             "C_rim_ratio", "C_rim_ratio_spread", "max_C_a", "max_C_a_r2", "max_C_a_lattice", "lobes", "converged", "solve_wall_s",
@@ -628,7 +926,8 @@ def analyse_beyond(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
     series = {"ε=0.15": (x, y, tot, fit)}
     _rc_plot(series, "h", 1 / 3, out / f"rc_vs_h_{plan.name}.png",
              f"R_c vs h at R = {plan.base.R:g}, Rp = {plan.base.Rp:g}: R/h = "
-             f"{plan.base.R / max(plan.h_values):.0f}…{plan.base.R / min(plan.h_values):.0f}")
+             f"{plan.base.R / max(plan.h_values):.0f}…{plan.base.R / min(plan.h_values):.0f} ({plan.name} plan)",
+             model=_plan_model_text(plan))
     keep = ("h", "R", "F", "R_c", "R_c_err", "R_c_hyperbola", "R_c_whole", "max_C_a", "max_C_a_r2",
             "max_C_a_lattice", "converged", "lobes", "solve_cpu_s", "C_rim_ratio")
     labels = {c.name: label for c, label in BEYOND_FEM_CHECKS + BEYOND_FEM_FINE_CHECKS}
@@ -903,10 +1202,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reproduce", action="store_true",
                    help="the published lattice study's numbers beside ours instead (comparisons.reproduce; "
                         "its own store in OUT/store, default OUT reproduce_out)")
-    p.add_argument("--json", action="store_true", help="with --reproduce: print the rows as JSON")
     p.add_argument("--beyond", action="store_true",
                    help="also R/h up to 2000 (lattice: R = 70, Rp = 90 and R = 105, Rp = 130) and beyond (FEM, "
                         "canonical sheet, core-graded meshes)")
+    add_output_arguments(p, json_help="print the timing and the report's folder as one JSON object "
+                                      "(with --reproduce: the rows)",
+                         exit_status="exit status: 0 every planned scene stored converged, 1 some "
+                                     "failed, 2 bad input")
     return p
 
 
@@ -916,9 +1218,14 @@ def main(argv=None) -> int:
         from .reproduce import main as reproduce_main
         args = ["--out", ns.out or "reproduce_out", "--workers", str(ns.workers)]
         args += ["--serial"] * ns.serial + ["--analyse-only"] * ns.analyse_only + ["--json"] * ns.json
+        args += ["--quiet"] * ns.quiet + ["--verbose"] * ns.verbose
         return reproduce_main(args)
-    logging.basicConfig(level=logging.WARNING)
-    logging.getLogger("distributed").setLevel(logging.ERROR)
+    setup_logging(ns)
+    return run_main(_main, ns)
+
+
+def _main(ns) -> int:
+    from .sweep import sweep_bar
     plan = QUICK if ns.quick else FULL
     out = Path(ns.out or ("paper_quick" if ns.quick else "paper_out"))
     out.mkdir(parents=True, exist_ok=True)
@@ -948,7 +1255,7 @@ def main(argv=None) -> int:
              ("beyond_fem_fine", extra_fine, 4500)]
     parts = [(name, c, p) for name, c, p in parts if c]
     todo = sum((all_chains(c) for _, c, _ in parts), [])
-    t0, c0 = time.perf_counter(), time.process_time()
+    t0 = time.perf_counter()
     # order: the FEM and past-the-literature chains (few, each the only source of its
     # part of the report), then the lattice's R_c chains (h and R, up and down at the
     # hysteresis ε: the core-size scaling), then the Rp chains, then the other ε's
@@ -968,9 +1275,10 @@ def main(argv=None) -> int:
         from .sweep import SweepReport
         rep = SweepReport(records=[], wall_s=0.0, cpu_s=0.0)
     else:
-        rep = run_sweep(todo, store.root, scheduler="serial" if ns.serial else ns.scheduler,
-                        n_workers=ns.workers, progress=lambda s: print(s, flush=True),
-                        priority=priority, retry_failed=ns.retry_failed)
+        with sweep_bar(ns, desc=f"paper sweep ({plan.name})") as on_stored:
+            rep = run_sweep(todo, store.root, scheduler="serial" if ns.serial else ns.scheduler,
+                            n_workers=ns.workers, on_stored=on_stored,
+                            priority=priority, retry_failed=ns.retry_failed)
     t1, c1 = time.perf_counter(), time.process_time()
     report = analyse_plan(plan, chains, store, out)
     if fem_chains:
@@ -999,8 +1307,12 @@ def main(argv=None) -> int:
               "stored_cost": {name: stored_cost(all_chains(c), store) for name, c, _ in parts}}
     (out / "timing.json").write_text(json.dumps(timing, indent=1))
     write_report(report, timing, out)
-    print(f"report written to {out}/report.md; {rep.summary()}; total {t2 - t0:.0f} s")
-    return 0 if rep.count("failed") == 0 else 1
+    if ns.json:
+        print(json.dumps({"report": str(out / "report.md"), "summary": rep.summary(), "timing": timing},
+                         indent=1))
+    else:
+        print(f"report written to {out}/report.md; {rep.summary()}; total {t2 - t0:.0f} s")
+    return EXIT_CERTIFIED if rep.count("failed") == 0 else EXIT_NOT_CERTIFIED
 
 
 if __name__ == "__main__":

@@ -5,6 +5,11 @@ Every figure carries the exact small-slope d-cone (Cerda & Mahadevan, PRL 80, 23
 the effective slope ε_eff = (d + h_c)/R of the cone that actually rests on the rim
 potential (h_c its contact height) is shown beside it, because the sheet does not touch
 z = 0 but floats on the potential.
+
+Every figure names its model and scene (:func:`model_label`, :func:`scene_label`) and
+gives its axes' units: lengths in the lattice spacing a, forces in k·a (k the bond spring
+constant), stresses and forces per length in k.  Figures only draw measured surfaces:
+:func:`plot_models_overlay` puts the models on shared axes from ``{name: Surface}``.
 """
 
 from __future__ import annotations
@@ -19,16 +24,25 @@ import numpy as np
 from .angles import contact_lookup, rim_force_profile, takeoff_from_gap, takeoff_from_rim_force
 from .curvature import triangle_curvature
 from .profiles import azimuthal_profile, collapsed_profile, effective_eps, lifted_centre, ring_gap, wrap
-from .stress import polar_stress, power_law_fit, radial_profile
+from .stress import STRESS_FIT_RANGE, polar_stress, radial_profile, stress_fits
 from .surface import Surface
 from .theory import exact_dcone, extrapolate_eps0
 
 log = logging.getLogger(__name__)
 
 __all__ = ["plot_profiles", "plot_eps_series", "plot_rim_force", "plot_stress",
-           "render_3d", "make_all", "eps_series"]
+           "plot_models_overlay", "render_3d", "make_all",
+           "model_label", "scene_label", "log_ticks"]
 
 EPS_SERIES = (0.10, 0.15, 0.20)
+
+#: the models' names in figure titles
+MODEL_LABELS = {"lattice": "spring lattice", "fem": "FEM (FvK plate)", "synthetic": "synthetic surface"}
+#: the units of the axes: lengths in the lattice spacing a, forces in k·a (k the bond
+#: spring constant), so stresses and forces per length in k
+LENGTH_UNIT = "a"
+FORCE_UNIT = "k·a"
+FORCE_PER_LENGTH_UNIT = "k·a/a = k"
 
 
 def _plt():
@@ -36,6 +50,68 @@ def _plt():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     return plt
+
+
+def model_label(name: str) -> str:
+    """The model's name as a figure states it (``lattice`` → spring lattice, …)."""
+    return MODEL_LABELS.get(name, name)
+
+
+def scene_label(scene) -> str:
+    """Rp, R, h and the load of a scene, for a figure's title."""
+    if scene is None:
+        return "scene not given"
+    load = f"ε = {scene.eps:g}" if scene.eps is not None else f"F = {scene.F:.4g} {FORCE_UNIT}"
+    return f"Rp = {scene.Rp:g}, R = {scene.R:g}, h = {scene.h:.3g} {LENGTH_UNIT}, {load}"
+
+
+def log_ticks(axis, lo: float, hi: float) -> None:
+    """Readable labelled ticks on a log ``axis`` (``ax.xaxis``/``ax.yaxis``) spanning
+    [lo, hi]: decades (1, 2, 5 within each) when that gives three or more ticks in
+    range, else three to six evenly spaced round values; minor ticks unlabelled, so no
+    labels overlap and a range of less than a decade still has several ticks."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, MaxNLocator, NullFormatter
+
+    lo, hi = float(min(lo, hi)), float(max(lo, hi))
+    if not (lo > 0 and math.isfinite(hi)):
+        return
+    ks = range(math.floor(math.log10(lo)), math.ceil(math.log10(hi)) + 1)
+    ticks = [m * 10.0 ** k for k in ks for m in (1, 2, 5) if lo <= m * 10.0 ** k <= hi]
+    if len(ticks) > 8:
+        ticks = [10.0 ** k for k in ks if lo <= 10.0 ** k <= hi]
+        ticks = ticks[::max(1, math.ceil(len(ticks) / 7))]
+    for nbins in (5, 8, 12):
+        if len(ticks) >= 3:
+            break
+        ticks = [t for t in MaxNLocator(nbins=nbins, steps=[1, 2, 5, 10]).tick_values(lo, hi)
+                 if lo <= t <= hi and t > 0]
+    axis.set_major_locator(FixedLocator(ticks))
+    axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.3g}".replace("e-0", "e-").replace("e+0", "e")))
+    axis.set_minor_formatter(NullFormatter())
+
+
+def _finite_range(*arrays, positive: bool = True):
+    v = np.concatenate([np.abs(np.ravel(np.asarray(a, float))) if positive else np.ravel(np.asarray(a, float))
+                        for a in arrays if np.size(a)])
+    v = v[np.isfinite(v) & (v > 0)] if positive else v[np.isfinite(v)]
+    return (float(v.min()), float(v.max())) if v.size else (math.nan, math.nan)
+
+
+def _lifted_sector(surface: Surface):
+    """θ₀ and the half width of the lifted sector on which σ_θθ is fitted, found exactly as
+    :func:`comparisons.opening_angle.measure` finds them (the contact gap's take-off, with
+    the contact arc from the rim force)."""
+    th0 = lifted_centre(surface)
+    rf = rim_force_profile(surface, th0)
+    tg = takeoff_from_gap(surface, th0, in_contact=contact_lookup(rf))
+    half = 0.5 * min(abs(tg.minus), abs(tg.plus)) if math.isfinite(tg.opening) else 0.5
+    return th0, half
+
+
+def _save(fig, path, dpi=130) -> str:
+    fig.savefig(path, dpi=dpi, bbox_inches="tight")
+    _plt().close(fig)
+    return str(path)
 
 
 def _radii(surface: Surface, wanted=(30.0, 40.0, 50.0)):
@@ -77,22 +153,6 @@ def plot_profiles(surface: Surface, out, name: str = "lattice", curvature=None) 
     return str(path)
 
 
-def eps_series(scene, model: str = "lattice", result=None, eps=EPS_SERIES) -> dict:
-    """Surfaces at several ε (lattice: continuation from ``result`` when given)."""
-    from .opening_angle import solve_model
-    out = {}
-    start = result
-    for e in sorted(eps, key=lambda v: abs(v - (scene.eps or 0))):
-        if result is not None and scene.eps is not None and abs(e - scene.eps) < 1e-12:
-            out[e] = Surface.from_result(result, model=model)
-            continue
-        kw = {"start": start} if (model == "lattice" and start is not None) else {}
-        log.info("ε series: solving %s at ε = %g", model, e)
-        res, surf = solve_model(scene.replace(eps=e), model, **kw)
-        out[e] = surf
-    return dict(sorted(out.items()))
-
-
 def plot_eps_series(surfaces: dict, out, name: str = "lattice") -> str:
     """Collapsed profiles C·r/ε at ε = 0.10, 0.15, 0.20 and their ε → 0 extrapolation
     (basis 1, ε², ε⁴) against the exact solution; left normalised by the nominal ε = d/R,
@@ -131,70 +191,256 @@ def plot_eps_series(surfaces: dict, out, name: str = "lattice") -> str:
     return str(path)
 
 
+RIM_FORCE_YLABEL = f"rim force per unit rim length |dF/dθ|/R  [{FORCE_PER_LENGTH_UNIT}]"
+
+
+def _rim_force_per_length(rf, surface: Surface) -> np.ndarray:
+    """|f| per unit rim length: the profile's force per radian (bins of the rim ring,
+    :func:`comparisons.angles.rim_force_profile`) over the rim radius R."""
+    return rf.per_angle / surface.scene.R
+
+
 def plot_rim_force(surface: Surface, out, name: str = "lattice") -> str:
-    """Rim force per unit angle, with the take-off peaks and the exact take-off azimuths."""
+    """Rim force per unit rim length against θ, with the measured take-off peaks, the
+    uniform level of the contact arc and the exact take-off azimuths (legend outside the
+    axes, so it covers neither the peaks nor the take-off lines)."""
     plt = _plt()
     rf = rim_force_profile(surface)
     tf = takeoff_from_rim_force(rf)
     dc = exact_dcone()
-    fig, ax = plt.subplots(figsize=(7, 4))
-    ax.step(np.degrees(rf.theta), rf.per_angle, where="mid", lw=0.9, label=f"{name}: |f| per radian")
+    f = _rim_force_per_length(rf, surface)
+    fig, ax = plt.subplots(figsize=(9, 4))
+    ax.step(np.degrees(rf.theta), f, where="mid", lw=0.9,
+            label=f"{model_label(name)}: |f| per rim length\n(bins of {math.degrees(rf.dtheta):.1f}°)")
     far = contact_lookup(rf)(rf.theta)
     if far.any():
-        ax.axhline(float(np.mean(rf.per_angle[far])), color="gray", ls=":", label="uniform level")
+        ax.axhline(float(np.mean(f[far])), color="gray", ls=":", label="uniform level of the contact arc")
     for t in (tf.minus, tf.plus):
         if math.isfinite(t):
             ax.axvline(math.degrees(t), color="C1", ls="--", lw=1)
     for s in (-1, 1):
         ax.axvline(s * math.degrees(dc.theta_c), color="k", lw=1)
-    ax.plot([], [], "C1--", label=f"measured peaks, opening {tf.opening_deg:.1f}°")
-    ax.plot([], [], "k-", label=f"exact take-off, opening {dc.opening_angle_deg:.1f}°")
-    ax.set_xlabel("θ (deg)")
-    ax.set_ylabel("rim force per unit angle")
+    ax.plot([], [], "C1--", label=f"measured peaks: opening {tf.opening_deg:.1f}° ± {tf.sigma_deg:.1f}°")
+    ax.plot([], [], "k-", label=f"exact d-cone take-off (ε → 0):\nopening {dc.opening_angle_deg:.1f}°")
+    ax.set_xlabel("θ [deg], 0 = centre of the lifted region")
+    ax.set_ylabel(RIM_FORCE_YLABEL)
     ax.set_xlim(-180, 180)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    path = Path(out) / f"rim_force_{name}.png"
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return str(path)
+    ax.set_xticks(range(-180, 181, 45))
+    ax.set_ylim(bottom=0)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
+    ax.set_title(f"Rim force, {model_label(name)}: {scene_label(surface.scene)}", fontsize=9)
+    return _save(fig, Path(out) / f"rim_force_{name}.png")
 
 
-def plot_stress(surface: Surface, out, name: str = "lattice", fit_range=(0.3, 0.8)) -> str:
-    """σ_rr (azimuthal mean), σ_θθ (mean over the central lifted arc, where the rim does
-    not push, and r.m.s. over all θ) versus r, log–log, with power-law fits."""
-    plt = _plt()
+def _stress_panel(ax, surface: Surface, name: str, fit_range=None, measurement: dict | None = None,
+                  color_offset: int = 0, extend: bool = True, reference_lines: bool = True,
+                  prefix: str = "") -> dict:
+    """Draw the measured stress profiles and power-law fits of ``surface`` on ``ax``
+    (log–log) and return the fits (:func:`comparisons.stress.stress_fits`).
+
+    The fits are the measurement's own: the same bins, range and lifted sector as
+    :func:`comparisons.opening_angle.measure` (θ₀ and the sector from ``measurement``,
+    its JSON dict, when given).  Bins outside the measured ones (down to 2a, out to
+    1.3R) are drawn hollow, for context only."""
     R, a = surface.scene.R, surface.scene.a
+    fit_range = STRESS_FIT_RANGE if fit_range is None else fit_range
     ps = polar_stress(surface)
-    th0 = lifted_centre(surface)
-    tg = takeoff_from_gap(surface, th0)
-    half = 0.5 * min(abs(tg.minus), abs(tg.plus)) if math.isfinite(tg.opening) else 0.5
-    edges = np.arange(0.05 * R, 1.3 * R, a)
-    rp = radial_profile(ps, edges)
-    rpf = radial_profile(ps, edges, np.abs(wrap(ps.theta - th0)) < half)
-    m = (rp["r"] >= fit_range[0] * R) & (rp["r"] <= fit_range[1] * R)
-    fig, ax = plt.subplots(figsize=(6, 4.5))
-    for prof, key, lab, col in ((rp, "srr", "σ_rr (mean over θ)", "C0"),
-                                (rpf, "stt", f"|σ_θθ| (mean over |θ| < {math.degrees(half):.0f}°, lifted)", "C3"),
-                                (rp, "stt_rms", "σ_θθ (r.m.s. over all θ)", "C2")):
-        y = np.abs(prof[key])
-        ax.loglog(prof["r"], y, "o", ms=3, color=col, label=lab)
-        f = power_law_fit(prof["r"][m], prof[key][m])
-        if math.isfinite(f["exponent"]):
-            rr = rp["r"][m]
-            ax.loglog(rr, f["prefactor"] * rr ** f["exponent"], "-", color=col,
-                      label=f"fit r^{f['exponent']:.2f}±{f['stderr']:.2f}")
-    ax.axvspan(fit_range[0] * R, fit_range[1] * R, color="0.9", zorder=0, label="fit range")
-    ax.axvline(R, color="k", ls=":", lw=1, label="rim")
-    ax.set_xlabel("r (distance from the tip)")
-    ax.set_ylabel("|stress| (force / length)")
-    ax.legend(fontsize=7)
-    ax.set_title(f"{name}: type II σ_rr ∝ 1/r, type I σ_θθ ∝ 1/r²")
-    fig.tight_layout()
-    path = Path(out) / f"stress_{name}.png"
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return str(path)
+    if measurement is not None and measurement.get("theta0_rad") is not None \
+            and measurement.get("sigma_tt_sector_rad") is not None:
+        th0, half = float(measurement["theta0_rad"]), float(measurement["sigma_tt_sector_rad"])
+    else:
+        th0, half = _lifted_sector(surface)
+    sf = stress_fits(surface, th0, half, ps=ps, fit_range=fit_range)
+    rp, rpf, m = sf["all"], sf["lifted"], sf["mask"]
+    if extend:
+        e = sf["all"]["r"]
+        lo, hi = e[0] - 0.5 * a, e[-1] + 0.5 * a          # the measured bins' outer edges
+        k = math.floor((lo - 2.0 * a) / a)
+        edges = lo - a * np.arange(max(k, 0), 0, -1)
+        edges = np.concatenate([edges, [lo], hi + a * np.arange(0, int((1.3 * R - hi) / a) + 1)])
+        ext = radial_profile(ps, edges)
+        extf = radial_profile(ps, edges, np.abs(wrap(ps.theta - th0)) < half)
+        out_m = (ext["r"] < lo) | (ext["r"] > hi)
+    xs = []
+    for i, (prof, eprof, key, fit, lab) in enumerate((
+            (rp, "all", "srr", sf["sigma_rr"], "σ_rr (mean over θ)"),
+            (rpf, "lifted", "stt", sf["sigma_tt"],
+             f"|σ_θθ| (mean over the lifted sector |θ| < {math.degrees(half):.0f}°)"),
+            (rp, "all", "stt_rms", sf["sigma_tt_rms"], "σ_θθ (r.m.s. over all θ)"))):
+        col = f"C{(i + color_offset) % 10}"
+        ax.loglog(prof["r"], np.abs(prof[key]), "o", ms=3, color=col, label=f"{prefix}{lab}")
+        xs.append(prof["r"])
+        if extend:
+            src = ext if eprof == "all" else extf
+            ax.loglog(src["r"][out_m], np.abs(src[key][out_m]), "o", ms=3, mfc="none", color=col, alpha=0.6)
+        if math.isfinite(fit["exponent"]):
+            rr = prof["r"][m]
+            ax.loglog(rr, fit["prefactor"] * rr ** fit["exponent"], "-", color=col, lw=1.5,
+                      label=f"{prefix}fit: ∝ r^({fit['exponent']:.3f} ± {fit['stderr']:.3f})")
+    if extend and out_m.any():
+        ax.plot([], [], "o", ms=3, mfc="none", color="0.4", label="bins outside the measured range (not fitted)")
+        xs.append(ext["r"])
+    x_lo, x_hi = _finite_range(*xs)
+    if reference_lines:
+        rr = np.geomspace(x_lo, x_hi, 50)
+        r_mid = math.sqrt(fit_range[0] * fit_range[1]) * R
+        for fit, prof, key, p, ls, lab in ((sf["sigma_rr"], rp, "srr", -1, "--", "∝ 1/r (type II σ_rr, theory)"),
+                                           (sf["sigma_tt"], rpf, "stt", -2, ":", "∝ 1/r² (type I σ_θθ, theory)")):
+            y0 = (fit["prefactor"] * r_mid ** fit["exponent"] if math.isfinite(fit["exponent"])
+                  else float(np.nanmedian(np.abs(prof[key][m]))))
+            if math.isfinite(y0) and y0 > 0:
+                ax.loglog(rr, y0 * (rr / r_mid) ** p, ls, color="k", lw=1, label=lab)
+    ax.axvspan(sf["fit_range"][0], sf["fit_range"][1], color="0.92", zorder=0,
+               label=f"fit range {fit_range[0]:g}R–{fit_range[1]:g}R (as measured)")
+    ax.axvline(R, color="k", ls="-.", lw=0.8, label="rim r = R")
+    if math.isfinite(x_lo):
+        ax.set_xlim(0.9 * x_lo, 1.1 * x_hi)
+        log_ticks(ax.xaxis, 0.9 * x_lo, 1.1 * x_hi)
+    ys = [np.abs(rp["srr"]), np.abs(rpf["stt"]), rp["stt_rms"]]
+    if extend:
+        ys += [np.abs(ext["srr"][out_m]), np.abs(extf["stt"][out_m]), ext["stt_rms"][out_m]]
+    y_lo, y_hi = _finite_range(*ys)
+    if math.isfinite(y_lo):
+        ax.set_ylim(0.8 * y_lo, 1.25 * y_hi)
+        log_ticks(ax.yaxis, 0.8 * y_lo, 1.25 * y_hi)
+    ax.set_xlabel(f"r, distance from the tip [{LENGTH_UNIT}]")
+    ax.set_ylabel(f"|stress| [{FORCE_PER_LENGTH_UNIT}]")
+    return sf
+
+
+def plot_stress(surface: Surface, out, name: str = "lattice", fit_range=None,
+                measurement: dict | None = None) -> str:
+    """σ_rr (azimuthal mean), σ_θθ (mean over the central lifted arc, where the rim does
+    not push, and r.m.s. over all θ) versus r, log–log, with the power-law fits that the
+    opening-angle measurement reports (:func:`comparisons.stress.stress_fits`: its bins,
+    range and sector, so the legend's exponents are the JSON's) and the 1/r and 1/r²
+    laws of the d-cone's outer region."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(9, 5))
+    _stress_panel(ax, surface, name, fit_range, measurement)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
+    ax.set_title(f"In-plane stress, {model_label(name)}: {scene_label(surface.scene)}\n"
+                 "type II σ_rr ∝ 1/r, type I σ_θθ ∝ 1/r² (Cerda & Mahadevan 1998)", fontsize=9)
+    return _save(fig, Path(out) / f"stress_{name}.png")
+
+
+def plot_models_overlay(surfaces: dict, out, measurements: dict | None = None,
+                        collapse=(0.5, 0.9)) -> str:
+    """The models on shared axes where they measure the same thing, from already-measured
+    surfaces (``{name: Surface}``, e.g. ``{"lattice": s1, "fem": s2}``, all of one scene;
+    nothing is solved here): the collapsed C·r/ε profile over ``collapse``·R with the
+    exact d-cone, the rim force per unit rim length with each model's measured take-off
+    peaks and the exact take-off, and σ_rr, |σ_θθ| on the lifted sector against r with
+    the measured fits (``measurements``: each model's :func:`~comparisons.opening_angle.measure`
+    dict, for its θ₀ and sector; else found as the measurement finds them) and 1/r, 1/r².
+
+    Writes ``overlay_<names>.png`` into ``out`` and returns its path."""
+    if len(surfaces) < 1:
+        raise ValueError("plot_models_overlay needs at least one surface")
+    names = list(surfaces)
+    scenes = {n: surfaces[n].scene for n in names}
+    first = scenes[names[0]]
+    for n in names[1:]:
+        if (scenes[n] is None) != (first is None) or (first is not None and scenes[n].to_dict() != first.to_dict()):
+            raise ValueError(f"the surfaces are of different scenes: {names[0]} {scene_label(first)}, "
+                             f"{n} {scene_label(scenes[n])}")
+    measurements = measurements or {}
+    plt = _plt()
+    dc = exact_dcone()
+    fig, axes = plt.subplots(1, 3, figsize=(17, 5.2), layout="constrained")
+    styles = {n: (f"C{i}", ("-", "--", "-.", ":")[i % 4], ("o", "s", "^", "v")[i % 4]) for i, n in enumerate(names)}
+    # (a) collapsed curvature profile
+    ax = axes[0]
+    R = first.R
+    for n in names:
+        s = surfaces[n]
+        col, ls, _ = styles[n]
+        th0 = (measurements.get(n) or {}).get("theta0_rad")
+        p = collapsed_profile(s, collapse[0] * R, collapse[1] * R, th0)
+        ax.plot(np.degrees(p.theta), p.Cr_eps, ls, color=col, lw=1.2, label=model_label(n))
+    tt = np.linspace(-math.pi, math.pi, 2001)
+    ax.plot(np.degrees(tt), dc.curvature_profile(tt), "k-", lw=0.8, alpha=0.7, label="exact d-cone (ε → 0)")
+    ax.set_xlim(-180, 180)
+    ax.set_xticks(range(-180, 181, 60))
+    ax.set_xlabel("θ [deg], 0 = centre of the lifted region")
+    ax.set_ylabel(f"C·r/ε  (dimensionless; r from {collapse[0]:g}R to {collapse[1]:g}R)")
+    ax.set_title("(a) collapsed curvature profile", fontsize=9)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2)
+    # (b) rim force per unit rim length
+    ax = axes[1]
+    for n in names:
+        s = surfaces[n]
+        col, ls, _ = styles[n]
+        th0 = (measurements.get(n) or {}).get("theta0_rad")
+        rf = rim_force_profile(s, th0)
+        tf = takeoff_from_rim_force(rf)
+        ax.step(np.degrees(rf.theta), _rim_force_per_length(rf, s), where="mid", color=col, lw=1.0,
+                ls=ls, label=f"{model_label(n)}: peaks at an opening of {tf.opening_deg:.1f}° ± {tf.sigma_deg:.1f}°")
+        for t in (tf.minus, tf.plus):
+            if math.isfinite(t):
+                ax.axvline(math.degrees(t), color=col, ls=ls, lw=0.8, alpha=0.8)
+    for sgn in (-1, 1):
+        ax.axvline(sgn * math.degrees(dc.theta_c), color="k", lw=0.8)
+    ax.plot([], [], "k-", lw=0.8, label=f"exact take-off (ε → 0): opening {dc.opening_angle_deg:.1f}°")
+    ax.set_xlim(-180, 180)
+    ax.set_xticks(range(-180, 181, 60))
+    ax.set_ylim(bottom=0)
+    ax.set_xlabel("θ [deg], 0 = centre of the lifted region")
+    ax.set_ylabel(RIM_FORCE_YLABEL)
+    ax.set_title("(b) rim force; vertical lines: take-off peaks", fontsize=9)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=1)
+    # (c) stresses with the measured fits
+    ax = axes[2]
+    xs, fits = [], {}
+    for n in names:
+        s = surfaces[n]
+        col, ls, mk = styles[n]
+        meas = measurements.get(n) or {}
+        if meas.get("theta0_rad") is not None and meas.get("sigma_tt_sector_rad") is not None:
+            th0, half = float(meas["theta0_rad"]), float(meas["sigma_tt_sector_rad"])
+        else:
+            th0, half = _lifted_sector(s)
+        sf = stress_fits(s, th0, half)
+        fits[n] = sf
+        m = sf["mask"]
+        for prof, key, fit, what, fill, lsq in ((sf["all"], "srr", sf["sigma_rr"], "σ_rr", col, "-"),
+                                                (sf["lifted"], "stt", sf["sigma_tt"], "|σ_θθ| lifted", "none", "--")):
+            ax.loglog(prof["r"], np.abs(prof[key]), mk, ms=3.5, color=col, mfc=fill, ls="none")
+            xs.append(prof["r"])
+            lab = f"{model_label(n)}, {what}"
+            if math.isfinite(fit["exponent"]):
+                rr = prof["r"][m]
+                ax.loglog(rr, fit["prefactor"] * rr ** fit["exponent"], lsq, color=col, lw=1.3)
+                lab += f": fit ∝ r^({fit['exponent']:.3f} ± {fit['stderr']:.3f})"
+            else:
+                lab += " (no fit)"
+            ax.plot([], [], marker=mk, ms=3.5, color=col, mfc=fill, ls=lsq, label=lab)
+    x_lo, x_hi = _finite_range(*xs)
+    r_mid = math.sqrt(STRESS_FIT_RANGE[0] * STRESS_FIT_RANGE[1]) * R
+    ref = fits[names[0]]
+    for fit, p, lsr, lab in ((ref["sigma_rr"], -1, "--", "∝ 1/r (type II σ_rr, theory)"),
+                             (ref["sigma_tt"], -2, ":", "∝ 1/r² (type I σ_θθ, theory)")):
+        if math.isfinite(fit["exponent"]) and math.isfinite(x_lo):
+            rr = np.geomspace(x_lo, x_hi, 50)
+            ax.loglog(rr, fit["prefactor"] * r_mid ** fit["exponent"] * (rr / r_mid) ** p, lsr, color="k",
+                      lw=0.9, label=lab)
+    ax.axvspan(STRESS_FIT_RANGE[0] * R, STRESS_FIT_RANGE[1] * R, color="0.92", zorder=0,
+               label=f"fit range {STRESS_FIT_RANGE[0]:g}R–{STRESS_FIT_RANGE[1]:g}R (as measured)")
+    if math.isfinite(x_lo):
+        ax.set_xlim(0.9 * x_lo, 1.1 * x_hi)
+        log_ticks(ax.xaxis, 0.9 * x_lo, 1.1 * x_hi)
+    ax.set_xlabel(f"r, distance from the tip [{LENGTH_UNIT}]")
+    ax.set_ylabel(f"|stress| [{FORCE_PER_LENGTH_UNIT}]")
+    ys = [np.abs(sf[k][q]) for sf in fits.values() for k, q in (("all", "srr"), ("lifted", "stt"))]
+    y_lo, y_hi = _finite_range(*ys)
+    if math.isfinite(y_lo):
+        ax.set_ylim(0.8 * y_lo, 1.25 * y_hi)
+        log_ticks(ax.yaxis, 0.8 * y_lo, 1.25 * y_hi)
+    ax.set_title("(c) stresses: σ_rr filled, solid; |σ_θθ| on the lifted sector hollow, dashed", fontsize=9)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=1)
+    fig.suptitle(" and ".join(model_label(n) for n in names) + f" on one scene: {scene_label(first)}",
+                 fontsize=10)
+    return _save(fig, Path(out) / f"overlay_{'_'.join(names)}.png")
 
 
 def render_3d(surface: Surface, out, name: str = "lattice", curvature=None) -> str:
@@ -222,17 +468,21 @@ def render_3d(surface: Surface, out, name: str = "lattice", curvature=None) -> s
     return str(path)
 
 
-def make_all(surface: Surface, out_dir, name: str = "lattice", result=None,
-             with_eps_series: bool = True) -> list[str]:
-    """Write every figure for one model; a figure that fails is logged and skipped."""
+def make_all(surface: Surface, out_dir, name: str = "lattice",
+             eps_surfaces: dict | None = None) -> list[str]:
+    """Write every figure of one solved model; a figure that fails is logged and skipped.
+
+    Draws only what it is given and never solves: the ε-series figure needs the
+    surfaces at several ε, ``eps_surfaces`` ({ε: Surface}, e.g. from
+    :func:`comparisons.opening_angle.eps_series`), and is left out without them."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     curv = triangle_curvature(surface)
     paths = []
     jobs = [lambda: plot_profiles(surface, out, name, curv), lambda: plot_rim_force(surface, out, name),
             lambda: plot_stress(surface, out, name), lambda: render_3d(surface, out, name, curv)]
-    if with_eps_series and surface.scene is not None and surface.scene.eps is not None:
-        jobs.append(lambda: plot_eps_series(eps_series(surface.scene, name, result), out, name))
+    if eps_surfaces:
+        jobs.append(lambda: plot_eps_series(eps_surfaces, out, name))
     for job in jobs:
         try:
             paths.append(job())

@@ -22,13 +22,19 @@ reference:
 ``solver_err_*``
     lattice runs at scale 1 only, against Newton at tolerance 1e-10 on the same
     lattice: the error of the minimiser alone.
+``common_err_*``
+    every run of both models against one reference (:func:`common_reference`): the
+    lattice's a → 0 limit for the angle and the tip force when three scales give one,
+    else (and for the profile) the finest certified lattice run.  Only these errors
+    share a scale across models, so only they have one Pareto front.
 
 for the opening angle (rim-force peaks, degrees), the tip force (relative; lattice
 forces compared as F/s) and the C·r/ε profiles at r = 20…50 (× R/38: RMS over θ
 relative to the peak, averaged over the radii; :func:`comparisons.crossmodel.profile_rms`).
 It writes ``speed_accuracy.csv`` and ``speed_accuracy.png`` (time and error on log
-axes, one marker per method, hollow = not certified, the Pareto front of the certified
-runs drawn) and prints the cheapest certified run for each accuracy level.  Cost is the
+axes, one marker per method, hollow = not certified; rows: the common reference with the
+Pareto front of the certified runs, each model's own reference, the minimiser alone;
+:func:`plot`, which also redraws a chart from its CSV, :func:`read_csv`) and prints the cheapest certified run for each accuracy level.  Cost is the
 CPU time of the solve (:func:`cost`; BLAS single-threaded, so on an idle machine it is
 the solve's wall time), which a shared machine's load does not inflate; wall times,
 the child's total CPU time and its peak RSS are in the CSV.
@@ -51,14 +57,15 @@ from pathlib import Path
 
 import numpy as np
 
-from lattice.cli_args import add_scene_arguments, scene_from_args
-from lattice.scene import PRESETS, Scene, SceneError
+from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_arguments, add_scene_arguments,
+                         progress_bar, run_main, scene_from_args, setup_logging)
+from lattice.scene import PRESETS, Scene
 
 log = logging.getLogger(__name__)
 
 __all__ = ["RunSpec", "scaled_scene", "ladder", "run_child", "worker", "add_errors",
            "pareto_front", "cheapest", "cost", "write_csv", "plot", "run", "main",
-           "richardson", "continuum_limit",
+           "richardson", "continuum_limit", "common_reference", "add_common_errors", "read_csv",
            "ACCURACY_LEVELS", "CSV_FIELDS"]
 
 ACCURACY_LEVELS = {"angle": (3.0, 1.0, 0.3, 0.1), "tip_force": (0.1, 0.03, 0.01, 0.003),
@@ -70,7 +77,8 @@ CSV_FIELDS = ["label", "model", "method", "element", "tol", "mesh_size", "scale"
               "dofs", "opening_angle_deg", "opening_angle_deg_curvature", "opening_angle_deg_gap",
               "tip_force", "tip_force_per_scale", "reference", "err_angle", "err_tip_force",
               "err_profile", "solver_reference", "solver_err_angle", "solver_err_tip_force",
-              "solver_err_profile", "error"]
+              "solver_err_profile", "common_reference", "common_err_angle", "common_err_tip_force",
+              "common_err_profile", "error"]
 
 
 @dataclass(frozen=True)
@@ -268,8 +276,9 @@ def _is_ok(row) -> bool:
 
 
 def add_errors(rows: list[dict]) -> list[dict]:
-    """Fill ``err_*`` (against the model's finest certified run) and ``solver_err_*``
-    (lattice at scale 1 against the strictest certified Newton run at scale 1) in place."""
+    """Fill ``err_*`` (against the model's finest certified run), ``solver_err_*``
+    (lattice at scale 1 against the strictest certified Newton run at scale 1) and
+    ``common_err_*`` (:func:`add_common_errors`: one reference for both models) in place."""
     for r in rows:
         tf = r.get("tip_force")
         r["tip_force_per_scale"] = None if tf is None else tf / r.get("scale", 1.0)
@@ -296,6 +305,123 @@ def add_errors(rows: list[dict]) -> list[dict]:
             r["solver_reference"] = solver_ref["label"]
             for k, v in _errors(r, solver_ref).items():
                 r[f"solver_err_{k}"] = v
+    add_common_errors(rows)
+    return rows
+
+
+COMMON_METRICS = ("angle", "tip_force", "profile")
+
+
+def _lattice_reference_run(ok_rows):
+    lat = [r for r in ok_rows if r["model"] == "lattice" and r["method"] == "newton"]
+    return max(lat, key=lambda r: (r["scale"], -r["tol"], not r.get("half"))) if lat else None
+
+
+def common_reference(rows: list[dict]) -> dict:
+    """The one reference that every run, of either model, is measured against in the
+    chart's shared panels (so that one Pareto front over both models means something).
+
+    The reference model is the lattice: it makes no small-slope approximation (the FEM
+    is an FvK plate, whose error grows with ε², see the ``fvk`` stability regime).
+    Per metric:
+
+    * angle, tip force: the lattice's a → 0 limit (:func:`continuum_limit`, Richardson
+      through its three finest certified scales) when there are three and the limit is
+      finite; its uncertainty ``spread`` is half the range of the limits at the fitted
+      order and at orders 1 and 2;
+    * otherwise, and always for the profile (the module extrapolates no profile): the
+      finest certified lattice run (the largest scale, strictest tolerance, whole sheet:
+      the lattice's own reference of :func:`add_errors`);
+    * without a certified lattice run: the finest certified FEM run (smallest mesh).
+
+    Returns ``{metric: {"label", "run", "value", "spread"}}`` (``run`` the reference
+    run's label, None for the limit; ``value`` the angle in degrees, F/s, or the
+    profiles dict)."""
+    ok = [r for r in rows if _is_ok(r)]
+    run = _lattice_reference_run(ok)
+    if run is None:
+        fem = [r for r in ok if r["model"] == "fem"]
+        run = min(fem, key=lambda r: (r["mesh_size"], r["element"])) if fem else None
+    out = {}
+    for metric, key in (("angle", "opening_angle_deg"), ("tip_force", "tip_force_per_scale"), ("profile", "profiles")):
+        if run is None:
+            out[metric] = {"label": "no certified run", "run": None, "value": None, "spread": math.nan}
+        else:
+            out[metric] = {"label": f"the finest certified {run['model']} run, {run['label']}", "run": run["label"],
+                           "value": run.get(key), "spread": math.nan}
+    try:
+        cl = continuum_limit(rows) if run is not None and run["model"] == "lattice" else None
+    except ValueError:
+        cl = None
+    if cl is not None:
+        for metric in ("angle", "tip_force"):
+            e = cl[metric]
+            if math.isfinite(e["y_inf"]):
+                lims = [v for v in (e["y_inf"], e["y_inf_p1"], e["y_inf_p2"]) if math.isfinite(v)]
+                out[metric] = {"label": (f"the lattice's a → 0 limit (Richardson, order {e['p']:.2f}, through "
+                                         + ", ".join(cl["runs"]) + ")"),
+                               "run": None, "value": e["y_inf"], "spread": 0.5 * (max(lims) - min(lims))}
+    return out
+
+
+def add_common_errors(rows: list[dict], ref: dict | None = None) -> dict:
+    """Fill ``common_err_*`` of every run in place, against :func:`common_reference`
+    (``common_reference`` names it); returns the reference.  A run without stored
+    profiles (e.g. read back from a CSV) keeps its own ``err_profile`` when its own
+    reference is the common one, else NaN."""
+    for r in rows:
+        if r.get("tip_force_per_scale") is None and r.get("tip_force") is not None:
+            r["tip_force_per_scale"] = r["tip_force"] / r.get("scale", 1.0)
+    ref = common_reference(rows) if ref is None else ref
+
+    def num(v):
+        return math.nan if v is None else float(v)
+    labels = dict.fromkeys(ref[m]["label"] for m in COMMON_METRICS)
+    text = "; ".join(f"{', '.join(m for m in COMMON_METRICS if ref[m]['label'] == lab)}: {lab}" for lab in labels)
+    for r in rows:
+        r["common_reference"] = text
+        a = ref["angle"]["value"]
+        r["common_err_angle"] = abs(num(r.get("opening_angle_deg")) - num(a))
+        f = num(ref["tip_force"]["value"])
+        r["common_err_tip_force"] = abs(num(r.get("tip_force_per_scale")) - f) / abs(f) if f else math.nan
+        p = ref["profile"]
+        if r.get("profiles") and p["value"]:
+            r["common_err_profile"] = _profile_err(p["value"], r.get("profiles"))
+        elif p["run"] is not None and r.get("label") == p["run"]:
+            r["common_err_profile"] = 0.0
+        elif p["run"] is not None and r.get("reference") == p["run"]:
+            r["common_err_profile"] = num(r.get("err_profile"))
+        else:
+            r["common_err_profile"] = math.nan
+    return ref
+
+
+def read_csv(path) -> list[dict]:
+    """The rows of a written ``speed_accuracy.csv``, typed as :func:`run` returns them
+    (without the per-run profiles, which the CSV does not hold), with their chart
+    family, so that :func:`plot` can redraw a chart without its runs."""
+    numeric = {"tol", "mesh_size", "scale", "lobes", "balance", "time_s", "solve_cpu_s", "wall_s", "cpu_s",
+               "peak_rss_mb", "dofs", "opening_angle_deg", "opening_angle_deg_curvature", "opening_angle_deg_gap",
+               "tip_force", "tip_force_per_scale", "err_angle", "err_tip_force", "err_profile", "solver_err_angle",
+               "solver_err_tip_force", "solver_err_profile", "common_err_angle", "common_err_tip_force",
+               "common_err_profile"}
+    rows = []
+    with open(path, newline="") as f:
+        for rec in csv.DictReader(f):
+            r = {}
+            for k, v in rec.items():
+                if k in numeric:
+                    r[k] = float(v) if v != "" else math.nan
+                elif k in ("converged", "half_used"):
+                    r[k] = v == "True"
+                elif k == "half":
+                    r[k] = {"": None, "True": True, "False": False}[v]
+                else:
+                    r[k] = v if v != "" else None
+            spec = RunSpec(r["model"], r["method"], r["tol"], r["mesh_size"], r["element"], r["scale"],
+                           half=r["half"])
+            r["family"] = spec.family
+            rows.append(r)
     return rows
 
 
@@ -419,17 +545,32 @@ MARKERS = {"lattice newton": "o", "lattice lbfgs": "s", "lattice cg": "^",
 
 
 def plot(rows: list[dict], path, title: str = "") -> Path:
-    """Two rows of three panels: error against the model's finest run (top) and the
-    minimiser's error alone (bottom), versus the solver's CPU time (:func:`cost`), log–log."""
+    """Three rows of three panels (opening angle, tip force, profile), error against the
+    solver's CPU time (:func:`cost`), log–log:
+
+    1. every run of both models against one common reference (:func:`common_reference`,
+       named in each panel), with the Pareto front of the certified runs;
+    2. each run against its own model's finest run (the per-model view: the two models'
+       references differ, so no shared front is drawn);
+    3. the minimiser's error alone (lattice at scale 1, against Newton at 1e-10).
+
+    A hollow marker is a run that did not certify; the reference runs themselves (error 0)
+    cannot appear on log axes."""
+    import textwrap
+
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, 3, figsize=(15, 9))
+    rows = [dict(r) for r in rows]
+    ref = add_common_errors(rows)
+    fig, axes = plt.subplots(3, 3, figsize=(16, 14), layout="constrained")
     fams = sorted({r["family"] for r in rows})
     colors = {f: plt.cm.tab10(i % 10) for i, f in enumerate(fams)}
-    for row, key, what in ((0, "err", "against the model's finest run"),
-                           (1, "solver_err", "minimiser only (lattice, vs Newton 1e-10)")):
+    lat_ref = next((r["reference"] for r in rows if r["model"] == "lattice" and r.get("reference")), None)
+    own = ("against each model's own finest run (lattice: " + (lat_ref or "none")
+           + "; FEM: the finest mesh of each element); the references differ, so no shared Pareto front")
+    for row, key in ((0, "common_err"), (1, "err"), (2, "solver_err")):
         for col, metric in enumerate(("angle", "tip_force", "profile")):
             ax = axes[row, col]
             pts = [(cost(r), r[f"{key}_{metric}"], r) for r in rows
@@ -445,17 +586,45 @@ def plot(rows: list[dict], path, title: str = "") -> Path:
                     ax.scatter(t, e, marker=mk, s=60, label=f if ok else f"{f} (not certified)",
                                facecolors=colors[f] if ok else "none", edgecolors=colors[f])
             okp = [(t, e) for t, e, r in pts if _is_ok(r)]
-            if okp:
+            if okp and key != "err":
                 t, e = zip(*okp)
                 fr = pareto_front(t, e)
                 ft, fe = [t[i] for i in fr], [e[i] for i in fr]
-                ax.step(ft, fe, where="post", color="k", lw=1, alpha=0.6, label="Pareto front")
+                ax.step(ft, fe, where="post", color="k", lw=1, alpha=0.6, label="Pareto front (certified runs)")
             ax.set_xscale("log")
             if pts:
+                from .plots import log_ticks
                 ax.set_yscale("log")
+                tlo, thi = min(t for t, _, _ in pts) / 1.3, max(t for t, _, _ in pts) * 1.3
+                ax.set_xlim(tlo, thi)
+                log_ticks(ax.xaxis, tlo, thi)
+                elo, ehi = min(e for _, e, _ in pts) / 2, max(e for _, e, _ in pts) * 2
+                ax.set_ylim(elo, ehi)
+                log_ticks(ax.yaxis, elo, ehi)
+            if key == "common_err":
+                what = f"against one reference for both models: {ref[metric]['label']}"
+                if ref[metric]["run"]:
+                    what += " (itself not drawn: error 0)"
+                sp = ref[metric]["spread"]
+                if metric == "tip_force" and math.isfinite(sp) and ref[metric]["value"]:
+                    sp = sp / abs(ref[metric]["value"])
+                if pts and math.isfinite(sp) and sp > 0:
+                    lo = min(e for _, e, _ in pts)
+                    ax.axhspan(min(lo, sp) / 10, sp, color="0.5", alpha=0.15, zorder=0,
+                               label="below: within the a → 0 limit's own uncertainty")
+                    ax.set_ylim(min(ax.get_ylim()[0], sp / 2), ax.get_ylim()[1])
+                missing = sorted({r["model"] for r in rows if _is_ok(r) and r.get("label") != ref[metric]["run"]}
+                                 - {r["model"] for _, _, r in pts})
+                if missing:
+                    what += (f"; no {', '.join(m.upper() if m == 'fem' else m for m in missing)} points: their "
+                             "error against it needs the runs' profiles, not in the CSV")
+            elif key == "err":
+                what = own
+            else:
+                what = "minimiser only: lattice at scale 1 against Newton at tolerance 1e-10 on the same lattice"
             ax.set_xlabel("solver CPU time [s]")
             ax.set_ylabel(METRIC_LABEL[metric])
-            ax.set_title(what, fontsize=9)
+            ax.set_title(textwrap.fill(what, 62), fontsize=8)
             ax.grid(True, which="both", alpha=0.3)
     h, l = [], []
     for ax in axes.flat:
@@ -463,11 +632,11 @@ def plot(rows: list[dict], path, title: str = "") -> Path:
             if ll not in l:
                 h.append(hh)
                 l.append(ll)
-    fig.legend(h, l, loc="lower center", ncol=4, fontsize=8)
-    fig.suptitle(title)
-    fig.tight_layout(rect=(0, 0.08, 1, 0.97))
+    fig.legend(h, l, loc="outside lower center", ncol=4, fontsize=8)
+    fig.suptitle(title + ("\n" if title else "") + "top: one common reference; middle: each model's own; "
+                 "bottom: the minimiser alone", fontsize=10)
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
 
@@ -598,6 +767,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fresh", action="store_true", help="recompute runs stored in DIR/runs")
     p.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     p.add_argument("--result", default=None, help=argparse.SUPPRESS)
+    add_output_arguments(p, json_help="print the runs and the continuum limit as one JSON object",
+                         exit_status="exit status: 0 every run finished and each model's reference "
+                                     "run is certified (a capped CG/L-BFGS run that does not certify "
+                                     "is a data point), 1 otherwise, 2 bad input")
     return p
 
 
@@ -605,22 +778,26 @@ def _floats(s):
     return None if s is None else tuple(float(v) for v in s.split(",") if v.strip())
 
 
+def _worker_main(ns) -> int:
+    job = json.loads(ns.worker)
+    try:
+        rec = worker(RunSpec(**job["spec"]), Scene.from_dict(job["scene"]))
+    except Exception as e:  # noqa: BLE001 - reported to the parent as the run's error
+        rec = {"converged": False, "error": f"{type(e).__name__}: {e}"}
+    Path(ns.result).write_text(json.dumps(rec, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
+    return 0
+
+
 def main(argv=None) -> int:
     ns = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    setup_logging(ns)
     if ns.worker:
-        job = json.loads(ns.worker)
-        try:
-            rec = worker(RunSpec(**job["spec"]), Scene.from_dict(job["scene"]))
-        except Exception as e:  # noqa: BLE001 - reported to the parent as the run's error
-            rec = {"converged": False, "error": f"{type(e).__name__}: {e}"}
-        Path(ns.result).write_text(json.dumps(rec, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
-        return 0
-    try:
-        scene = scene_from_args(ns)
-    except SceneError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+        return _worker_main(ns)
+    return run_main(_main, ns)
+
+
+def _main(ns) -> int:
+    scene = scene_from_args(ns)
     if ns.quick and not (ns.scene or ns.preset):
         scene = PRESETS["small"]
     runs = ladder(ns.quick, fem_meshes=_floats(ns.fem_meshes), scales=_floats(ns.scales), cap=ns.cap)
@@ -630,22 +807,39 @@ def main(argv=None) -> int:
         runs = [RunSpec(**{**asdict(r), "half": bool(ns.half)}) for r in runs]
         runs = list({r.label: r for r in runs}.values())
     t0 = time.perf_counter()
-    print(f"{len(runs)} runs on Rp={scene.Rp:g} R={scene.R:g} J={scene.J:g} eps={scene.eps}", flush=True)
-    rows = run(scene, runs, ns.out, progress=lambda s: print(s, flush=True), resume=not ns.fresh,
-               jobs=ns.jobs)
+    text = not (ns.json or ns.quiet)
+    if text:
+        print(f"{len(runs)} runs on Rp={scene.Rp:g} R={scene.R:g} J={scene.J:g} eps={scene.eps}", flush=True)
+    with progress_bar(ns, total=len(runs), desc="speed-accuracy runs", unit="run") as bar:
+        def progress(line):
+            if text:
+                bar.write(line, file=sys.stdout)
+            else:
+                log.info(line.strip())
+            bar.set_postfix_str(line.split()[0], refresh=False)
+            bar.update(1)
+        rows = run(scene, runs, ns.out, progress=progress, resume=not ns.fresh, jobs=ns.jobs)
+    cl = continuum_limit(rows)
+    failed = [r["label"] for r in rows if r.get("error") or r.get("reference") is None]
+    if failed:
+        log.warning("%d run(s) failed or have no certified reference: %s", len(failed), ", ".join(failed))
+    if ns.out:
+        Path(ns.out).mkdir(parents=True, exist_ok=True)
+        (Path(ns.out) / "continuum_limit.json").write_text(json.dumps(cl, indent=1, default=float))
+    if ns.json:
+        from .crossmodel import to_json
+        print(to_json({"scene": scene.to_dict(), "continuum_limit": cl,
+                       "rows": [{k: v for k, v in r.items() if k != "profiles"} for r in rows]}))
+        return EXIT_NOT_CERTIFIED if failed else EXIT_CERTIFIED
     print()
     print(format_rows(rows))
     print()
     print(format_cheapest(rows))
-    cl = continuum_limit(rows)
     print()
     print(format_continuum(cl))
-    if ns.out:
-        Path(ns.out).mkdir(parents=True, exist_ok=True)
-        (Path(ns.out) / "continuum_limit.json").write_text(json.dumps(cl, indent=1, default=float))
     print(f"\nwrote {Path(ns.out) / 'speed_accuracy.csv'} and {Path(ns.out) / 'speed_accuracy.png'} "
           f"in {time.perf_counter() - t0:.0f} s")
-    return 0
+    return EXIT_NOT_CERTIFIED if failed else EXIT_CERTIFIED
 
 
 if __name__ == "__main__":

@@ -35,8 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
-from lattice.cli_args import add_scene_arguments, scene_from_args
-from lattice.scene import Scene, SceneError
+from lattice.cli import (EXIT_CERTIFIED, add_output_arguments, add_scene_arguments, progress_bar,
+                         run_main, scene_from_args, setup_logging)
+from lattice.scene import Scene
 
 from .curvature import triangle_curvature
 from .surface import Surface
@@ -168,7 +169,7 @@ def _fem(scene, **kw):
 
 def _angle(res, model):
     from .opening_angle import measure
-    m = measure(Surface.from_result(res, model=model))
+    m = measure(Surface.from_result(res, model=model)).to_dict()
     return m
 
 
@@ -482,16 +483,36 @@ def format_regime(rep: dict) -> str:
     return "\n".join(out)
 
 
+#: the models each regime's panels show, for the figure titles
+REGIME_MODELS = {"core": ("spring lattice", "spring lattice"),
+                 "fvk": ("spring lattice and FEM (FvK plate)", "FEM (FvK plate) against the spring lattice"),
+                 "rim": ("spring lattice", "FEM (FvK plate)"),
+                 "minimiser": ("spring lattice, nonlinear CG", "spring lattice and FEM (FvK plate)"),
+                 "continuation": ("spring lattice, Newton", "spring lattice, Newton")}
+
+
+def _wrap_title(text: str, width: int = 130) -> str:
+    import textwrap
+    return "\n".join(textwrap.fill(part, width) for part in text.split("\n"))
+
+
 def plot_regime(rep: dict, out_dir) -> str:
     """One PNG per regime: the regime's indicators against its control parameter, with
-    the threshold lines."""
+    the threshold lines; each panel names its model, the title the scene, and the whole
+    threshold text is wrapped into the title (constrained layout, nothing clipped)."""
+    import textwrap
+
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
+
+    from .plots import log_ticks, scene_label
 
     reg = rep["regime"]
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5), layout="constrained")
     rows = [r for r in rep["rows"] if not any("error" in k for k in r)]
+    extra_handles = {}
     if reg == "core":
         for eps in sorted({r["eps"] for r in rows}):
             sub = sorted([r for r in rows if r["eps"] == eps], key=lambda r: r["R_over_h"])
@@ -499,56 +520,69 @@ def plot_regime(rep: dict, out_dir) -> str:
             axes[1].plot([r["R_over_h"] for r in sub], [r["r_warn"] for r in sub], "o-", label=f"ε = {eps:g}")
         axes[0].axhline(CORE_LIMIT, color="r", ls="--", label=f"|C|·a = {CORE_LIMIT}")
         axes[0].axhline(CORE_WARN, color="orange", ls=":", label=f"solver warns ({CORE_WARN})")
-        axes[0].set(xlabel="R/h", ylabel="max |C|·a")
-        axes[1].set(xlabel="R/h", ylabel=f"r where |C|·a > {CORE_WARN} [a]")
+        axes[0].set(xlabel="R/h (dimensionless)", ylabel="max |C|·a (dimensionless)")
+        axes[1].set(xlabel="R/h (dimensionless)", ylabel=f"largest r where |C|·a > {CORE_WARN}  [a]")
     elif reg == "fvk":
         def col(k):
             return [np.nan if r.get(k) is None else r[k] for r in rows]
         x = col("eps")
-        axes[0].plot(x, col("lattice_angle"), "o-", label="lattice")
-        axes[0].plot(x, col("fem_angle"), "s-", label="FEM (FvK)")
+        axes[0].plot(x, col("lattice_angle"), "o-", label="spring lattice")
+        axes[0].plot(x, col("fem_angle"), "s-", label="FEM (FvK plate)")
         bad = [r for r in rows if not r.get("same_state")]
         if bad:
             axes[0].plot([r["eps"] for r in bad], [np.nan if r["fem_angle"] is None else r["fem_angle"] for r in bad],
                          "rx", ms=10, label="FEM in another state (lobes)")
-        axes[0].set(xlabel="ε", ylabel="opening angle [°]")
+        axes[0].set(xlabel="ε = d/R", ylabel="opening angle [°]")
         axes[1].plot(x, col("F_ratio"), "o-", label="F_FEM / F_lattice")
         axes[1].plot(x, col("fem_max_slope"), "^--", label="FEM max|∇w| (whole plate)")
         axes[1].plot(x, col("fem_slope_outside_core"), "v--", label="FEM slope outside the core")
-        axes[1].axhline(1.05, color="r", ls="--", lw=0.8, label="±5 %")
+        axes[1].axhline(1.05, color="r", ls="--", lw=0.8, label="F ratio ±5 %")
         axes[1].axhline(0.95, color="r", ls="--", lw=0.8)
-        axes[1].set(xlabel="ε")
+        axes[1].set(xlabel="ε = d/R", ylabel="force ratio, slope |∇w| (both dimensionless)")
     elif reg == "rim":
         x = [r["Cp"] for r in rows]
         axes[0].loglog(x, [r["barrier_max_force"] for r in rows], "o-", label="rim's largest force per node")
         axes[0].axhline(rows[0]["max_node_rim_force"], color="k", ls="--", label="needed (held sheet)")
-        for r in rows:
-            if r["pierced"]:
-                axes[0].plot(r["Cp"], r["barrier_max_force"], "rx", ms=12)
-        axes[0].set(xlabel="Cp", ylabel="force", title="x: pierced")
+        pierced = [r for r in rows if r["pierced"]]
+        if pierced:
+            axes[0].plot([r["Cp"] for r in pierced], [r["barrier_max_force"] for r in pierced], "rx", ms=12,
+                         label="pierced (not held)")
+        axes[0].set(xlabel="Cp, rim potential strength  [k·a¹⁰]", ylabel="force per node  [k·a]")
         mesh = [r for r in rep.get("rows_mesh", []) if "error" not in r]
         if mesh:
             axes[1].plot([r["ratio"] for r in mesh], [r.get("d_angle_vs_finest", np.nan) for r in mesh], "o-",
-                         label="FEM opening angle − finest [°]")
+                         label="FEM opening angle − finest mesh's")
             for r in mesh:
                 if r["lobes"] != 1:
-                    axes[1].annotate(f"{r['lobes']} lobes", (r["ratio"], r.get("d_angle_vs_finest", 0.0)))
-            axes[1].axvline(RIM_RESOLVED, color="r", ls="--", label=f"{RIM_RESOLVED:g} ξ")
-            axes[1].set(xlabel="rim-band element size / ξ", ylabel="Δ angle [°]")
+                    axes[1].annotate(f"{r['lobes']} lobes", (r["ratio"], r.get("d_angle_vs_finest", 0.0)),
+                                     xytext=(-6, 6), textcoords="offset points", ha="right", fontsize=8)
+            axes[1].axvline(RIM_RESOLVED, color="r", ls="--", label=f"{RIM_RESOLVED:g} ξ (resolved below)")
+            axes[1].set(xlabel="rim-band element size / ξ (dimensionless)", ylabel="Δ opening angle [°]")
+            axes[1].margins(x=0.08, y=0.12)
     elif reg == "minimiser":
         x = [r["J"] for r in rows]
         axes[0].semilogx(x, [r["cg_max_force"] for r in rows], "o-", label="CG's largest force at the end")
-        axes[0].semilogx(x, [r["cg_load_fraction"] for r in rows], "s--", label="load fraction reached")
         axes[0].set_yscale("log")
-        axes[0].set(xlabel="J", title=f"CG after at most {rep['cap_s']:g} s (red ring: not certified)")
-        for r in rows:
-            if not r["cg_converged"]:
-                axes[0].plot(r["J"], r["cg_max_force"], "o", mfc="none", mec="r", ms=12)
+        axes[0].set(xlabel="J, bending coefficient  [k·a²]", ylabel="largest force on a free node  [k·a]")
+        if x:
+            axes[0].set_xlim(min(x) / 1.3, max(x) * 1.3)
+            log_ticks(axes[0].xaxis, min(x) / 1.3, max(x) * 1.3)
+        bad = [r for r in rows if not r["cg_converged"]]
+        if bad:
+            axes[0].plot([r["J"] for r in bad], [r["cg_max_force"] for r in bad], "o", mfc="none", mec="r", ms=12,
+                         ls="none", label="not certified")
+        tw = axes[0].twinx()
+        tw.plot(x, [r["cg_load_fraction"] for r in rows], "s--", color="C1", label="load fraction reached")
+        tw.set_ylim(0, 1.08)
+        tw.set_ylabel("load fraction reached (dimensionless)")
+        extra_handles[0] = tw.get_legend_handles_labels()
+        if x:
+            log_ticks(axes[0].xaxis, min(x) / 1.3, max(x) * 1.3)
         lb = [r for r in rep.get("rows_lobes", []) if "error" not in r]
-        axes[1].bar(range(len(lb)), [r["lobes"] for r in lb])
-        axes[1].set_xticks(range(len(lb)), [r["variant"].split(",")[0] + "\n" + r["variant"].split(",", 1)[-1]
-                                           for r in lb], fontsize=7)
-        axes[1].set(ylabel="lobes")
+        axes[1].bar(range(len(lb)), [r["lobes"] for r in lb], color=["C0" if r["lobes"] == 1 else "C3" for r in lb])
+        axes[1].set_xticks(range(len(lb)), [textwrap.fill(r["variant"], 22) for r in lb], fontsize=7)
+        axes[1].yaxis.set_major_locator(MaxNLocator(integer=True))
+        axes[1].set(ylabel="lobes of the state reached (1 = d-cone)")
     elif reg == "continuation":
         for name in sorted({r["protocol"] for r in rows}):
             sub = [r for r in rows if r["protocol"] == name]
@@ -558,16 +592,29 @@ def plot_regime(rep: dict, out_dir) -> str:
         sub = [r for r in rows if r["protocol"].startswith("one step, dev")]
         axes[1].plot([r["eps"] for r in sub], [r["continuation_time_s"] for r in sub], "k^--", label="continuation")
         axes[0].set_yscale("log")
-        axes[0].set(xlabel="ε", ylabel="|E/E_continuation − 1|")
-        axes[1].set(xlabel="ε", ylabel="time [s]")
-    for ax in axes:
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7)
+        axes[0].set(xlabel="ε = d/R", ylabel="|E/E_continuation − 1| (dimensionless)")
+        axes[1].set(xlabel="ε = d/R", ylabel="solve time [s]")
+    models = REGIME_MODELS.get(reg, ("", ""))
+    for i, ax in enumerate(axes):
+        h, lab = ax.get_legend_handles_labels()
+        if i in extra_handles:
+            h, lab = h + extra_handles[i][0], lab + extra_handles[i][1]
+        if h:
+            ax.legend(h, lab, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16),
+                      ncol=2 if len(h) > 3 else 1)
         ax.grid(alpha=0.3)
-    fig.suptitle(f"{rep['title']}: {rep['threshold']['text']}"[:160], fontsize=8)
-    fig.tight_layout()
+        if models[i]:
+            ax.set_title(models[i], fontsize=9)
+    if reg == "minimiser":
+        axes[0].set_title(f"{models[0]}, at most {rep['cap_s']:g} s", fontsize=9)
+    try:
+        scene = scene_label(Scene.from_dict(rep["scene"]))
+    except (KeyError, TypeError, ValueError):
+        scene = "scene not recorded"
+    mesh = f", FEM mesh size {rep['mesh_size']:g}" if rep.get("mesh_size") is not None else ""
+    fig.suptitle(_wrap_title(f"{rep['title']} (base scene {scene}{mesh})\n{rep['threshold']['text']}"), fontsize=8.5)
     path = Path(out_dir) / f"stability_{reg}.png"
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(fig)
     return str(path)
 
@@ -634,35 +681,45 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--regimes", default=None, help=f"comma-separated, from {','.join(REGIMES)}")
     p.add_argument("--quick", action="store_true", help="short ladders")
     p.add_argument("--out", default="stability", metavar="DIR", help="PNG/JSON directory")
-    p.add_argument("--json", action="store_true", help="print the JSON instead of the tables")
     p.add_argument("--jobs", type=int, default=1,
                    help="regimes probed at once, each in its own single-threaded process")
+    add_output_arguments(p, json_help="print the JSON instead of the tables",
+                         exit_status="exit status: 0 the map ran (its unconverged runs are what it "
+                                     "measures), 2 bad input (e.g. an unknown regime)")
     return p
 
 
-def main(argv=None) -> int:
-    ns = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.ERROR, format="%(levelname)s %(name)s: %(message)s")
+def _main(ns) -> int:
     if not ns.scene and not ns.preset:
         ns.preset = "small"       # the map's default scene: seconds per solve
-    try:
-        scene = scene_from_args(ns)
-    except SceneError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    scene = scene_from_args(ns)
     regimes = None if ns.regimes is None else [r.strip() for r in ns.regimes.split(",") if r.strip()]
+    bad = [r for r in (regimes or []) if r not in REGIMES]
+    if bad:
+        raise ValueError(f"unknown regime(s) {bad} in --regimes; choose from {','.join(REGIMES)}")
     t0 = time.perf_counter()
-    try:
-        rep = run(scene, regimes, ns.quick, ns.out, jobs=ns.jobs,
-                  progress=None if ns.json else (lambda r: print(format_regime(r) + f"\n  [{r['time_s']:.0f} s]\n", flush=True)))
-    except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    names = list(REGIMES) if regimes is None else regimes
+    with progress_bar(ns, total=len(names), desc="stability regimes", unit="regime") as bar:
+        def progress(r):
+            if not ns.json:
+                bar.write(format_regime(r) + f"\n  [{r['time_s']:.0f} s]\n", file=sys.stdout)
+            bar.update(1)
+        rep = run(scene, regimes, ns.quick, ns.out, jobs=ns.jobs, progress=progress)
     if ns.json:
         print(json.dumps(rep, indent=1, default=_json))
     else:
         print(f"wrote {ns.out}/stability_*.png and stability.json in {time.perf_counter() - t0:.0f} s")
-    return 0
+    return EXIT_CERTIFIED
+
+
+def main(argv=None) -> int:
+    ns = build_parser().parse_args(argv)
+    setup_logging(ns)
+    if not ns.verbose:
+        # the solvers' warnings are the map's findings, reported in its tables: errors
+        # only unless -v
+        logging.getLogger().setLevel(logging.ERROR)
+    return run_main(_main, ns)
 
 
 if __name__ == "__main__":

@@ -38,7 +38,12 @@ log = logging.getLogger(__name__)
 
 __all__ = ["virial_stress", "triangle_stress", "PolarStress", "polar_stress", "radial_profile",
            "lattice_cut_forces",
-           "power_law_fit", "force_balance"]
+           "power_law_fit", "force_balance", "stress_fits", "STRESS_FIT_RANGE", "STRESS_BIN_RANGE"]
+
+#: r-range of the stress power-law fits, and of the radial bins they are fitted on, in
+#: units of R (PHYSICS.md §4; the opening-angle measurement's, see :func:`stress_fits`)
+STRESS_FIT_RANGE = (0.3, 0.8)
+STRESS_BIN_RANGE = (0.1, 0.95)
 
 
 def virial_stress(positions: np.ndarray, triangles: np.ndarray, k: float, a: float) -> np.ndarray:
@@ -170,6 +175,34 @@ def power_law_fit(r, y) -> dict:
     cov = s2 * np.linalg.inv(X.T @ X)
     return {"exponent": float(p[1]), "stderr": float(math.sqrt(cov[1, 1])),
             "prefactor": float(math.exp(p[0])), "sign": int(np.sign(np.median(y[ok]))), "n": int(ok.sum())}
+
+
+def stress_fits(surface: Surface, theta0: float, half_lift: float, ps: PolarStress | None = None,
+                fit_range=STRESS_FIT_RANGE, bin_range=STRESS_BIN_RANGE) -> dict:
+    """The stress power laws of one surface, as the opening-angle measurement reports them
+    (:func:`comparisons.opening_angle.measure`: ``sigma_rr_exponent``,
+    ``sigma_tt_exponent``, ``sigma_tt_exponent_rms_all``), with the profiles they fit.
+
+    Radial bins of width a from ``bin_range[0]``·R to ``bin_range[1]``·R
+    (:func:`radial_profile`); fits over ``fit_range``·R of σ_rr (mean over θ), of σ_θθ
+    on the lifted sector |θ − θ₀| < ``half_lift`` (where the rim does not push) and of the
+    r.m.s. σ_θθ over all θ.  Figures call this, so that they show the measured fit.
+
+    Returns ``{"all", "lifted"}`` (the :func:`radial_profile` dicts), ``"mask"`` (the bins
+    fitted), ``"fit_range"`` (lengths), ``"half_lift"`` and the fits ``"sigma_rr"``,
+    ``"sigma_tt"``, ``"sigma_tt_rms"`` (:func:`power_law_fit`)."""
+    from .profiles import wrap
+    ps = polar_stress(surface) if ps is None else ps
+    R, a = surface.scene.R, surface.scene.a
+    edges = np.arange(bin_range[0] * R, bin_range[1] * R + 1e-9, a)
+    rp = radial_profile(ps, edges)
+    m = (rp["r"] >= fit_range[0] * R) & (rp["r"] <= fit_range[1] * R)
+    rpf = radial_profile(ps, edges, np.abs(wrap(ps.theta - theta0)) < half_lift)
+    return {"all": rp, "lifted": rpf, "mask": m, "fit_range": (fit_range[0] * R, fit_range[1] * R),
+            "half_lift": float(half_lift),
+            "sigma_rr": power_law_fit(rp["r"][m], rp["srr"][m]),
+            "sigma_tt": power_law_fit(rpf["r"][m], rpf["stt"][m]),
+            "sigma_tt_rms": power_law_fit(rp["r"][m], rp["stt_rms"][m])}
 
 
 def force_balance(surface: Surface, radii, half_width: float | None = None,
