@@ -13,7 +13,11 @@ solver's result by :meth:`Surface.from_result`:
 - :mod:`comparisons.vtk`        ParaView files
 """
 
-from .surface import Surface, SurfaceError
+import logging
+
+logging.getLogger(__name__).addHandler(logging.NullHandler())   # the CLIs configure logging
+
+from .surface import Surface, SurfaceError  # noqa: E402
 
 __all__ = ["Surface", "SurfaceError", "measure"]
 

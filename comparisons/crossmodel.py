@@ -45,9 +45,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lattice.cli_args import add_scene_arguments, scene_from_args
+from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_arguments, add_scene_arguments,
+                         run_main, scene_from_args, setup_logging)
 from lattice.minimize import METHODS
-from lattice.scene import Scene, SceneError
+from lattice.scene import Scene
 
 from .curvature import triangle_curvature
 from .opening_angle import _fem_solver, measure
@@ -176,7 +177,7 @@ def measure_model(surface: Surface, result=None) -> dict:
     C·r/ε profiles at :func:`profile_radii`, and
     the solver's own diagnostics (certificate, lobes, slopes, core curvature, energies)."""
     curv = triangle_curvature(surface)
-    m = measure(surface, curv)
+    m = measure(surface, curv).to_dict()
     th0 = m["theta0_rad"]
     profs = {}
     for r in profile_radii(surface.scene):
@@ -458,30 +459,25 @@ def build_parser() -> argparse.ArgumentParser:
                    help="both models on the mirror half-domain")
     g.add_argument("--full", dest="half", action="store_const", const=False,
                    help="both models on the whole sheet (default: each solver's own default)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("-v", "--verbose", action="store_true")
+    add_output_arguments(p, exit_status="exit status: 0 every comparison within its tolerance, "
+                                        "1 some comparison outside it, 2 bad input")
     return p
 
 
-def main(argv=None) -> int:
-    ns = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.INFO if ns.verbose else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s")
-    try:
-        scene = scene_from_args(ns)
-    except SceneError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    try:
-        report = run(scene, ns.mesh_size, ns.element, ns.method, ns.half, ns.mesh_check)
-    except HalfUnsupported as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+def _main(ns) -> int:
+    scene = scene_from_args(ns)
+    report = run(scene, ns.mesh_size, ns.element, ns.method, ns.half, ns.mesh_check)
     if ns.json:
         print(to_json(report))
     else:
         print(format_table(report))
-    return 0 if report["n_within"] == report["n_total"] else 1
+    return EXIT_CERTIFIED if report["n_within"] == report["n_total"] else EXIT_NOT_CERTIFIED
+
+
+def main(argv=None) -> int:
+    ns = build_parser().parse_args(argv)
+    setup_logging(ns)
+    return run_main(_main, ns, bad_input=(HalfUnsupported,))
 
 
 if __name__ == "__main__":

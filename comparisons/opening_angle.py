@@ -1,10 +1,13 @@
 """The main job: solve a d-cone with every model available and compare its opening angle,
 take-off points and rim-force peaks with the exact small-slope solution and experiment.
 
-``python -m comparisons.opening_angle`` solves the canonical scene (PHYSICS.md §1).  Options
-set any scene field (``--Rp --R --k --J --h --eps --Cp --xi --buckle-azimuth``), load one
-(``--scene FILE.toml``), choose models (``--models lattice,fem``), print JSON (``--json``),
-write pictures (``--plot DIR``) and ParaView files (``--vtk DIR``).
+``python -m comparisons.opening_angle`` solves the canonical scene (PHYSICS.md §1).  The
+scene options are every CLI's (``--scene FILE.toml``, ``--preset``, any field: ``--Rp --R
+--k --J --h --eps --F --Cp --xi --buckle-azimuth --a``); choose models (``--models
+lattice,fem``), print JSON (``--json``), write pictures of the solved scene (``--plot
+DIR``; ``--plot-eps-series`` also solves the scene at ε = 0.10, 0.15, 0.20 for the ε → 0
+figure, and says so first) and ParaView files (``--vtk DIR``).  Exit status 0 when every
+model converged, 1 when one did not, 2 on bad input.
 
 The CLI is a thin layer over :func:`measure` (one surface → one dict of measurements),
 :func:`solve_model` (scene → surface) and :func:`run` (scene, models → report).
@@ -22,23 +25,29 @@ from pathlib import Path
 
 import numpy as np
 
-from lattice.scene import PRESETS, Scene, SceneError
+from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_arguments, add_scene_arguments,
+                         run_main, scene_from_args, setup_logging)
+from lattice.scene import Scene
 
 from .angles import (contact_lookup, delta_ratio, lifted_arcs, rim_force_profile, takeoff_from_curvature, takeoff_from_gap,
                      takeoff_from_rim_force)
 from .curvature import triangle_curvature
 from .profiles import collapsed_profile, lifted_centre, ring_gap, wrap
-from .stress import force_balance, lattice_cut_forces, polar_stress, power_law_fit, radial_profile
+from .measurement import Measurement
+from .stress import STRESS_FIT_RANGE, force_balance, lattice_cut_forces, polar_stress, stress_fits
 from .surface import Surface
 from .theory import EXPERIMENT_OPENING_DEG, exact_dcone
 
 log = logging.getLogger(__name__)
 
-__all__ = ["measure", "solve_model", "available_models", "run", "format_table", "main"]
+__all__ = ["measure", "solve_model", "available_models", "eps_series", "run", "format_table",
+           "main", "EPS_SERIES"]
 
-#: r-range of the curvature collapse and of the stress fits, in units of R
+#: the ε of the ε → 0 figure (``--plot-eps-series``)
+EPS_SERIES = (0.10, 0.15, 0.20)
+
+#: r-range of the curvature collapse, in units of R (the stress fits: stress.STRESS_FIT_RANGE)
 COLLAPSE_RANGE = (0.5, 0.9)
-STRESS_FIT_RANGE = (0.3, 0.8)
 BALANCE_RADII = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
 
 
@@ -80,16 +89,43 @@ def solve_model(scene: Scene, model: str = "lattice", **kw):
     return res, Surface.from_result(res, model=model)
 
 
+def eps_series(scene: Scene, model: str = "lattice", result=None, eps=EPS_SERIES) -> dict:
+    """Surfaces of ``scene`` at several ε, ``{ε: Surface}``: ``result`` (the scene
+    already solved) where its ε is one of them, every other ε solved here (lattice:
+    continued from ``result`` when given).  Logs at WARNING level, before solving,
+    which scenes it solves."""
+    if scene.eps is None:
+        raise ValueError("the ε series needs a scene under displacement control (--eps), not --F")
+    out = {}
+    todo = []
+    for e in sorted(eps, key=lambda v: abs(v - scene.eps)):
+        if result is not None and abs(e - scene.eps) < 1e-12:
+            out[e] = Surface.from_result(result, model=model)
+        else:
+            todo.append(e)
+    if todo:
+        log.warning("ε series: solving %d more scene(s): %s at ε = %s (the scene's other fields "
+                    "unchanged)", len(todo), model, ", ".join(f"{e:g}" for e in todo))
+    start = result
+    for e in todo:
+        kw = {"start": start} if (model == "lattice" and start is not None) else {}
+        log.info("ε series: solving %s at ε = %g", model, e)
+        res, surf = solve_model(scene.replace(eps=e), model, **kw)
+        out[e] = surf
+    return dict(sorted(out.items()))
+
+
 # ------------------------------------------------------------------ measurements
 def _f(v):
     v = float(v)
     return v if math.isfinite(v) else None
 
 
-def measure(surface: Surface, curvature=None) -> dict:
+def measure(surface: Surface, curvature=None) -> Measurement:
     """Every PHYSICS.md §4 measurement of one surface that the opening-angle job reports.
 
-    Returns a JSON-ready dict: opening angle and take-off azimuths by the rim force
+    Returns a :class:`comparisons.measurement.Measurement` (typed attributes, and a
+    read-only JSON-ready mapping): opening angle and take-off azimuths by the rim force
     (main value), the curvature profile and the contact gap, each with its uncertainty;
     the rim-force peak/uniform ratio; the contact height and effective slope; stress
     exponents with fit errors and the force balance ratios; max |C|·a.
@@ -114,29 +150,23 @@ def measure(surface: Surface, curvature=None) -> dict:
     contact = prof.Cr_eps[in_contact(prof.theta)]
     # stresses
     ps = polar_stress(surface)
-    edges = np.arange(0.1 * R, 0.95 * R + 1e-9, a)
-    rp = radial_profile(ps, edges)
-    m = (rp["r"] >= STRESS_FIT_RANGE[0] * R) & (rp["r"] <= STRESS_FIT_RANGE[1] * R)
-    fit_rr = power_law_fit(rp["r"][m], rp["srr"][m])
     # type I σ_θθ ∝ κ/r² balances the normal force where the rim does not push: fit it
     # on the central half of the lifted arc (its mean over all θ vanishes, see stress.py)
     half_lift = 0.5 * min(abs(t_gap.minus), abs(t_gap.plus)) if math.isfinite(t_gap.opening) else 0.5
-    free = np.abs(wrap(ps.theta - th0)) < half_lift
-    rpf = radial_profile(ps, edges, free)
-    fit_tt = power_law_fit(rpf["r"][m], rpf["stt"][m])
-    fit_tt_rms = power_law_fit(rp["r"][m], rp["stt_rms"][m])
+    sf = stress_fits(surface, th0, half_lift, ps=ps)
+    fit_rr, fit_tt, fit_tt_rms = sf["sigma_rr"], sf["sigma_tt"], sf["sigma_tt_rms"]
     fb = force_balance(surface, [f * R for f in BALANCE_RADII], ps=ps)
     cut = lattice_cut_forces(surface, fb["r"]) if surface.model == "lattice" else None
     Cabs = np.abs(curv.C[np.isfinite(curv.C)])
     # a model's own curvature (FEM: −Δw) against the common fit, PHYSICS.md §4
     own = {}
-    for key in ("curvature_fem", "curvature_lattice"):
+    for key in ("curvature_model",):
         if key in surface.fields:
             c_own = np.asarray(surface.fields[key], float)   # same sign convention (PHYSICS.md §4)
             ok = np.isfinite(c_own) & np.isfinite(curv.C)
             if ok.any():
                 own[key] = _f(np.median(np.abs(c_own[ok] - curv.C[ok])) / np.median(np.abs(curv.C[ok])))
-    return {
+    return Measurement(**{
         "converged": bool(surface.converged),
         "time_s": _f(surface.time_s),
         "tip_force": _f(surface.tip_force),
@@ -174,7 +204,7 @@ def measure(surface: Surface, curvature=None) -> dict:
         "cut_force_hinges_ratio": None if cut is None else [_f(v) for v in cut["hinges_ratio"]],
         "max_curvature_a": _f(Cabs.max() * a) if Cabs.size else None,
         "own_curvature_rel_diff": own,
-    }
+    })
 
 
 def theory_summary() -> dict:
@@ -200,7 +230,7 @@ def run(scene: Scene, models=("lattice",), keep=False) -> dict:
             report["models"][name] = {"error": f"{type(e).__name__}: {e}", "converged": False,
                                       "time_s": time.perf_counter() - t0}
             continue
-        m = measure(surf)
+        m = measure(surf).to_dict()
         if m["time_s"] is None:
             m["time_s"] = time.perf_counter() - t0
         m["warnings"] = list(getattr(res, "warnings", []))
@@ -282,53 +312,34 @@ def format_table(report: dict) -> str:
                      + [line(r) for r in table] + [""] + notes)
 
 
-def _scene_from_args(ns) -> Scene:
-    base = Scene.load(ns.scene) if ns.scene else PRESETS["canonical"]
-    ch = {}
-    for key in ("Rp", "R", "k", "J", "eps", "Cp", "xi"):
-        v = getattr(ns, key)
-        if v is not None:
-            ch[key] = v
-    if ns.buckle_azimuth is not None:
-        ch["buckle_azimuth"] = ns.buckle_azimuth
-    if ns.h is not None:
-        if ns.J is not None:
-            raise SceneError("give either --J or --h, not both")
-        ch["h"] = ns.h
-    return base.replace(**ch) if ch else base
-
-
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m comparisons.opening_angle", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    for key in ("Rp", "R", "k", "J", "h", "eps", "Cp", "xi"):
-        p.add_argument(f"--{key}", type=float, default=None, help=f"scene field {key}")
-    p.add_argument("--buckle-azimuth", type=float, default=None, dest="buckle_azimuth",
-                   help="azimuth (rad) where the lifted region is seeded")
-    p.add_argument("--scene", type=str, default=None, help="scene TOML file (Scene.load)")
+    add_scene_arguments(p)
     p.add_argument("--models", type=str, default=None,
                    help=f"comma-separated models (default: all available = {','.join(available_models())})")
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
-    p.add_argument("--plot", type=str, default=None, metavar="DIR", help="write PNG figures into DIR")
+    p.add_argument("--plot", type=str, default=None, metavar="DIR",
+                   help="write PNG figures of the solved scene into DIR (solves nothing more)")
+    p.add_argument("--plot-eps-series", action="store_true",
+                   help=f"with --plot: also the ε → 0 figure, which solves the scene at the other "
+                        f"ε of {', '.join(f'{e:g}' for e in EPS_SERIES)} with each model")
     p.add_argument("--vtk", type=str, default=None, metavar="DIR", help="write .vtu surfaces into DIR")
-    p.add_argument("-v", "--verbose", action="store_true", help="log progress")
+    add_output_arguments(p, json_help="print one JSON object instead of the table",
+                         exit_status="exit status: 0 every model converged, 1 a model did not "
+                                     "converge, 2 bad input")
     return p
 
 
-def main(argv=None) -> int:
-    ns = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.INFO if ns.verbose else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s")
-    try:
-        scene = _scene_from_args(ns)
-    except SceneError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+def _main(ns) -> int:
+    scene = scene_from_args(ns)
     models = available_models() if ns.models is None else [m.strip() for m in ns.models.split(",") if m.strip()]
     bad = [m for m in models if m not in ("lattice", "fem")]
     if bad:
-        print(f"error: unknown model(s) {bad}; choose from lattice, fem", file=sys.stderr)
-        return 2
+        raise ValueError(f"unknown model(s) {bad} in --models; choose from lattice, fem")
+    if ns.plot_eps_series and not ns.plot:
+        raise ValueError("--plot-eps-series needs --plot DIR")
+    if ns.plot_eps_series and scene.eps is None:
+        raise ValueError("--plot-eps-series needs a scene under displacement control (--eps), not --F")
     report = run(scene, models, keep=bool(ns.plot or ns.vtk))
     surfaces = report.pop("_surfaces", {})
     results = report.pop("_results", {})
@@ -339,13 +350,24 @@ def main(argv=None) -> int:
     if ns.plot:
         from .plots import make_all
         for name, s in surfaces.items():
-            report["models"][name]["plots"] = make_all(s, Path(ns.plot), name, result=results.get(name))
+            series = eps_series(scene, name, result=results.get(name)) if ns.plot_eps_series else None
+            report["models"][name]["plots"] = make_all(s, Path(ns.plot), name, eps_surfaces=series)
+        if len(surfaces) > 1:
+            from .plots import plot_models_overlay
+            report["overlay_plot"] = plot_models_overlay(surfaces, Path(ns.plot),
+                                                         measurements={n: report["models"][n] for n in surfaces})
     if ns.json:
         print(json.dumps(report, indent=1, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
     else:
         print(format_table(report))
     ok = all(m.get("converged") for m in report["models"].values())
-    return 0 if ok else 1
+    return EXIT_CERTIFIED if ok else EXIT_NOT_CERTIFIED
+
+
+def main(argv=None) -> int:
+    ns = build_parser().parse_args(argv)
+    setup_logging(ns)
+    return run_main(_main, ns)
 
 
 if __name__ == "__main__":

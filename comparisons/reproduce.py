@@ -44,12 +44,13 @@ import io
 import json
 import logging
 import math
-import sys
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
+from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_arguments, run_main,
+                         setup_logging)
 from lattice.scene import Scene
 
 from .angles import contact_lookup, delta_ratio, rim_force_profile, takeoff_from_curvature, takeoff_from_rim_force
@@ -59,7 +60,7 @@ from .force_equation import linear_fit, paper_definitions, paper_rp_prediction
 from .opening_angle import measure
 from .profiles import Profile, azimuthal_profile, collapsed_profile, lifted_centre
 from .sweep import Chain, Store, chain_keys, continuation_chain, run_sweep, scene_key
-from .theory import exact_dcone, extrapolate_eps0
+from .theory import extrapolate_eps0
 
 log = logging.getLogger(__name__)
 
@@ -305,7 +306,7 @@ def measure_state(st) -> dict:
     """Everything the rows read from one stored state."""
     s = st.surface()
     curv = triangle_curvature(s)
-    m = measure(s, curv)
+    m = measure(s, curv).to_dict()
     m["scene"] = st.scene.to_dict()
     m["lobes"] = int(st.lobes)
     m["stored_converged"] = bool(st.converged)
@@ -565,10 +566,8 @@ def build_rows(meas: dict, report: dict, paper: dict, eps0: dict, hs: dict, rps:
     :func:`rp_sweep_analysis`)."""
     can = meas.get("reproduce-eps@0.15")
     fem = meas.get("reproduce-fem")
-    base = meas.get("reproduce-rim-base")
     rims = {f"Cp = {cp:g}, ξ = {xi:g}": meas.get(f"reproduce-rim-Cp{cp:g}-xi{xi:g}") for cp, xi in RIM_VARIANTS}
     prot = {n: meas.get(f"reproduce-protocol-{n}") for n, _, _ in PROTOCOL_LEVELS}
-    prot_cert = {n: meas.get(f"reproduce-protocol-{n}-certified") for n, _, _ in PROTOCOL_LEVELS}
     epsdef = meas.get("reproduce-epsdef-canonical")
     extra = {}
     rows = []
@@ -940,11 +939,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--store", help="equilibrium store (default OUT/store)")
     p.add_argument("--report", default=str(DEFAULT_REPORT),
                    help="the full sweep report whose exponents and force table the sweep rows read")
-    p.add_argument("--json", action="store_true", help="print {\"rows\": [...]} as JSON")
     p.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
     p.add_argument("--serial", action="store_true", help="solve in this process, no cluster")
     p.add_argument("--analyse-only", action="store_true", help="solve nothing; report what is stored")
     p.add_argument("--no-protocol", action="store_true", help="leave out the paper-protocol runs")
+    add_output_arguments(p, json_help="print {\"rows\": [...]} as JSON",
+                         exit_status="exit status: 0 every scene of the sweeps stored converged (the "
+                                     "paper-protocol runs are meant to stop early and do not count), "
+                                     "1 some did not, 2 bad input")
     return p
 
 
@@ -958,20 +960,27 @@ def _priority(c: Chain) -> int:
     return {"reproduce-eps": 90}.get(c.name, 10 + len(c.scenes))
 
 
-def run(ns) -> tuple[list, dict]:
+def run(ns, sweeps: list | None = None) -> tuple[list, dict]:
+    """Solve what is missing (unless ``ns.analyse_only``), analyse, write the report;
+    returns (rows, analyses).  Each sweep's :class:`~comparisons.sweep.SweepReport` is
+    appended to ``sweeps`` when given."""
+    from .sweep import sweep_bar
     paper = load_paper()
     report = read_report(ns.report)
     out = Path(ns.out)
     store = Store(ns.store or out / "store")
     one = phase_one(protocol=not ns.no_protocol)
-    say = (lambda s: print(s, file=sys.stderr, flush=True))
     sched = "serial" if ns.serial else None
+    sweeps = [] if sweeps is None else sweeps
     if not ns.analyse_only:
-        run_sweep(all_chains(one), store.root, scheduler=sched, n_workers=ns.workers, progress=say,
-                  priority=_priority)
+        with sweep_bar(ns, desc="reproduce, phase one") as on_stored:
+            sweeps.append(run_sweep(all_chains(one), store.root, scheduler=sched, n_workers=ns.workers,
+                                    on_stored=on_stored, priority=_priority))
     two = phase_two(store, one)
     if not ns.analyse_only and all_chains(two):
-        run_sweep(all_chains(two), store.root, scheduler=sched, n_workers=ns.workers, progress=say)
+        with sweep_bar(ns, desc="reproduce, phase two") as on_stored:
+            sweeps.append(run_sweep(all_chains(two), store.root, scheduler=sched, n_workers=ns.workers,
+                                    on_stored=on_stored))
     if not ns.analyse_only:
         run_relaxation(store, one)
     meas = measure_groups(store, {**one, **two})
@@ -998,16 +1007,25 @@ def run(ns) -> tuple[list, dict]:
 
 def main(argv=None) -> int:
     ns = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.WARNING)
-    logging.getLogger("distributed").setLevel(logging.ERROR)
-    rows, _ = run(ns)
+    setup_logging(ns)
+    return run_main(_main, ns)
+
+
+def _main(ns) -> int:
+    sweeps = []
+    rows, _ = run(ns, sweeps)
+    # the paper-protocol runs stop early by design: only the certified chains count
+    bad = sorted({r["chain"] for rep in sweeps for r in rep.records
+                  if r["status"] in ("failed", "skipped") and "protocol" not in r["chain"]})
+    if bad:
+        log.warning("not converged in chain(s): %s", ", ".join(bad))
     if ns.json:
         print(json.dumps(json_ready({"rows": [{k: r[k] for k in ("quantity", "paper", "paper_err", "ours", "ours_err",
                                                                  "protocol", "verdict", "cause")} for r in rows]})))
     else:
         print(rows_markdown(rows))
         print(f"written to {ns.out}/reproduce.md")
-    return 0
+    return EXIT_NOT_CERTIFIED if bad else EXIT_CERTIFIED
 
 
 if __name__ == "__main__":

@@ -29,12 +29,16 @@ iterations is first resumed once from where it stopped.  The file records how ma
 ``substeps`` it took, and the key stays that of the chain's scene.
 
 Progress is shown per chain and in total, read from the store by the client (so it works
-the same for local and remote workers).
+the same for local and remote workers): as lines (``progress=``) and as counts
+(``on_stored=``, which the command lines draw as a progress bar, :func:`sweep_bar`).
 
 CLI::
 
     python -m comparisons.sweep SWEEP.json --store DIR [--scheduler ADDR | --serial]
-                                [--workers N] [--retry-failed]
+                                [--workers N] [--retry-failed] [--json] [-q] [-v]
+
+Exit status 0 when every scene is stored converged, 1 when some failed or were skipped,
+2 on bad input (a missing or malformed SWEEP.json).
 
 where SWEEP.json is ``{"chains": [{"name": ..., "model": "lattice", "settings": {...},
 "scenes": [{scene fields}, ...]}, ...]}`` (:meth:`Chain.to_dict`).
@@ -43,6 +47,7 @@ where SWEEP.json is ``{"chains": [{"name": ..., "model": "lattice", "settings": 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import hashlib
 import json
 import logging
@@ -56,6 +61,8 @@ from pathlib import Path
 
 import numpy as np
 
+from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_arguments, progress_bar,
+                         run_main, setup_logging)
 from lattice.files import atomic_write
 from lattice.scene import Scene
 
@@ -64,7 +71,7 @@ from .surface import Surface
 log = logging.getLogger(__name__)
 
 __all__ = ["Chain", "StoredResult", "Store", "scene_key", "chain_keys", "continuation_chain",
-           "run_chain", "run_sweep", "chain_results", "SweepReport", "main"]
+           "run_chain", "run_sweep", "chain_results", "SweepReport", "sweep_bar", "main"]
 
 MODELS = ("lattice", "fem")
 
@@ -387,6 +394,12 @@ class SweepReport:
 def _progress_line(chains, keys, store: Store, t0: float) -> str:
     """Per chain and in total; one-scene chains named ``NAME-<i>`` (e.g. the FEM's,
     which does not continue) are counted together as ``NAME``."""
+    done, total, detail = _progress_counts(chains, keys, store)
+    return f"[{time.perf_counter() - t0:7.1f} s] total {done}/{total} | " + detail
+
+
+def _progress_counts(chains, keys, store: Store) -> tuple[int, int, str]:
+    """(stored scenes, planned scenes, the per-chain counts as text)."""
     import re
     have = store.keys()
     groups, done, total = {}, 0, 0
@@ -399,12 +412,12 @@ def _progress_line(chains, keys, store: Store, t0: float) -> str:
         done += n
         total += len(ks)
     parts = [f"{name} {n}/{m}" for name, (n, m) in groups.items()]
-    return f"[{time.perf_counter() - t0:7.1f} s] total {done}/{total} | " + ", ".join(parts)
+    return done, total, ", ".join(parts)
 
 
 def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 2,
               retry_failed: bool = False, progress=None, poll: float = 2.0,
-              priority=None) -> SweepReport:
+              priority=None, on_stored=None) -> SweepReport:
     """Run every chain (in parallel on dask.distributed, each chain sequential).
 
     Parameters
@@ -414,7 +427,11 @@ def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 
     scheduler : None (a LocalCluster of ``n_workers`` single-threaded processes), a
         scheduler address ``"tcp://host:port"``, or ``"serial"`` (this process).
     progress : callable(str), optional
-        Receives a progress line (per chain and total) when the store changes.
+        Receives a progress line (per chain and total) when the store changes
+        (default: logged at INFO level).
+    on_stored : callable(done, total, detail), optional
+        The same progress as numbers: scenes stored, scenes planned, and the per-chain
+        counts as text (e.g. for a progress bar, :func:`sweep_bar`).
     priority : callable(Chain) -> number, optional
         Chains with higher values start first (default: the longest first, since a
         chain is sequential and the longest bounds the wall time).
@@ -427,6 +444,15 @@ def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 
     keys = [chain_keys(c) for c in chains]
     t0 = time.perf_counter()
     say = progress or (lambda line: log.info(line))
+
+    def tell(last=None):
+        """Say the progress line (unless its counts are ``last``); returns the counts."""
+        done, total, detail = _progress_counts(chains, keys, store)
+        if detail != last:
+            say(f"[{time.perf_counter() - t0:7.1f} s] total {done}/{total} | " + detail)
+            if on_stored is not None:
+                on_stored(done, total, detail)
+        return detail
 
     def todo(c, ks):
         for k in ks:
@@ -444,7 +470,7 @@ def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 
         for c in pending:
             done_records[c.name] = run_chain(
                 c, store.root, retry_failed,
-                on_solved=lambda i, r: say(_progress_line(chains, keys, store, t0)))
+                on_solved=lambda i, r: tell())
     elif pending:
         from dask.distributed import Client, LocalCluster
         cluster = None
@@ -478,10 +504,7 @@ def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 
                 for f in ready:
                     remaining.discard(f)
                     done_records[futs[f].name] = f.result()   # re-raises a worker's error
-                line = _progress_line(chains, keys, store, t0)
-                if line.split("|", 1)[1] != last:
-                    say(line)
-                    last = line.split("|", 1)[1]
+                last = tell(last)
                 if remaining and not ready:
                     time.sleep(poll)
         finally:
@@ -496,7 +519,7 @@ def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 
         records.extend(recs)
     cpu = sum(r.get("cpu_s", 0.0) for r in records if r["status"] in ("computed", "failed"))
     rep = SweepReport(records, time.perf_counter() - t0, cpu)
-    say(_progress_line(chains, keys, store, t0))
+    tell()
     say(rep.summary())
     return rep
 
@@ -517,6 +540,19 @@ def save_sweep(chains, path) -> None:
     Path(path).write_text(json.dumps({"chains": [c.to_dict() for c in chains]}, indent=1))
 
 
+@contextlib.contextmanager
+def sweep_bar(args=None, desc: str = "sweep"):
+    """A progress bar over a sweep's stored states (tqdm, stderr, off with ``-q``);
+    yields the ``on_stored`` callback of :func:`run_sweep`."""
+    with progress_bar(args, total=None, desc=desc, unit="state") as bar:
+        def on_stored(done, total, detail):
+            bar.total = total
+            bar.n = done
+            bar.set_postfix_str(detail, refresh=False)
+            bar.refresh()
+        yield on_stored
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m comparisons.sweep", description=__doc__.split("\n\n")[0])
     p.add_argument("sweep", help="sweep description (JSON: {'chains': [...]})")
@@ -526,17 +562,37 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--serial", action="store_true", help="run the chains in this process")
     p.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
     p.add_argument("--retry-failed", action="store_true", help="solve stored failures again")
+    add_output_arguments(p, json_help="print the counts and the per-scene records as one JSON object",
+                         exit_status="exit status: 0 every scene stored converged, 1 some failed "
+                                     "or were skipped, 2 bad input")
     return p
+
+
+def _main(ns) -> int:
+    try:
+        chains = load_sweep(ns.sweep)
+    except (KeyError, TypeError, json.JSONDecodeError) as e:
+        raise ValueError(f"{ns.sweep} is not a sweep description ({type(e).__name__}: {e})") from e
+    with sweep_bar(ns) as on_stored:
+        rep = run_sweep(chains, ns.store, scheduler="serial" if ns.serial else ns.scheduler,
+                        n_workers=ns.workers, retry_failed=ns.retry_failed, on_stored=on_stored)
+    if ns.json:
+        counts = {k: rep.count(k) for k in ("computed", "stored", "failed", "skipped")}
+        def clean(v):
+            return None if isinstance(v, float) and not math.isfinite(v) else v
+        records = [{k: clean(v) for k, v in r.items()} for r in rep.records]
+        print(json.dumps({"scenes": len(rep.records), **counts, "wall_s": rep.wall_s,
+                          "cpu_s": rep.cpu_s, "records": records}, indent=1, default=float))
+    else:
+        print(rep.summary())
+    ok = rep.count("failed") == 0 and rep.count("skipped") == 0
+    return EXIT_CERTIFIED if ok else EXIT_NOT_CERTIFIED
 
 
 def main(argv=None) -> int:
     ns = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.WARNING)
-    chains = load_sweep(ns.sweep)
-    rep = run_sweep(chains, ns.store, scheduler="serial" if ns.serial else ns.scheduler,
-                    n_workers=ns.workers, retry_failed=ns.retry_failed,
-                    progress=lambda s: print(s, flush=True))
-    return 0 if rep.count("failed") == 0 and rep.count("skipped") == 0 else 1
+    setup_logging(ns)
+    return run_main(_main, ns)
 
 
 if __name__ == "__main__":

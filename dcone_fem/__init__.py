@@ -17,7 +17,11 @@ one concept each:
 ``verify``    PHYSICS.md §6 plate checks (``python -m dcone_fem.verify --json``)
 """
 
-from .result import FemResult, load_result
+import logging
+
+logging.getLogger(__name__).addHandler(logging.NullHandler())   # the CLIs configure logging
+
+from .result import FemResult, load_result  # noqa: E402
 from .solve import DconeProblem, solve
 
 __all__ = ["solve", "DconeProblem", "FemResult", "load_result"]

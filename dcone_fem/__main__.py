@@ -5,41 +5,32 @@ Scene options are those of ``python -m lattice`` (every Scene field, ``--h``,
 (the mirror half-sheet, the default when the buckle azimuth is on the mirror line, or the
 whole hexagon).  ``--json``
 prints the result summary (keys as in the lattice CLI where they apply); ``--out DIR``
-writes fem.npz / fem.json / fem.vtu.  Exit status 0 when converged, 2 when not.
+writes fem.npz / fem.json / fem.vtu.  A progress bar over the load fraction goes to
+stderr (``-q``: none); ``-v`` logs every continuation step, ``-vv`` the solver's debug
+lines.  Exit status 0 when converged and certified, 1 when not, 2 on bad input.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
-import logging
 import sys
 
-from lattice.scene import PRESETS, Scene, SceneError
+from lattice.cli import (
+    EXIT_CERTIFIED,
+    EXIT_NOT_CERTIFIED,
+    ContinuationBar,
+    add_output_arguments,
+    add_scene_arguments,
+    run_main,
+    scene_from_args,
+    setup_logging,
+)
+from lattice.files import StepWriter
 
 from .mesh import MeshError
 from .solve import DEFAULT_MESH_SIZE, solve
 from .space import ELEMENTS
-
-try:   # the shared scene options of every CLI of the toolkit
-    from lattice.cli_args import add_scene_arguments, scene_from_args
-except ImportError:  # pragma: no cover - fallback with the same flags
-    def add_scene_arguments(p):
-        g = p.add_argument_group("scene")
-        g.add_argument("--scene", metavar="FILE.toml")
-        g.add_argument("--preset", choices=sorted(PRESETS))
-        for f in dataclasses.fields(Scene):
-            g.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=float, default=None)
-        g.add_argument("--h", dest="h", type=float, default=None)
-
-    def scene_from_args(args):
-        base = Scene.load(args.scene) if args.scene else PRESETS.get(args.preset or "canonical")
-        ch = {f.name: getattr(args, f.name) for f in dataclasses.fields(Scene)
-              if getattr(args, f.name, None) is not None}
-        if args.h is not None:
-            ch["h"] = args.h
-        return base.replace(**ch) if ch else base
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -70,41 +61,40 @@ def build_parser() -> argparse.ArgumentParser:
                    help="restart from fem.npz/fem.json in DIR (same scene, another mesh): "
                         "transfer its dofs and solve at the full load")
     p.add_argument("--max-time", type=float, default=float("inf"), help="wall-time cap (s)")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
-    p.add_argument("--out", metavar="DIR", help="write fem.npz, fem.json, fem.vtu here")
-    p.add_argument("-v", "--verbose", action="store_true", help="log every continuation step")
+    o = add_output_arguments(p, json_help="print the summary as JSON")
+    o.add_argument("--out", metavar="DIR", help="write fem.npz, fem.json, fem.vtu here")
+    o.add_argument("--steps", metavar="DIR", help="write each accepted continuation step as a .vtu "
+                   "and the ParaView time series DIR/fem_steps.pvd (time = load fraction)")
     return p
 
 
-def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s")
-    try:
-        scene = scene_from_args(args)
-        initial = None
-        if args.from_dir:
-            import types
-            from .result import load_result
-            prev = load_result(args.from_dir)
-            if "dofs" not in prev["arrays"]:
-                raise ValueError(f"{args.from_dir}/fem.npz holds no dofs to restart from")
-            initial = types.SimpleNamespace(dofs=prev["arrays"]["dofs"], scene=prev["scene"],
-                                            mesh_size=prev["meta"]["mesh_size"],
-                                            tip_size=prev["meta"].get("tip_size"),
-                                            rim_size=prev["meta"].get("rim_size"),
-                                            element=prev["meta"]["element"],
-                                            half=bool(prev["meta"].get("half", False)))
+def _main(args) -> int:
+    scene = scene_from_args(args)
+    initial = None
+    if args.from_dir:
+        import types
+
+        from .result import load_result
+        prev = load_result(args.from_dir)
+        if "dofs" not in prev["arrays"]:
+            raise ValueError(f"{args.from_dir}/fem.npz holds no dofs to restart from")
+        initial = types.SimpleNamespace(dofs=prev["arrays"]["dofs"], scene=prev["scene"],
+                                        mesh_size=prev["meta"]["mesh_size"],
+                                        tip_size=prev["meta"].get("tip_size"),
+                                        rim_size=prev["meta"].get("rim_size"),
+                                        element=prev["meta"]["element"],
+                                        half=bool(prev["meta"].get("half", False)))
+    steps = StepWriter(args.steps, scene, "fem") if args.steps else None
+    with ContinuationBar(args, "fem") as bar:
         res = solve(scene, mesh_size=args.mesh_size, element=args.element, max_time=args.max_time,
                     start=args.start, initial=initial, tip_size=args.tip_size,
-                    rim_size=args.rim_size,
+                    rim_size=args.rim_size, progress=bar.progress, on_state=steps,
                     half=args.half if args.half is not None or initial is None else initial.half)
-    except (SceneError, MeshError, ValueError, FileNotFoundError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
     s = res.summary()
     if args.out:
         s["files"] = res.save(args.out)
+    if steps is not None and steps.entries:
+        s.setdefault("files", {})["pvd"] = steps.pvd
     if args.json:
         print(json.dumps(s, indent=1))
     else:
@@ -114,7 +104,13 @@ def main(argv=None) -> int:
         print(f"  {res.n_dofs} dofs, {res.iterations} Newton iterations, {res.time_s:.1f} s")
         for w in res.warnings:
             print(f"  warning: {w}")
-    return 0 if res.converged else 2
+    return EXIT_CERTIFIED if res.converged else EXIT_NOT_CERTIFIED
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    setup_logging(args)
+    return run_main(_main, args, bad_input=(MeshError,))
 
 
 if __name__ == "__main__":

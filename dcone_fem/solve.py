@@ -33,7 +33,8 @@ import numpy as np
 
 from lattice.minimize import Criterion, Objective
 from lattice.rim import contact_pattern, pierced
-from lattice.scene import Scene
+from lattice.scene import OptionError, Scene, check_option
+from lattice.logs import tagged
 from lattice.solve import seed_state
 
 from .forms import PlateEnergy, RimLaw
@@ -210,6 +211,22 @@ class DconeProblem:
         return float(np.sqrt(Q[..., 7] ** 2 + Q[..., 8] ** 2).max())
 
 
+def _whole_sheet(pb, energy, U) -> dict:
+    """The surface of the whole sheet at dofs ``U`` (the half's mirror image added)."""
+    X = pb.full_vertices(U)
+    rim_f = energy.rim_forces(U)
+    fields = energy.fields(U)
+    ref = np.column_stack([pb.mesh.p, np.zeros(len(pb.mesh.p))])
+    tri = pb.mesh.t.copy()
+    if pb.half:
+        rim_f = pb.mirror.vertex_forces(rim_f)
+        fields = pb.mirror.triangle_fields(fields)
+        ref = pb.mirror.points(ref)
+        tri = pb.mirror.triangles
+    return {"positions": X, "reference": ref, "triangles": tri, "rim_force": rim_f, "fields": fields}
+
+
+@tagged("fem")
 def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "morley",
           crit: Criterion = FINAL_CRITERION, step_crit: Criterion = STEP_CRITERION,
           d_eps: float = 0.01, d_eps_max: float = 0.04, seed: float = 0.2,
@@ -217,7 +234,7 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
           problem: DconeProblem | None = None, material: Material | None = None,
           start: str = "developable", eps_start: float = 0.05,
           initial: FemResult | None = None, half: bool | None = None,
-          tip_size: float | None = None, rim_size: float | None = None) -> FemResult:
+          tip_size: float | None = None, rim_size: float | None = None, on_state=None) -> FemResult:
     """Load the plate to the scene's ε (or F) and certify the result.
 
     Parameters
@@ -258,6 +275,12 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
         Wall-time cap (s) of the whole path.
     balance_rtol : float
         Largest accepted |F_tip − ΣF_rim,z| / F_tip.
+    progress : callable, optional
+        Called with a dict after every continuation step.
+    on_state : callable, optional
+        Called as ``on_state(rec, state)`` after every continuation step with the whole
+        sheet's surface (``positions``, ``reference``, ``triangles``, ``rim_force``,
+        ``fields``): e.g. :class:`lattice.files.StepWriter`.
     half : bool or None
         Solve the mirror half y >= 0 (module docstring); needs ``buckle_azimuth`` 0 or π.
         The result describes the full sheet and has ``half=True``.  None (default): the
@@ -265,6 +288,16 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
         ``problem``, that problem's choice).
     """
     t0 = time.perf_counter()
+    for name, v in (("mesh_size", mesh_size), ("d_eps", d_eps), ("d_eps_max", d_eps_max),
+                    ("balance_rtol", balance_rtol), ("eps_start", eps_start)):
+        check_option(name, v)
+    check_option("seed", seed, inclusive=True)
+    check_option("max_time", max_time, allow_inf=True)
+    for name, v in (("tip_size", tip_size), ("rim_size", rim_size)):
+        if v is not None:
+            check_option(name, v)
+    if start not in ("developable", "flat"):
+        raise OptionError(f"start must be 'developable' or 'flat', got {start!r}")
     if half is None:
         half = problem.half if problem is not None else on_mirror_line(scene)
     if problem is not None and problem.half != bool(half):
@@ -352,6 +385,8 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
         steps.append(rec)
         if progress is not None:
             progress(rec)
+        if on_state is not None:
+            on_state(rec, _whole_sheet(pb, energy, Un))
         log.info("step %d: eps=%s lobes=%d E=%.10g F=%.6g it=%d %s (%.1fs)", len(steps), rec["eps"],
                  cp.lobes, r.energy, F_tip, r.iterations, r.message, rec["time_s"])
         ok = r.converged and not is_pierced
@@ -371,16 +406,8 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
         if r.iterations <= 8:
             dlam = min(dlam * 1.5, dlam_max)
     r, energy, Un, lam_end, cp, is_pierced, F_tip = last
-    X = pb.full_vertices(Un)
-    rim_f = energy.rim_forces(Un)
-    fields = energy.fields(Un)
-    ref = np.column_stack([pb.mesh.p, np.zeros(len(pb.mesh.p))])
-    tri = pb.mesh.t.copy()
-    if pb.half:
-        rim_f = pb.mirror.vertex_forces(rim_f)
-        fields = pb.mirror.triangle_fields(fields)
-        ref = pb.mirror.points(ref)
-        tri = pb.mirror.triangles
+    whole = _whole_sheet(pb, energy, Un)
+    X, ref, tri, rim_f, fields = (whole[k] for k in ("positions", "reference", "triangles", "rim_force", "fields"))
     F_rim = float(rim_f[:, 2].sum())
     balance = abs(F_tip - F_rim) / abs(F_tip) if F_tip else abs(F_rim)
     slope = pb.max_slope(Un)

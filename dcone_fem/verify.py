@@ -186,7 +186,8 @@ def main(argv=None) -> int:
     p.add_argument("--large-mesh-size", type=float, default=0.025,
                    help="mesh size / radius of the von Karman check")
     args = p.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING)
+    from lattice.cli import setup_logging
+    setup_logging(args)
     rows = run_checks(tuple(args.mesh_sizes), args.large_mesh_size)
     if args.json:
         print(json.dumps(rows, indent=1))

@@ -4,20 +4,30 @@ Examples
 --------
 python -m lattice --json                       # canonical scene, Newton
 python -m lattice --preset small --method lbfgs --out out/small
-python -m lattice --scene my.toml --eps 0.2 --tol 1e-9
+python -m lattice --scene my.toml --eps 0.2 --tol 1e-9 -v
+
+A progress bar over the load fraction goes to stderr (``-q``: none); ``-v`` logs every
+continuation step.  Exit status 0 when converged and certified, 1 when not, 2 on bad input.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import logging
 import sys
-import time
 
-from .cli_args import add_scene_arguments, scene_from_args
+from .cli import (
+    EXIT_CERTIFIED,
+    EXIT_NOT_CERTIFIED,
+    ContinuationBar,
+    add_output_arguments,
+    add_scene_arguments,
+    run_main,
+    scene_from_args,
+    setup_logging,
+)
+from .files import StepWriter
 from .minimize import METHODS, Criterion
-from .scene import SceneError
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -35,50 +45,32 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--max-time", type=float, default=float("inf"), help="wall-time cap (s)")
     s.add_argument("--half", action="store_true",
                    help="mirror-symmetric half sheet (buckle on +x): half the linear algebra")
-    o = p.add_argument_group("output")
-    o.add_argument("--json", action="store_true", help="print one JSON object")
+    o = add_output_arguments(p)
     o.add_argument("--out", metavar="DIR", help="write lattice.npz/.json/.vtu into DIR")
-    o.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    o.add_argument("--steps", metavar="DIR", help="write each accepted continuation step as a .vtu "
+                   "and the ParaView time series DIR/lattice_steps.pvd (time = load fraction)")
     return p
 
 
-def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    try:
-        scene = scene_from_args(args)
-    except SceneError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+def _main(args) -> int:
+    scene = scene_from_args(args)
     from .solve import solve
-
-    def progress(rec):
-        if not args.quiet:
-            eps = f"{rec['eps']:.4f}" if rec["eps"] is not None else "-"
-            print(f"  eps={eps} E={rec['energy']:.10g} F={rec['tip_force']:.6g} "
-                  f"lobes={rec['lobes']} it={rec['iterations']} {rec['message']} "
-                  f"[{rec['time_s']:.1f} s]", file=sys.stderr, flush=True)
-
-    last = [time.perf_counter()]
-
-    def on_iteration(rec):
-        # a heartbeat for long runs (CG takes hours on the canonical sheet)
-        if not args.quiet and time.perf_counter() - last[0] > 10.0:
-            last[0] = time.perf_counter()
-            print(f"    iteration {rec['it']}: E={rec['E']:.12g} max force {rec['max_force']:.2e}",
-                  file=sys.stderr, flush=True)
 
     crit = Criterion(tol=args.tol, gap_rtol=args.gap_rtol)
     start = None
     if args.start:
         from .result import load_state
         start = load_state(args.start)
-    r = solve(scene, method=args.method, crit=crit, d_eps=args.d_eps, seed=args.seed, start=start,
-              max_time=args.max_time, progress=progress, on_iteration=on_iteration,
-              half=args.half)
+    steps = StepWriter(args.steps, scene, "lattice") if args.steps else None
+    with ContinuationBar(args, "lattice") as bar:
+        r = solve(scene, method=args.method, crit=crit, d_eps=args.d_eps, seed=args.seed,
+                  start=start, max_time=args.max_time, progress=bar.progress,
+                  on_iteration=bar.on_iteration, half=args.half, on_state=steps)
     out = r.summary()
     if args.out:
         out["files"] = r.save(args.out)
+    if steps is not None and steps.entries:
+        out.setdefault("files", {})["pvd"] = steps.pvd
     if args.json:
         print(json.dumps(out, indent=1))
     else:
@@ -97,7 +89,13 @@ def main(argv=None) -> int:
             print(f"  warning: {w}")
         if args.out:
             print(f"  wrote {', '.join(out['files'].values())}")
-    return 0 if r.converged else 1
+    return EXIT_CERTIFIED if r.converged else EXIT_NOT_CERTIFIED
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    setup_logging(args)
+    return run_main(_main, args)
 
 
 if __name__ == "__main__":

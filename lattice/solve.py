@@ -20,10 +20,11 @@ import time
 import numpy as np
 
 from .energy import LatticeEnergy, triangle_fields
+from .logs import tagged
 from .minimize import Criterion, Objective, minimize
 from .result import LatticeResult
 from .rim import contact_pattern, pierced
-from .scene import Scene
+from .scene import OptionError, Scene, check_option
 from .sheet import Sheet, hexagon_sheet
 
 log = logging.getLogger(__name__)
@@ -115,8 +116,8 @@ def analyse(energy: LatticeEnergy, X: np.ndarray, held=None) -> dict:
     Frim = float(rim_f[:, 2].sum())
     balance = abs(F - Frim) / abs(F) if F != 0 else abs(F - Frim)
     cp = contact_pattern(X, sc.R, sc.a)
-    fields = triangle_fields(energy.sheet, X, sc.k, sc.J)
-    curv = fields["curvature_lattice"]
+    fields = triangle_fields(energy.sheet, X, sc.k, sc.J, rim=(sc.R, sc.Cp, sc.xi))
+    curv = fields["curvature_model"]
     cmax = float(np.nanmax(np.abs(curv))) * sc.a if np.any(np.isfinite(curv)) else math.nan
     # how far from the tip the lattice stops being a continuum sheet: the largest
     # (reference) distance of a triangle with |C|·a above the warning level
@@ -134,12 +135,27 @@ def analyse(energy: LatticeEnergy, X: np.ndarray, held=None) -> dict:
             "energy": energy.terms(X)}
 
 
+def check_solver_options(method: str, d_eps: float, d_eps_max: float, seed: float, max_time: float,
+                         step_max_time: float, balance_rtol: float) -> None:
+    """Refuse, before any work, an option that would hang, run backwards or mean nothing."""
+    from .minimize import METHODS
+    if method not in METHODS:
+        raise OptionError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    check_option("d_eps", d_eps)
+    check_option("d_eps_max", d_eps_max)
+    check_option("seed", seed, inclusive=True)
+    check_option("max_time", max_time, allow_inf=True)
+    check_option("step_max_time", step_max_time, allow_inf=True)
+    check_option("balance_rtol", balance_rtol, allow_inf=True)     # inf: no force-balance test
+
+
+@tagged("lattice")
 def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
           start: LatticeResult | None = None, d_eps: float = 0.05, d_eps_max: float = 0.05,
           seed: float = 0.2, step_crit: Criterion = STEP_CRITERION, max_time: float = math.inf,
           step_max_time: float = math.inf, balance_rtol: float = 1e-6, progress=None,
           sheet: Sheet | None = None, on_iteration=None, half: bool = False,
-          symmetric_path: bool = True) -> LatticeResult:
+          symmetric_path: bool = True, on_state=None) -> LatticeResult:
     """Load the sheet quasi-statically to the scene's ε (or F) and certify the result.
 
     Parameters
@@ -162,6 +178,10 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
         Wall-time caps (s) for the whole path and for one step.
     progress : callable, optional
         Called with a dict after every continuation step.
+    on_state : callable, optional
+        Called as ``on_state(rec, state)`` after every continuation step, ``rec`` the
+        progress dict and ``state`` the whole sheet (``positions``, ``reference``,
+        ``triangles``, ``rim_force``, ``fields``): e.g. :class:`lattice.files.StepWriter`.
     on_iteration : callable, optional
         Passed to the minimiser: called with a dict (iteration, energy, largest force).
     half : bool
@@ -178,6 +198,8 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
         asymmetric minimum, if there is one, is found from it.
     """
     t0 = time.perf_counter()
+    check_solver_options(method=method, d_eps=d_eps, d_eps_max=d_eps_max, seed=seed, max_time=max_time,
+                         step_max_time=step_max_time, balance_rtol=balance_rtol)
     sheet = sheet if sheet is not None else hexagon_sheet(scene.Rp, scene.a)
     if scene.control == "force" and start is None:
         # follow the load in displacement control until the tip force brackets F, then
@@ -281,6 +303,9 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
         steps.append(rec)
         if progress is not None:
             progress(rec)
+        if on_state is not None:
+            on_state(rec, {"positions": Xn, "reference": sheet.ref, "triangles": sheet.triangles,
+                           "rim_force": a["rim_force"], "fields": a["fields"]})
         log.info("step %d: eps=%s lobes=%d E=%.10g F=%.6g it=%d %s", len(steps), rec["eps"],
                  rec["lobes"], rec["energy"], rec["tip_force"], r.iterations, r.message)
         ok = r.converged and not a["pierced"]

@@ -14,7 +14,9 @@ the origin).  The mesh is written as a gmsh 4.1 ``.msh`` file by :func:`build` (
 hexagon), :func:`build_half` (its mirror half y >= 0, with the extra group ``mirror``)
 or :func:`build_disk` (the plate checks); they need nothing but the ``gmsh`` Python API.
 
-Run as a script to build one mesh: ``python -m meshes.hexagon 60 38 --h-rim 0.5 out.msh``.
+Run as a script to build one mesh: ``python -m meshes.hexagon 60 38 --h-rim 0.5 out.msh``
+(``--half``: the mirror half; ``--json``: print what was written).  Exit status 0 when
+the mesh is written, 2 on bad input (a rim outside the sheet, a size that is not positive).
 """
 
 from __future__ import annotations
@@ -184,17 +186,54 @@ def build_disk(path, a: float, h: float, seed: int = 0) -> None:
         gmsh.finalize()
 
 
-if __name__ == "__main__":  # pragma: no cover
+def build_parser():
     import argparse
 
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("Rp", type=float)
-    p.add_argument("R", type=float)
-    p.add_argument("out")
+    from lattice.cli import add_output_arguments
+
+    p = argparse.ArgumentParser(prog="python -m meshes.hexagon", description=__doc__.splitlines()[0])
+    p.add_argument("Rp", type=float, help="hexagon side")
+    p.add_argument("R", type=float, help="rim radius")
+    p.add_argument("out", help="the .msh file to write")
     p.add_argument("--h-rim", type=float, default=0.5)
     p.add_argument("--h-tip", type=float, default=0.5)
     p.add_argument("--h-far", type=float, default=4.0)
     p.add_argument("--rim-band", type=float, default=1.5)
     p.add_argument("--tip-radius", type=float, default=2.0)
-    a = p.parse_args()
-    build(a.out, a.Rp, a.R, a.h_tip, a.h_rim, a.h_far, a.rim_band, a.tip_radius)
+    p.add_argument("--half", action="store_true", help="the mirror half y >= 0 (build_half)")
+    add_output_arguments(p, json_help="print the file and its parameters as one JSON object",
+                         exit_status="exit status: 0 the mesh is written, 2 bad input")
+    return p
+
+
+def _main(a) -> int:
+    sizes = {"Rp": a.Rp, "R": a.R, "--h-rim": a.h_rim, "--h-tip": a.h_tip, "--h-far": a.h_far,
+             "--rim-band": a.rim_band, "--tip-radius": a.tip_radius}
+    for name, v in sizes.items():
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a positive number, got {v!r}")
+    if a.R >= a.Rp * math.sqrt(3.0) / 2.0:
+        raise ValueError(f"rim radius R={a.R!r} must be inside the hexagon of side Rp={a.Rp!r} "
+                         f"(inradius {a.Rp * math.sqrt(3.0) / 2.0:.4g})")
+    (build_half if a.half else build)(a.out, a.Rp, a.R, a.h_tip, a.h_rim, a.h_far, a.rim_band,
+                                      a.tip_radius)
+    if a.json:
+        import json
+        print(json.dumps({"path": str(a.out), "half": a.half, "Rp": a.Rp, "R": a.R, "h_tip": a.h_tip,
+                          "h_rim": a.h_rim, "h_far": a.h_far, "rim_band": a.rim_band,
+                          "tip_radius": a.tip_radius}, indent=1))
+    elif not a.quiet:
+        print(f"wrote {a.out}")
+    return 0
+
+
+def main(argv=None) -> int:
+    from lattice.cli import run_main, setup_logging
+
+    a = build_parser().parse_args(argv)
+    setup_logging(a)
+    return run_main(_main, a)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

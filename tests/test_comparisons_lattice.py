@@ -42,7 +42,13 @@ def test_small_scene_measurements(solved):
     for fs, fh, fv in zip(m["cut_force_springs_ratio"], m["cut_force_hinges_ratio"], m["force_balance_ratio"]):
         assert fs + fh == pytest.approx(1.0, abs=1e-5)
         assert fv == pytest.approx(fs, abs=0.05)   # canonical: within 0.6 %; this sheet is 13 a across
-    json.dumps(m)
+    # one typed result: attributes for code, a read-only mapping and a JSON-ready dict
+    from comparisons.measurement import Measurement
+    assert isinstance(m, Measurement) and m.opening_angle_deg == m["opening_angle_deg"]
+    assert list(m) == list(m.to_dict()) and "no_such_key" not in m
+    with pytest.raises(TypeError):
+        m["delta_ratio"] = 0.7          # a measurement is not edited after the fact
+    json.dumps(m.to_dict(), allow_nan=False)
 
 
 def test_cli_json_table_and_files(solved, monkeypatch, tmp_path, capsys):
@@ -77,7 +83,7 @@ def test_cli_rejects_bad_input(capsys):
 def test_plots(solved, tmp_path):
     from comparisons.plots import make_all
     res, surf = solved
-    paths = make_all(surf, tmp_path, "lattice", result=res, with_eps_series=False)
+    paths = make_all(surf, tmp_path, "lattice")          # the solved surface only: solves nothing
     names = {p.rsplit("/", 1)[-1] for p in paths}
     assert {"profile_lattice.png", "rim_force_lattice.png", "stress_lattice.png",
             "dcone_3d_lattice.png"} <= names
@@ -95,4 +101,4 @@ def test_fem_small_scene_through_the_same_measurements():
     assert m["converged"]
     assert m["rim_force_total_z"] == pytest.approx(m["tip_force"], rel=1e-4)
     assert m["opening_angle_deg"] is not None and m["sigma_rr_exponent"] is not None
-    assert "curvature_fem" in m["own_curvature_rel_diff"]
+    assert "curvature_model" in m["own_curvature_rel_diff"]

@@ -75,7 +75,7 @@ def test_cli_json(capsys, tmp_path):
 
 
 def test_cli_bad_scene(capsys):
-    assert main(["--R", "100"]) == 1
+    assert main(["--R", "100"]) == 2       # bad input (1: ran but not converged)
     assert "rim radius" in capsys.readouterr().err
 
 
