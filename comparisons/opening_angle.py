@@ -32,7 +32,7 @@ from lattice.scene import Scene
 from .angles import (contact_lookup, delta_ratio, lifted_arcs, rim_force_profile, takeoff_from_curvature, takeoff_from_gap,
                      takeoff_from_rim_force)
 from .curvature import triangle_curvature
-from .profiles import collapsed_profile, lifted_centre, ring_gap, wrap
+from .profiles import collapsed_profile, contact_height, lifted_centre
 from .measurement import Measurement
 from .stress import STRESS_FIT_RANGE, force_balance, lattice_cut_forces, polar_stress, stress_fits
 from .surface import Surface
@@ -143,10 +143,9 @@ def measure(surface: Surface, curvature=None) -> Measurement:
     t_curv = takeoff_from_curvature(prof, in_contact=in_contact)
     # the sheet rests on the rim potential at a height h_c above the rim plane, so the
     # contact cone's slope is (d + h_c)/R, not ε
-    th, h = ring_gap(surface)
-    hc = float(np.nanmedian(h[in_contact(wrap(th - th0))]))
+    hc = contact_height(surface, th0, in_contact)
     eps = surface.eps
-    eps_eff = eps + hc / R     # as profiles.effective_eps, with the force-based contact arc
+    eps_eff = eps + hc / R
     contact = prof.Cr_eps[in_contact(prof.theta)]
     # stresses
     ps = polar_stress(surface)

@@ -23,7 +23,7 @@ import numpy as np
 
 from .angles import contact_lookup, rim_force_profile, takeoff_from_gap, takeoff_from_rim_force
 from .curvature import triangle_curvature
-from .profiles import azimuthal_profile, collapsed_profile, effective_eps, lifted_centre, ring_gap, wrap
+from .profiles import azimuthal_profile, collapsed_profile, effective_eps, lifted_centre, wrap
 from .stress import STRESS_FIT_RANGE, polar_stress, radial_profile, stress_fits
 from .surface import Surface
 from .theory import exact_dcone, extrapolate_eps0
@@ -136,9 +136,7 @@ def plot_profiles(surface: Surface, out, name: str = "lattice", curvature=None) 
         ax.plot(np.degrees(p.theta), p.Cr_eps, ".-", ms=3, lw=0.8, label=f"{name}, r = {r:g}")
     tt = np.linspace(-math.pi, math.pi, 2001)
     ax.plot(np.degrees(tt), dc.curvature_profile(tt), "k-", lw=1.5, label="exact d-cone (ε → 0)")
-    th, h = ring_gap(surface)
-    hc = float(np.nanmedian(h[np.abs(wrap(th - th0)) > math.pi / 2]))
-    eeff = surface.eps + hc / surface.scene.R
+    eeff = effective_eps(surface, th0)
     ax.axhline(-eeff / surface.eps, color="gray", ls=":", lw=1,
                label=f"cone of slope ε_eff = (d + h_c)/R = {eeff:.3f}")
     ax.set_xlabel("θ (deg), 0 = centre of the lifted region")

@@ -74,14 +74,23 @@ def lifted_centre(surface: Surface, nbins: int | None = None) -> float:
     return float(np.angle(np.sum(ex[arc] * np.exp(1j * th[arc]))))
 
 
-def effective_eps(surface: Surface, theta0: float | None = None) -> float:
-    """Slope (d + h_c)/R of the cone that actually rests on the rim: the sheet floats on
-    the rim potential at the contact height h_c (median ring height over |θ| > π/2 from
-    the lifted centre), not on z = 0."""
+def contact_height(surface: Surface, theta0: float | None = None, in_contact=None) -> float:
+    """The contact height h_c: the height above the rim plane at which the sheet rides
+    on the rim potential, the median ring height (:func:`ring_gap`) over the contact arc.
+    ``in_contact(θ)`` (θ from the lifted centre) gives the arc, e.g. the rim force's
+    (:func:`comparisons.angles.contact_lookup`, as the measurement uses); default
+    |θ| > π/2, which needs no rim-force profile."""
     th0 = lifted_centre(surface) if theta0 is None else theta0
     th, h = ring_gap(surface)
-    hc = float(np.nanmedian(h[np.abs(wrap(th - th0)) > math.pi / 2]))
-    return surface.eps + hc / surface.scene.R
+    rel = wrap(th - th0)
+    arc = in_contact(rel) if in_contact is not None else np.abs(rel) > math.pi / 2
+    return float(np.nanmedian(h[arc]))
+
+
+def effective_eps(surface: Surface, theta0: float | None = None, in_contact=None) -> float:
+    """Slope (d + h_c)/R of the cone that actually rests on the rim: the sheet floats on
+    the rim potential at the contact height h_c (:func:`contact_height`), not on z = 0."""
+    return surface.eps + contact_height(surface, theta0, in_contact) / surface.scene.R
 
 
 @dataclass(frozen=True)

@@ -59,6 +59,7 @@ from .curvature import triangle_curvature
 from .force_equation import linear_fit, paper_definitions, paper_rp_prediction
 from .opening_angle import measure
 from .profiles import Profile, azimuthal_profile, collapsed_profile, lifted_centre
+from .profiles import contact_height as profile_contact_height
 from .sweep import Chain, Store, chain_keys, continuation_chain, run_sweep, scene_key
 from .theory import extrapolate_eps0
 
@@ -235,9 +236,10 @@ def all_chains(groups: dict) -> list:
 
 # ------------------------------------------------------------------ measurements
 def contact_height(surface) -> float:
-    """The height above the rim plane at which the sheet rides on the rim (median over
-    the far contact arc), as :func:`comparisons.opening_angle.measure` reports it."""
-    return float(measure(surface)["contact_height"])
+    """The height above the rim plane at which the sheet rides on the rim over the rim
+    force's contact arc, as :func:`comparisons.opening_angle.measure` reports it."""
+    th0 = lifted_centre(surface)
+    return profile_contact_height(surface, th0, contact_lookup(rim_force_profile(surface, th0)))
 
 
 def rim_torque(surface) -> dict:

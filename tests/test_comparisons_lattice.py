@@ -42,6 +42,12 @@ def test_small_scene_measurements(solved):
     for fs, fh, fv in zip(m["cut_force_springs_ratio"], m["cut_force_hinges_ratio"], m["force_balance_ratio"]):
         assert fs + fh == pytest.approx(1.0, abs=1e-5)
         assert fv == pytest.approx(fs, abs=0.05)   # canonical: within 0.6 %; this sheet is 13 a across
+    # one contact height: the reproduce report's is the measurement's, and the default
+    # arc (|θ| > π/2) stays within a tenth of a lattice spacing of the rim force's arc
+    from comparisons.profiles import contact_height
+    from comparisons.reproduce import contact_height as reproduce_contact_height
+    assert reproduce_contact_height(surf) == m["contact_height"]
+    assert abs(contact_height(surf) - m["contact_height"]) < 0.1
     # one typed result: attributes for code, a read-only mapping and a JSON-ready dict
     from comparisons.measurement import Measurement
     assert isinstance(m, Measurement) and m.opening_angle_deg == m["opening_angle_deg"]
