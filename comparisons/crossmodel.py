@@ -35,7 +35,6 @@ noise.  Tolerances are never widened to make a comparison pass.
 from __future__ import annotations
 
 import argparse
-import inspect
 import json
 import logging
 import math
@@ -51,7 +50,8 @@ from lattice.minimize import METHODS
 from lattice.scene import Scene
 
 from .curvature import triangle_curvature
-from .opening_angle import _fem_solver, measure
+from . import models as registry
+from .opening_angle import measure
 from .profiles import azimuthal_profile, wrap
 from .surface import Surface
 
@@ -111,37 +111,19 @@ class HalfUnsupported(RuntimeError):
     """A solver asked for the mirror half-domain (``half=True``) that does not offer it."""
 
 
-def _solver(model: str):
-    if model == "lattice":
-        from lattice.solve import solve
-        return solve
-    if model == "fem":
-        fn = _fem_solver()
-        if fn is None:
-            raise RuntimeError("the FEM model (dcone_fem.solve) is not available")
-        return fn
-    raise ValueError(f"unknown model {model!r}; choose from lattice, fem")
-
-
 def solve_surface(scene: Scene, model: str, half: bool | None = None, **kw):
     """Solve ``scene`` with ``model`` (keywords go to that solver); returns (result, Surface).
 
     ``half`` asks for the mirror-symmetric half-domain (True), the whole sheet (False),
-    or the solver's default (None).  A solver without that option gives the whole
-    sheet; asked for the half it raises :class:`HalfUnsupported` rather than a bare
-    ``TypeError`` from deep inside the call.
+    or the solver's default (None).  A model registered without the half sheet
+    (:mod:`comparisons.models`) gives the whole sheet; asked for the half it raises
+    :class:`HalfUnsupported` rather than solving something else.
     """
-    fn = _solver(model)
-    if half is not None:
-        params = inspect.signature(fn).parameters
-        supported = "half" in params or any(p.kind is p.VAR_KEYWORD for p in params.values())
-        if supported:
-            kw["half"] = bool(half)
-        elif half:
-            raise HalfUnsupported(f"{fn.__module__}.{fn.__name__} has no half= option (mirror "
-                                  f"half-domain) in this version; solve the full {model} sheet")
-    res = fn(scene, **kw)
-    return res, Surface.from_result(res, model=model)
+    m = registry.get(model)
+    if half and not m.half:
+        raise HalfUnsupported(f"model {model!r} has no half= option (mirror half-domain); "
+                              f"solve the full {model} sheet")
+    return registry.solve_model(scene, model, half=half if m.half else None, **kw)
 
 
 # ------------------------------------------------------------------ measurements

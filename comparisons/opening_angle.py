@@ -33,6 +33,7 @@ from .angles import (contact_lookup, delta_ratio, lifted_arcs, rim_force_profile
                      takeoff_from_rim_force)
 from .curvature import triangle_curvature
 from .profiles import collapsed_profile, contact_height, lifted_centre
+from . import models as registry
 from .measurement import Measurement
 from .stress import STRESS_FIT_RANGE, force_balance, lattice_cut_forces, polar_stress, stress_fits
 from .surface import Surface
@@ -52,41 +53,14 @@ BALANCE_RADII = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
 
 
 # ------------------------------------------------------------------ models
-def _fem_solver():
-    """The FEM solve function if ``dcone_fem`` provides one, else None."""
-    try:
-        import dcone_fem
-    except Exception:  # noqa: BLE001 - any import failure means "not available"
-        return None
-    fn = getattr(dcone_fem, "solve", None)
-    if callable(fn):
-        return fn
-    try:
-        from dcone_fem import solve as mod
-    except Exception:  # noqa: BLE001
-        return None
-    fn = getattr(mod, "solve", None)
-    return fn if callable(fn) else None
-
-
 def available_models() -> list[str]:
-    """Models that can be solved here: the lattice always, the FEM once it exists."""
-    return ["lattice"] + (["fem"] if _fem_solver() is not None else [])
+    """The registered models (:mod:`comparisons.models`)."""
+    return registry.names()
 
 
 def solve_model(scene: Scene, model: str = "lattice", **kw):
-    """Solve ``scene`` with ``model``; returns (result, Surface)."""
-    if model == "lattice":
-        from lattice.solve import solve
-        res = solve(scene, **kw)
-    elif model == "fem":
-        fn = _fem_solver()
-        if fn is None:
-            raise RuntimeError("the FEM model (dcone_fem.solve) is not available")
-        res = fn(scene, **kw)
-    else:
-        raise ValueError(f"unknown model {model!r}; choose from lattice, fem")
-    return res, Surface.from_result(res, model=model)
+    """Solve ``scene`` with ``model``; returns (result, Surface) (:func:`comparisons.models.solve_model`)."""
+    return registry.solve_model(scene, model, **kw)
 
 
 def eps_series(scene: Scene, model: str = "lattice", result=None, eps=EPS_SERIES) -> dict:
@@ -108,7 +82,7 @@ def eps_series(scene: Scene, model: str = "lattice", result=None, eps=EPS_SERIES
                     "unchanged)", len(todo), model, ", ".join(f"{e:g}" for e in todo))
     start = result
     for e in todo:
-        kw = {"start": start} if (model == "lattice" and start is not None) else {}
+        kw = {"from_state": start} if (start is not None and registry.get(model).continue_from) else {}
         log.info("ε series: solving %s at ε = %g", model, e)
         res, surf = solve_model(scene.replace(eps=e), model, **kw)
         out[e] = surf
@@ -332,9 +306,9 @@ def build_parser() -> argparse.ArgumentParser:
 def _main(ns) -> int:
     scene = scene_from_args(ns)
     models = available_models() if ns.models is None else [m.strip() for m in ns.models.split(",") if m.strip()]
-    bad = [m for m in models if m not in ("lattice", "fem")]
+    bad = [m for m in models if m not in registry.names()]
     if bad:
-        raise ValueError(f"unknown model(s) {bad} in --models; choose from lattice, fem")
+        raise ValueError(f"unknown model(s) {bad} in --models; choose from {', '.join(registry.names())}")
     if ns.plot_eps_series and not ns.plot:
         raise ValueError("--plot-eps-series needs --plot DIR")
     if ns.plot_eps_series and scene.eps is None:

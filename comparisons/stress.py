@@ -64,7 +64,8 @@ def virial_stress(positions: np.ndarray, triangles: np.ndarray, k: float, a: flo
 def triangle_stress(surface: Surface) -> np.ndarray:
     """The surface's per-triangle stress: ``fields["stress"]`` if given, else the
     components ``stress_xx``, ``stress_yy``, ``stress_xy`` (reference frame, as
-    ``dcone_fem`` writes them), else (lattice) the virial stress with the scene's k, a."""
+    ``dcone_fem`` writes them), else the virial stress of the triangulation's edges as
+    springs with the scene's k, a (the lattice, and any model built on it)."""
     if "stress" in surface.fields:
         s = np.asarray(surface.fields["stress"], float)
         if s.shape[1:] not in ((2, 2), (3, 3)):
@@ -77,8 +78,8 @@ def triangle_stress(surface: Surface) -> np.ndarray:
         s[:, 0, 0], s[:, 1, 1] = f["stress_xx"], f["stress_yy"]
         s[:, 0, 1] = s[:, 1, 0] = f["stress_xy"]
         return s
-    if surface.model != "lattice":
-        raise ValueError(f"model {surface.model!r} gives no fields['stress'] and is not a lattice")
+    # no stress of the model's own: the sheet is read as the spring network of its
+    # triangulation (every edge a spring k of rest length a), which is what the lattice is
     sc = surface.scene
     return virial_stress(surface.positions, surface.triangles, sc.k, sc.a)
 

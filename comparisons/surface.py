@@ -23,9 +23,9 @@ Per-triangle stress contract.  ``fields["stress"]``, when present, is the in-pla
 membrane (Cauchy, force per unit length) stress, either (T, 2, 2) in the reference
 x–y frame (the FEM: σ from the membrane strain e = sym∇u + ½∇w⊗∇w) or (T, 3, 3) in
 the deformed 3-D frame, tangent to the triangle; equivalently the three (T,) fields
-``stress_xx``, ``stress_yy``, ``stress_xy`` in the reference frame.  Without them, for ``model="lattice"``
-:func:`comparisons.stress.triangle_stress` computes the virial stress from the spring
-tensions (needs the scene's ``k`` and ``a``).
+``stress_xx``, ``stress_yy``, ``stress_xy`` in the reference frame.  Without them
+:func:`comparisons.stress.triangle_stress` computes the virial stress of the
+triangulation's edges as springs (the lattice; needs the scene's ``k`` and ``a``).
 """
 
 from __future__ import annotations
@@ -103,9 +103,14 @@ class Surface:
 
     @classmethod
     def from_result(cls, result, model: str | None = None) -> "Surface":
-        """The common surface of a solver result (lattice or FEM; see the module doc)."""
+        """The common surface of a solver result (see the module doc).  ``model``: the
+        registered name (:mod:`comparisons.models`); default the result's own ``MODEL``
+        (the model results say which they are) or ``model`` attribute (a stored result)."""
         if model is None:
-            model = "lattice" if type(result).__module__.startswith("lattice") else "fem"
+            model = getattr(result, "model", None) or getattr(result, "MODEL", None)
+            if not isinstance(model, str):
+                raise ValueError(f"{type(result).__name__} does not say which model it comes from: "
+                                 "pass model=")
         fields = {k: np.asarray(v) for k, v in (getattr(result, "fields", None) or {}).items()}
         return cls(positions=result.positions, reference=result.reference,
                    triangles=result.triangles, tip_force=getattr(result, "tip_force", np.nan),

@@ -73,8 +73,6 @@ log = logging.getLogger(__name__)
 __all__ = ["Chain", "StoredResult", "Store", "scene_key", "chain_keys", "continuation_chain",
            "run_chain", "run_sweep", "chain_results", "SweepReport", "sweep_bar", "main"]
 
-MODELS = ("lattice", "fem")
-
 
 def _canonical(obj) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), default=float)
@@ -106,15 +104,16 @@ class Chain:
         object.__setattr__(self, "scenes", tuple(self.scenes))
         if not self.scenes:
             raise ValueError(f"chain {self.name!r} has no scenes")
-        if self.model not in MODELS:
-            raise ValueError(f"chain {self.name!r}: unknown model {self.model!r}; choose from {MODELS}")
+        from . import models
+        if self.model not in models.names():
+            raise ValueError(f"chain {self.name!r}: unknown model {self.model!r}; choose from {models.names()}")
         for s in self.scenes:
             if not isinstance(s, Scene):
                 raise TypeError(f"chain {self.name!r}: {s!r} is not a Scene")
-        if self.model == "lattice":
+        if models.get(self.model).continue_from is not None:
             rp = {s.Rp for s in self.scenes}
             if len(rp) > 1 or len({s.a for s in self.scenes}) > 1:
-                raise ValueError(f"chain {self.name!r}: a lattice chain continues on one sheet; "
+                raise ValueError(f"chain {self.name!r}: a {self.model} chain continues on one sheet; "
                                  f"it has the sheet sizes Rp = {sorted(rp)}")
         _canonical(self.settings)   # must be JSON
 
@@ -258,22 +257,20 @@ class Store:
 
 # ------------------------------------------------------------------------ running
 def _solve(model: str, scene: Scene, start, settings: dict):
-    """One solve; the lattice continues from ``start``, the FEM starts afresh (its
-    continuation from a stored state is not supported: use chains of one scene)."""
-    if model == "lattice":
+    """One solve through the model registry (:mod:`comparisons.models`): a model that
+    continues (the lattice) from ``start``, another afresh (its chains are one scene)."""
+    if model == "lattice":     # the published study's protocol is the lattice's alone
         if "paper_protocol" in settings:
             # the published study's loading (force control, CG stopped by its rule)
             from lattice.paper_protocol import PaperProtocol, solve_paper_protocol
             if start is not None:
                 raise ValueError("a paper-protocol chain loads from the flat sheet: give one scene")
             return solve_paper_protocol(scene, PaperProtocol(**settings["paper_protocol"]))
-        from lattice.solve import solve
-        return solve(scene, start=start, **settings)
-    from dcone_fem.solve import solve
-    if start is not None:
-        raise ValueError("FEM chains cannot continue from a stored equilibrium; "
-                         "give one scene per FEM chain")
-    return solve(scene, **settings)
+    from . import models
+    if start is not None and models.get(model).continue_from is None:
+        raise ValueError(f"{model} chains cannot continue from a stored equilibrium; "
+                         f"give one scene per {model} chain")
+    return models.solve_model(scene, model, from_state=start, **settings)[0]
 
 
 def _midway(a: Scene, b: Scene) -> Scene:

@@ -63,22 +63,24 @@ def test_profile_radii_are_the_issues_on_the_canonical_scene():
     assert radii and all(2 * cm.core_radius(small) <= r <= inradius - cm.PROFILE_BAND for r in radii)
 
 
-def test_half_domain_asked_of_a_solver_without_it_is_a_clear_error(monkeypatch):
-    def solve(scene, mesh_size=1.0):      # a solver that has no half= option
-        raise AssertionError("must not be called")
-    monkeypatch.setattr(cm, "_solver", lambda model: solve)
-    with pytest.raises(cm.HalfUnsupported, match="no half= option"):
-        cm.solve_surface(PRESETS["small"], "fem", half=True)
-    # the whole sheet is what such a solver gives: asking for it passes no keyword
+def test_half_domain_asked_of_a_model_without_it_is_a_clear_error():
+    from comparisons import models
     seen = {}
 
-    def solve_full(scene, mesh_size=1.0):
+    def solve(scene, mesh_size=1.0):      # a model that has no half= option
         seen["kw"] = mesh_size
         raise RuntimeError("stop")
-    monkeypatch.setattr(cm, "_solver", lambda model: solve_full)
-    with pytest.raises(RuntimeError, match="stop"):
-        cm.solve_surface(PRESETS["small"], "fem", half=False)
-    assert seen == {"kw": 1.0}
+    models.register(models.Model("no-half", solve, "a model without a half sheet"))
+    try:
+        with pytest.raises(cm.HalfUnsupported, match="no half= option"):
+            cm.solve_surface(PRESETS["small"], "no-half", half=True)
+        assert seen == {}                     # refused before solving
+        # the whole sheet is what such a model gives: asking for it passes no keyword
+        with pytest.raises(RuntimeError, match="stop"):
+            cm.solve_surface(PRESETS["small"], "no-half", half=False)
+        assert seen == {"kw": 1.0}
+    finally:
+        models.unregister("no-half")
 
 
 def test_mirror_images_of_a_drifted_lobe_count_as_one_state():

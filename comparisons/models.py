@@ -1,0 +1,101 @@
+"""The models a scene can be solved with: one registry, one way to solve.
+
+Every job (the main job, the cross-model check, the speed–accuracy chart, the stability
+map, the sweeps and the reports) asks this registry for a model by name, so a new
+model is one :func:`register` call in its own module.  A model is a solve function
+``solve(scene, **options) -> result`` whose result carries what
+:meth:`comparisons.surface.Surface.from_result` reads (``positions``, ``reference``,
+``triangles``, ``rim_force``, ``tip_force``, ``converged``, ``scene``, ``fields``), and
+what the model can do: continue from a stored equilibrium (``start=``) and solve the
+mirror half sheet (``half=``).  The solve function is imported when first used, so
+listing the models costs nothing (the FEM's gmsh is not loaded to print a table).
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from typing import Callable
+
+from lattice.scene import Scene
+
+from .surface import Surface
+
+__all__ = ["Model", "register", "get", "names", "solve_model"]
+
+
+@dataclass(frozen=True)
+class Model:
+    """One registered model.
+
+    ``solve``: the function, or ``"module:function"`` imported on first use;
+    ``label``: how tables and figures name it; ``continue_from``: the keyword of its
+    solve function that takes a stored equilibrium of the same sheet to continue from
+    (None: it always starts afresh); ``half``: accepts ``half=`` (the mirror half sheet)."""
+
+    name: str
+    solve: Callable | str
+    label: str
+    continue_from: str | None = None
+    half: bool = False
+
+    def solver(self) -> Callable:
+        if callable(self.solve):
+            return self.solve
+        mod, fn = self.solve.split(":")
+        return getattr(importlib.import_module(mod), fn)
+
+
+_REGISTRY: dict[str, Model] = {}
+
+
+def register(model: Model, replace: bool = False) -> Model:
+    """Add ``model`` under ``model.name`` (``replace`` to redefine one)."""
+    if not model.name or not model.name.replace("-", "").replace("_", "").isalnum():
+        raise ValueError(f"a model name is letters, digits, '-' and '_', got {model.name!r}")
+    if model.name in _REGISTRY and not replace:
+        raise ValueError(f"model {model.name!r} is already registered")
+    _REGISTRY[model.name] = model
+    return model
+
+
+def unregister(name: str) -> None:
+    _REGISTRY.pop(name, None)
+
+
+def names() -> list[str]:
+    """The registered models, in registration order."""
+    return list(_REGISTRY)
+
+
+def get(name: str) -> Model:
+    """The model called ``name``; a ValueError naming the choices otherwise."""
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        raise ValueError(f"unknown model {name!r}; choose from {', '.join(_REGISTRY)}") from None
+
+
+def solve_model(scene: Scene, name: str, from_state=None, half: bool | None = None, **options):
+    """Solve ``scene`` with the model ``name``; returns (result, Surface).
+
+    ``from_state`` (a stored equilibrium to continue from) and ``half`` are passed only
+    to a model that supports them; asking a model for what it cannot do is a
+    ValueError, not a silent whole-sheet or from-scratch solve.  Other keywords go to
+    the model's solve function as they are."""
+    m = get(name)
+    if from_state is not None:
+        if m.continue_from is None:
+            raise ValueError(f"model {name!r} cannot continue from a stored equilibrium; solve it afresh")
+        options[m.continue_from] = from_state
+    if half is not None:
+        if m.half:
+            options["half"] = bool(half)
+        elif half:
+            raise ValueError(f"model {name!r} has no mirror half sheet (half=True); solve the whole sheet")
+    res = m.solver()(scene, **options)
+    return res, Surface.from_result(res, model=name)
+
+
+register(Model("lattice", "lattice.solve:solve", "spring lattice", continue_from="start", half=True))
+register(Model("fem", "dcone_fem.solve:solve", "FEM (FvK plate)", half=True))
