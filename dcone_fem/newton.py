@@ -43,6 +43,10 @@ def _diag_positions(H):
     return pos
 
 
+#: how a Newton result's message starts when no shift of the Hessian made it positive definite
+UNBOUNDED = "Hessian shift exceeded"
+
+
 def _factor(H, mu_start=0.0):
     """Factor H + μ·diag(H), raising μ from ``mu_start`` until positive definite."""
     if mu_start == 0.0:
@@ -61,7 +65,7 @@ def _factor(H, mu_start=0.0):
         if F is not None:
             return F, mu
         mu *= 10.0
-    raise FloatingPointError("Hessian shift exceeded 1e8·diag: energy unbounded or NaN")
+    raise FloatingPointError(f"{UNBOUNDED} 1e8·diag: energy unbounded or NaN")
 
 
 def newton(obj: Objective, q0, crit: Criterion, hessian_convex: Callable | None = None,

@@ -40,7 +40,7 @@ from lattice.solve import seed_state
 from .forms import PlateEnergy, RimLaw
 from .material import Material, material_for_scene
 from .mesh import hexagon_mesh, spec_for_scene
-from .newton import newton
+from .newton import UNBOUNDED, newton
 from .result import FemResult
 from .space import PlateSpace, prolong
 from .symmetry import Mirror, check_buckle_azimuth, mirror_fixed_dofs, on_mirror_line
@@ -375,6 +375,11 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
         X = pb.full_vertices(Un)
         cp = contact_pattern(X, sc.R, sc.a)
         is_pierced = bool(np.any(pierced(X, sc.R)))
+        gave_way = not r.converged and r.message.startswith(UNBOUNDED)
+        if gave_way:
+            # no Hessian shift gives a descent the rim resists: the energy is unbounded
+            # below, the sheet slides through the rim (the lattice reports the same)
+            is_pierced = True
         F_tip = (-pb.copies * energy.reaction(Un, pb.tip_w) if sc.control == "displacement"
                  else lam_new * sc.F)
         rec = {"eps": lam_new * sc.eps if sc.eps is not None else None, "load_fraction": lam_new,
@@ -392,6 +397,10 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
         ok = r.converged and not is_pierced
         out_of_time = time.perf_counter() - t0 > max_time
         last = (r, energy, Un, lam_new, cp, is_pierced, F_tip)
+        if gave_way:
+            warnings.append(f"the rim gave way at load fraction {lam_new:.4g} (eps = {rec['eps']}): "
+                            "the energy is unbounded below there; the rim potential cannot hold this load")
+            break
         if not ok and not out_of_time and not final:
             if is_pierced:
                 warnings.append(f"sheet pierced the rim at load fraction {lam_new:.4g}; step halved")

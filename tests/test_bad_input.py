@@ -66,3 +66,16 @@ def test_fem_solver_options_refused_before_meshing(kw, words):
     from dcone_fem.solve import solve
     with pytest.raises(OptionError, match=words):
         solve(SMALL, **kw)
+
+
+@pytest.mark.slow
+def test_fem_soft_rim_gives_way_like_the_lattice(tmp_path):
+    """Cp = 1e-7 cannot hold the small sheet: the FEM says so (pierced, not certified, its
+    files written with the flag) instead of raising out of Newton (200 s on 2 cores)."""
+    import json
+
+    from dcone_fem.__main__ import main
+    rc = main(["--preset", "small", "--Cp", "1e-7", "--out", str(tmp_path), "-q", "--json"])
+    meta = json.loads((tmp_path / "fem.json").read_text())
+    assert rc == 1 and meta["pierced"] and not meta["converged"]
+    assert any("the rim gave way" in w for w in meta["warnings"])
