@@ -437,6 +437,8 @@ def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 
     names = [c.name for c in chains]
     if len(set(names)) != len(names):
         raise ValueError(f"chain names must be unique: {names}")
+    if scheduler is None and (isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1):
+        raise ValueError(f"--workers must be a whole number >= 1, got {n_workers!r}")
     store = Store(store_dir)
     keys = [chain_keys(c) for c in chains]
     t0 = time.perf_counter()

@@ -191,9 +191,21 @@ class Scene:
             data = tomllib.loads(path.read_text())
         except FileNotFoundError:
             raise SceneError(f"scene file {path} does not exist") from None
+        except IsADirectoryError:
+            raise SceneError(f"scene file {path} is a directory, not a TOML file") from None
+        except UnicodeDecodeError:
+            raise SceneError(f"scene file {path} is not text (binary?), not a TOML file") from None
         except tomllib.TOMLDecodeError as e:
             raise SceneError(f"scene file {path} is not valid TOML: {e}") from None
-        if "scene" in data and isinstance(data["scene"], dict):
+        except OSError as e:
+            raise SceneError(f"scene file {path} cannot be read: {e.strerror or e}") from None
+        if "scene" in data:
+            if not isinstance(data["scene"], dict):
+                raise SceneError(f"scene file {path}: 'scene' must be a [scene] table")
+            rest = sorted(k for k in data if k != "scene")
+            if rest:
+                raise SceneError(f"scene file {path} has both a [scene] table and top-level keys {rest}: "
+                                 "put every scene field in one place")
             data = data["scene"]
         return cls.from_dict(data)
 

@@ -79,3 +79,28 @@ def test_fem_soft_rim_gives_way_like_the_lattice(tmp_path):
     meta = json.loads((tmp_path / "fem.json").read_text())
     assert rc == 1 and meta["pierced"] and not meta["converged"]
     assert any("the rim gave way" in w for w in meta["warnings"])
+
+
+@pytest.mark.parametrize("content, words", [
+    ("R = 30.0\n[scene]\nRp = 60.0\n", "both a \\[scene\\] table and top-level keys \\['R'\\]"),
+    ("scene = 3\n", "must be a \\[scene\\] table"),
+    (b"\x89PNG\r\n\x1a\n\x00\xff\xfe", "not text"),
+    ("Rp = = 3", "not valid TOML"),
+])
+def test_scene_files_that_cannot_be_read_as_one_scene(tmp_path, content, words):
+    f = tmp_path / "scene.toml"
+    f.write_bytes(content if isinstance(content, bytes) else content.encode())
+    with pytest.raises(SceneError, match=words):
+        Scene.load(f)
+
+
+def test_a_directory_is_not_a_scene_file(tmp_path):
+    with pytest.raises(SceneError, match="is a directory"):
+        Scene.load(tmp_path)
+
+
+@pytest.mark.parametrize("workers", [0, -1, 1.5])
+def test_a_sweep_needs_at_least_one_worker(tmp_path, workers):
+    from comparisons.sweep import Chain, run_sweep
+    with pytest.raises(ValueError, match="--workers must be a whole number >= 1"):
+        run_sweep([Chain("c", (SMALL,))], tmp_path, n_workers=workers)
