@@ -26,7 +26,7 @@ from lattice.cli import (
     scene_from_args,
     setup_logging,
 )
-from lattice.files import StepWriter
+from lattice.files import StepWriter, check_restart
 
 from .mesh import MeshError
 from .solve import DEFAULT_MESH_SIZE, solve
@@ -60,6 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--from", dest="from_dir", metavar="DIR",
                    help="restart from fem.npz/fem.json in DIR (same scene, another mesh): "
                         "transfer its dofs and solve at the full load")
+    p.add_argument("--force", action="store_true",
+                   help="with --from: accept a save that is not converged or is pierced")
     p.add_argument("--max-time", type=float, default=float("inf"), help="wall-time cap (s)")
     o = add_output_arguments(p, json_help="print the summary as JSON")
     o.add_argument("--out", metavar="DIR", help="write fem.npz, fem.json, fem.vtu here")
@@ -76,6 +78,7 @@ def _main(args) -> int:
 
         from .result import load_result
         prev = load_result(args.from_dir)
+        check_restart(prev, args.from_dir, args.force)
         if "dofs" not in prev["arrays"]:
             raise ValueError(f"{args.from_dir}/fem.npz holds no dofs to restart from")
         initial = types.SimpleNamespace(dofs=prev["arrays"]["dofs"], scene=prev["scene"],

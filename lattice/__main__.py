@@ -42,6 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--d-eps", type=float, default=0.05, help="continuation step in eps")
     s.add_argument("--seed", type=float, default=0.2, help="one-lobe seed amplitude (a)")
     s.add_argument("--start", metavar="DIR", help="continue from the equilibrium saved in DIR")
+    s.add_argument("--force", action="store_true",
+                   help="with --start: accept a save that is not converged or is pierced")
     s.add_argument("--max-time", type=float, default=float("inf"), help="wall-time cap (s)")
     s.add_argument("--half", action="store_true",
                    help="mirror-symmetric half sheet (buckle on +x): half the linear algebra")
@@ -60,7 +62,7 @@ def _main(args) -> int:
     start = None
     if args.start:
         from .result import load_state
-        start = load_state(args.start)
+        start = load_state(args.start, force=args.force)
     steps = StepWriter(args.steps, scene, "lattice") if args.steps else None
     with ContinuationBar(args, "lattice") as bar:
         r = solve(scene, method=args.method, crit=crit, d_eps=args.d_eps, seed=args.seed,

@@ -31,7 +31,7 @@ import numpy as np
 from .scene import Scene
 
 __all__ = ["json_number", "surface_grid", "write_result_files", "read_result_files", "atomic_write",
-           "write_pvd", "save_vtu", "StepWriter", "SheetResult", "POINT_FIELDS", "CELL_FIELDS", "UNITS"]
+           "write_pvd", "save_vtu", "SaveError", "check_restart", "arrays_digest", "StepWriter", "SheetResult", "POINT_FIELDS", "CELL_FIELDS", "UNITS"]
 
 #: point data of every ``.vtu``: name -> meaning (lattice units: length a, force k a)
 POINT_FIELDS = {
@@ -195,6 +195,7 @@ def write_result_files(out_dir, stem: str, arrays: dict, meta: dict, grid) -> di
     """Write ``stem.npz``, ``stem.json`` and ``stem.vtu`` atomically; their paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    meta = {**meta, "arrays_sha256": arrays_digest(arrays)}
     paths = {"npz": out / f"{stem}.npz", "json": out / f"{stem}.json", "vtu": out / f"{stem}.vtu"}
     atomic_write(paths["npz"], lambda p: np.savez_compressed(p, **arrays), suffix=".npz")
     atomic_write(paths["json"], lambda p: Path(p).write_text(json.dumps(meta, indent=1, default=_js)))
@@ -202,10 +203,60 @@ def write_result_files(out_dir, stem: str, arrays: dict, meta: dict, grid) -> di
     return {k: str(v) for k, v in paths.items()}
 
 
+class SaveError(ValueError):
+    """A saved result that cannot be used: missing, damaged, or not what was asked for."""
+
+
+def arrays_digest(arrays: dict) -> str:
+    """SHA-256 of the arrays (names, dtypes, shapes and bytes, in name order)."""
+    import hashlib
+    h = hashlib.sha256()
+    for k in sorted(arrays):
+        a = np.ascontiguousarray(arrays[k])
+        h.update(f"{k}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
 def read_result_files(out_dir, stem: str) -> dict:
-    """Read back what :func:`write_result_files` wrote: ``{"meta", "arrays", "scene"}``."""
+    """Read back what :func:`write_result_files` wrote: ``{"meta", "arrays", "scene"}``.
+    A missing, truncated or altered file is a :class:`SaveError` naming it (the arrays
+    are checked against the digest the metadata recorded)."""
     out = Path(out_dir)
-    meta = json.loads((out / f"{stem}.json").read_text())
-    with np.load(out / f"{stem}.npz") as z:
-        arrays = {k: z[k] for k in z.files}
-    return {"meta": meta, "arrays": arrays, "scene": Scene.from_dict(meta["scene"])}
+    jpath, npath = out / f"{stem}.json", out / f"{stem}.npz"
+    for p in (jpath, npath):
+        if not p.is_file():
+            raise SaveError(f"{p} is missing: {out} holds no complete saved {stem} result")
+    try:
+        meta = json.loads(jpath.read_text())
+        if not isinstance(meta, dict):
+            raise ValueError("not a JSON object")
+    except (ValueError, UnicodeDecodeError) as e:
+        raise SaveError(f"{jpath} is damaged (not the JSON of a saved result: {e})") from None
+    try:
+        with np.load(npath) as z:
+            arrays = {k: z[k] for k in z.files}
+    except Exception as e:  # noqa: BLE001 - zip, pickle, truncation: all mean a damaged file
+        raise SaveError(f"{npath} is damaged ({type(e).__name__}: {e})") from None
+    want = meta.get("arrays_sha256")
+    if want is not None and arrays_digest(arrays) != want:
+        raise SaveError(f"{npath} does not match the digest in {jpath.name}: the arrays were altered or damaged")
+    for k in ("positions", "reference", "triangles"):
+        if k not in arrays:
+            raise SaveError(f"{npath} lacks the array {k!r}")
+    try:
+        scene = Scene.from_dict(meta["scene"])
+    except (KeyError, TypeError, ValueError) as e:
+        raise SaveError(f"{jpath} holds no valid scene ({e})") from None
+    return {"meta": meta, "arrays": arrays, "scene": scene}
+
+
+def check_restart(saved: dict, where, force: bool = False) -> None:
+    """Refuse to continue from a save that is not a certified, unpierced equilibrium,
+    unless ``force``: a restart inherits whatever state it is given."""
+    m = saved["meta"]
+    bad = [w for w, b in (("not converged", not m.get("converged", False)), ("pierced", m.get("pierced", False)))
+           if b]
+    if bad and not force:
+        raise SaveError(f"the save in {where} is {' and '.join(bad)} ({m.get('message', '')}); "
+                        "continue from it only with --force")

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .files import SheetResult, json_number, read_result_files, write_result_files
+from .files import SheetResult, check_restart, json_number, read_result_files, write_result_files
 from .scene import Scene
 
 __all__ = ["LatticeResult", "SavedState", "load_result", "load_state"]
@@ -116,9 +116,12 @@ class SavedState:
     lobes: int
 
 
-def load_state(out_dir, stem: str = "lattice") -> SavedState:
-    """The state written by :meth:`LatticeResult.save`, to pass as ``solve(start=...)``."""
+def load_state(out_dir, stem: str = "lattice", force: bool = False) -> SavedState:
+    """The state written by :meth:`LatticeResult.save`, to pass as ``solve(start=...)``;
+    a damaged save, or (unless ``force``) one not converged or pierced, is a
+    :class:`lattice.files.SaveError`."""
     d = load_result(out_dir, stem)
+    check_restart(d, out_dir, force)
     m = d["meta"]
     return SavedState(d["scene"], d["arrays"]["positions"], m.get("eps"), m["tip_force"], m["lobes"])
 

@@ -216,7 +216,10 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
         start = prev
     target = scene.eps if scene.control == "displacement" else scene.F
     if start is not None:
-        X = start.positions.copy()
+        if np.shape(start.positions) != (sheet.n_nodes, 3):
+            raise OptionError(f"the start state has {len(start.positions)} nodes, but this scene's sheet "
+                              f"(Rp = {scene.Rp:g}, a = {scene.a:g}) has {sheet.n_nodes}: it is a save of another sheet")
+        X = np.array(start.positions, float)
         lam = (start.eps / scene.eps if scene.control == "displacement" and scene.eps else
                (start.tip_force / scene.F if scene.F else 1.0))
         lam = min(lam, 1.0)

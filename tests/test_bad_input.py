@@ -4,6 +4,7 @@ into exit status 2)."""
 
 import math
 
+import numpy as np
 import pytest
 
 from lattice.minimize import Criterion
@@ -104,3 +105,58 @@ def test_a_sweep_needs_at_least_one_worker(tmp_path, workers):
     from comparisons.sweep import Chain, run_sweep
     with pytest.raises(ValueError, match="--workers must be a whole number >= 1"):
         run_sweep([Chain("c", (SMALL,))], tmp_path, n_workers=workers)
+
+
+@pytest.fixture(scope="module")
+def saved_small(tmp_path_factory):
+    from lattice.solve import solve
+    d = tmp_path_factory.mktemp("save")
+    r = solve(SMALL.replace(eps=0.10))
+    r.save(d)
+    return d, r
+
+
+def _copy(src, dst):
+    import shutil
+    shutil.copytree(src, dst)
+    return dst
+
+
+@pytest.mark.parametrize("damage, words", [
+    (lambda d: (d / "lattice.npz").write_bytes((d / "lattice.npz").read_bytes()[:200]), "lattice.npz is damaged"),
+    (lambda d: (d / "lattice.json").write_text("{garbage"), "lattice.json is damaged"),
+    (lambda d: (d / "lattice.npz").unlink(), "lattice.npz is missing"),
+    (lambda d: np.savez_compressed(d / "lattice.npz", **{**dict(np.load(d / "lattice.npz")),
+                                                        "positions": np.load(d / "lattice.npz")["positions"] + 1e-3}),
+     "does not match the digest"),
+])
+def test_a_damaged_save_is_named_and_refused(saved_small, tmp_path, damage, words, capsys):
+    from lattice.__main__ import main
+    from lattice.files import SaveError
+    from lattice.result import load_state
+    d = _copy(saved_small[0], tmp_path / "s")
+    damage(d)
+    with pytest.raises(SaveError, match=words):
+        load_state(d)
+    # on the command line: exit 2, the message, no traceback
+    assert main(["--preset", "small", "--start", str(d), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert words.split()[0] in err and "Traceback" not in err
+
+
+def test_a_save_of_another_sheet_or_not_converged_is_refused_unless_forced(saved_small, tmp_path):
+    import json
+
+    from lattice.files import SaveError
+    from lattice.result import load_state
+    from lattice.solve import solve
+    d, _ = saved_small
+    with pytest.raises(OptionError, match="it is a save of another sheet"):
+        solve(SMALL.replace(Rp=21.0, R=13.0), start=load_state(d))
+    d2 = _copy(d, tmp_path / "nc")
+    meta = json.loads((d2 / "lattice.json").read_text())
+    meta["converged"] = False
+    (d2 / "lattice.json").write_text(json.dumps(meta))
+    with pytest.raises(SaveError, match="not converged.*--force"):
+        load_state(d2)
+    assert load_state(d2, force=True).lobes == 1
