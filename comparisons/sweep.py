@@ -63,7 +63,7 @@ import numpy as np
 
 from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_arguments, progress_bar,
                          run_main, setup_logging)
-from lattice.files import atomic_write
+from lattice.files import SaveError, arrays_digest, atomic_write
 from lattice.scene import Scene
 
 from .surface import Surface
@@ -198,12 +198,29 @@ class Store:
     def __init__(self, root):
         self.root = Path(root)
         self.root.mkdir(parents=True, exist_ok=True)
+        self._verified: set[str] = set()
 
     def path(self, key: str) -> Path:
         return self.root / f"{key}.npz"
 
     def has(self, key: str) -> bool:
-        return self.path(key).exists()
+        """Whether ``key`` is stored and readable: the first time a key is asked for, its
+        file is read and its arrays checked against the digest in its metadata; a
+        damaged file is moved aside to ``damaged/`` (with a warning naming it), so the
+        key counts as missing and is recomputed."""
+        if key in self._verified:
+            return True
+        if not self.path(key).exists():
+            return False
+        try:
+            self.load(key)
+        except SaveError as e:
+            bad = self.root / "damaged"
+            bad.mkdir(exist_ok=True)
+            os.replace(self.path(key), bad / self.path(key).name)
+            log.warning("%s; moved to %s, it will be recomputed", e, bad)
+            return False
+        return True
 
     def keys(self) -> set[str]:
         return {p.stem for p in self.root.glob("*.npz") if not p.name.startswith(".")}
@@ -230,19 +247,34 @@ class Store:
                 "steps": [{k: v for k, v in st.items() if isinstance(v, (int, float, str, bool, type(None)))}
                           for st in (getattr(result, "steps", None) or [])],
                 **(extra or {})}
+        meta["arrays_sha256"] = arrays_digest(arrays)
         arrays["meta"] = np.array(_canonical(meta))
         path = self.path(key)
         atomic_write(path, lambda p: np.savez_compressed(p, **arrays), suffix=".npz")
         return path
 
     def meta(self, key: str) -> dict:
-        with np.load(self.path(key)) as z:
-            return json.loads(str(z["meta"]))
+        try:
+            with np.load(self.path(key)) as z:
+                return json.loads(str(z["meta"]))
+        except Exception as e:  # noqa: BLE001 - any failure to read is a damaged file
+            raise SaveError(f"stored result {self.path(key)} is damaged ({type(e).__name__}: {e})") from None
 
     def load(self, key: str) -> StoredResult:
-        with np.load(self.path(key)) as z:
-            arrays = {k: z[k] for k in z.files}
-        meta = json.loads(str(arrays.pop("meta")))
+        path = self.path(key)
+        try:
+            with np.load(path) as z:
+                arrays = {k: z[k] for k in z.files}
+            meta = json.loads(str(arrays.pop("meta")))
+        except Exception as e:  # noqa: BLE001 - zip, JSON, truncation: a damaged file
+            raise SaveError(f"stored result {path} is damaged ({type(e).__name__}: {e})") from None
+        want = meta.get("arrays_sha256")
+        if want is not None and arrays_digest(arrays) != want:
+            raise SaveError(f"stored result {path} does not match its digest: the arrays were altered or damaged")
+        missing = [k for k in ("positions", "reference", "triangles", "rim_force") if k not in arrays]
+        if missing or "scene" not in meta:
+            raise SaveError(f"stored result {path} lacks {missing or ['scene']}")
+        self._verified.add(key)
         fields = {k[6:]: v for k, v in arrays.items() if k.startswith("field_")}
         return StoredResult(scene=Scene.from_dict(meta["scene"]), model=meta["model"],
                             positions=arrays["positions"], reference=arrays["reference"],

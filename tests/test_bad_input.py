@@ -160,3 +160,24 @@ def test_a_save_of_another_sheet_or_not_converged_is_refused_unless_forced(saved
     with pytest.raises(SaveError, match="not converged.*--force"):
         load_state(d2)
     assert load_state(d2, force=True).lobes == 1
+
+
+def test_a_damaged_stored_equilibrium_is_named_moved_aside_and_recomputed(tmp_path, caplog):
+    from comparisons.sweep import Chain, Store, run_chain
+    ch = Chain("one", (SMALL.replace(eps=0.10),))
+    assert [r["status"] for r in run_chain(ch, tmp_path)] == ["computed"]
+    key = ch.keys()[0]
+    store = Store(tmp_path)
+    # a damaged positions array under an intact file: caught by the digest, not later
+    with np.load(store.path(key)) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["positions"] = arrays["positions"] * 1.001
+    np.savez_compressed(store.path(key), **arrays)
+    assert not Store(tmp_path).has(key)
+    assert "does not match its digest" in caplog.text and key in caplog.text
+    assert (tmp_path / "damaged" / f"{key}.npz").exists()
+    # a truncated file: the same, and the chain recomputes it
+    assert [r["status"] for r in run_chain(ch, tmp_path)] == ["computed"]
+    store.path(key).write_bytes(store.path(key).read_bytes()[:100])
+    assert [r["status"] for r in run_chain(ch, tmp_path)] == ["computed"]
+    assert Store(tmp_path).load(key).converged
