@@ -87,6 +87,10 @@ class SheetResult:
                                                           "converged": float(bool(self.converged))})
 
 
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
+
+
 def atomic_write(path: Path, write, suffix=""):
     """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it into place:
     a reader sees the old file or the whole new one, never a partial write."""
@@ -94,6 +98,7 @@ def atomic_write(path: Path, write, suffix=""):
     os.close(fd)
     try:
         write(tmp)
+        os.chmod(tmp, 0o666 & ~_UMASK)     # as a plain open() would (mkstemp makes it 0600)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

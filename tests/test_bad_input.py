@@ -181,3 +181,16 @@ def test_a_damaged_stored_equilibrium_is_named_moved_aside_and_recomputed(tmp_pa
     store.path(key).write_bytes(store.path(key).read_bytes()[:100])
     assert [r["status"] for r in run_chain(ch, tmp_path)] == ["computed"]
     assert Store(tmp_path).load(key).converged
+
+
+def test_written_files_are_readable_by_others_like_any_file(tmp_path):
+    import os
+    import stat
+
+    from lattice.files import atomic_write
+    p = tmp_path / "x.json"
+    atomic_write(p, lambda t: open(t, "w").write("{}"))
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(p.stat().st_mode) == 0o666 & ~umask
+    assert not [q for q in tmp_path.iterdir() if q.name.startswith(".")]     # no temporary left
