@@ -60,6 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--from", dest="from_dir", metavar="DIR",
                    help="restart from fem.npz/fem.json in DIR (same scene, another mesh): "
                         "transfer its dofs and solve at the full load")
+    p.add_argument("--allow-large", action="store_true",
+                   help="solve even when the memory estimate exceeds what the machine has")
     p.add_argument("--force", action="store_true",
                    help="with --from: accept a save that is not converged or is pierced")
     p.add_argument("--max-time", type=float, default=float("inf"), help="wall-time cap (s)")
@@ -91,7 +93,7 @@ def _main(args) -> int:
     with ContinuationBar(args, "fem") as bar:
         res = solve(scene, mesh_size=args.mesh_size, element=args.element, max_time=args.max_time,
                     start=args.start, initial=initial, tip_size=args.tip_size,
-                    rim_size=args.rim_size, progress=bar.progress, on_state=steps,
+                    rim_size=args.rim_size, progress=bar.progress, on_state=steps, allow_large=args.allow_large,
                     half=args.half if args.half is not None or initial is None else initial.half)
     s = res.summary()
     if args.out:

@@ -33,6 +33,7 @@ import numpy as np
 
 from lattice.minimize import Criterion, Objective
 from lattice.rim import contact_pattern, pierced
+from lattice.resources import check_size, fem_vertices
 from lattice.scene import OptionError, Scene, check_option
 from lattice.logs import tagged
 from lattice.solve import seed_state
@@ -234,7 +235,8 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
           problem: DconeProblem | None = None, material: Material | None = None,
           start: str = "developable", eps_start: float = 0.05,
           initial: FemResult | None = None, half: bool | None = None,
-          tip_size: float | None = None, rim_size: float | None = None, on_state=None) -> FemResult:
+          tip_size: float | None = None, rim_size: float | None = None, on_state=None,
+          allow_large: bool = False) -> FemResult:
     """Load the plate to the scene's ε (or F) and certify the result.
 
     Parameters
@@ -277,6 +279,9 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
         Largest accepted |F_tip − ΣF_rim,z| / F_tip.
     progress : callable, optional
         Called with a dict after every continuation step.
+    allow_large : bool
+        Solve even when the memory estimate (:mod:`lattice.resources`) exceeds what the
+        machine has available (refused by default, before meshing).
     on_state : callable, optional
         Called as ``on_state(rec, state)`` after every continuation step with the whole
         sheet's surface (``positions``, ``reference``, ``triangles``, ``rim_force``,
@@ -298,6 +303,9 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
             check_option(name, v)
     if start not in ("developable", "flat"):
         raise OptionError(f"start must be 'developable' or 'flat', got {start!r}")
+    if problem is None:
+        check_size(fem_vertices(scene, min(mesh_size, rim_size or mesh_size)),
+                   f"the FEM mesh of Rp = {scene.Rp:g}, mesh size {mesh_size:g}", allow_large)
     if half is None:
         half = problem.half if problem is not None else on_mirror_line(scene)
     if problem is not None and problem.half != bool(half):

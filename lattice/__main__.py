@@ -42,6 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--d-eps", type=float, default=0.05, help="continuation step in eps")
     s.add_argument("--seed", type=float, default=0.2, help="one-lobe seed amplitude (a)")
     s.add_argument("--start", metavar="DIR", help="continue from the equilibrium saved in DIR")
+    s.add_argument("--allow-large", action="store_true",
+                   help="solve even when the memory estimate exceeds what the machine has")
     s.add_argument("--force", action="store_true",
                    help="with --start: accept a save that is not converged or is pierced")
     s.add_argument("--max-time", type=float, default=float("inf"), help="wall-time cap (s)")
@@ -67,7 +69,8 @@ def _main(args) -> int:
     with ContinuationBar(args, "lattice") as bar:
         r = solve(scene, method=args.method, crit=crit, d_eps=args.d_eps, seed=args.seed,
                   start=start, max_time=args.max_time, progress=bar.progress,
-                  on_iteration=bar.on_iteration, half=args.half, on_state=steps)
+                  on_iteration=bar.on_iteration, half=args.half, on_state=steps,
+                  allow_large=args.allow_large)
     out = r.summary()
     if args.out:
         out["files"] = r.save(args.out)

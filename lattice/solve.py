@@ -22,6 +22,7 @@ import numpy as np
 from .energy import LatticeEnergy, triangle_fields
 from .logs import tagged
 from .minimize import Criterion, Objective, minimize
+from .resources import check_size, lattice_nodes
 from .result import LatticeResult
 from .rim import contact_pattern, pierced
 from .scene import OptionError, Scene, check_option
@@ -155,7 +156,7 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
           seed: float = 0.2, step_crit: Criterion = STEP_CRITERION, max_time: float = math.inf,
           step_max_time: float = math.inf, balance_rtol: float = 1e-6, progress=None,
           sheet: Sheet | None = None, on_iteration=None, half: bool = False,
-          symmetric_path: bool = True, on_state=None) -> LatticeResult:
+          symmetric_path: bool = True, on_state=None, allow_large: bool = False) -> LatticeResult:
     """Load the sheet quasi-statically to the scene's ε (or F) and certify the result.
 
     Parameters
@@ -178,6 +179,9 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
         Wall-time caps (s) for the whole path and for one step.
     progress : callable, optional
         Called with a dict after every continuation step.
+    allow_large : bool
+        Solve even when the memory estimate (:mod:`lattice.resources`) exceeds what the
+        machine has available (refused by default, before anything is built).
     on_state : callable, optional
         Called as ``on_state(rec, state)`` after every continuation step, ``rec`` the
         progress dict and ``state`` the whole sheet (``positions``, ``reference``,
@@ -200,7 +204,9 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
     t0 = time.perf_counter()
     check_solver_options(method=method, d_eps=d_eps, d_eps_max=d_eps_max, seed=seed, max_time=max_time,
                          step_max_time=step_max_time, balance_rtol=balance_rtol)
-    sheet = sheet if sheet is not None else hexagon_sheet(scene.Rp, scene.a)
+    if sheet is None:
+        check_size(lattice_nodes(scene.Rp, scene.a), f"the lattice of Rp = {scene.Rp:g}, a = {scene.a:g}", allow_large)
+        sheet = hexagon_sheet(scene.Rp, scene.a)
     if scene.control == "force" and start is None:
         # follow the load in displacement control until the tip force brackets F, then
         # hold F: the d-cone's F(ε) rises monotonically, so this lands on its branch

@@ -194,3 +194,20 @@ def test_written_files_are_readable_by_others_like_any_file(tmp_path):
     os.umask(umask)
     assert stat.S_IMODE(p.stat().st_mode) == 0o666 & ~umask
     assert not [q for q in tmp_path.iterdir() if q.name.startswith(".")]     # no temporary left
+
+
+def test_a_scene_too_large_for_the_machine_is_refused_before_building(monkeypatch):
+    from dcone_fem.solve import solve as fem_solve
+    from lattice import resources
+    from lattice.solve import solve
+    big = Scene(Rp=5000.0, R=3000.0, J=0.0013, eps=0.15)
+    with pytest.raises(OptionError, match=r"about 75,015,001 nodes needs an estimated .* GB"):
+        solve(big)
+    with pytest.raises(OptionError, match="the FEM mesh of Rp = 5000, mesh size 0.01"):
+        fem_solve(big, mesh_size=0.01)
+    # the estimate follows the measured per-node cost; allow_large passes the check
+    assert resources.lattice_nodes(60.0, 1.0) == 10981
+    monkeypatch.setattr(resources, "available_bytes", lambda: 1e8)
+    with pytest.raises(OptionError, match="more than the 0.1 GB"):
+        resources.check_size(1261, "the small lattice")
+    assert resources.check_size(1261, "the small lattice", allow_large=True) == pytest.approx(250e6 + 50e3 * 1261)
