@@ -10,11 +10,12 @@ Measurement.  At radii r (bands |r_t − r| < a/2 of the 3-D distance from the t
 on each side of θ = 0 (the lifted centre, :func:`comparisons.profiles.lifted_centre`)
 the triangle of most negative total curvature, and project its centroid on the x–y
 plane, in a frame (s, t) centred on the tip with s along the buckle direction.  Fit on
-each side the line t = m s + c by least squares (outer radii only: these are the
-hyperbola's asymptotes).  The lines meet at O; their unit directions u± (pointing
-away from O, towards the points) make the half angle α with the bisector e.  The
-hyperbola with these asymptotes and its vertex at the tip P has the semi-axis
-A = (P − O)·e and B = A tan α, and its radius of curvature at the vertex is
+each side the line t = m s + c by least squares (:func:`comparisons.fits.line_fit`;
+outer radii only: these are the hyperbola's asymptotes).  The lines meet at O; their
+unit directions u± (pointing away from O, towards the points) make the half angle α
+with the bisector e.  The hyperbola with these asymptotes and its vertex at the tip P
+has the semi-axis A = (P − O)·e and B = A tan α, and its radius of curvature at the
+vertex is
 
 .. math::  R_c = B^2 / A = A \tan^2 α .
 
@@ -41,46 +42,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .curvature import Curvature, triangle_curvature
+from .fits import LineFit, line_fit
 from .profiles import lifted_centre, wrap
 from .surface import Surface
 
 log = logging.getLogger(__name__)
 
-__all__ = ["CoreSize", "CoreSizeError", "LineFit", "curvature_loci", "fit_line",
+__all__ = ["CoreSize", "CoreSizeError", "LineFit", "curvature_loci",
            "asymptote_core_radius", "hyperbola_fit", "core_size", "theory_scale"]
 
 
 class CoreSizeError(ValueError):
     """Loci that do not define a hyperbola with its vertex at the tip."""
-
-
-@dataclass(frozen=True)
-class LineFit:
-    """t = slope·s + intercept with the covariance of (slope, intercept)."""
-
-    slope: float
-    intercept: float
-    cov: np.ndarray
-    n: int
-    rms: float
-
-    @property
-    def params(self) -> np.ndarray:
-        return np.array([self.slope, self.intercept])
-
-
-def fit_line(s, t) -> LineFit:
-    """Least-squares line t = m s + c; covariance from the residual variance (n − 2 dof)."""
-    s = np.asarray(s, float)
-    t = np.asarray(t, float)
-    if len(s) < 3:
-        raise CoreSizeError(f"a line fit needs at least 3 points, got {len(s)}")
-    X = np.stack([s, np.ones_like(s)], axis=1)
-    p, *_ = np.linalg.lstsq(X, t, rcond=None)
-    res = t - X @ p
-    s2 = float(res @ res) / max(len(s) - 2, 1)
-    cov = s2 * np.linalg.inv(X.T @ X)
-    return LineFit(float(p[0]), float(p[1]), cov, len(s), math.sqrt(float(res @ res) / len(s)))
 
 
 def _hyperbola_from_lines(mp: float, cp: float, mm: float, cm: float) -> dict:
@@ -287,7 +260,7 @@ def core_size(surface: Surface, curvature: Curvature | None = None, theta0: floa
         m = (loci.side == side) & (loci.r >= lo) & (loci.r <= hi)
         if m.sum() < 3:
             raise CoreSizeError(f"only {int(m.sum())} loci on side {side:+d} within r = {lo:g}..{hi:g}")
-        fits[side] = fit_line(loci.s[m], loci.t[m])
+        fits[side] = line_fit(loci.s[m], loci.t[m], method="svd")
     out = asymptote_core_radius(fits[1], fits[-1])
     try:
         hyp = hyperbola_fit(loci.s, loci.t, guess_A=max(out["A"], 0.5),

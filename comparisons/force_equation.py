@@ -64,41 +64,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["linear_fit", "propagate", "ForceSweep", "force_system", "analyse",
+from .fits import line_fit
+
+__all__ = ["propagate", "ForceSweep", "force_system", "analyse",
            "table_rows", "table_markdown", "table_csv", "synthetic_force"]
-
-
-def linear_fit(x, y, sigma=None) -> dict:
-    """Straight line y = slope·x + intercept; slope, intercept, their standard errors
-    and covariance, reduced χ² and n.  ``sigma`` (errors of y) weights the fit when all
-    are positive; the covariance is then scaled by max(1, χ²_red)."""
-    x = np.asarray(x, float)
-    y = np.asarray(y, float)
-    ok = np.isfinite(x) & np.isfinite(y)
-    if sigma is not None:
-        sigma = np.asarray(sigma, float)
-        ok &= np.isfinite(sigma)
-    x, y = x[ok], y[ok]
-    n = len(x)
-    if n < 2 or np.ptp(x) == 0:
-        raise ValueError(f"a line fit needs two distinct abscissae, got {n} points")
-    weighted = sigma is not None and np.all(sigma[ok] > 0)
-    w = 1.0 / sigma[ok] ** 2 if weighted else np.ones(n)
-    X = np.stack([x, np.ones(n)], axis=1)
-    XtW = X.T * w
-    cov0 = np.linalg.inv(XtW @ X)
-    p = cov0 @ (XtW @ y)
-    res = y - X @ p
-    dof = n - 2
-    chi2 = float(np.sum(w * res ** 2))
-    red = chi2 / dof if dof > 0 else math.nan
-    if weighted:
-        cov = cov0 * (max(1.0, red) if dof > 0 else 1.0)
-    else:
-        cov = cov0 * (red if dof > 0 else math.nan)
-    return {"slope": float(p[0]), "intercept": float(p[1]),
-            "slope_err": float(math.sqrt(cov[0, 0])), "intercept_err": float(math.sqrt(cov[1, 1])),
-            "cov": cov, "chi2_red": red, "n": n, "weighted": bool(weighted)}
 
 
 def propagate(fun, x, cov, rel_step: float = 1e-6):
@@ -151,8 +120,10 @@ class ForceSweep:
             object.__setattr__(self, "F_err", np.asarray(self.F_err, float))
 
     def fit(self) -> dict:
-        """The straight-line fit of the table in the module docstring, and the
-        normalisation factor that turns its slope and intercept into (a, b)."""
+        """The straight-line fit of the table in the module docstring
+        (:func:`comparisons.fits.line_fit` as a dict), with the normalisation factor
+        ``norm`` that turns its slope and intercept into (a, b) and the fitted ``x``,
+        ``y``, ``y_err``."""
         v, F = self.values, self.F
         e = self.F_err
         if self.kind == "R":
@@ -161,7 +132,7 @@ class ForceSweep:
             y, ye, norm = F / v ** 2, None if e is None else e / v ** 2, self.fixed["R"]
         else:
             y, ye, norm = F, e, self.fixed["R"] / self.fixed["h"] ** 2
-        fit = linear_fit(np.log(v), y, ye)
+        fit = line_fit(np.log(v), y, ye).to_dict()
         fit["norm"] = norm
         fit["x"] = np.log(v)
         fit["y"] = y

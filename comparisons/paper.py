@@ -49,7 +49,8 @@ from lattice.scene import Scene
 from .core_size import CoreSizeError, core_size, theory_scale
 from .curvature import triangle_curvature
 from .profiles import lifted_centre, wrap
-from .force_equation import ForceSweep, analyse, linear_fit, table_csv, table_markdown, table_rows
+from . import fits
+from .force_equation import ForceSweep, analyse, table_csv, table_markdown, table_rows
 from .minor_radius import minor_radius, plot_sections
 from .plots import _plt
 from .sweep import Chain, Store, chain_keys, continuation_chain, run_sweep, scene_key
@@ -336,15 +337,16 @@ def field_power_law(rows, field_: str) -> dict:
 
 
 def power_law(x, y, yerr) -> dict:
-    """y = A x^k by a weighted line fit of ln y on ln x (errors σ_y/y)."""
-    x, y, yerr = map(np.asarray, (x, y, yerr))
-    ok = (x > 0) & (y > 0) & np.isfinite(y)
-    if ok.sum() < 3:
-        return {"exponent": math.nan, "exponent_err": math.nan, "prefactor": math.nan, "n": int(ok.sum())}
-    sig = yerr[ok] / y[ok]
-    fit = linear_fit(np.log(x[ok]), np.log(y[ok]), sig if np.all(sig > 0) else None)
-    return {"exponent": fit["slope"], "exponent_err": fit["slope_err"],
-            "prefactor": math.exp(fit["intercept"]), "chi2_red": fit["chi2_red"], "n": fit["n"]}
+    """y = A x^k by a weighted line fit of ln y on ln x (errors σ_y/y; unweighted if any
+    is not positive), over the points with x > 0 and a finite y > 0
+    (:func:`comparisons.fits.power_law`): the record ``exponents.json`` and the report
+    keep, ``exponent``, ``exponent_err``, ``prefactor``, ``chi2_red`` and ``n`` (only
+    ``n`` and NaNs with fewer than 3 points)."""
+    f = fits.power_law(x, y, yerr, negative="drop")
+    if f.line is None:
+        return {"exponent": math.nan, "exponent_err": math.nan, "prefactor": math.nan, "n": f.n}
+    return {"exponent": f.exponent, "exponent_err": f.exponent_err,
+            "prefactor": f.prefactor, "chi2_red": f.chi2_red, "n": f.n}
 
 
 # ----------------------------------------------------------------- figures
@@ -528,7 +530,7 @@ def _rim_table(rows) -> dict:
             continue
         x = np.log([r["h"] / r["R"] for r in rs])
         y = np.array([r["C_rim_ratio"] for r in rs])
-        fit = linear_fit(x, y) if np.ptp(x) > 0 else {"slope": math.nan, "slope_err": math.nan}
+        fit = fits.line_fit(x, y) if np.ptp(x) > 0 else {"slope": math.nan, "slope_err": math.nan}
         out[f"{eps:.2f}"] = {"median": float(np.median(y)), "min": float(y.min()), "max": float(y.max()),
                              "h_over_R": [float(np.exp(x.min())), float(np.exp(x.max()))],
                              "slope_vs_ln_h_over_R": fit["slope"], "slope_err": fit["slope_err"]}

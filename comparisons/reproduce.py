@@ -56,7 +56,8 @@ from lattice.scene import Scene
 from .angles import contact_lookup, delta_ratio, rim_force_profile, takeoff_from_curvature, takeoff_from_rim_force
 from .core_size import CoreSizeError, core_size
 from .curvature import triangle_curvature
-from .force_equation import linear_fit, paper_definitions, paper_rp_prediction
+from .fits import line_fit, power_law
+from .force_equation import paper_definitions, paper_rp_prediction
 from .opening_angle import measure
 from .profiles import Profile, azimuthal_profile, collapsed_profile, lifted_centre
 from .profiles import contact_height as profile_contact_height
@@ -400,7 +401,7 @@ def h_sweep_analysis(meas: dict) -> dict:
         F = np.array([pts[j]["tip_force"] for j in ok])
         hc = np.array([pts[j]["contact_height"] for j in ok])
         y = F / h ** 2
-        fit = linear_fit(np.log(h), y)
+        fit = line_fit(np.log(h), y)
         # ∂(F/h²)/∂ε at each h from the neighbouring ε (one-sided at the ends)
         lo, hi = EPS_FORCE[max(i - 1, 0)], EPS_FORCE[min(i + 1, len(EPS_FORCE) - 1)]
         dyde = []
@@ -416,16 +417,16 @@ def h_sweep_analysis(meas: dict) -> dict:
         dyde = np.array(dyde)
         eps_eff = e + hc / H_SWEEP_R
         y_fixed = y - dyde * (eps_eff - eps_eff.mean())
-        fit_eff = linear_fit(np.log(h), y_fixed) if np.all(np.isfinite(y_fixed)) else None
-        hc_fit = linear_fit(np.log(h), hc)
+        fit_eff = line_fit(np.log(h), y_fixed) if np.all(np.isfinite(y_fixed)) else None
+        hc_fit = line_fit(np.log(h), hc)
         bend = [pts[j]["energy_terms"].get("bend", math.nan) for j in ok]
         stretch = [pts[j]["energy_terms"].get("stretch", math.nan) for j in ok]
         out[e] = {"h": h.tolist(), "F": F.tolist(), "contact_height": hc.tolist(),
-                  "S2": fit["slope"], "S2_err": fit["slope_err"], "I2": fit["intercept"],
-                  "I2_err": fit["intercept_err"],
-                  "S2_fixed_eps_eff": fit_eff["slope"] if fit_eff else math.nan,
-                  "S2_fixed_eps_eff_err": fit_eff["slope_err"] if fit_eff else math.nan,
-                  "dhc_dlnh": hc_fit["slope"], "eps_eff_mean": float(eps_eff.mean()),
+                  "S2": fit.slope, "S2_err": fit.slope_err, "I2": fit.intercept,
+                  "I2_err": fit.intercept_err,
+                  "S2_fixed_eps_eff": fit_eff.slope if fit_eff is not None else math.nan,
+                  "S2_fixed_eps_eff_err": fit_eff.slope_err if fit_eff is not None else math.nan,
+                  "dhc_dlnh": hc_fit.slope, "eps_eff_mean": float(eps_eff.mean()),
                   "stretch_over_bend": (np.array(stretch) / np.array(bend)).tolist(),
                   "max_curvature_a": [pts[j]["max_curvature_a"] for j in ok],
                   "opening_force_deg": [pts[j]["opening_angle_deg"] for j in ok],
@@ -441,10 +442,10 @@ def rp_sweep_analysis(meas: dict) -> dict:
     if len(ok) < 3:
         return {}
     x = np.log([rp for rp, _ in ok])
-    fit = linear_fit(x, np.array([m["tip_force"] for _, m in ok]))
+    fit = line_fit(x, np.array([m["tip_force"] for _, m in ok]))
     return {"Rp": [rp for rp, _ in ok], "F": [m["tip_force"] for _, m in ok],
-            "R_c": [m["R_c"] for _, m in ok], "S3": fit["slope"], "S3_err": fit["slope_err"],
-            "I3": fit["intercept"], "I3_err": fit["intercept_err"]}
+            "R_c": [m["R_c"] for _, m in ok], "S3": fit.slope, "S3_err": fit.slope_err,
+            "I3": fit.intercept, "I3_err": fit.intercept_err}
 
 
 def eps0_curvature_opening(surfaces: dict, radii=None) -> dict:
@@ -503,8 +504,8 @@ def rc_exponent_windows(meas: dict, eps: float) -> dict:
         if len(ok) < 3:
             out[name] = None
             continue
-        f = linear_fit(np.log([h for h, _ in ok]), np.log([v for _, v in ok]))
-        out[name] = {"p": f["slope"], "p_err": f["slope_err"], "h": [h for h, _ in ok], "R_c": [v for _, v in ok]}
+        f = power_law([h for h, _ in ok], [v for _, v in ok], negative="drop")
+        out[name] = {"p": f.exponent, "p_err": f.exponent_err, "h": [h for h, _ in ok], "R_c": [v for _, v in ok]}
     return out
 
 

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .fits import power_law
 from .surface import Surface
 
 log = logging.getLogger(__name__)
@@ -161,21 +162,14 @@ def radial_profile(ps: PolarStress, edges: np.ndarray, theta_mask=None, window: 
 
 
 def power_law_fit(r, y) -> dict:
-    """Fit |y| = A r^p by least squares in log–log; returns p, its standard error, A and
-    the sign of y (most of the points)."""
-    r = np.asarray(r, float)
-    y = np.asarray(y, float)
-    ok = np.isfinite(y) & (y != 0) & (r > 0)
-    if ok.sum() < 3:
-        return {"exponent": math.nan, "stderr": math.nan, "prefactor": math.nan, "sign": 0, "n": int(ok.sum())}
-    X = np.stack([np.ones(ok.sum()), np.log(r[ok])], axis=1)
-    Y = np.log(np.abs(y[ok]))
-    p, *_ = np.linalg.lstsq(X, Y, rcond=None)
-    dof = ok.sum() - 2
-    s2 = float(np.sum((X @ p - Y) ** 2)) / max(dof, 1)
-    cov = s2 * np.linalg.inv(X.T @ X)
-    return {"exponent": float(p[1]), "stderr": float(math.sqrt(cov[1, 1])),
-            "prefactor": float(math.exp(p[0])), "sign": int(np.sign(np.median(y[ok]))), "n": int(ok.sum())}
+    """Fit |y| = A r^p by least squares in log–log (:func:`comparisons.fits.power_law`,
+    unweighted, by SVD, at least 3 points with r > 0 and a finite non-zero y, else NaN); returns
+    p (``exponent``), its standard error (``stderr``), A (``prefactor``), the sign of y
+    (of the median point) and the number of points ``n``.  The record the opening-angle
+    measurement and the stress figures read."""
+    f = power_law(r, y, method="svd")
+    return {"exponent": f.exponent, "stderr": f.exponent_err, "prefactor": f.prefactor,
+            "sign": f.sign, "n": f.n}
 
 
 def stress_fits(surface: Surface, theta0: float, half_lift: float, ps: PolarStress | None = None,

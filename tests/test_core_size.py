@@ -6,8 +6,13 @@ import math
 import numpy as np
 import pytest
 
-from comparisons.core_size import (CoreSizeError, asymptote_core_radius, core_size, fit_line,
-                                   hyperbola_fit, theory_scale)
+from comparisons.core_size import CoreSizeError, asymptote_core_radius, core_size, hyperbola_fit, theory_scale
+from comparisons.fits import line_fit
+
+
+def fit_line(s, t):
+    """One side's asymptote, fitted as :func:`comparisons.core_size.core_size` fits it."""
+    return line_fit(s, t, method="svd")
 
 
 def hyperbola_points(A, B, s_max, n=80, phi=0.0, shift=(0.0, 0.0)):

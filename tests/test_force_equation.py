@@ -5,8 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from comparisons.force_equation import (ForceSweep, analyse, linear_fit, synthetic_force,
-                                        table_csv, table_markdown, table_rows)
+from comparisons.fits import line_fit
+from comparisons.force_equation import (ForceSweep, analyse, synthetic_force, table_csv, table_markdown,
+                                        table_rows)
 
 Rs = np.array([26.0, 30.0, 34.0, 38.0, 42.0, 46.0])
 hs = np.array([0.07, 0.08, 0.09, 0.102, 0.115, 0.13, 0.15])
@@ -25,21 +26,21 @@ def sweeps(p, q, lam, f, G, noise=0.0, rng=None):
             ForceSweep("Rp", Rps, F(H0, R0, Rps), {"h": H0, "R": R0}))
 
 
-def test_linear_fit_recovers_a_line_and_its_error():
+def test_line_fit_recovers_a_line_and_its_error():
     rng = np.random.default_rng(0)
     x = np.linspace(0, 1, 20)
     slopes, errs = [], []
     for _ in range(400):
         y = 2.0 - 3.0 * x + rng.normal(0, 0.1, x.size)
-        fit = linear_fit(x, y)
+        fit = line_fit(x, y)
         slopes.append(fit["slope"])
         errs.append(fit["slope_err"])
-        w = linear_fit(x, y, sigma=np.full(x.size, 0.1))
+        w = line_fit(x, y, sigma=np.full(x.size, 0.1))
     assert np.mean(slopes) == pytest.approx(-3.0, abs=0.02)
     assert np.median(errs) == pytest.approx(np.std(slopes), rel=0.15)
     assert w["weighted"] and w["slope_err"] >= 0.1 * math.sqrt(12 / 20) * 0.9
     with pytest.raises(ValueError):
-        linear_fit([1.0, 1.0, 1.0], [1.0, 2.0, 3.0])
+        line_fit([1.0, 1.0, 1.0], [1.0, 2.0, 3.0])
 
 
 @pytest.mark.parametrize("p,q,lam", [(1 / 3, 2 / 3, 0.0), (0.25, 0.6, 0.2), (0.5, 0.5, -0.1)])

@@ -6,7 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from comparisons.force_equation import linear_fit, paper_definitions, paper_rp_prediction, synthetic_force
+from comparisons.fits import line_fit
+from comparisons.force_equation import paper_definitions, paper_rp_prediction, synthetic_force
 from comparisons.reproduce import _tested, load_paper, rim_torque, torque_ratio
 from comparisons.surface import Surface
 from comparisons.theory import exact_dcone
@@ -56,9 +57,9 @@ def test_paper_definitions_give_the_papers_table_from_its_own_fits():
 
 def _synthetic_sweeps(p, q, f=2.0, G=0.05, h1=0.102, R2=37.0, Rp=60.0):
     R = np.arange(26.0, 47.0, 2.0)
-    fr = linear_fit(np.log(R), synthetic_force(h1, R, Rp, p, q, 1 - p - q, f, G) * R)
+    fr = line_fit(np.log(R), synthetic_force(h1, R, Rp, p, q, 1 - p - q, f, G) * R)
     h = np.geomspace(0.07, 0.15, 8)
-    fh = linear_fit(np.log(h), synthetic_force(h, R2, Rp, p, q, 1 - p - q, f, G) / h ** 2)
+    fh = line_fit(np.log(h), synthetic_force(h, R2, Rp, p, q, 1 - p - q, f, G) / h ** 2)
     return fr, fh
 
 
@@ -74,7 +75,7 @@ def test_paper_definitions_recover_known_exponents():
     # and the Rp line it predicts is the force equation's own
     pred = paper_rp_prediction(fr["slope"], fr["intercept"], fh["slope"], fh["intercept"])
     Rp = np.array([40.0, 50.0, 60.0, 72.0])
-    line = linear_fit(np.log(Rp), synthetic_force(0.1549, 25.0, Rp, p, q, 0.0, 2.0, G))
+    line = line_fit(np.log(Rp), synthetic_force(0.1549, 25.0, Rp, p, q, 0.0, 2.0, G))
     assert pred["slope"] == pytest.approx(line["slope"], rel=1e-9)
     assert pred["intercept"] == pytest.approx(line["intercept"], rel=1e-9)
 
