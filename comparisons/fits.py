@@ -34,10 +34,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["LineFit", "PowerLaw", "line_fit", "power_law"]
+__all__ = ["LineFit", "PowerLaw", "line_fit", "power_law", "Record"]
 
 
-class _Record(Mapping):
+class Record(Mapping):
     """Read-only mapping over a frozen dataclass's fields (those not marked
     ``metadata={"key": False}``)."""
 
@@ -62,7 +62,7 @@ class _Record(Mapping):
 
 
 @dataclass(frozen=True)
-class LineFit(_Record):
+class LineFit(Record):
     """y = slope·x + intercept with the covariance ``cov`` of (slope, intercept)."""
 
     slope: float
@@ -84,7 +84,7 @@ class LineFit(_Record):
 
 
 @dataclass(frozen=True)
-class PowerLaw(_Record):
+class PowerLaw(Record):
     """|y| = prefactor·x^exponent; ``sign`` of y (that of the median fitted point, 0 if
     nothing was fitted); ``line`` the log–log :class:`LineFit` (None if nothing was fitted)."""
 

@@ -9,9 +9,9 @@ angles, radians for azimuths; lengths in a; forces in k a (PHYSICS.md §4).
 
 from __future__ import annotations
 
-import dataclasses
-from collections.abc import Mapping
 from dataclasses import dataclass
+
+from .fits import Record
 
 __all__ = ["Measurement"]
 
@@ -19,7 +19,7 @@ Num = float | None
 
 
 @dataclass(frozen=True)
-class Measurement(Mapping):
+class Measurement(Record):
     """Every measurement the opening-angle job reports for one surface."""
 
     converged: bool
@@ -59,23 +59,3 @@ class Measurement(Mapping):
     cut_force_hinges_ratio: list | None
     max_curvature_a: Num
     own_curvature_rel_diff: dict          # the model's own curvature against the common one
-
-    # -- the read-only mapping: JSON, tables, and code that reads keys ----------------
-    def __getitem__(self, key: str):
-        if key not in self._names():
-            raise KeyError(key)
-        return getattr(self, key)
-
-    def __iter__(self):
-        return iter(self._names())
-
-    def __len__(self) -> int:
-        return len(self._names())
-
-    @classmethod
-    def _names(cls) -> tuple:
-        return tuple(f.name for f in dataclasses.fields(cls))
-
-    def to_dict(self) -> dict:
-        """A plain (mutable) dict of every measurement, JSON-ready."""
-        return {k: getattr(self, k) for k in self._names()}

@@ -588,34 +588,12 @@ def replot(plan: Plan, out) -> dict:
             exps[f"R_c~{group}^k, eps={eps:.2f}"] = fit
         _rc_plot(series, xlabel, k, out / f"rc_vs_{group}.png",
                  f"R_c vs {group} at {fixed}, Rp = {plan.base.Rp:g} ({plan.name} plan)", model=model)
-    series = {}
-    for eps in plan.eps_hysteresis:
-        pts = [(Rp, r) for (g, Rp), rs in rows.items() if g == "Rp" for r in rs
-               if abs(r["eps"] - eps) < 1e-9 and math.isfinite(r["R_c"])]
-        x = np.array([p[0] for p in pts])
-        y = np.array([p[1]["R_c"] for p in pts])
-        e = np.array([p[1]["R_c_err"] for p in pts])
-        fit = power_law(x, y, e)
-        series[f"ε={eps:.2f}"] = (x, y, e, fit)
-        exps[f"R_c~Rp^k, eps={eps:.2f}"] = fit
+    series = rp_series(plan, rows)
+    for name, (x, y, e, fit) in series.items():
+        exps[f"R_c~Rp^k, eps={name[2:]}"] = fit
     _rc_plot(series, "Rp", 0.0, out / "rc_vs_Rp.png",
              f"R_c vs Rp at h = {plan.base.h:.4g}, R = {plan.base.R:g} ({plan.name} plan)", model=model)
-    analyses = []
-    for eps in plan.eps_force:
-        sw = {}
-        for group, fixed in (("R", {"h": plan.base.h, "Rp": plan.base.Rp}),
-                             ("h", {"R": plan.base.R, "Rp": plan.base.Rp})):
-            x, y, hy, _, _ = combine(rows.get((group, eps), []), "F")
-            err = hy if np.all(np.isfinite(hy)) and np.all(hy > 0) else None
-            sw[group] = ForceSweep(group, x, y, fixed, err)
-        pts = sorted((Rp, r["F"]) for (g, Rp), rs in rows.items() if g == "Rp" for r in rs
-                     if abs(r["eps"] - eps) < 1e-9 and r["converged"] and r["lobes"] == 1)
-        sw["Rp"] = ForceSweep("Rp", [p[0] for p in pts], [p[1] for p in pts],
-                              {"h": plan.base.h, "R": plan.base.R})
-        try:
-            analyses.append(analyse(eps, sw["R"], sw["h"], sw["Rp"]))
-        except ValueError as e:
-            log.warning("force equation at eps=%.2f: %s", eps, e)
+    analyses = force_analyses(plan, rows)
     for kind, xl, yl in (("R", "ln R", "F·R"), ("h", "ln h", "F/h²"), ("Rp", "ln Rp", "F")):
         _force_plot(analyses, kind, xl, yl, out / f"force_{kind}.png", model=model, plan_name=plan.name)
     flat = [r for rs in rows.values() for r in rs]
@@ -750,6 +728,42 @@ def replot_beyond(report_md, out_dir, strict: bool = True) -> dict:
 
 
 # ----------------------------------------------------------------- analysis
+def rp_series(plan: Plan, rows: dict) -> dict:
+    """R_c against Rp at each hysteresis ε of the plan: ``{"ε=0.15": (Rp, R_c, err, fit)}``."""
+    series = {}
+    for eps in plan.eps_hysteresis:
+        pts = [(Rp, r) for (g, Rp), rs in rows.items() if g == "Rp" for r in rs
+               if abs(r["eps"] - eps) < 1e-9 and math.isfinite(r["R_c"])]
+        x = np.array([p[0] for p in pts])
+        y = np.array([p[1]["R_c"] for p in pts])
+        e = np.array([p[1]["R_c_err"] for p in pts])
+        series[f"ε={eps:.2f}"] = (x, y, e, power_law(x, y, e))
+    return series
+
+
+def force_analyses(plan: Plan, rows: dict) -> list:
+    """The force equation at each ε of the plan (:func:`comparisons.force_equation.analyse`)
+    from the measured rows: the R and h sweeps (combined over up/down branches) and the
+    single-lobe converged Rp points."""
+    analyses = []
+    for eps in plan.eps_force:
+        sw = {}
+        for group, fixed in (("R", {"h": plan.base.h, "Rp": plan.base.Rp}),
+                             ("h", {"R": plan.base.R, "Rp": plan.base.Rp})):
+            x, y, hy, _, _ = combine(rows.get((group, eps), []), "F")
+            err = hy if np.all(np.isfinite(hy)) and np.all(hy > 0) else None
+            sw[group] = ForceSweep(group, x, y, fixed, err)
+        pts = sorted((Rp, r["F"]) for (g, Rp), rs in rows.items() if g == "Rp" for r in rs
+                     if abs(r["eps"] - eps) < 1e-9 and r["converged"] and r["lobes"] == 1)
+        sw["Rp"] = ForceSweep("Rp", [p[0] for p in pts], [p[1] for p in pts],
+                              {"h": plan.base.h, "R": plan.base.R})
+        try:
+            analyses.append(analyse(eps, sw["R"], sw["h"], sw["Rp"]))
+        except ValueError as e:
+            log.warning("force equation at eps=%.2f: %s", eps, e)
+    return analyses
+
+
 def analyse_plan(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
     """Measure every stored equilibrium and write the figures and tables."""
     rows = measure_chains(chains, store)
@@ -773,37 +787,15 @@ def analyse_plan(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
         _rc_plot(series, xlabel, k, out / f"rc_vs_{group}.png",
                  f"R_c vs {group} at {fixed}, Rp = {plan.base.Rp:g} ({plan.name} plan)",
                  model=_plan_model_text(plan))
-    series = {}
-    for eps in plan.eps_hysteresis:
-        pts = [(Rp, r) for (g, Rp), rs in rows.items() if g == "Rp" for r in rs
-               if abs(r["eps"] - eps) < 1e-9 and math.isfinite(r["R_c"])]
-        x = np.array([p[0] for p in pts])
-        y = np.array([p[1]["R_c"] for p in pts])
-        e = np.array([p[1]["R_c_err"] for p in pts])
-        fit = power_law(x, y, e)
-        series[f"ε={eps:.2f}"] = (x, y, e, fit)
-        exps[f"R_c~Rp^k, eps={eps:.2f}"] = {**fit, "theory": 0.0, "values": x.tolist(), "R_c": y.tolist()}
+    series = rp_series(plan, rows)
+    for name, (x, y, e, fit) in series.items():
+        exps[f"R_c~Rp^k, eps={name[2:]}"] = {**fit, "theory": 0.0, "values": x.tolist(), "R_c": y.tolist()}
     _rc_plot(series, "Rp", 0.0, out / "rc_vs_Rp.png",
              f"R_c vs Rp at h = {plan.base.h:.4g}, R = {plan.base.R:g} ({plan.name} plan)",
              model=_plan_model_text(plan))
     report["exponents"] = exps
     # ---- force equation
-    analyses = []
-    for eps in plan.eps_force:
-        sw = {}
-        for group, fixed in (("R", {"h": plan.base.h, "Rp": plan.base.Rp}),
-                             ("h", {"R": plan.base.R, "Rp": plan.base.Rp})):
-            x, y, hy, _, _ = combine(rows[(group, eps)], "F")
-            err = hy if np.all(np.isfinite(hy)) and np.all(hy > 0) else None
-            sw[group] = ForceSweep(group, x, y, fixed, err)
-        pts = sorted((Rp, r["F"]) for (g, Rp), rs in rows.items() if g == "Rp" for r in rs
-                     if abs(r["eps"] - eps) < 1e-9 and r["converged"] and r["lobes"] == 1)
-        sw["Rp"] = ForceSweep("Rp", [p[0] for p in pts], [p[1] for p in pts],
-                              {"h": plan.base.h, "R": plan.base.R})
-        try:
-            analyses.append(analyse(eps, sw["R"], sw["h"], sw["Rp"]))
-        except ValueError as e:
-            log.warning("force equation at eps=%.2f: %s", eps, e)
+    analyses = force_analyses(plan, rows)
     trows = table_rows(analyses)
     (out / "force_table.md").write_text(table_markdown(trows))
     (out / "force_table.csv").write_text(table_csv(trows))

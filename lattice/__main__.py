@@ -16,16 +16,8 @@ import argparse
 import json
 import sys
 
-from .cli import (
-    EXIT_CERTIFIED,
-    EXIT_NOT_CERTIFIED,
-    ContinuationBar,
-    add_output_arguments,
-    add_scene_arguments,
-    run_main,
-    scene_from_args,
-    setup_logging,
-)
+from .cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, ContinuationBar, add_output_arguments,
+                  add_scene_arguments, run_main, scene_from_args, setup_logging)
 from .files import StepWriter
 from .minimize import METHODS, Criterion
 
