@@ -1,23 +1,19 @@
 """Continuum constants of the plate, taken from the lattice (PHYSICS.md §2, §3).
 
-The measured values come from ``lattice.calibrate.continuum_constants`` when that
-module exists.  Until then the Seung–Nelson mapping of the literature is used,
-κ = √3 J / 2, Y·h = 2k/√3, ν = 1/3, and κ_G = −κ (the lattice's Gaussian modulus
-as usually quoted for the Seung–Nelson sheet); the fallback is logged once and
-recorded in :attr:`Material.source`.
+The values are those the lattice itself measures
+(``lattice.calibrate.continuum_constants``: κ, κ_G, Y·h, ν of the Seung–Nelson sheet),
+so both models describe the same material; :attr:`Material.source` says so.
 """
 
 from __future__ import annotations
 
 import logging
-import math
 from dataclasses import dataclass
 
 log = logging.getLogger(__name__)
 
 __all__ = ["Material", "material_for_scene", "plate_material"]
 
-_warned = False
 
 
 @dataclass(frozen=True)
@@ -62,19 +58,9 @@ def plate_material(E: float, t: float, nu: float) -> Material:
 
 
 def material_for_scene(scene) -> Material:
-    """The plate constants of a scene's lattice (k, J, a): measured if possible, else the
-    literature mapping (see module docstring)."""
-    global _warned
-    try:
-        from lattice.calibrate import continuum_constants
-    except ImportError:
-        if not _warned:
-            log.warning("lattice.calibrate is not available: using the literature mapping "
-                        "kappa = sqrt(3) J/2, Yh = 2k/sqrt(3), nu = 1/3, kappa_G = -kappa")
-            _warned = True
-        kappa = math.sqrt(3.0) * scene.J / 2.0
-        return Material(kappa=kappa, kappa_G=-kappa, Yh=2.0 * scene.k / math.sqrt(3.0),
-                        nu=1.0 / 3.0, source="literature Seung-Nelson mapping (fallback)")
+    """The plate constants of a scene's lattice (k, J, a), as the lattice measures them
+    (:func:`lattice.calibrate.continuum_constants`)."""
+    from lattice.calibrate import continuum_constants
     c = continuum_constants(scene.k, scene.J, a=scene.a)
     return Material(kappa=float(c["kappa"]), kappa_G=float(c["kappa_G"]), Yh=float(c["Yh"]),
                     nu=float(c["nu"]), source="lattice.calibrate.continuum_constants")
