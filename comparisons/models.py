@@ -39,6 +39,19 @@ class Model:
     continue_from: str | None = None
     half: bool = False
 
+    #: settings a job may add beside the solve function's own keywords
+    EXTRA_OPTIONS = {"lattice": ("paper_protocol",)}
+
+    def unknown_options(self, options: dict) -> list[str]:
+        """The keys of ``options`` the model's solve function does not take (its
+        signature, read without solving)."""
+        import inspect
+        params = inspect.signature(self.solver()).parameters
+        if any(p.kind is p.VAR_KEYWORD for p in params.values()):
+            return []
+        extra = self.EXTRA_OPTIONS.get(self.name, ())
+        return sorted(k for k in options if k not in params and k not in extra)
+
     def solver(self) -> Callable:
         if callable(self.solve):
             return self.solve

@@ -116,6 +116,9 @@ class Chain:
                 raise ValueError(f"chain {self.name!r}: a {self.model} chain continues on one sheet; "
                                  f"it has the sheet sizes Rp = {sorted(rp)}")
         _canonical(self.settings)   # must be JSON
+        unknown = models.get(self.model).unknown_options(self.settings)
+        if unknown:
+            raise ValueError(f"chain {self.name!r}: unknown setting(s) {unknown} for model {self.model!r}")
 
     def keys(self) -> list[str]:
         return chain_keys(self)
@@ -563,8 +566,27 @@ def chain_results(chain: Chain, store_dir) -> list:
 
 # ------------------------------------------------------------------------ CLI
 def load_sweep(path) -> list[Chain]:
-    data = json.loads(Path(path).read_text())
-    return [Chain.from_dict(c) for c in data["chains"]]
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        raise ValueError(f"sweep plan {path}: not a readable JSON file ({e})") from None
+    chains = data.get("chains") if isinstance(data, dict) else None
+    if not isinstance(chains, list) or not chains:
+        raise ValueError(f'sweep plan {path}: needs a non-empty list "chains"')
+    out = []
+    for i, c in enumerate(chains):
+        try:
+            out.append(Chain.from_dict(c))
+        except (KeyError, TypeError) as e:
+            raise ValueError(f"sweep plan {path}: chain {i} lacks or mistypes {e}") from None
+        except ValueError as e:
+            raise ValueError(f"sweep plan {path}: {e}") from None
+    names = [c.name for c in out]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"sweep plan {path}: chain names must be unique, repeated: {dup}")
+    return out
 
 
 def save_sweep(chains, path) -> None:

@@ -211,3 +211,30 @@ def test_a_scene_too_large_for_the_machine_is_refused_before_building(monkeypatc
     with pytest.raises(OptionError, match="more than the 0.1 GB"):
         resources.check_size(1261, "the small lattice")
     assert resources.check_size(1261, "the small lattice", allow_large=True) == pytest.approx(250e6 + 50e3 * 1261)
+
+
+@pytest.mark.parametrize("plan, words", [
+    ({"chains": []}, 'needs a non-empty list "chains"'),
+    ({"chain": [{}]}, 'needs a non-empty list "chains"'),
+    ({"chains": [{"name": "a"}]}, "chain 0 lacks or mistypes 'scenes'"),
+    ({"chains": [{"name": "a", "model": "lattise", "scenes": [{"Rp": 20.0, "R": 13.0}]}]}, "unknown model 'lattise'"),
+    ({"chains": [{"name": "a", "settings": {"methd": "cg"}, "scenes": [{"Rp": 20.0, "R": 13.0}]}]},
+     r"unknown setting\(s\) \['methd'\] for model 'lattice'"),
+    ({"chains": [{"name": "a", "scenes": [{"Rp": 20.0, "R": 13.0}]},
+                 {"name": "a", "scenes": [{"Rp": 20.0, "R": 13.0}]}]}, r"repeated: \['a'\]"),
+])
+def test_a_malformed_sweep_plan_is_refused_before_any_solve(tmp_path, plan, words):
+    import json
+
+    from comparisons.sweep import load_sweep
+    f = tmp_path / "plan.json"
+    f.write_text(json.dumps(plan))
+    with pytest.raises(ValueError, match=words):
+        load_sweep(f)
+
+
+def test_fem_settings_are_checked_against_its_solver_too():
+    from comparisons.sweep import Chain
+    with pytest.raises(ValueError, match=r"unknown setting\(s\) \['mesh_siz'\] for model 'fem'"):
+        Chain("f", (SMALL,), model="fem", settings={"mesh_siz": 1.0})
+    assert Chain("f", (SMALL,), model="fem", settings={"mesh_size": 1.0}).settings == {"mesh_size": 1.0}
