@@ -11,6 +11,7 @@ solver's result by :meth:`Surface.from_result`:
 - :mod:`comparisons.opening_angle`  the main job (``python -m comparisons.opening_angle``)
 - :mod:`comparisons.plots`      figures
 - :mod:`comparisons.vtk`        ParaView files
+- :mod:`comparisons.paraview`   a ParaView state showing every model's ParaView files side by side
 """
 
 import logging

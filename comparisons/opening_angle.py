@@ -320,6 +320,8 @@ def _main(ns) -> int:
         from .vtk import write_vtk
         for name, s in surfaces.items():
             report["models"][name]["vtk"] = write_vtk(s, Path(ns.vtk) / f"dcone_{name}.vtu")
+        from .paraview import write_state
+        report["paraview_state"] = str(write_state(Path(ns.vtk), names=list(surfaces)))
     if ns.plot:
         from .plots import make_all
         for name, s in surfaces.items():
