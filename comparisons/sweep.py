@@ -569,6 +569,8 @@ def load_sweep(path) -> list[Chain]:
     path = Path(path)
     try:
         data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise
     except (OSError, UnicodeDecodeError, ValueError) as e:
         raise ValueError(f"sweep plan {path}: not a readable JSON file ({e})") from None
     chains = data.get("chains") if isinstance(data, dict) else None

@@ -163,7 +163,10 @@ def test_a_save_of_another_sheet_or_not_converged_is_refused_unless_forced(saved
 
 
 def test_a_damaged_stored_equilibrium_is_named_moved_aside_and_recomputed(tmp_path, caplog):
+    import logging
+
     from comparisons.sweep import Chain, Store, run_chain
+    caplog.set_level(logging.WARNING)
     ch = Chain("one", (SMALL.replace(eps=0.10),))
     assert [r["status"] for r in run_chain(ch, tmp_path)] == ["computed"]
     key = ch.keys()[0]

@@ -64,7 +64,8 @@ def test_cli_json_table_and_files(solved, monkeypatch, tmp_path, capsys):
             "--vtk", str(tmp_path / "vtk")]
     assert job.main(argv) == 0
     out = json.loads(capsys.readouterr().out)
-    assert set(out) == {"scene", "theory", "models"}
+    assert set(out) == {"scene", "theory", "models", "paraview_state"}      # --vtk writes the state too
+    assert (tmp_path / "vtk" / "dcone.py").is_file() and out["paraview_state"].endswith("dcone.py")
     lat = out["models"]["lattice"]
     for key in ("opening_angle_deg", "opening_angle_deg_curvature", "takeoff_rad", "delta_ratio",
                 "tip_force", "converged", "time_s"):

@@ -129,11 +129,12 @@ def test_tiny_ladder_in_child_processes(tmp_path, jobs):
 def test_worker_reports_a_solver_without_half_as_the_runs_error(monkeypatch, tmp_path):
     import json
 
-    from comparisons import crossmodel
+    from comparisons import models
 
     def solve(scene, method="newton", crit=None, step_crit=None, balance_rtol=None, max_time=None):
         raise AssertionError("must not be called")
-    monkeypatch.setattr(crossmodel, "_solver", lambda model: solve)
+    # the lattice as a model without the mirror half sheet, for this test only
+    monkeypatch.setitem(models._REGISTRY, "lattice", models.Model("lattice", solve, "no half", half=False))
     job = json.dumps({"spec": {"model": "lattice", "half": True}, "scene": TINY.to_dict()})
     out = tmp_path / "r.json"
     assert sa.main(["--worker", job, "--result", str(out)]) == 0
