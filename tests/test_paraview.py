@@ -139,12 +139,8 @@ def test_pvbatch_renders_the_state_without_error(rendered):
 def test_the_screenshot_shows_coloured_sheets(rendered):
     shot = rendered["shot"]
     assert shot.is_file() and shot.stat().st_size > 10_000
-    try:
-        from PIL import Image
-        img = np.asarray(Image.open(shot).convert("RGB"))
-    except ImportError:
-        import matplotlib.image
-        img = (np.asarray(matplotlib.image.imread(shot))[..., :3] * 255).round().astype(np.uint8)
+    import matplotlib.image     # reads PNG itself (a declared dependency)
+    img = (np.asarray(matplotlib.image.imread(shot))[..., :3] * 255).round().astype(np.uint8)
     assert img.shape == (900, 1600, 3)
     flat = img.reshape(-1, 3)
     colours, counts = np.unique(flat, axis=0, return_counts=True)
