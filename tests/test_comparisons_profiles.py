@@ -12,7 +12,8 @@ from comparisons.profiles import Profile, azimuthal_profile, collapsed_profile, 
 from comparisons.surface import Surface
 from comparisons.theory import exact_dcone
 from lattice.scene import Scene
-from lattice.sheet import hexagon_sheet
+
+from exact_sheet import exact_dcone_sheet
 
 DC = exact_dcone()
 THETA0 = 0.7
@@ -22,22 +23,8 @@ def synthetic(eps=0.02, R=38.0, Rp=60.0):
     """z = −d + ε ρ ψ(θ − θ₀); rim force: n² per unit angle on contact, n² tan θ_c at
     each take-off, on the nodes nearest the rim."""
     sc = Scene(Rp=Rp, R=R, eps=eps)
-    sh = hexagon_sheet(Rp)
+    sh, x, f = exact_dcone_sheet(sc, THETA0)
     X = sh.ref
-    rho = np.hypot(X[:, 0], X[:, 1])
-    th = np.arctan2(X[:, 1], X[:, 0]) - THETA0
-    x = X.copy()
-    x[:, 2] = -sc.d + eps * rho * DC.psi(th)
-    # rim force: lump the line density onto the ring of nodes with |ρ − R| < 0.5
-    ring = np.flatnonzero(np.abs(rho - R) < 0.5)
-    order = ring[np.argsort(th[ring] % (2 * math.pi))]
-    t = th[order] % (2 * math.pi)
-    dt = (np.roll(t, -1) - np.roll(t, 1)) % (2 * math.pi) / 2
-    f = np.zeros_like(X)
-    f[order, 2] = DC.rim_pressure(t) * dt
-    for s in (-1, 1):
-        k = order[np.argmin(np.abs(np.angle(np.exp(1j * (t - s * DC.theta_c)))))]
-        f[k, 2] += DC.peak_weight
     F = f[:, 2].sum()
     return Surface(x, X, sh.triangles, tip_force=F, rim_force=f, scene=sc)
 

@@ -17,7 +17,8 @@ from comparisons import speed_accuracy as sa
 from comparisons.surface import Surface
 from comparisons.theory import exact_dcone
 from lattice.scene import Scene
-from lattice.sheet import hexagon_sheet
+
+from exact_sheet import exact_dcone_sheet
 
 matplotlib.use("Agg")
 
@@ -32,21 +33,8 @@ def synthetic(scene=SCENE, wiggle=0.3, model="synthetic"):
     the ring of nodes at the rim, and a reference-frame stress σ_rr = −(1 + w sin(r/2))/r,
     σ_θθ = cos(θ − θ₀)(1 + w cos(r/3))/r²: not pure power laws, so a fit over other bins
     gives another exponent."""
-    sh = hexagon_sheet(scene.Rp)
+    sh, x, f = exact_dcone_sheet(scene, THETA0)
     X = sh.ref
-    rho = np.hypot(X[:, 0], X[:, 1])
-    th = np.arctan2(X[:, 1], X[:, 0]) - THETA0
-    x = X.copy()
-    x[:, 2] = -scene.d + scene.eps * rho * DC.psi(th)
-    ring = np.flatnonzero(np.abs(rho - scene.R) < 0.5)
-    order = ring[np.argsort(th[ring] % (2 * math.pi))]
-    t = th[order] % (2 * math.pi)
-    dt = (np.roll(t, -1) - np.roll(t, 1)) % (2 * math.pi) / 2
-    f = np.zeros_like(X)
-    f[order, 2] = DC.rim_pressure(t) * dt
-    for s in (-1, 1):
-        k = order[np.argmin(np.abs(np.angle(np.exp(1j * (t - s * DC.theta_c)))))]
-        f[k, 2] += DC.peak_weight
     c = X[sh.triangles].mean(axis=1)
     rc = np.hypot(c[:, 0], c[:, 1])
     tc = np.arctan2(c[:, 1], c[:, 0])
