@@ -1,4 +1,4 @@
-"""Newton's method for the plate energy, globalised by a convexified Hessian.
+"""How the one Newton (:func:`lattice.minimize.newton`) regularises the plate's Hessian.
 
 The lattice's Newton (:func:`lattice.minimize.newton`) shifts an indefinite Hessian by
 μ·I until it factors.  On the FEM that crawls: the dofs are of mixed kinds and sizes,
@@ -12,27 +12,23 @@ a descent direction by construction; the exact Hessian takes over (quadratic
 convergence) as soon as it factors.  Only if even the modified matrix fails to factor is
 a μ·diag(H) shift added.
 
-Line search, step cap, feasibility (no step through the rim) and the certificate
-(:func:`lattice.minimize.certify`: max force, Newton energy gap, smallest eigenvalue,
-with a step off a saddle along its negative mode) are the lattice's.
+The Newton iteration, line search, step cap, feasibility (no step through the rim) and
+the certificate (:func:`lattice.minimize.certify`: max force, Newton energy gap, smallest
+eigenvalue, with a step off a saddle along its negative mode) are the lattice's; this
+module is only the shift policy the FEM hands to it (:class:`ConvexDiagonalShift`).
 """
 
 from __future__ import annotations
 
-import logging
-import math
-import time
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
 from lattice.linsolve import factor_spd
-from lattice.minimize import (Criterion, MinimizeResult, Objective, certify_or_escape,
-                              saddle_message)
+from lattice.minimize import UNBOUNDED
 
-log = logging.getLogger(__name__)
-
-__all__ = ["newton"]
+__all__ = ["ConvexDiagonalShift", "UNBOUNDED"]
 
 
 def _diag_positions(H):
@@ -43,105 +39,60 @@ def _diag_positions(H):
     return pos
 
 
-#: how a Newton result's message starts when no shift of the Hessian made it positive definite
-UNBOUNDED = "Hessian shift exceeded"
-
-
-def _factor(H, mu_start=0.0):
-    """Factor H + μ·diag(H), raising μ from ``mu_start`` until positive definite."""
+def _factor(H, mu_start, mu_min, mu_max):
+    """Factor H + μ·diag(H), raising μ tenfold from ``mu_start`` (or, from 0, first μ = 0
+    and then ``mu_min``) until positive definite."""
     if mu_start == 0.0:
         F = factor_spd(H, 0.0)
         if F is not None:
             return F, 0.0
-        mu = 1e-6
+        mu = mu_min
     else:
         mu = mu_start
     dpos = _diag_positions(H)
     d0 = H.data[dpos].copy()
     scale = np.maximum(np.abs(d0), 1e-12 * np.max(np.abs(d0)))
-    while mu <= 1e8:
+    while mu <= mu_max:
         H.data[dpos] = d0 + mu * scale
         F = factor_spd(H, 0.0)
         if F is not None:
             return F, mu
         mu *= 10.0
-    raise FloatingPointError(f"{UNBOUNDED} 1e8·diag: energy unbounded or NaN")
+    raise FloatingPointError(f"{UNBOUNDED} {mu_max:g}·diag: energy unbounded or NaN")
 
 
-def newton(obj: Objective, q0, crit: Criterion, hessian_convex: Callable | None = None,
-           max_iter: int = 400, max_time: float = math.inf, max_escapes: int = 3) -> MinimizeResult:
-    """Minimise ``obj`` from ``q0`` until ``crit`` certifies the state (module docstring)."""
-    t0 = time.perf_counter()
-    q = np.array(q0, dtype=float)
-    E, g = obj.fun_grad(q)
-    nfev, nhev, nfac = 1, 0, 0
-    hist, cert = [], None
-    converged, msg = False, "iteration limit"
-    escapes, it, mu = 0, 0, 0.0
-    for it in range(1, max_iter + 1):
-        fmax = float(np.max(np.abs(g)))
-        if fmax <= crit.tol:
-            cert, esc, tried = certify_or_escape(obj, q, E, g, crit, escapes < max_escapes)
-            nfac += 1
-            escapes += tried
-            if cert.ok:
-                converged, msg = True, "certified equilibrium"
-                break
-            if esc is not None:
-                q, E, g = esc
-                continue
-            if not cert.pd:
-                msg = saddle_message(cert)
-                break
-        kind = "exact"
-        H = obj.hessian(q)
-        nhev += 1
-        F = factor_spd(H, 0.0) if mu == 0.0 else None
-        nfac += 1
-        if F is None:
-            if hessian_convex is not None:
-                H = hessian_convex(q)
-                kind = "convex"
-            try:
-                F, mu = _factor(H, mu)
-            except FloatingPointError as e:
-                # no shift makes the Hessian positive definite: the energy is unbounded
-                # below here (e.g. a soft rim giving way); stop and let the caller see it
-                msg = f"{e} at iteration {it}"
-                break
-            nfac += 1
-        p = -F(g)
-        if not np.all(np.isfinite(p)):
-            msg = "non-finite Newton step"
-            break
-        dec = -float(g @ p)
-        pmax = float(np.max(np.abs(p)))
-        alpha0 = min(1.0, obj.max_step / pmax) if pmax > 0 else 1.0
-        alpha, accepted = alpha0, False
-        while alpha > 1e-8 * alpha0:
-            qn = q + alpha * p
-            if obj.feasible(qn):
-                En, gn = obj.fun_grad(qn)
-                nfev += 1
-                if En <= E - 1e-4 * alpha * dec or (
-                        kind == "exact" and mu == 0.0 and alpha == 1.0 and dec <= 1e-13 * abs(E)
-                        and np.max(np.abs(gn)) < fmax):
-                    accepted = True
-                    break
-            alpha *= 0.5 if alpha > 0.1 * alpha0 else 0.25
-        hist.append({"it": it, "E": float(E), "max_force": fmax, "gap": 0.5 * dec, "mu": mu,
-                     "hessian": kind, "alpha": alpha if accepted else 0.0,
-                     "t": time.perf_counter() - t0})
-        if not accepted:
-            mu = max(10.0 * mu, 1e-6)
-            continue
-        q, E, g = qn, En, gn
-        mu = 0.0 if alpha == alpha0 or mu <= 1e-6 else mu / 10.0
-        if time.perf_counter() - t0 > max_time:
-            msg = f"time limit {max_time:g} s"
-            break
-    gap = cert.gap if cert is not None else math.inf
-    return MinimizeResult(q, converged, "newton", msg, float(E), float(np.max(np.abs(g))), gap,
-                          cert.pd if cert is not None else False,
-                          cert.min_eig if cert is not None else math.nan, it, nfev, nhev, nfac,
-                          time.perf_counter() - t0, hist)
+@dataclass(frozen=True)
+class ConvexDiagonalShift:
+    """The FEM's shift policy for :func:`lattice.minimize.newton` (module docstring): the
+    exact Hessian while it factors unshifted; otherwise ``hessian_convex(q)`` (the
+    modified Hessian) plus μ·diag, μ from ``mu_min`` up to ``mu_max``.  μ grows tenfold
+    after a rejected step and relaxes to 0 after an uncut one (tenfold after a cut one)."""
+
+    hessian_convex: Callable | None = None
+    mu_min: float = 1e-6
+    mu_max: float = 1e8
+    alpha_floor: float = 1e-8
+
+    def before(self, mu: float, rejected: bool) -> float:
+        return mu
+
+    def factor(self, H, q, keep, mu: float, count: list):
+        count[0] += 1
+        if mu == 0.0:
+            F = factor_spd(H, 0.0)
+            if F is not None:
+                return F, 0.0, "exact"
+        kind = "shifted"
+        if self.hessian_convex is not None:
+            H, kind = self.hessian_convex(q), "convex"
+            if keep is not None:
+                H = H[keep][:, keep]
+        F, mu = _factor(H, mu, self.mu_min, self.mu_max)
+        count[0] += 1
+        return F, mu, kind
+
+    def rejected(self, mu: float) -> float:
+        return max(10.0 * mu, self.mu_min)
+
+    def accepted(self, mu: float, uncut: bool) -> float:
+        return 0.0 if uncut or mu <= self.mu_min else mu / 10.0

@@ -32,16 +32,16 @@ import time
 import numpy as np
 
 from lattice.minimize import Criterion, Objective
+from lattice.protocol import Assessment, LoadPath, PathState, follow_load, seed_state
 from lattice.rim import contact_pattern, pierced
 from lattice.resources import check_size, fem_vertices
 from lattice.scene import OptionError, Scene, check_option
 from lattice.logs import tagged
-from lattice.solve import seed_state
 
 from .forms import PlateEnergy, RimLaw
 from .material import Material, material_for_scene
 from .mesh import hexagon_mesh, spec_for_scene
-from .newton import UNBOUNDED, newton
+from .newton import UNBOUNDED, ConvexDiagonalShift
 from .result import FemResult
 from .space import PlateSpace, prolong
 from .symmetry import Mirror, check_buckle_azimuth, mirror_fixed_dofs, on_mirror_line
@@ -227,6 +227,86 @@ def _whole_sheet(pb, energy, U) -> dict:
     return {"positions": X, "reference": ref, "triangles": tri, "rim_force": rim_f, "fields": fields}
 
 
+def _transferred(initial, pb: DconeProblem) -> np.ndarray:
+    """The dofs of ``initial`` (an equilibrium of the same scene on another mesh) on
+    ``pb``'s mesh: a half state extends to the full sheet by reflection; a full state
+    restricts to the half (its asymmetric part is dropped by the mirror conditions)."""
+    if initial.dofs is None or initial.scene != pb.scene:
+        raise OptionError("initial must be a FemResult of the same scene, with its dofs")
+    src_half = bool(getattr(initial, "half", False))
+    src = DconeProblem(pb.scene, initial.mesh_size, initial.element, pb.material, half=src_half,
+                       tip_size=getattr(initial, "tip_size", None),
+                       rim_size=getattr(initial, "rim_size", None))
+    return prolong(initial.dofs, src.space, pb.space, mirror=src_half and not pb.half)
+
+
+class PlatePath(LoadPath):
+    """The plate's loading path (:mod:`lattice.protocol`): its energy per load step, its
+    predictors (a developable cone or the transferred ``U_init`` first, then the cone
+    rescaled or the secant; a cone-shaped push with the one-lobe seed from the flat
+    sheet), Newton with the convexified shift, and its assessment of a step."""
+
+    grow_below = 8
+
+    def __init__(self, pb: DconeProblem, seed: float, developable: bool, U_init=None):
+        self.pb, self.scene, self.seed = pb, pb.scene, seed
+        self.developable, self.U_init = developable, U_init
+
+    def energy(self, lam: float, final: bool):
+        return self.pb.energy(lam)
+
+    def predict(self, path: PathState, lam_new: float, energy) -> np.ndarray:
+        pb, sc, U, lam = self.pb, self.scene, path.X, path.lam
+        if self.developable and path.lam_prev == 0.0 and lam > 0.0:
+            # the last equilibrium came straight from the developable start: a secant
+            # through the flat sheet would double its u (which goes as ε², not ε)
+            U0 = pb.scale_cone(U, lam * sc.d, lam_new * sc.d, sc.xi)
+        elif path.secant(lam_new) is not None:
+            U0 = path.secant(lam_new)
+        elif self.U_init is not None and lam == 0.0:
+            U0 = self.U_init.copy()
+        elif self.developable and lam == 0.0:
+            U0 = pb.developable_cone(lam_new * sc.eps, sc.xi)
+        else:
+            dz = (lam_new - lam) * (sc.d if sc.control == "displacement" else 0.005 * sc.R)
+            U0 = pb.cone_push(U, dz, lift=sc.xi if lam == 0.0 else 0.0)
+        if not path.buckled and self.seed > 0:
+            U0 = pb.seed(U0, self.seed)
+        U0[energy.fixed_idx] = energy.fixed_val
+        if np.any(pierced(pb.vertices(U0), sc.R)):
+            U0 = pb.cone_push(U, (lam_new - lam) * (sc.d or 0.0), 0.0)
+            U0[energy.fixed_idx] = energy.fixed_val
+        return U0
+
+    def objective(self, energy, U0: np.ndarray):
+        pb, R = self.pb, self.scene.R
+
+        def feasible(q):
+            return not np.any(pierced(pb.vertices(energy.full(q)), R))
+
+        return Objective(energy.fun_grad, energy.hessian, feasible, max_step=0.5 * self.scene.a), energy.reduce(U0), None
+
+    def minimiser_options(self, energy) -> dict:
+        return {"shift": ConvexDiagonalShift(lambda q: energy.hessian(q, True)), "max_iter": 400}
+
+    def assess(self, energy, r, context, lam: float) -> Assessment:
+        pb, sc = self.pb, self.scene
+        Un = energy.full(r.q)
+        X = pb.full_vertices(Un)
+        # no Hessian shift gives a descent the rim resists: the energy is unbounded below,
+        # the sheet slides through the rim (the lattice reports the same)
+        gave_way = not r.converged and r.message.startswith(UNBOUNDED)
+        is_pierced = gave_way or bool(np.any(pierced(X, sc.R)))
+        F_tip = (-pb.copies * energy.reaction(Un, pb.tip_w) if sc.control == "displacement"
+                 else lam * sc.F)
+        return Assessment(Un, F_tip, pb.copies * r.energy, contact_pattern(X, sc.R, sc.a), is_pierced,
+                          gave_way=gave_way, half_sheet=pb.half,
+                          reason="the energy is unbounded below there; the rim potential cannot hold this load")
+
+    def sheet(self, energy, a: Assessment) -> dict:
+        return _whole_sheet(self.pb, energy, a.state)
+
+
 @tagged("fem")
 def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "morley",
           crit: Criterion = FINAL_CRITERION, step_crit: Criterion = STEP_CRITERION,
@@ -309,141 +389,38 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
     if half is None:
         half = problem.half if problem is not None else on_mirror_line(scene)
     if problem is not None and problem.half != bool(half):
-        raise ValueError(f"problem.half = {problem.half} but half = {half}")
+        raise OptionError(f"problem.half = {problem.half} but half = {half}")
     pb = problem if problem is not None else DconeProblem(scene, mesh_size, element, material,
                                                           half=half, tip_size=tip_size,
                                                           rim_size=rim_size)
-    sp_ = pb.space
     sc = scene
     target = sc.eps if sc.control == "displacement" else sc.F
-    U = np.zeros(sp_.n)
-    lam = 0.0
-    if sc.control == "displacement":
-        dlam = d_eps / target if target else 1.0
-        dlam_max = d_eps_max / target if target else 1.0
-    else:
-        dlam, dlam_max = 0.05, 0.2
-    buckled = False
     developable = start == "developable" and sc.control == "displacement" and bool(target)
-    if start not in ("developable", "flat"):
-        raise ValueError(f"unknown start {start!r}: 'developable' or 'flat'")
-    if developable:
-        dlam = min(1.0, eps_start / target)
-        buckled = True
-    U_init = None
-    if initial is not None:
-        if initial.dofs is None or initial.scene != sc:
-            raise ValueError("initial must be a FemResult of the same scene, with its dofs")
-        src_half = bool(getattr(initial, "half", False))
-        src = DconeProblem(sc, initial.mesh_size, initial.element, pb.material, half=src_half,
-                           tip_size=getattr(initial, "tip_size", None),
-                           rim_size=getattr(initial, "rim_size", None))
-        # a half state extends to the full sheet by reflection; a full state restricts to
-        # the half (its asymmetric part is dropped by the mirror conditions)
-        U_init = prolong(initial.dofs, src.space, sp_, mirror=src_half and not pb.half)
-        developable, buckled, dlam = False, True, 1.0
-    U_prev = lam_prev = None
-    steps, warnings = [], []
-    total_it = 0
-    last = None
-    while lam < 1.0 - 1e-12 or last is None:
-        lam_new = min(1.0, lam + dlam) if target else 1.0
-        final = lam_new >= 1.0 - 1e-12
-        energy = pb.energy(lam_new)
-        if developable and lam_prev == 0.0 and lam > 0.0:
-            # the last equilibrium came straight from the developable start: a secant
-            # through the flat sheet would double its u (which goes as ε², not ε)
-            U0 = pb.scale_cone(U, lam * sc.d, lam_new * sc.d, sc.xi)
-        elif U_prev is not None and lam > lam_prev:
-            U0 = U + (U - U_prev) * ((lam_new - lam) / (lam - lam_prev))
-        elif U_init is not None and lam == 0.0:
-            U0 = U_init.copy()
-        elif developable and lam == 0.0:
-            U0 = pb.developable_cone(lam_new * sc.eps, sc.xi)
-        else:
-            dz = (lam_new - lam) * (sc.d if sc.control == "displacement" else 0.005 * sc.R)
-            U0 = pb.cone_push(U, dz, lift=sc.xi if lam == 0.0 else 0.0)
-        if not buckled and seed > 0:
-            U0 = pb.seed(U0, seed)
-        U0[energy.fixed_idx] = energy.fixed_val
-        if np.any(pierced(pb.vertices(U0), sc.R)):
-            U0 = pb.cone_push(U, (lam_new - lam) * (sc.d or 0.0), 0.0)
-            U0[energy.fixed_idx] = energy.fixed_val
-
-        def feasible(q, energy=energy):
-            return not np.any(pierced(pb.vertices(energy.full(q)), sc.R))
-
-        obj = Objective(energy.fun_grad, energy.hessian, feasible, max_step=0.5 * sc.a)
-        c = crit if final else step_crit
-        remaining = max_time - (time.perf_counter() - t0)
-        r = newton(obj, energy.reduce(U0), c, hessian_convex=lambda q, e=energy: e.hessian(q, True),
-                   max_time=remaining)
-        total_it += r.iterations
-        Un = energy.full(r.q)
-        X = pb.full_vertices(Un)
-        cp = contact_pattern(X, sc.R, sc.a)
-        is_pierced = bool(np.any(pierced(X, sc.R)))
-        gave_way = not r.converged and r.message.startswith(UNBOUNDED)
-        if gave_way:
-            # no Hessian shift gives a descent the rim resists: the energy is unbounded
-            # below, the sheet slides through the rim (the lattice reports the same)
-            is_pierced = True
-        F_tip = (-pb.copies * energy.reaction(Un, pb.tip_w) if sc.control == "displacement"
-                 else lam_new * sc.F)
-        rec = {"eps": lam_new * sc.eps if sc.eps is not None else None, "load_fraction": lam_new,
-               "converged": r.converged, "message": r.message, "iterations": r.iterations,
-               "energy": pb.copies * r.energy, "tip_force": F_tip, "max_force": r.max_force, "gap": r.gap,
-               "lobes": cp.lobes, "lifted_width": cp.lifted_width, "pierced": is_pierced,
-               "time_s": time.perf_counter() - t0}
-        steps.append(rec)
-        if progress is not None:
-            progress(rec)
-        if on_state is not None:
-            on_state(rec, _whole_sheet(pb, energy, Un))
-        log.info("step %d: eps=%s lobes=%d E=%.10g F=%.6g it=%d %s (%.1fs)", len(steps), rec["eps"],
-                 cp.lobes, r.energy, F_tip, r.iterations, r.message, rec["time_s"])
-        ok = r.converged and not is_pierced
-        out_of_time = time.perf_counter() - t0 > max_time
-        last = (r, energy, Un, lam_new, cp, is_pierced, F_tip)
-        if gave_way:
-            warnings.append(f"the rim gave way at load fraction {lam_new:.4g} (eps = {rec['eps']}): "
-                            "the energy is unbounded below there; the rim potential cannot hold this load")
-            break
-        if not ok and not out_of_time and not final:
-            if is_pierced:
-                warnings.append(f"sheet pierced the rim at load fraction {lam_new:.4g}; step halved")
-            dlam *= 0.5
-            if dlam * (target or 1.0) < 1e-4:
-                break
-            continue
-        if not ok:
-            break
-        U_prev, lam_prev, U, lam = U, lam, Un, lam_new
-        buckled = buckled or cp.lobes >= 1
-        if r.iterations <= 8:
-            dlam = min(dlam * 1.5, dlam_max)
-    r, energy, Un, lam_end, cp, is_pierced, F_tip = last
+    U_init = None if initial is None else _transferred(initial, pb)
+    lp = PlatePath(pb, seed, developable=developable and U_init is None, U_init=U_init)
+    if sc.control == "displacement":
+        lp.dlam = d_eps / target if target else 1.0
+        lp.dlam_max = d_eps_max / target if target else 1.0
+    else:
+        lp.dlam, lp.dlam_max = 0.05, 0.2
+    path = PathState(np.zeros(pb.space.n), buckled=developable or U_init is not None)
+    if U_init is not None:
+        lp.dlam = 1.0
+    elif developable:
+        lp.dlam = min(1.0, eps_start / target)
+    end = follow_load(lp, path, crit, step_crit, max_time, progress, on_state, t0)
+    r, energy, Un, cp, F_tip = end.r, end.energy, end.a.state, end.a.contact, end.a.tip_force
     whole = _whole_sheet(pb, energy, Un)
     X, ref, tri, rim_f, fields = (whole[k] for k in ("positions", "reference", "triangles", "rim_force", "fields"))
     F_rim = float(rim_f[:, 2].sum())
     balance = abs(F_tip - F_rim) / abs(F_tip) if F_tip else abs(F_rim)
     slope = pb.max_slope(Un)
-    if is_pierced:
-        warnings.append("the sheet has passed through the rim (vertices outside the rim below its plane)")
-    if cp.lobes != 1:
-        warnings.append(f"contact pattern has {cp.lobes} lifted lobes, not the single-lobe d-cone")
+    extra = []
     if slope > SLOPE_WARN:
-        warnings.append(f"max |grad w| = {slope:.3g} > {SLOPE_WARN}: FvK (small-slope) is outside "
-                        "its range; expect it to depart from the lattice")
-    converged = bool(r.converged and balance <= balance_rtol and not is_pierced
-                     and lam_end >= 1.0 - 1e-12)
-    msg = r.message
-    if r.converged and balance > balance_rtol:
-        msg += f"; force balance {balance:.2e} > {balance_rtol:g}"
-    if lam_end < 1.0 - 1e-12:
-        msg += f"; continuation stopped at load fraction {lam_end:.4g}"
-    for w in warnings:
-        log.warning(w)
+        extra.append(f"max |grad w| = {slope:.3g} > {SLOPE_WARN}: FvK (small-slope) is outside "
+                     "its range; expect it to depart from the lattice")
+    converged, msg = end.verdict(balance, balance_rtol, extra)
+    warnings, steps, total_it, is_pierced = end.warnings, end.steps, end.totals["it"], end.a.pierced
     eps_reached = -float(X[pb.mesh.tip, 2]) / sc.R
     return FemResult(
         scene=sc, converged=converged, message=msg, positions=X, reference=ref,

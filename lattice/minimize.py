@@ -47,7 +47,8 @@ from .scene import check_option
 log = logging.getLogger(__name__)
 
 __all__ = ["Criterion", "Certificate", "Objective", "MinimizeResult", "certify", "minimize",
-           "escape_saddle", "certify_or_escape", "saddle_message", "METHODS"]
+           "escape_saddle", "certify_or_escape", "saddle_message", "METHODS", "IdentityShift",
+           "UNBOUNDED", "newton"]
 
 METHODS = ("newton", "lbfgs", "cg")
 
@@ -220,18 +221,6 @@ def saddle_message(cert: Certificate) -> str:
     return f"equilibrium is a saddle: smallest Hessian eigenvalue {cert.min_eig:.3g}"
 
 
-def _shifted_factor(H, mu, mu_min, counter):
-    """Factor H + μI, raising μ tenfold until positive definite."""
-    while True:
-        counter[0] += 1
-        F = factor_spd(H, mu)
-        if F is not None:
-            return F, mu
-        mu = max(10.0 * mu, mu_min)
-        if mu > 1e6:
-            raise FloatingPointError("Hessian shift exceeded 1e6: energy is unbounded or NaN")
-
-
 def escape_saddle(obj, q, E, v, max_step):
     """Step off a saddle along its negative-curvature direction v (both signs tried)."""
     v = v / np.max(np.abs(v))
@@ -249,33 +238,116 @@ def escape_saddle(obj, q, E, v, max_step):
     return best
 
 
+#: how a Newton result's message starts when no shift of the Hessian made it positive
+#: definite: the energy is unbounded below there (a rim giving way) or NaN
+UNBOUNDED = "Hessian shift exceeded"
+
+
+@dataclass(frozen=True)
+class IdentityShift:
+    """How Newton makes an indefinite Hessian usable: factor H + μI, raising μ tenfold
+    from ``mu_min`` until it factors (beyond ``mu_max`` the energy is taken to be
+    unbounded below).  After a step taken uncut the shift relaxes tenfold (to 0 below
+    ``mu_min``), after a cut step it grows fourfold, after a rejected one tenfold; a
+    negligible shift is dropped, except right after a rejected step (from the same point
+    the same unshifted step would be rejected again, for ever).  The lattice's choice,
+    and the default: its coordinates are all positions of one scale."""
+
+    mu_min: float = 1e-8
+    mu_max: float = 1e6
+    #: a line search gives up below this fraction of its first step
+    alpha_floor: float = 1e-10
+
+    def before(self, mu: float, rejected: bool) -> float:
+        return 0.0 if mu <= 10.0 * self.mu_min and not rejected else mu
+
+    def factor(self, H, q, keep, mu: float, count: list):
+        """(factor, μ, kind) of the matrix the step is solved with."""
+        while True:
+            count[0] += 1
+            F = factor_spd(H, mu)
+            if F is not None:
+                return F, mu, "exact" if mu == 0.0 else "shifted"
+            mu = max(10.0 * mu, self.mu_min)
+            if mu > self.mu_max:
+                raise FloatingPointError(f"{UNBOUNDED} {self.mu_max:g}: energy is unbounded or NaN")
+
+    def rejected(self, mu: float) -> float:
+        return max(10.0 * mu, self.mu_min)
+
+    def accepted(self, mu: float, uncut: bool) -> float:
+        if uncut:
+            return 0.0 if mu <= self.mu_min else mu / 10.0
+        return max(4.0 * mu, self.mu_min)
+
+
+def _search(obj: Objective, q, E, g, p, fmax, kind, mu, alpha_floor, count):
+    """Armijo backtracking along p from q, feasibility checked; near round-off, where the
+    energy cannot decide, a full exact step that lowers the largest force is accepted.
+    Returns (accepted, alpha, alpha0, qn, En, gn, dec, pmax)."""
+    dec = -float(g @ p)
+    pmax = float(np.max(np.abs(p)))
+    # the step cap is a trust bound, not a failed line search
+    alpha0 = min(1.0, obj.max_step / pmax) if pmax > 0 else 1.0
+    alpha, qn, En, gn = alpha0, q, E, g
+    while alpha > alpha_floor * alpha0:
+        qn = q + alpha * p
+        if obj.feasible(qn):
+            En, gn = obj.fun_grad(qn)
+            count[0] += 1
+            if En <= E - 1e-4 * alpha * dec or (
+                    kind == "exact" and alpha == 1.0 and dec <= 1e-13 * abs(E)
+                    and np.max(np.abs(gn)) < fmax):
+                return True, alpha, alpha0, qn, En, gn, dec, pmax
+        alpha *= 0.5 if alpha > 0.1 * alpha0 else 0.25
+    return False, alpha, alpha0, qn, En, gn, dec, pmax
+
+
+def _step(obj, shift, q, g, held, mu, counts):
+    """The Newton step from q (held coordinates fixed): (p, μ, kind)."""
+    H = obj.hessian(q)
+    counts["hev"] += 1
+    keep = None if held is None else ~held
+    if keep is not None:
+        H = H[keep][:, keep]
+    F, mu, kind = shift.factor(H, q, keep, mu, counts["fac"])
+    if keep is None:
+        return -F(g), mu, kind
+    p = np.zeros_like(g)
+    p[keep] = -F(g[keep])
+    return p, mu, kind
+
+
+def _forces(g, held):
+    return float(np.max(np.abs(g if held is None else np.where(held, 0.0, g))))
+
+
 def newton(obj: Objective, q0, crit: Criterion, max_iter=300, max_time=math.inf,
-           callback=None, max_escapes=3) -> MinimizeResult:
-    """Shifted Newton: solve (H + μI) p = −g with a sparse Cholesky, μ = 0 whenever H is
-    positive definite (then the step is the exact Newton step) and raised tenfold while
-    it is not; Armijo backtracking with feasibility checks.  When the force test passes
+           callback=None, max_escapes=3, shift: IdentityShift | None = None) -> MinimizeResult:
+    """Regularised Newton, the one Newton of every model: solve (H + shift) p = −g with a
+    sparse Cholesky (the shift is 0 whenever H is positive definite, then the step is the
+    exact Newton step; ``shift`` says how it is raised, :class:`IdentityShift` by
+    default), Armijo backtracking with feasibility checks.  When the force test passes
     the certificate decides; at a saddle the iteration steps off along the negative
     direction (at most ``max_escapes`` times).  Coordinates at an energy step
     (``obj.walls``) that a rejected step would carry across are held from then on,
-    while their force pushes across (module docstring)."""
+    while their force pushes across (module docstring).  A Hessian that no shift makes
+    positive definite ends the run with a message starting :data:`UNBOUNDED`."""
+    shift = IdentityShift() if shift is None else shift
     t0 = time.perf_counter()
     q = np.array(q0, dtype=float)
     E, g = obj.fun_grad(q)
-    nfev, nhev, nfac = 1, 0, [0]
-    mu, mu_min = 0.0, 1e-8
-    hist = []
+    counts = {"fev": [1], "hev": 0, "fac": [0]}
+    mu, hist, cert, held = 0.0, [], None, None
     converged, msg = False, "iteration limit"
-    cert = None
-    escapes = 0
-    it = 0
+    escapes = it = 0
     rejected = False
-    held = None
     for it in range(1, max_iter + 1):
-        fmax = float(np.max(np.abs(g if held is None else np.where(held, 0.0, g))))
+        fmax = _forces(g, held)
         if fmax <= crit.tol:
             cert, esc, tried = certify_or_escape(obj, q, E, g, crit, escapes < max_escapes, held)
-            nfac[0] += 1
-            nhev += 1
+            counts["fac"][0] += 1
+            counts["hev"] += 1
             escapes += tried
             if cert.ok:
                 converged = True
@@ -288,44 +360,18 @@ def newton(obj: Objective, q0, crit: Criterion, max_iter=300, max_time=math.inf,
             if not cert.pd:
                 msg = saddle_message(cert)
                 break
-        H = obj.hessian(q)
-        nhev += 1
-        # a negligible shift is dropped, except right after a rejected step: from the same
-        # point the same unshifted step would be rejected again, for ever
-        if mu <= 10.0 * mu_min and not rejected:
-            mu = 0.0
-        if held is None:
-            F, mu = _shifted_factor(H, mu, mu_min, nfac)
-            p = -F(g)
-        else:
-            keep = ~held
-            F, mu = _shifted_factor(H[keep][:, keep], mu, mu_min, nfac)
-            p = np.zeros_like(g)
-            p[keep] = -F(g[keep])
-        dec = -float(g @ p)
+        mu = shift.before(mu, rejected)
+        try:
+            p, mu, kind = _step(obj, shift, q, g, held, mu, counts)
+        except FloatingPointError as e:
+            msg = f"{e} at iteration {it}"
+            break
         if not np.all(np.isfinite(p)):
             msg = "non-finite Newton step"
             break
-        pmax = float(np.max(np.abs(p)))
-        # the step cap is a trust bound, not a failed line search
-        alpha0 = min(1.0, obj.max_step / pmax) if pmax > 0 else 1.0
-        alpha = alpha0
-        slope = -dec
-        accepted = False
-        while alpha > 1e-10 * alpha0:
-            qn = q + alpha * p
-            if obj.feasible(qn):
-                En, gn = obj.fun_grad(qn)
-                nfev += 1
-                # near round-off the energy cannot decide: accept a full PD step that
-                # lowers the largest force
-                if En <= E + 1e-4 * alpha * slope or (
-                        mu == 0.0 and alpha == 1.0 and dec <= 1e-13 * abs(E)
-                        and np.max(np.abs(gn)) < fmax):
-                    accepted = True
-                    break
-            alpha *= 0.5 if alpha > 0.1 * alpha0 else 0.25
-        rec = {"it": it, "E": E, "max_force": fmax, "gap": 0.5 * dec, "mu": mu,
+        accepted, alpha, alpha0, qn, En, gn, dec, pmax = _search(
+            obj, q, E, g, p, fmax, kind, mu, shift.alpha_floor, counts["fev"])
+        rec = {"it": it, "E": E, "max_force": fmax, "gap": 0.5 * dec, "mu": mu, "hessian": kind,
                "alpha": alpha if accepted else 0.0, "alpha0": alpha0, "step_max": pmax,
                "dE": (En - E) if accepted else 0.0, "t": time.perf_counter() - t0}
         hist.append(rec)
@@ -333,40 +379,45 @@ def newton(obj: Objective, q0, crit: Criterion, max_iter=300, max_time=math.inf,
             callback(rec)
         rejected = not accepted
         if not accepted:
-            new = obj.walls(q, p) if obj.walls is not None else None
-            if new is not None and held is not None:
-                new &= ~held
-            if new is not None and new.any():
+            new = _newly_held(obj, q, p, held)
+            if new is not None:
                 # the step would carry these across an energy step: hold them, retry
                 held = new if held is None else held | new
                 rejected = False
                 log.info("newton: %d coordinates held at an energy step", int(held.sum()))
                 continue
-            mu = max(10.0 * mu, mu_min)
+            mu = shift.rejected(mu)
             continue
         q, E, g = qn, En, gn
         if held is not None:
             # release those whose force no longer pushes across their step
             held &= obj.walls(q, -g)
             held = held if held.any() else None
-        # uncut steps relax the shift, cut steps raise it
-        if alpha == alpha0:
-            mu = 0.0 if mu <= mu_min else mu / 10.0
-        else:
-            mu = max(4.0 * mu, mu_min)
+        mu = shift.accepted(mu, alpha == alpha0)
         if time.perf_counter() - t0 > max_time:
             msg = f"time limit {max_time:g} s"
             break
+    return _newton_result(q, converged, msg, E, g, cert, held, it, counts, t0, hist)
+
+
+def _newly_held(obj, q, p, held):
+    """Coordinates a rejected step p would carry across an energy step, not yet held."""
+    new = obj.walls(q, p) if obj.walls is not None else None
+    if new is not None and held is not None:
+        new &= ~held
+    return new if new is not None and new.any() else None
+
+
+def _newton_result(q, converged, msg, E, g, cert, held, it, counts, t0, hist) -> MinimizeResult:
     gap = cert.gap if cert is not None else math.inf
     pd = cert.pd if cert is not None else False
     lam = cert.min_eig if cert is not None else math.nan
     n_held = int(held.sum()) if held is not None else 0
     if n_held:
         msg += f" ({n_held} coordinate{'s' if n_held > 1 else ''} held at an energy step)"
-    return MinimizeResult(q, converged, "newton", msg, E,
-                          float(np.max(np.abs(g if held is None else np.where(held, 0.0, g)))),
-                          gap, pd, lam, it, nfev, nhev, nfac[0], time.perf_counter() - t0, hist,
-                          held)
+    return MinimizeResult(q, converged, "newton", msg, E, _forces(g, held), gap, pd, lam, it,
+                          counts["fev"][0], counts["hev"], counts["fac"][0],
+                          time.perf_counter() - t0, hist, held)
 
 
 class _Cache:

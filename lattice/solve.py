@@ -21,7 +21,8 @@ import numpy as np
 
 from .energy import LatticeEnergy, triangle_fields
 from .logs import tagged
-from .minimize import Criterion, Objective, minimize
+from .minimize import Criterion, Objective
+from .protocol import Assessment, LoadPath, PathState, follow_load, seed_state
 from .resources import check_size, lattice_nodes
 from .result import LatticeResult
 from .rim import contact_pattern, pierced
@@ -39,17 +40,6 @@ CURVATURE_WARN = 0.3   # max |C|·a above which the lattice is no continuum shee
 
 def flat_state(sheet: Sheet) -> np.ndarray:
     return sheet.ref.copy()
-
-
-def seed_state(X: np.ndarray, scene: Scene, amplitude: float, width: float = 0.6) -> np.ndarray:
-    """Add a lift of the sheet centred on the buckle azimuth: ``amplitude``·(ρ/R)·
-    exp(−Δθ²/2w²) on every node (zero at the tip), the shape of a one-lobe buckle."""
-    X = X.copy()
-    rho = np.hypot(X[:, 0], X[:, 1])
-    th = np.arctan2(X[:, 1], X[:, 0]) - scene.buckle_azimuth
-    dth = np.arctan2(np.sin(th), np.cos(th))
-    X[:, 2] += amplitude * (rho / scene.R) * np.exp(-0.5 * (dth / width) ** 2)
-    return X
 
 
 def developable_state(sheet: Sheet, scene: Scene, eps: float, gap: float | None = None,
@@ -134,6 +124,72 @@ def analyse(energy: LatticeEnergy, X: np.ndarray, held=None) -> dict:
             "contact": cp, "pierced": bool(np.any(pierced(X, sc.R))), "fields": fields,
             "max_curvature_a": cmax, "curvature_warn_radius": r_warn,
             "energy": energy.terms(X)}
+
+
+class LatticePath(LoadPath):
+    """The lattice's loading path (:mod:`lattice.protocol`): its energy per load step
+    (on the mirror half sheet for the intermediate steps of a symmetric path), its
+    predictors (module docstring) and its assessment of a step."""
+
+    def __init__(self, scene: Scene, sheet: Sheet, method: str, seed: float, fresh: bool,
+                 half: bool, symmetric_path: bool):
+        self.scene, self.sheet, self.method, self.seed = scene, sheet, method, seed
+        self.fresh, self.half, self.symmetric_path = fresh, half, symmetric_path
+        self.pattern = None
+
+    def energy(self, lam: float, final: bool) -> LatticeEnergy:
+        sc = self.scene
+        mirror = self.half or (self.symmetric_path and not final)
+        load = {"tip_z": -lam * sc.d} if sc.control == "displacement" else {"force": lam * sc.F}
+        energy = LatticeEnergy(self.sheet, sc, pattern=self.pattern, mirror=mirror, **load)
+        self.pattern = energy.pattern
+        return energy
+
+    def predict(self, path: PathState, lam_new: float, energy: LatticeEnergy) -> np.ndarray:
+        """The secant through the last two equilibria; on the first step from the flat
+        sheet its isometric image on a one-lobe cone; else a cone-shaped push (seeded
+        until a lobe forms)."""
+        sc, X, lam = self.scene, path.X, path.lam
+        X0 = path.secant(lam_new)
+        if X0 is None and lam == 0.0 and self.fresh and sc.control == "displacement" and self.seed > 0:
+            X0 = developable_state(self.sheet, sc, lam_new * sc.eps)
+        elif X0 is None:
+            dz = (lam_new - lam) * (sc.d if sc.control == "displacement" else 0.005 * sc.R)
+            X0 = _cone_predictor(X, sc, dz, lift=sc.xi if lam == 0.0 else 0.0)
+            if not path.buckled and self.seed > 0:
+                X0 = seed_state(X0, sc, self.seed)
+        if energy.tip_z is not None:
+            X0[energy.tip] = (0.0, 0.0, energy.tip_z)
+        if np.any(pierced(X0, sc.R)):
+            X0 = _cone_predictor(X, sc, (lam_new - lam) * (sc.d or 0.0), 0.0)
+        return X0
+
+    def objective(self, energy: LatticeEnergy, X0: np.ndarray):
+        R, blocked = self.scene.R, [0]
+
+        def feasible(q):
+            ok = not np.any(pierced(energy.full(q, X0), R))
+            blocked[0] += not ok
+            return ok
+
+        obj = Objective(lambda q: energy.fun_grad(q, X0), lambda q: energy.hessian(q, X0),
+                        feasible, max_step=0.5 * self.scene.a, walls=lambda q, d: energy.walls(q, X0, d))
+        return obj, energy.reduce(X0), (X0, blocked)
+
+    def assess(self, energy: LatticeEnergy, r, context, lam: float) -> Assessment:
+        template, blocked = context
+        Xn = energy.full(r.q, template)
+        a = analyse(energy, Xn, r.held)
+        # a minimiser that failed while its line searches were being stopped at the rim
+        # is pushing the sheet through it: the rim cannot hold this load
+        if not r.converged and blocked[0] > 0:
+            a["pierced"] = True
+        return Assessment(Xn, a["tip_force"], a["energy"]["total"], a["contact"], a["pierced"],
+                          gave_way=a["pierced"], half_sheet=energy.mirror, extra=a)
+
+    def sheet(self, energy: LatticeEnergy, a: Assessment) -> dict:
+        return {"positions": a.state, "reference": self.sheet.ref, "triangles": self.sheet.triangles,
+                "rim_force": a.extra["rim_force"], "fields": a.extra["fields"]}
 
 
 def check_solver_options(method: str, d_eps: float, d_eps_max: float, seed: float, max_time: float,
@@ -225,138 +281,33 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
         if np.shape(start.positions) != (sheet.n_nodes, 3):
             raise OptionError(f"the start state has {len(start.positions)} nodes, but this scene's sheet "
                               f"(Rp = {scene.Rp:g}, a = {scene.a:g}) has {sheet.n_nodes}: it is a save of another sheet")
-        X = np.array(start.positions, float)
         lam = (start.eps / scene.eps if scene.control == "displacement" and scene.eps else
                (start.tip_force / scene.F if scene.F else 1.0))
-        lam = min(lam, 1.0)
-        buckled = start.lobes >= 1
+        path = PathState(np.array(start.positions, float), min(lam, 1.0), buckled=start.lobes >= 1)
+        if 0.0 < path.lam < 1.0:
+            # a restart knows one equilibrium: the secant through it and the flat sheet
+            # (canonical, eps 0.10 -> 0.15: 164 Newton iterations against 273 from the
+            # hinged-cone push)
+            path.X_prev, path.lam_prev = flat_state(sheet), 0.0
     else:
-        X = flat_state(sheet)
-        lam = 0.0
-        buckled = False
-    dlam = d_eps / target if target else 1.0
-    dlam_max = d_eps_max / target if target else 1.0
+        path = PathState(flat_state(sheet))
+    lp = LatticePath(scene, sheet, method=method, seed=seed, fresh=start is None, half=half,
+                     symmetric_path=(symmetric_path and not half and start is None and seed > 0
+                                     and scene.control == "displacement" and scene.buckle_azimuth == 0.0))
+    lp.dlam = d_eps / target if target else 1.0
+    lp.dlam_max = d_eps_max / target if target else 1.0
     if scene.control == "force":
-        dlam, dlam_max = 0.05, 0.2
-    steps, pattern = [], None
-    sym_path = (symmetric_path and not half and start is None and seed > 0
-                and scene.control == "displacement" and scene.buckle_azimuth == 0.0)
-    X_prev, lam_prev = None, None
-    if start is not None and 0.0 < lam < 1.0:
-        # a restart knows one equilibrium: the secant through it and the flat sheet
-        # (canonical, eps 0.10 -> 0.15: 164 Newton iterations against 273 from the
-        # hinged-cone push)
-        X_prev, lam_prev = flat_state(sheet), 0.0
-    totals = {"it": 0, "fev": 0, "hev": 0, "fac": 0}
-    last = None
-    warnings: list = []
-    while lam < 1.0 - 1e-12 or last is None:
-        lam_new = min(1.0, lam + dlam) if target else 1.0
-        final = lam_new >= 1.0 - 1e-12
-        mirror = half or (sym_path and not final)
-        if scene.control == "displacement":
-            energy = LatticeEnergy(sheet, scene, tip_z=-lam_new * scene.d,
-                                   pattern=pattern, mirror=mirror)
-        else:
-            energy = LatticeEnergy(sheet, scene, force=lam_new * scene.F,
-                                   pattern=pattern, mirror=mirror)
-        pattern = energy.pattern
-        # predictor: secant through the last two equilibria, else a cone-shaped push
-        if X_prev is not None and lam_prev is not None and lam > lam_prev:
-            X0 = X + (X - X_prev) * ((lam_new - lam) / (lam - lam_prev))
-        elif lam == 0.0 and start is None and scene.control == "displacement" and seed > 0:
-            # first step from the flat sheet: its isometric image on a one-lobe cone
-            X0 = developable_state(sheet, scene, lam_new * scene.eps)
-        else:
-            dz = (lam_new - lam) * (scene.d if scene.control == "displacement" else 0.005 * scene.R)
-            X0 = _cone_predictor(X, scene, dz, lift=scene.xi if lam == 0.0 else 0.0)
-            if not buckled and seed > 0:
-                X0 = seed_state(X0, scene, seed)
-        if energy.tip_z is not None:
-            X0[energy.tip] = (0.0, 0.0, energy.tip_z)
-        if np.any(pierced(X0, scene.R)):
-            X0 = _cone_predictor(X, scene, (lam_new - lam) * (scene.d or 0.0), 0.0)
-        template = X0
-
-        blocked = [0]
-
-        def feasible(q, energy=energy, template=template, blocked=blocked):
-            ok = not np.any(pierced(energy.full(q, template), scene.R))
-            blocked[0] += not ok
-            return ok
-
-        obj = Objective(lambda q, e=energy, t=template: e.fun_grad(q, t),
-                        lambda q, e=energy, t=template: e.hessian(q, t),
-                        feasible, max_step=0.5 * scene.a,
-                        walls=lambda q, d, e=energy, t=template: e.walls(q, t, d))
-        c = crit if final else step_crit
-        remaining = max_time - (time.perf_counter() - t0)
-        r = minimize(obj, energy.reduce(X0), method, c, max_time=min(step_max_time, remaining),
-                     callback=on_iteration)
-        totals["it"] += r.iterations
-        totals["fev"] += r.n_fev
-        totals["hev"] += r.n_hev
-        totals["fac"] += r.n_factor
-        Xn = energy.full(r.q, template)
-        a = analyse(energy, Xn, r.held)
-        # a minimiser that failed while its line searches were being stopped at the rim
-        # is pushing the sheet through it: the rim cannot hold this load
-        if not r.converged and blocked[0] > 0:
-            a["pierced"] = True
-        rec = {"eps": lam_new * scene.eps if scene.eps is not None else None,
-               "load_fraction": lam_new, "converged": r.converged, "message": r.message,
-               "iterations": r.iterations, "energy": a["energy"]["total"],
-               "tip_force": a["tip_force"], "max_force": r.max_force, "gap": r.gap,
-               "lobes": a["contact"].lobes, "pierced": a["pierced"],
-               "half_sheet": mirror, "time_s": time.perf_counter() - t0}
-        steps.append(rec)
-        if progress is not None:
-            progress(rec)
-        if on_state is not None:
-            on_state(rec, {"positions": Xn, "reference": sheet.ref, "triangles": sheet.triangles,
-                           "rim_force": a["rim_force"], "fields": a["fields"]})
-        log.info("step %d: eps=%s lobes=%d E=%.10g F=%.6g it=%d %s", len(steps), rec["eps"],
-                 rec["lobes"], rec["energy"], rec["tip_force"], r.iterations, r.message)
-        ok = r.converged and not a["pierced"]
-        out_of_time = time.perf_counter() - t0 > max_time
-        if a["pierced"]:
-            # a finite barrier that gave way: more load will not help, less is a new scene
-            warnings.append(f"the rim gave way at load fraction {lam_new:.4g} "
-                            f"(eps = {rec['eps']}); the rim potential cannot hold this load")
-            last = (r, energy, Xn, a, lam_new)
-            break
-        if not ok and not out_of_time and not final:
-            dlam *= 0.5
-            if dlam * (target or 1.0) < 1e-4:
-                last = (r, energy, Xn, a, lam_new)
-                break
-            continue
-        last = (r, energy, Xn, a, lam_new)
-        if not ok:
-            break
-        X_prev, lam_prev, X, lam = X, lam, Xn, lam_new
-        buckled = buckled or a["contact"].lobes >= 1
-        if r.iterations <= 6:
-            dlam = min(dlam * 1.5, dlam_max)
-    r, energy, Xn, a, lam_end = last
-    cp = a["contact"]
-    if a["pierced"]:
-        warnings.append("the sheet has passed through the rim (nodes outside the rim below its plane)")
-    if cp.lobes != 1:
-        warnings.append(f"contact pattern has {cp.lobes} lifted lobes, not the single-lobe d-cone")
+        lp.dlam, lp.dlam_max = 0.05, 0.2
+    lp.step_max_time, lp.on_iteration = step_max_time, on_iteration
+    end = follow_load(lp, path, crit, step_crit, max_time, progress, on_state, t0)
+    r, energy, Xn, a, cp = end.r, end.energy, end.a.state, end.a.extra, end.a.contact
+    totals, warnings = end.totals, end.warnings
+    extra = []
     if a["max_curvature_a"] > CURVATURE_WARN:
-        warnings.append(f"max |C|·a = {a['max_curvature_a']:.3g} > {CURVATURE_WARN} out to r = "
-                        f"{a['curvature_warn_radius']:.3g} a from the tip: the lattice is "
-                        "not a continuum sheet in the core")
-    converged = bool(r.converged and a["balance"] <= balance_rtol and not a["pierced"]
-                     and lam_end >= 1.0 - 1e-12)
-    msg = r.message
-    if r.converged and a["balance"] > balance_rtol:
-        msg += f"; force balance {a['balance']:.2e} > {balance_rtol:g}"
-    if lam_end < 1.0 - 1e-12:
-        msg += f"; continuation stopped at load fraction {lam_end:.4g}"
-    for w in warnings:
-        log.warning(w)
+        extra.append(f"max |C|·a = {a['max_curvature_a']:.3g} > {CURVATURE_WARN} out to r = "
+                     f"{a['curvature_warn_radius']:.3g} a from the tip: the lattice is "
+                     "not a continuum sheet in the core")
+    converged, msg = end.verdict(a["balance"], balance_rtol, extra)
     eps_reached = -float(Xn[energy.tip, 2]) / scene.R
     criterion = crit.describe() + f", force balance <= {balance_rtol:g}"
     if half:
@@ -367,8 +318,8 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
         triangles=sheet.triangles, energy=a["energy"], tip_force=a["tip_force"],
         rim_force=a["rim_force"], max_force=a["max_force"], energy_gap=r.gap, hessian_pd=r.hessian_pd, min_eig=r.min_eig,
         balance=a["balance"], lobes=cp.lobes, buckle_azimuth=cp.buckle_azimuth,
-        lifted_width=cp.lifted_width, pierced=a["pierced"], max_curvature_a=a["max_curvature_a"],
+        lifted_width=cp.lifted_width, pierced=end.a.pierced, max_curvature_a=a["max_curvature_a"],
         curvature_warn_radius=a["curvature_warn_radius"],
         iterations=totals["it"], n_fev=totals["fev"], n_hev=totals["hev"], n_factor=totals["fac"],
-        time_s=time.perf_counter() - t0, steps=steps, history=r.history, fields=a["fields"],
+        time_s=time.perf_counter() - t0, steps=end.steps, history=r.history, fields=a["fields"],
         warnings=warnings, eps=eps_reached)

@@ -1,0 +1,242 @@
+"""The solver protocol every model follows: one continuation driver, shared by all.
+
+A model is solved by loading its sheet quasi-statically into the rim: the load fraction
+λ rises from the flat sheet (λ = 0) to the scene's ε or F (λ = 1) in steps, each step
+started from a predictor and minimised by one of :mod:`lattice.minimize`'s methods (the
+one Newton, with the model's shift policy) under a criterion; a step that fails is
+halved, a quickly converged one lets the next grow by 1.5×, a rim that gives way ends
+the path.  The final state is certified by the final criterion and by force balance.
+
+What a model provides, as a subclass of :class:`LoadPath` (the protocol):
+
+- ``energy(lam, final)``: its energy at load fraction λ (tip held at −λd, or loaded by λF);
+- ``predict(path, lam, energy)``: the start of the step (the model's shapes: a
+  developable cone, a cone-shaped push, the one-lobe seed :func:`seed_state`; the secant
+  through the last two equilibria is :meth:`PathState.secant`);
+- ``objective(energy, start)``: energy, gradient and Hessian on its unknowns as a
+  :class:`lattice.minimize.Objective`, the unknowns' start, and a context for ``assess``;
+- ``minimiser_options(energy)``: keywords for the minimiser (e.g. the Newton shift policy);
+- ``assess(energy, r, context, lam)``: the whole state after the step, its tip force,
+  energy, contact pattern and whether the rim held (:class:`Assessment`);
+- ``sheet(energy, assessment)``: the whole sheet's surface (positions, reference,
+  triangles, rim force, fields) for a step writer.
+
+:func:`follow_load` runs the loop and returns a :class:`PathEnd`, whose
+:meth:`PathEnd.verdict` states whether the path converged, by which criterion, and why
+not.  Symmetry handling (the mirror half sheet) and model-specific predictors stay in
+the model's hooks.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .minimize import Criterion, MinimizeResult, minimize
+from .rim import ContactPattern
+from .scene import Scene
+
+log = logging.getLogger(__name__)
+
+__all__ = ["LoadPath", "PathState", "Assessment", "PathEnd", "follow_load", "seed_state", "LAM_END"]
+
+#: a load fraction within this of 1 is the full load
+LAM_END = 1e-12
+#: the smallest step (in ε, or in F's units) before a failing path gives up
+MIN_STEP = 1e-4
+
+
+def seed_state(X: np.ndarray, scene: Scene, amplitude: float, width: float = 0.6) -> np.ndarray:
+    """Add a lift of the sheet centred on the buckle azimuth: ``amplitude``·(ρ/R)·
+    exp(−Δθ²/2w²) on every point (zero at the tip), the shape of a one-lobe buckle.
+    The symmetry-breaking seed of every model's flat start."""
+    X = X.copy()
+    rho = np.hypot(X[:, 0], X[:, 1])
+    th = np.arctan2(X[:, 1], X[:, 0]) - scene.buckle_azimuth
+    dth = np.arctan2(np.sin(th), np.cos(th))
+    X[:, 2] += amplitude * (rho / scene.R) * np.exp(-0.5 * (dth / width) ** 2)
+    return X
+
+
+@dataclass
+class PathState:
+    """Where the path stands: the last equilibrium ``X`` at ``lam``, the one before it,
+    and whether a lobe has formed (then the predictors stop seeding one)."""
+
+    X: np.ndarray
+    lam: float = 0.0
+    X_prev: np.ndarray | None = None
+    lam_prev: float | None = None
+    buckled: bool = False
+
+    def secant(self, lam_new: float) -> np.ndarray | None:
+        """The secant through the last two equilibria, evaluated at ``lam_new`` (None
+        while there is only one)."""
+        if self.X_prev is None or self.lam_prev is None or not self.lam > self.lam_prev:
+            return None
+        return self.X + (self.X - self.X_prev) * ((lam_new - self.lam) / (self.lam - self.lam_prev))
+
+    def advance(self, X: np.ndarray, lam: float, lobes: int) -> None:
+        self.X_prev, self.lam_prev, self.X, self.lam = self.X, self.lam, X, lam
+        self.buckled = self.buckled or lobes >= 1
+
+
+@dataclass
+class Assessment:
+    """A state after one step, as the driver needs it: the model's whole unknowns
+    ``state``, the tip force, the total energy, the contact pattern, whether the sheet
+    passed through the rim (``pierced``) and whether the rim gave way (``gave_way``: no
+    more load can be held; with ``reason``).  ``extra``: what else the model keeps."""
+
+    state: np.ndarray
+    tip_force: float
+    energy: float
+    contact: ContactPattern
+    pierced: bool
+    gave_way: bool = False
+    reason: str = "the rim potential cannot hold this load"
+    half_sheet: bool = False
+    extra: dict = field(default_factory=dict)
+
+
+class LoadPath:
+    """The protocol of a model's loading path (module docstring).  Subclasses set
+    ``scene``, ``method``, the first and largest step ``dlam``/``dlam_max`` (in load
+    fraction), ``grow_below`` (a step converged in at most this many iterations lets
+    the next grow) and ``step_max_time`` (s)."""
+
+    scene: Scene
+    method: str = "newton"
+    dlam: float = 0.05
+    dlam_max: float = 0.05
+    grow_below: int = 6
+    step_max_time: float = math.inf
+    on_iteration = None
+
+    @property
+    def target(self) -> float | None:
+        sc = self.scene
+        return sc.eps if sc.control == "displacement" else sc.F
+
+    def energy(self, lam: float, final: bool):
+        raise NotImplementedError
+
+    def predict(self, path: PathState, lam: float, energy) -> np.ndarray:
+        raise NotImplementedError
+
+    def objective(self, energy, start: np.ndarray):
+        raise NotImplementedError
+
+    def minimiser_options(self, energy) -> dict:
+        return {}
+
+    def assess(self, energy, r: MinimizeResult, context, lam: float) -> Assessment:
+        raise NotImplementedError
+
+    def sheet(self, energy, a: Assessment) -> dict:
+        raise NotImplementedError
+
+
+@dataclass
+class PathEnd:
+    """The last step of a path: its minimiser result ``r``, energy, assessment ``a``
+    and load fraction ``lam``; every step's record, the summed minimiser counts and the
+    warnings gathered on the way."""
+
+    r: MinimizeResult
+    energy: Any
+    a: Assessment
+    lam: float
+    steps: list
+    totals: dict
+    warnings: list
+
+    @property
+    def complete(self) -> bool:
+        return self.lam >= 1.0 - LAM_END
+
+    def verdict(self, balance: float, balance_rtol: float, extra_warnings=()) -> tuple[bool, str]:
+        """(converged, message): converged when the last minimisation passed its
+        criterion, the tip force balances the rim's to ``balance_rtol``, the rim held
+        and the full load was reached.  Adds the end state's warnings and logs them."""
+        r, a = self.r, self.a
+        if a.pierced:
+            self.warnings.append("the sheet has passed through the rim (points outside the rim below its plane)")
+        if a.contact.lobes != 1:
+            self.warnings.append(f"contact pattern has {a.contact.lobes} lifted lobes, not the single-lobe d-cone")
+        self.warnings.extend(extra_warnings)
+        for w in self.warnings:
+            log.warning(w)
+        converged = bool(r.converged and balance <= balance_rtol and not a.pierced and self.complete)
+        msg = r.message
+        if r.converged and balance > balance_rtol:
+            msg += f"; force balance {balance:.2e} > {balance_rtol:g}"
+        if not self.complete:
+            msg += f"; continuation stopped at load fraction {self.lam:.4g}"
+        return converged, msg
+
+
+def _record(lp: LoadPath, lam: float, r: MinimizeResult, a: Assessment, t0: float) -> dict:
+    sc = lp.scene
+    return {"eps": lam * sc.eps if sc.eps is not None else None, "load_fraction": lam,
+            "converged": r.converged, "message": r.message, "iterations": r.iterations,
+            "energy": a.energy, "tip_force": a.tip_force, "max_force": r.max_force, "gap": r.gap,
+            "lobes": a.contact.lobes, "lifted_width": a.contact.lifted_width, "pierced": a.pierced,
+            "half_sheet": a.half_sheet, "time_s": time.perf_counter() - t0}
+
+
+def follow_load(lp: LoadPath, path: PathState, crit: Criterion, step_crit: Criterion,
+                max_time: float = math.inf, progress=None, on_state=None, t0: float | None = None) -> PathEnd:
+    """Raise the load from ``path`` to the full load (module docstring): the final step
+    is minimised to ``crit``, the others to ``step_crit``; ``progress(rec)`` and
+    ``on_state(rec, sheet)`` are called after every step."""
+    t0 = time.perf_counter() if t0 is None else t0
+    target = lp.target
+    dlam = lp.dlam
+    steps, warnings = [], []
+    totals = {"it": 0, "fev": 0, "hev": 0, "fac": 0}
+    end = None
+    while path.lam < 1.0 - LAM_END or end is None:
+        lam = min(1.0, path.lam + dlam) if target else 1.0
+        final = lam >= 1.0 - LAM_END
+        energy = lp.energy(lam, final)
+        obj, q0, context = lp.objective(energy, lp.predict(path, lam, energy))
+        remaining = max_time - (time.perf_counter() - t0)
+        r = minimize(obj, q0, lp.method, crit if final else step_crit,
+                     max_time=min(lp.step_max_time, remaining), callback=lp.on_iteration,
+                     **lp.minimiser_options(energy))
+        for k, n in (("it", r.iterations), ("fev", r.n_fev), ("hev", r.n_hev), ("fac", r.n_factor)):
+            totals[k] += n
+        a = lp.assess(energy, r, context, lam)
+        rec = _record(lp, lam, r, a, t0)
+        steps.append(rec)
+        if progress is not None:
+            progress(rec)
+        if on_state is not None:
+            on_state(rec, lp.sheet(energy, a))
+        log.info("step %d: eps=%s lobes=%d E=%.10g F=%.6g it=%d %s (%.1fs)", len(steps), rec["eps"],
+                 rec["lobes"], rec["energy"], rec["tip_force"], r.iterations, r.message, rec["time_s"])
+        end = PathEnd(r, energy, a, lam, steps, totals, warnings)
+        ok = r.converged and not a.pierced
+        if a.gave_way:
+            # a finite barrier that gave way: more load will not help, less is a new scene
+            warnings.append(f"the rim gave way at load fraction {lam:.4g} (eps = {rec['eps']}): {a.reason}")
+            break
+        if not ok and time.perf_counter() - t0 <= max_time and not final:
+            if a.pierced:
+                warnings.append(f"sheet pierced the rim at load fraction {lam:.4g}; step halved")
+            dlam *= 0.5
+            if dlam * (target or 1.0) < MIN_STEP:
+                break
+            continue
+        if not ok:
+            break
+        path.advance(a.state, lam, a.contact.lobes)
+        if r.iterations <= lp.grow_below:
+            dlam = min(dlam * 1.5, lp.dlam_max)
+    return end
