@@ -37,7 +37,7 @@ import numpy as np
 
 from lattice.cli import (EXIT_CERTIFIED, add_output_arguments, add_scene_arguments, progress_bar,
                          run_main, scene_from_args, setup_logging)
-from lattice.scene import Scene
+from lattice.scene import OptionError, Scene
 
 from .curvature import triangle_curvature
 from .surface import Surface
@@ -153,24 +153,25 @@ def first_crossing(x, y, level: float):
 
 
 # ------------------------------------------------------------------ solving helpers
-def _lattice(scene, **kw):
-    from lattice.solve import solve
+def _solve(model: str, scene, **kw):
+    """Solve through the model registry (:mod:`comparisons.models`): (result, wall time)."""
+    from .models import get
     t0 = time.perf_counter()
-    res = solve(scene, **kw)
+    res = get(model).solver()(scene, **kw)
     return res, time.perf_counter() - t0
+
+
+def _lattice(scene, **kw):
+    return _solve("lattice", scene, **kw)
 
 
 def _fem(scene, **kw):
-    from dcone_fem.solve import solve
-    t0 = time.perf_counter()
-    res = solve(scene, **kw)
-    return res, time.perf_counter() - t0
+    return _solve("fem", scene, **kw)
 
 
 def _angle(res, model):
     from .opening_angle import measure
-    m = measure(Surface.from_result(res, model=model)).to_dict()
-    return m
+    return measure(Surface.from_result(res, model=model)).to_dict()
 
 
 def _num(v):
@@ -642,7 +643,7 @@ def run(scene: Scene, regimes=None, quick: bool = False, out_dir=None, progress=
     names = list(REGIMES) if regimes is None else list(regimes)
     bad = [n for n in names if n not in REGIMES]
     if bad:
-        raise ValueError(f"unknown regime(s) {bad}; choose from {list(REGIMES)}")
+        raise OptionError(f"unknown regime(s) {bad}; choose from {list(REGIMES)}")
     out = {}
 
     def done(n, rep):
@@ -696,7 +697,7 @@ def _main(ns) -> int:
     regimes = None if ns.regimes is None else [r.strip() for r in ns.regimes.split(",") if r.strip()]
     bad = [r for r in (regimes or []) if r not in REGIMES]
     if bad:
-        raise ValueError(f"unknown regime(s) {bad} in --regimes; choose from {','.join(REGIMES)}")
+        raise OptionError(f"unknown regime(s) {bad} in --regimes; choose from {','.join(REGIMES)}")
     t0 = time.perf_counter()
     names = list(REGIMES) if regimes is None else regimes
     with progress_bar(ns, total=len(names), desc="stability regimes", unit="regime") as bar:

@@ -26,6 +26,10 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from lattice.sparse import ElementPattern
+
+from lattice.scene import OptionError
+
 __all__ = ["PlateSpace", "HessianPattern", "prolong", "QU1", "QU2", "QW", "NQ", "ELEMENTS"]
 
 QU1, QU2, QW = slice(0, 3), slice(3, 6), slice(6, 12)
@@ -67,7 +71,7 @@ class PlateSpace:
                  rim_intorder: int = 12):
         from skfem import Basis, ElementTriMorley, ElementTriP1, ElementTriP2
         if element not in ELEMENTS:
-            raise ValueError(f"unknown element {element!r}; available: {ELEMENTS}")
+            raise OptionError(f"unknown element {element!r}; available: {ELEMENTS}")
         intorder = INTORDER[element] if intorder is None else int(intorder)
         self.intorder = intorder
         self.mesh, self.element = mesh, element
@@ -193,31 +197,16 @@ class PlateSpace:
         return (dq * self.dx).sum(1) / self.area_t
 
 
-class HessianPattern:
+class HessianPattern(ElementPattern):
     """Sparsity of the Hessian restricted to the free dofs, and where every local
-    entry of the (E, 18, 18) element matrices lands in its CSR data (built once)."""
+    entry of the (E, 18, 18) element matrices lands in its CSR data (built once; the
+    shared :class:`lattice.sparse.ElementPattern` on the element dofs)."""
 
     def __init__(self, space: PlateSpace, free: np.ndarray):
-        self.free = free.copy()
-        ridx = -np.ones(space.n, dtype=np.int64)
-        ridx[free] = np.arange(int(free.sum()))
-        nf = int(free.sum())
-        e = space.edofs
-        rows = np.broadcast_to(e[:, :, None], (len(e), 18, 18))
-        cols = np.broadcast_to(e[:, None, :], (len(e), 18, 18))
-        keep = free[rows] & free[cols]
-        rr, cc = ridx[rows[keep]], ridx[cols[keep]]
-        key = rr * nf + cc
-        uniq, inv = np.unique(key, return_inverse=True)
-        self.keep = keep.ravel()
-        self.inv = inv.ravel()
-        self.indices = (uniq % nf).astype(np.int32)
-        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(uniq // nf, minlength=nf))]).astype(np.int32)
-        self.nnz, self.nf = len(uniq), nf
+        super().__init__([space.edofs], free)
 
     def assemble(self, K: np.ndarray) -> sp.csr_matrix:
-        data = np.bincount(self.inv, weights=K.reshape(-1)[self.keep], minlength=self.nnz)
-        return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.nf, self.nf))
+        return super().assemble([K])
 
 
 def _grad_at(basis, dofs, x):
