@@ -307,6 +307,19 @@ class PlatePath(LoadPath):
         return _whole_sheet(self.pb, energy, a.state)
 
 
+def _check_options(seed, max_time, tip_size, rim_size, start, **positive) -> None:
+    """Refuse, before any work, an option that would hang, run backwards or mean nothing."""
+    for name, v in positive.items():
+        check_option(name, v)
+    check_option("seed", seed, inclusive=True)
+    check_option("max_time", max_time, allow_inf=True)
+    for name, v in (("tip_size", tip_size), ("rim_size", rim_size)):
+        if v is not None:
+            check_option(name, v)
+    if start not in ("developable", "flat"):
+        raise OptionError(f"start must be 'developable' or 'flat', got {start!r}")
+
+
 @tagged("fem")
 def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "morley",
           crit: Criterion = FINAL_CRITERION, step_crit: Criterion = STEP_CRITERION,
@@ -373,16 +386,9 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
         ``problem``, that problem's choice).
     """
     t0 = time.perf_counter()
-    for name, v in (("mesh_size", mesh_size), ("d_eps", d_eps), ("d_eps_max", d_eps_max),
-                    ("balance_rtol", balance_rtol), ("eps_start", eps_start)):
-        check_option(name, v)
-    check_option("seed", seed, inclusive=True)
-    check_option("max_time", max_time, allow_inf=True)
-    for name, v in (("tip_size", tip_size), ("rim_size", rim_size)):
-        if v is not None:
-            check_option(name, v)
-    if start not in ("developable", "flat"):
-        raise OptionError(f"start must be 'developable' or 'flat', got {start!r}")
+    _check_options(mesh_size=mesh_size, d_eps=d_eps, d_eps_max=d_eps_max, balance_rtol=balance_rtol,
+                   eps_start=eps_start, seed=seed, max_time=max_time, tip_size=tip_size,
+                   rim_size=rim_size, start=start)
     if problem is None:
         check_size(fem_vertices(scene, min(mesh_size, rim_size or mesh_size)),
                    f"the FEM mesh of Rp = {scene.Rp:g}, mesh size {mesh_size:g}", allow_large)
@@ -398,11 +404,7 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
     developable = start == "developable" and sc.control == "displacement" and bool(target)
     U_init = None if initial is None else _transferred(initial, pb)
     lp = PlatePath(pb, seed, developable=developable and U_init is None, U_init=U_init)
-    if sc.control == "displacement":
-        lp.dlam = d_eps / target if target else 1.0
-        lp.dlam_max = d_eps_max / target if target else 1.0
-    else:
-        lp.dlam, lp.dlam_max = 0.05, 0.2
+    lp.set_steps(d_eps, d_eps_max)
     path = PathState(np.zeros(pb.space.n), buckled=developable or U_init is not None)
     if U_init is not None:
         lp.dlam = 1.0

@@ -118,6 +118,16 @@ class LoadPath:
     step_max_time: float = math.inf
     on_iteration = None
 
+    def set_steps(self, d_eps: float, d_eps_max: float) -> None:
+        """First and largest step: ``d_eps`` and ``d_eps_max`` in ε under displacement
+        control; 5 % and 20 % of F under force control."""
+        t = self.target
+        if self.scene.control == "force":
+            self.dlam, self.dlam_max = 0.05, 0.2
+        else:
+            self.dlam = d_eps / t if t else 1.0
+            self.dlam_max = d_eps_max / t if t else 1.0
+
     @property
     def target(self) -> float | None:
         sc = self.scene

@@ -206,6 +206,41 @@ def check_solver_options(method: str, d_eps: float, d_eps_max: float, seed: floa
     check_option("balance_rtol", balance_rtol, allow_inf=True)     # inf: no force-balance test
 
 
+def _bracket_force(scene: Scene, sheet: Sheet, method, step_crit, d_eps, d_eps_max, seed, max_time, half):
+    """Under force control from the flat sheet: follow the load in displacement control
+    until the tip force brackets F (the d-cone's F(ε) rises monotonically, so holding F
+    from there lands on its branch); the last equilibrium, to start from."""
+    t0 = time.perf_counter()
+    eps, prev = 0.0, None
+    while True:
+        eps = min(eps + d_eps, 0.45)
+        prev = solve(scene.replace(eps=eps), method, step_crit, start=prev, d_eps=d_eps,
+                     d_eps_max=d_eps_max, seed=seed, step_crit=step_crit,
+                     max_time=max_time - (time.perf_counter() - t0), sheet=sheet,
+                     balance_rtol=math.inf, half=half)
+        if not prev.converged or prev.tip_force >= scene.F or eps >= 0.45:
+            return prev
+
+
+def _start_path(start, sheet: Sheet, scene: Scene) -> PathState:
+    """Where the path begins: the flat sheet, or ``start`` (an equilibrium of the same
+    sheet) at its load fraction of this scene."""
+    if start is None:
+        return PathState(flat_state(sheet))
+    if np.shape(start.positions) != (sheet.n_nodes, 3):
+        raise OptionError(f"the start state has {len(start.positions)} nodes, but this scene's sheet "
+                          f"(Rp = {scene.Rp:g}, a = {scene.a:g}) has {sheet.n_nodes}: it is a save of another sheet")
+    lam = (start.eps / scene.eps if scene.control == "displacement" and scene.eps else
+           (start.tip_force / scene.F if scene.F else 1.0))
+    path = PathState(np.array(start.positions, float), min(lam, 1.0), buckled=start.lobes >= 1)
+    if 0.0 < path.lam < 1.0:
+        # a restart knows one equilibrium: the secant through it and the flat sheet
+        # (canonical, eps 0.10 -> 0.15: 164 Newton iterations against 273 from the
+        # hinged-cone push)
+        path.X_prev, path.lam_prev = flat_state(sheet), 0.0
+    return path
+
+
 @tagged("lattice")
 def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
           start: LatticeResult | None = None, d_eps: float = 0.05, d_eps_max: float = 0.05,
@@ -264,40 +299,13 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
         check_size(lattice_nodes(scene.Rp, scene.a), f"the lattice of Rp = {scene.Rp:g}, a = {scene.a:g}", allow_large)
         sheet = hexagon_sheet(scene.Rp, scene.a)
     if scene.control == "force" and start is None:
-        # follow the load in displacement control until the tip force brackets F, then
-        # hold F: the d-cone's F(ε) rises monotonically, so this lands on its branch
-        eps, prev = 0.0, None
-        while True:
-            eps = min(eps + d_eps, 0.45)
-            prev = solve(scene.replace(eps=eps), method, step_crit, start=prev, d_eps=d_eps,
-                         d_eps_max=d_eps_max, seed=seed, step_crit=step_crit,
-                         max_time=max_time - (time.perf_counter() - t0), sheet=sheet,
-                         balance_rtol=math.inf, half=half)
-            if not prev.converged or prev.tip_force >= scene.F or eps >= 0.45:
-                break
-        start = prev
-    target = scene.eps if scene.control == "displacement" else scene.F
-    if start is not None:
-        if np.shape(start.positions) != (sheet.n_nodes, 3):
-            raise OptionError(f"the start state has {len(start.positions)} nodes, but this scene's sheet "
-                              f"(Rp = {scene.Rp:g}, a = {scene.a:g}) has {sheet.n_nodes}: it is a save of another sheet")
-        lam = (start.eps / scene.eps if scene.control == "displacement" and scene.eps else
-               (start.tip_force / scene.F if scene.F else 1.0))
-        path = PathState(np.array(start.positions, float), min(lam, 1.0), buckled=start.lobes >= 1)
-        if 0.0 < path.lam < 1.0:
-            # a restart knows one equilibrium: the secant through it and the flat sheet
-            # (canonical, eps 0.10 -> 0.15: 164 Newton iterations against 273 from the
-            # hinged-cone push)
-            path.X_prev, path.lam_prev = flat_state(sheet), 0.0
-    else:
-        path = PathState(flat_state(sheet))
+        start = _bracket_force(scene, sheet, method, step_crit, d_eps, d_eps_max, seed,
+                               max_time - (time.perf_counter() - t0), half)
+    path = _start_path(start, sheet, scene)
     lp = LatticePath(scene, sheet, method=method, seed=seed, fresh=start is None, half=half,
                      symmetric_path=(symmetric_path and not half and start is None and seed > 0
                                      and scene.control == "displacement" and scene.buckle_azimuth == 0.0))
-    lp.dlam = d_eps / target if target else 1.0
-    lp.dlam_max = d_eps_max / target if target else 1.0
-    if scene.control == "force":
-        lp.dlam, lp.dlam_max = 0.05, 0.2
+    lp.set_steps(d_eps, d_eps_max)
     lp.step_max_time, lp.on_iteration = step_max_time, on_iteration
     end = follow_load(lp, path, crit, step_crit, max_time, progress, on_state, t0)
     r, energy, Xn, a, cp = end.r, end.energy, end.a.state, end.a.extra, end.a.contact
