@@ -22,12 +22,12 @@ from lattice.scene import PRESETS
 CASES = [
     ("lattice-small", "lattice", ("small", {}), {}),
     ("lattice-small-half", "lattice", ("small", {}), {"half": True}),
-    ("lattice-small-force", "lattice", ("small", {"eps": None, "F": 0.02}), {}),
+    ("lattice-small-force", "lattice", ("small", {"eps": None, "F": 0.01}), {}),
     ("lattice-small-eps0.10", "lattice", ("small", {"eps": 0.10}), {}),
     ("fem-small", "fem", ("small", {}), {}),
     ("fem-small-whole", "fem", ("small", {}), {"half": False}),
     ("fem-small-flat", "fem", ("small", {}), {"start": "flat"}),
-    ("fem-small-force", "fem", ("small", {"eps": None, "F": 0.02}), {}),
+    ("fem-small-force", "fem", ("small", {"eps": None, "F": 0.01}), {}),
 ]
 CANONICAL = [
     ("lattice-canonical", "lattice", ("canonical", {}), {}),

@@ -32,7 +32,7 @@ import time
 import numpy as np
 
 from lattice.minimize import Criterion, Objective
-from lattice.protocol import Assessment, LoadPath, PathState, follow_load, seed_state
+from lattice.protocol import PREDICTORS, Assessment, LoadPath, PathState, follow_load, seed_state, tangent_step
 from lattice.rim import contact_pattern, pierced
 from lattice.resources import check_size, fem_vertices
 from lattice.scene import OptionError, Scene, check_option
@@ -248,16 +248,24 @@ class PlatePath(LoadPath):
 
     grow_below = 8
 
-    def __init__(self, pb: DconeProblem, seed: float, developable: bool, U_init=None):
+    def __init__(self, pb: DconeProblem, seed: float, developable: bool, U_init=None,
+                 predictor: str = "tangent"):
         self.pb, self.scene, self.seed = pb, pb.scene, seed
-        self.developable, self.U_init = developable, U_init
+        self.developable, self.U_init, self.predictor = developable, U_init, predictor
+        self.last = None          # (energy, minimiser result) of the last equilibrium
 
     def energy(self, lam: float, final: bool):
         return self.pb.energy(lam)
 
     def predict(self, path: PathState, lam_new: float, energy) -> np.ndarray:
         pb, sc, U, lam = self.pb, self.scene, path.X, path.lam
-        if self.developable and path.lam_prev == 0.0 and lam > 0.0:
+        q0 = None
+        if self.predictor == "tangent" and lam > 0.0 and self.last is not None:
+            e, r = self.last
+            q0 = tangent_step(r, lambda l: pb.energy(l).fun_grad(r.q)[1], lam, lam_new)
+        if q0 is not None:
+            U0 = self.last[0].full(q0)
+        elif self.developable and path.lam_prev == 0.0 and lam > 0.0:
             # the last equilibrium came straight from the developable start: a secant
             # through the flat sheet would double its u (which goes as ε², not ε)
             U0 = pb.scale_cone(U, lam * sc.d, lam_new * sc.d, sc.xi)
@@ -299,15 +307,17 @@ class PlatePath(LoadPath):
         is_pierced = gave_way or bool(np.any(pierced(X, sc.R)))
         F_tip = (-pb.copies * energy.reaction(Un, pb.tip_w) if sc.control == "displacement"
                  else lam * sc.F)
+        if r.converged and not is_pierced:
+            self.last = (energy, r)
         return Assessment(Un, F_tip, pb.copies * r.energy, contact_pattern(X, sc.R, sc.a), is_pierced,
                           gave_way=gave_way, half_sheet=pb.half,
                           reason="the energy is unbounded below there; the rim potential cannot hold this load")
 
-    def sheet(self, energy, a: Assessment) -> dict:
+    def surface(self, energy, a: Assessment) -> dict:
         return _whole_sheet(self.pb, energy, a.state)
 
 
-def _check_options(seed, max_time, tip_size, rim_size, start, **positive) -> None:
+def _check_options(seed, max_time, tip_size, rim_size, start, predictor, **positive) -> None:
     """Refuse, before any work, an option that would hang, run backwards or mean nothing."""
     for name, v in positive.items():
         check_option(name, v)
@@ -318,6 +328,8 @@ def _check_options(seed, max_time, tip_size, rim_size, start, **positive) -> Non
             check_option(name, v)
     if start not in ("developable", "flat"):
         raise OptionError(f"start must be 'developable' or 'flat', got {start!r}")
+    if predictor not in PREDICTORS:
+        raise OptionError(f"predictor must be one of {', '.join(PREDICTORS)}, got {predictor!r}")
 
 
 @tagged("fem")
@@ -329,7 +341,7 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
           start: str = "developable", eps_start: float = 0.05,
           initial: FemResult | None = None, half: bool | None = None,
           tip_size: float | None = None, rim_size: float | None = None, on_state=None,
-          allow_large: bool = False) -> FemResult:
+          allow_large: bool = False, predictor: str = "tangent") -> FemResult:
     """Load the plate to the scene's ε (or F) and certify the result.
 
     Parameters
@@ -388,7 +400,7 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
     t0 = time.perf_counter()
     _check_options(mesh_size=mesh_size, d_eps=d_eps, d_eps_max=d_eps_max, balance_rtol=balance_rtol,
                    eps_start=eps_start, seed=seed, max_time=max_time, tip_size=tip_size,
-                   rim_size=rim_size, start=start)
+                   rim_size=rim_size, start=start, predictor=predictor)
     if problem is None:
         check_size(fem_vertices(scene, min(mesh_size, rim_size or mesh_size)),
                    f"the FEM mesh of Rp = {scene.Rp:g}, mesh size {mesh_size:g}", allow_large)
@@ -403,7 +415,7 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
     target = sc.eps if sc.control == "displacement" else sc.F
     developable = start == "developable" and sc.control == "displacement" and bool(target)
     U_init = None if initial is None else _transferred(initial, pb)
-    lp = PlatePath(pb, seed, developable=developable and U_init is None, U_init=U_init)
+    lp = PlatePath(pb, seed, developable=developable and U_init is None, U_init=U_init, predictor=predictor)
     lp.set_steps(d_eps, d_eps_max)
     path = PathState(np.zeros(pb.space.n), buckled=developable or U_init is not None)
     if U_init is not None:

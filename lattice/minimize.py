@@ -88,6 +88,9 @@ class Certificate:
     min_eig: float
     pd: bool
     eigvec: np.ndarray | None = None
+    #: the factor of H + shift·I at the certified point (None where H + shift did not
+    #: factor); with CHOLMOD valid until the next factorisation of the same pattern
+    factor: object = None
 
 
 @dataclass
@@ -128,6 +131,9 @@ class MinimizeResult:
     #: bool mask over q of the coordinates held at an energy step at the end (not
     #: counted by the force test), or None
     held: np.ndarray | None = None
+    #: the certificate's factor of the Hessian at q (Newton, converged; else None): a
+    #: path-following predictor solves with it (see :class:`Certificate`)
+    factor: object = None
 
     @property
     def n_held(self) -> int:
@@ -190,7 +196,7 @@ def certify(obj: Objective, q, E, g, crit: Criterion, held=None) -> Certificate:
     # flat mode to round-off (a lobe rotation, say), not a saddle: H + shift is PD
     pd = (lam > -crit.shift * _hessian_scale(H)) if crit.require_minimum else True
     ok = fmax <= crit.tol and gap <= crit.gap_rtol * abs(E) and (pd or not crit.require_minimum)
-    return Certificate(ok, fmax, gap, lam, bool(pd), vec)
+    return Certificate(ok, fmax, gap, lam, bool(pd), vec, F)
 
 
 class _Fixed:
@@ -415,9 +421,10 @@ def _newton_result(q, converged, msg, E, g, cert, held, it, counts, t0, hist) ->
     n_held = int(held.sum()) if held is not None else 0
     if n_held:
         msg += f" ({n_held} coordinate{'s' if n_held > 1 else ''} held at an energy step)"
+    factor = cert.factor if converged and cert is not None and held is None else None
     return MinimizeResult(q, converged, "newton", msg, E, _forces(g, held), gap, pd, lam, it,
                           counts["fev"][0], counts["hev"], counts["fac"][0],
-                          time.perf_counter() - t0, hist, held)
+                          time.perf_counter() - t0, hist, held, factor)
 
 
 class _Cache:

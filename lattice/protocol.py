@@ -18,7 +18,7 @@ What a model provides, as a subclass of :class:`LoadPath` (the protocol):
 - ``minimiser_options(energy)``: keywords for the minimiser (e.g. the Newton shift policy);
 - ``assess(energy, r, context, lam)``: the whole state after the step, its tip force,
   energy, contact pattern and whether the rim held (:class:`Assessment`);
-- ``sheet(energy, assessment)``: the whole sheet's surface (positions, reference,
+- ``surface(energy, assessment)``: the whole sheet's surface (positions, reference,
   triangles, rim force, fields) for a step writer.
 
 :func:`follow_load` runs the loop and returns a :class:`PathEnd`, whose
@@ -43,7 +43,12 @@ from .scene import Scene
 
 log = logging.getLogger(__name__)
 
-__all__ = ["LoadPath", "PathState", "Assessment", "PathEnd", "follow_load", "seed_state", "LAM_END"]
+__all__ = ["LoadPath", "PathState", "Assessment", "PathEnd", "follow_load", "seed_state", "LAM_END",
+           "tangent_step", "PREDICTORS"]
+
+#: load-step predictors: the Euler step along the path's tangent from the last factor,
+#: or the secant through the last two equilibria
+PREDICTORS = ("tangent", "secant")
 
 #: a load fraction within this of 1 is the full load
 LAM_END = 1e-12
@@ -61,6 +66,17 @@ def seed_state(X: np.ndarray, scene: Scene, amplitude: float, width: float = 0.6
     dth = np.arctan2(np.sin(th), np.cos(th))
     X[:, 2] += amplitude * (rho / scene.R) * np.exp(-0.5 * (dth / width) ** 2)
     return X
+
+
+def tangent_step(r: MinimizeResult, grad_at, lam: float, lam_new: float, h: float = 1e-6):
+    """The unknowns of the Euler predictor from the equilibrium ``r`` (at load fraction
+    ``lam``) to ``lam_new``: q + (dq/dλ)·Δλ with dq/dλ = −H⁻¹ ∂g/∂λ, solved with the
+    certificate's factor of H at q (no new factorisation); ∂g/∂λ by central differences
+    of ``grad_at(λ)``, the gradient at q under load λ.  None without a factor."""
+    if r.factor is None:
+        return None
+    dg = (grad_at(lam + h) - grad_at(lam - h)) / (2.0 * h)
+    return r.q - r.factor(dg) * (lam_new - lam)
 
 
 @dataclass
@@ -112,6 +128,7 @@ class LoadPath:
 
     scene: Scene
     method: str = "newton"
+    predictor: str = "tangent"
     dlam: float = 0.05
     dlam_max: float = 0.05
     grow_below: int = 6
@@ -148,7 +165,7 @@ class LoadPath:
     def assess(self, energy, r: MinimizeResult, context, lam: float) -> Assessment:
         raise NotImplementedError
 
-    def sheet(self, energy, a: Assessment) -> dict:
+    def surface(self, energy, a: Assessment) -> dict:
         raise NotImplementedError
 
 
@@ -228,7 +245,7 @@ def follow_load(lp: LoadPath, path: PathState, crit: Criterion, step_crit: Crite
         if progress is not None:
             progress(rec)
         if on_state is not None:
-            on_state(rec, lp.sheet(energy, a))
+            on_state(rec, lp.surface(energy, a))
         log.info("step %d: eps=%s lobes=%d E=%.10g F=%.6g it=%d %s (%.1fs)", len(steps), rec["eps"],
                  rec["lobes"], rec["energy"], rec["tip_force"], r.iterations, r.message, rec["time_s"])
         end = PathEnd(r, energy, a, lam, steps, totals, warnings)

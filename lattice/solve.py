@@ -13,6 +13,7 @@ that fails to certify is halved; a rim that gives way ends the path, reported.
 
 from __future__ import annotations
 
+import copy
 import logging
 import math
 import time
@@ -22,7 +23,7 @@ import numpy as np
 from .energy import LatticeEnergy, triangle_fields
 from .logs import tagged
 from .minimize import Criterion, Objective
-from .protocol import Assessment, LoadPath, PathState, follow_load, seed_state
+from .protocol import PREDICTORS, Assessment, LoadPath, PathState, follow_load, seed_state, tangent_step
 from .resources import check_size, lattice_nodes
 from .result import LatticeResult
 from .rim import contact_pattern, pierced
@@ -132,10 +133,12 @@ class LatticePath(LoadPath):
     predictors (module docstring) and its assessment of a step."""
 
     def __init__(self, scene: Scene, sheet: Sheet, method: str, seed: float, fresh: bool,
-                 half: bool, symmetric_path: bool):
+                 half: bool, symmetric_path: bool, predictor: str = "tangent"):
         self.scene, self.sheet, self.method, self.seed = scene, sheet, method, seed
         self.fresh, self.half, self.symmetric_path = fresh, half, symmetric_path
+        self.predictor = predictor
         self.pattern = None
+        self.last = None          # (energy, minimiser result, template) of the last equilibrium
 
     def energy(self, lam: float, final: bool) -> LatticeEnergy:
         sc = self.scene
@@ -150,7 +153,8 @@ class LatticePath(LoadPath):
         sheet its isometric image on a one-lobe cone; else a cone-shaped push (seeded
         until a lobe forms)."""
         sc, X, lam = self.scene, path.X, path.lam
-        X0 = path.secant(lam_new)
+        X0 = self._tangent(lam, lam_new, energy) if self.predictor == "tangent" and lam > 0.0 else None
+        X0 = path.secant(lam_new) if X0 is None else X0
         if X0 is None and lam == 0.0 and self.fresh and sc.control == "displacement" and self.seed > 0:
             X0 = developable_state(self.sheet, sc, lam_new * sc.eps)
         elif X0 is None:
@@ -162,6 +166,30 @@ class LatticePath(LoadPath):
             X0[energy.tip] = (0.0, 0.0, energy.tip_z)
         if np.any(pierced(X0, sc.R)):
             X0 = _cone_predictor(X, sc, (lam_new - lam) * (sc.d or 0.0), 0.0)
+        return X0
+
+    def _tangent(self, lam: float, lam_new: float, energy: LatticeEnergy) -> np.ndarray | None:
+        """The Euler predictor from the last equilibrium (:func:`lattice.protocol.tangent_step`);
+        the load is the held tip height or the tip force."""
+        if self.last is None:
+            return None
+        e, r, template = self.last
+        sc = self.scene
+
+        def grad_at(l):
+            moved = copy.copy(e)
+            if e.tip_z is not None:
+                moved.tip_z = -l * sc.d
+            else:
+                moved.force = l * sc.F
+            return moved.fun_grad(r.q, template)[1]
+
+        q0 = tangent_step(r, grad_at, lam, lam_new)
+        if q0 is None:
+            return None
+        X0 = e.full(q0, template)
+        if energy.tip_z is not None:
+            X0[e.tip] = (0.0, 0.0, energy.tip_z)
         return X0
 
     def objective(self, energy: LatticeEnergy, X0: np.ndarray):
@@ -184,10 +212,12 @@ class LatticePath(LoadPath):
         # is pushing the sheet through it: the rim cannot hold this load
         if not r.converged and blocked[0] > 0:
             a["pierced"] = True
+        if r.converged and not a["pierced"]:
+            self.last = (energy, r, template)
         return Assessment(Xn, a["tip_force"], a["energy"]["total"], a["contact"], a["pierced"],
                           gave_way=a["pierced"], half_sheet=energy.mirror, extra=a)
 
-    def sheet(self, energy: LatticeEnergy, a: Assessment) -> dict:
+    def surface(self, energy: LatticeEnergy, a: Assessment) -> dict:
         return {"positions": a.state, "reference": self.sheet.ref, "triangles": self.sheet.triangles,
                 "rim_force": a.extra["rim_force"], "fields": a.extra["fields"]}
 
@@ -247,7 +277,8 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
           seed: float = 0.2, step_crit: Criterion = STEP_CRITERION, max_time: float = math.inf,
           step_max_time: float = math.inf, balance_rtol: float = 1e-6, progress=None,
           sheet: Sheet | None = None, on_iteration=None, half: bool = False,
-          symmetric_path: bool = True, on_state=None, allow_large: bool = False) -> LatticeResult:
+          symmetric_path: bool = True, on_state=None, allow_large: bool = False,
+          predictor: str = "tangent") -> LatticeResult:
     """Load the sheet quasi-statically to the scene's ε (or F) and certify the result.
 
     Parameters
@@ -302,7 +333,9 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
         start = _bracket_force(scene, sheet, method, step_crit, d_eps, d_eps_max, seed,
                                max_time - (time.perf_counter() - t0), half)
     path = _start_path(start, sheet, scene)
-    lp = LatticePath(scene, sheet, method=method, seed=seed, fresh=start is None, half=half,
+    if predictor not in PREDICTORS:
+        raise OptionError(f"predictor must be one of {', '.join(PREDICTORS)}, got {predictor!r}")
+    lp = LatticePath(scene, sheet, method=method, seed=seed, fresh=start is None, half=half, predictor=predictor,
                      symmetric_path=(symmetric_path and not half and start is None and seed > 0
                                      and scene.control == "displacement" and scene.buckle_azimuth == 0.0))
     lp.set_steps(d_eps, d_eps_max)
