@@ -27,7 +27,7 @@ import numpy as np
 
 from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_arguments, add_scene_arguments,
                          run_main, scene_from_args, setup_logging)
-from lattice.scene import Scene
+from lattice.scene import OptionError, Scene
 
 from .angles import (contact_lookup, delta_ratio, lifted_arcs, rim_force_profile, takeoff_from_curvature, takeoff_from_gap,
                      takeoff_from_rim_force)
@@ -69,7 +69,7 @@ def eps_series(scene: Scene, model: str = "lattice", result=None, eps=EPS_SERIES
     continued from ``result`` when given).  Logs at WARNING level, before solving,
     which scenes it solves."""
     if scene.eps is None:
-        raise ValueError("the ε series needs a scene under displacement control (--eps), not --F")
+        raise OptionError("the ε series needs a scene under displacement control (--eps), not --F")
     out = {}
     todo = []
     for e in sorted(eps, key=lambda v: abs(v - scene.eps)):
@@ -308,11 +308,11 @@ def _main(ns) -> int:
     models = available_models() if ns.models is None else [m.strip() for m in ns.models.split(",") if m.strip()]
     bad = [m for m in models if m not in registry.names()]
     if bad:
-        raise ValueError(f"unknown model(s) {bad} in --models; choose from {', '.join(registry.names())}")
+        raise OptionError(f"unknown model(s) {bad} in --models; choose from {', '.join(registry.names())}")
     if ns.plot_eps_series and not ns.plot:
-        raise ValueError("--plot-eps-series needs --plot DIR")
+        raise OptionError("--plot-eps-series needs --plot DIR")
     if ns.plot_eps_series and scene.eps is None:
-        raise ValueError("--plot-eps-series needs a scene under displacement control (--eps), not --F")
+        raise OptionError("--plot-eps-series needs a scene under displacement control (--eps), not --F")
     report = run(scene, models, keep=bool(ns.plot or ns.vtk))
     surfaces = report.pop("_surfaces", {})
     results = report.pop("_results", {})

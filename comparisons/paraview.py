@@ -71,7 +71,8 @@ def _pvd_members(pvd: Path) -> list[str]:
     try:
         return [d.get("file") for d in ET.parse(pvd).getroot().iter("DataSet") if d.get("file")]
     except (ET.ParseError, OSError) as e:
-        raise ValueError(f"{pvd} is not a readable .pvd series: {e}") from None
+        from lattice.files import SaveError
+        raise SaveError(f"{pvd} is not a readable .pvd series: {e}") from None
 
 
 def _order_key(path: Path, model: str | None):
@@ -112,7 +113,8 @@ def state_files(vtk_dir, names=None) -> list[dict]:
         if p.suffix == ".pvd":
             files = _pvd_members(p)
             if not files:
-                raise ValueError(f"{p} lists no data set")
+                from lattice.files import SaveError
+                raise SaveError(f"{p} lists no data set")
             model = _model_of(p.parent / files[0])
             label = f"{model or p.stem} steps"
         else:
@@ -145,16 +147,17 @@ def write_state(vtk_dir, names=None, field: str = "curvature", out=None, R: floa
         model, NaN ignored
     size : the screenshot's size in pixels (``--size`` overrides it)
     """
+    from lattice.scene import OptionError
     if field not in UNITS:
-        raise ValueError(f"unknown field {field!r}: choose a cell field of the shared layout, "
+        raise OptionError(f"unknown field {field!r}: choose a cell field of the shared layout, "
                          f"one of {', '.join(UNITS)}")
     if data_range is not None:
         lo, hi = (float(v) for v in data_range)
         if not lo < hi:
-            raise ValueError(f"data_range must be (lo, hi) with lo < hi, got {data_range!r}")
+            raise OptionError(f"data_range must be (lo, hi) with lo < hi, got {data_range!r}")
         data_range = [lo, hi]
     if R is not None and not float(R) > 0:
-        raise ValueError(f"R must be a positive radius, got {R!r}")
+        raise OptionError(f"R must be a positive radius, got {R!r}")
     files = state_files(vtk_dir, names)
     out = Path(out) if out is not None else Path(vtk_dir) / STATE_NAME
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -202,6 +205,13 @@ def main(argv=None) -> int:
     p.add_argument("--names", default=None, help="comma-separated models or file names (default: all)")
     p.add_argument("--screenshot", default=None, metavar="PNG", help="also render the state with pvbatch into PNG")
     ns = p.parse_args(argv)
+    from lattice.cli import run_main
+    return run_main(_main, ns)
+
+
+def _main(ns) -> int:
+    if not Path(ns.vtk_dir).is_dir():
+        raise FileNotFoundError(f"vtk_dir: no such folder {ns.vtk_dir!r}")
     state = write_state(ns.vtk_dir, names=ns.names.split(",") if ns.names else None, field=ns.field)
     print(state)
     if ns.screenshot:

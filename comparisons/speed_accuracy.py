@@ -59,7 +59,7 @@ import numpy as np
 
 from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_arguments, add_scene_arguments,
                          progress_bar, run_main, scene_from_args, setup_logging)
-from lattice.scene import PRESETS, Scene
+from lattice.scene import PRESETS, OptionError, Scene
 
 log = logging.getLogger(__name__)
 
@@ -119,7 +119,7 @@ def scaled_scene(scene: Scene, s: float) -> Scene:
     energy scales as s² and the tip force as s: compare F/s across scales.
     """
     if not s > 0:
-        raise ValueError(f"scale must be positive, got {s!r}")
+        raise OptionError(f"scale must be positive, got {s!r}")
     return scene.replace(Rp=scene.Rp * s, R=scene.R * s, J=scene.J * s * s, xi=scene.xi * s,
                          Cp=scene.Cp * s ** 8)
 
@@ -774,8 +774,18 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _floats(s):
-    return None if s is None else tuple(float(v) for v in s.split(",") if v.strip())
+def _floats(s, option: str = "the list"):
+    """A comma-separated list of positive numbers (None: not given); an
+    :class:`OptionError` naming ``option`` and the value otherwise."""
+    if s is None:
+        return None
+    try:
+        vals = tuple(float(v) for v in s.split(",") if v.strip())
+    except ValueError:
+        raise OptionError(f"{option} must be comma-separated numbers, got {s!r}") from None
+    if not vals or not all(math.isfinite(v) and v > 0 for v in vals):
+        raise OptionError(f"{option} must be comma-separated positive numbers, got {s!r}")
+    return vals
 
 
 def _worker_main(ns) -> int:
@@ -800,8 +810,12 @@ def _main(ns) -> int:
     scene = scene_from_args(ns)
     if ns.quick and not (ns.scene or ns.preset):
         scene = PRESETS["small"]
-    runs = ladder(ns.quick, fem_meshes=_floats(ns.fem_meshes), scales=_floats(ns.scales), cap=ns.cap)
+    runs = ladder(ns.quick, fem_meshes=_floats(ns.fem_meshes, "--fem-meshes"),
+                  scales=_floats(ns.scales, "--scales"), cap=ns.cap)
     models = {m.strip() for m in ns.models.split(",")}
+    bad = sorted(models - {"lattice", "fem"})
+    if bad:
+        raise OptionError(f"unknown model(s) {bad} in --models; choose from lattice, fem")
     runs = [r for r in runs if r.model in models]
     if ns.half or ns.full:
         runs = [RunSpec(**{**asdict(r), "half": bool(ns.half)}) for r in runs]

@@ -18,7 +18,7 @@ import sys
 
 from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, ContinuationBar, add_output_arguments,
                          add_scene_arguments, run_main, scene_from_args, setup_logging)
-from lattice.files import StepWriter, check_restart
+from lattice.files import SaveError, StepWriter, check_restart
 
 from .mesh import MeshError
 from .solve import DEFAULT_MESH_SIZE, solve
@@ -74,7 +74,16 @@ def _main(args) -> int:
         prev = load_result(args.from_dir)
         check_restart(prev, args.from_dir, args.force)
         if "dofs" not in prev["arrays"]:
-            raise ValueError(f"{args.from_dir}/fem.npz holds no dofs to restart from")
+            raise SaveError(f"{args.from_dir}/fem.npz holds no dofs to restart from")
+        if prev["scene"] != scene:
+            a, b = prev["scene"].to_dict(), scene.to_dict()
+            diff = ", ".join(f"{k} {a.get(k)!r} there, {b.get(k)!r} here" for k in sorted(set(a) | set(b))
+                             if a.get(k) != b.get(k))
+            raise SaveError(f"the save in {args.from_dir} is of another scene ({diff}): --from "
+                            "restarts the same scene on another mesh")
+        for k in ("mesh_size", "element"):
+            if k not in prev["meta"]:
+                raise SaveError(f"{args.from_dir}/fem.json lacks {k!r}: not a saved FEM result")
         initial = types.SimpleNamespace(dofs=prev["arrays"]["dofs"], scene=prev["scene"],
                                         mesh_size=prev["meta"]["mesh_size"],
                                         tip_size=prev["meta"].get("tip_size"),

@@ -10,6 +10,7 @@ no triangle is inverted or a sliver, and the area is that of the domain.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
@@ -100,9 +101,19 @@ def spec_for_scene(scene, mesh_size: float = 1.0, tip_size: float | None = None,
     smaller than the default resolves (thin sheets: R_c ∼ h^{1/3} R^{2/3} shrinks); the
     size still grows at slope 0.1·s away from the tip disc ρ < max(s, 8·tip_size).
     ``rim_size`` (default s) sets the element size on the rim band on its own, for the
-    rim's boundary layer, of width ∼ √(hR), on thin sheets."""
+    rim's boundary layer, of width ∼ √(hR), on thin sheets.  An s above R/6, the bulk's
+    cap, is a :class:`MeshError` (the mesher would clip it to a mesh of another size)."""
     band = max(3.0 * scene.xi, 1.5 * scene.a)
     s = float(mesh_size)
+    if not (math.isfinite(s) and s > 0):
+        raise MeshError(f"mesh_size must be a positive number, got {mesh_size!r}")
+    if s > scene.R / 6.0:
+        # the bulk elements are capped at R/6 and must not be finer than the rim's: the
+        # mesher would clip such a size to a mesh of another one, without a word
+        raise MeshError(f"mesh_size {s:g} is too large for this sheet: the mesh family's largest "
+                        f"elements are R/6 = {scene.R / 6.0:.4g} (R = {scene.R:g}) and its rim elements "
+                        f"(size mesh_size) may not exceed them, so the mesher would clip the size "
+                        f"silently; use mesh_size <= {scene.R / 6.0:.4g}")
     ht = 0.25 * s if tip_size is None else float(tip_size)
     if not (math.isfinite(ht) and 0 < ht <= s):
         raise MeshError(f"tip_size must be in (0, mesh_size = {s:g}], got {tip_size!r}")
@@ -267,18 +278,27 @@ class _quiet_stdout:
 
 
 def _cached(name: str, build, cache_dir) -> Path:
+    """``cache/name``, built first if missing: ``build(tmp)`` writes a temporary
+    ``.tmp.*.msh`` in the cache, renamed into place when whole.  The temporary is
+    removed whatever goes wrong (a gmsh error, an interruption); one left by a mesher
+    that was killed is removed when the cache is next opened, once older than
+    :data:`lattice.files.TEMP_MAX_AGE_S` (a younger one may be another mesher's)."""
+    from lattice.files import remove_stale_temps
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     cache.mkdir(parents=True, exist_ok=True)
+    remove_stale_temps(cache, ".tmp.*")
     path = cache / name
     if not path.exists():
         fd, tmp = tempfile.mkstemp(dir=cache, prefix=".tmp.", suffix=".msh")
-        os.close(fd)
         try:
+            os.close(fd)
             with _quiet_stdout():
                 build(tmp)
+            if not os.path.getsize(tmp):
+                raise MeshError(f"the mesher wrote nothing for {path.name}")
             os.replace(tmp, path)
         finally:
-            if os.path.exists(tmp):
+            with contextlib.suppress(FileNotFoundError):
                 os.remove(tmp)
         log.info("meshed %s", path)
     return path

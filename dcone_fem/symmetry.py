@@ -24,6 +24,8 @@ import math
 
 import numpy as np
 
+from lattice.scene import OptionError
+
 __all__ = ["Mirror", "mirror_fixed_dofs", "check_buckle_azimuth", "on_mirror_line", "ODD_FIELDS"]
 
 #: per-triangle fields that change sign under the reflection (shear components)
@@ -38,7 +40,7 @@ def on_mirror_line(scene) -> bool:
 def check_buckle_azimuth(scene) -> None:
     """The half sheet is y >= 0 with the mirror line y = 0: the lobe must be seeded on it."""
     if not on_mirror_line(scene):
-        raise ValueError(f"half=True needs the buckle on the mirror line y = 0 (buckle_azimuth "
+        raise OptionError(f"half=True needs the buckle on the mirror line y = 0 (buckle_azimuth "
                          f"0 or pi); got buckle_azimuth = {scene.buckle_azimuth!r}")
 
 

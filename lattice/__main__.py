@@ -20,6 +20,7 @@ from .cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, ContinuationBar, add_outpu
                   add_scene_arguments, run_main, scene_from_args, setup_logging)
 from .files import StepWriter
 from .minimize import METHODS, Criterion
+from .scene import OptionError
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -50,6 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _main(args) -> int:
     scene = scene_from_args(args)
+    if args.half and scene.buckle_azimuth != 0.0:
+        raise OptionError(f"--half solves the mirror half y >= 0 with the buckle on the mirror line "
+                          f"(buckle azimuth 0), got --buckle-azimuth {scene.buckle_azimuth:g}")
     from .solve import solve
 
     crit = Criterion(tol=args.tol, gap_rtol=args.gap_rtol)

@@ -77,7 +77,18 @@ def main(argv=None) -> int:
     p.add_argument("--tol", type=float, default=1e-10, help="force tolerance of the criterion")
     p.add_argument("--json", action="store_true")
     args, extra = p.parse_known_args(argv)
+    from .cli import run_main
+    return run_main(lambda a: _main(a, extra), args)
+
+
+def _main(args, extra) -> int:
+    from .scene import OptionError, check_option
+    check_option("cap", args.cap)
+    check_option("tol", args.tol)
     methods = args.methods.split(",")
+    bad = [m for m in methods if m not in METHODS]
+    if bad:
+        raise OptionError(f"--methods: unknown {', '.join(map(repr, bad))}; choose from {', '.join(METHODS)}")
     rows = {}
     for m in methods:
         print(f"full path: {m} (cap {args.cap:g} s) ...", file=sys.stderr, flush=True)

@@ -12,8 +12,9 @@ Exit status
     :data:`EXIT_CERTIFIED` 0 (ran, and the result is converged/certified),
     :data:`EXIT_NOT_CERTIFIED` 1 (ran, but not converged/certified),
     :data:`EXIT_BAD_INPUT` 2 (bad input: argparse's own usage errors are 2 as well).
-    :func:`run_main` turns the project's bad-input exceptions into ``error: <message>``
-    on stderr and exit 2, never a traceback.
+    :func:`run_main` turns the project's bad-input exceptions (its own classes, not
+    every ``ValueError``) into ``error: <message>`` on stderr and exit 2, never a
+    traceback; any other exception is a bug and keeps its traceback.
 Progress bars
     :func:`progress_bar` and :class:`ContinuationBar` (tqdm, on stderr, off with ``-q``,
     log lines routed around them).
@@ -30,11 +31,11 @@ import sys
 import time
 
 from .logs import LOG_FORMAT, RunFormatter, RunTagFilter
-from .scene import PRESETS, Scene, SceneError
+from .scene import PRESETS, OptionError, Scene, SceneError
 
 __all__ = ["add_scene_arguments", "scene_from_args", "add_output_arguments", "setup_logging",
-           "log_level", "run_main", "progress_bar", "ContinuationBar", "EXIT_CERTIFIED",
-           "EXIT_NOT_CERTIFIED", "EXIT_BAD_INPUT", "EXIT_STATUS_HELP", "NOISY_LOGGERS"]
+           "log_level", "run_main", "bad_input_errors", "PROJECT_ERRORS", "progress_bar",
+           "ContinuationBar", "EXIT_CERTIFIED", "EXIT_NOT_CERTIFIED", "EXIT_BAD_INPUT", "EXIT_STATUS_HELP", "NOISY_LOGGERS"]
 
 log = logging.getLogger(__name__)
 
@@ -164,18 +165,40 @@ def _message(e: BaseException) -> str:
     return str(e)
 
 
+#: the project's bad-input errors of modules a command may not have loaded, as
+#: (module, class): a module that is not loaded raised none of them
+PROJECT_ERRORS = (("dcone_fem.mesh", "MeshError"), ("comparisons.core_size", "CoreSizeError"),
+                  ("comparisons.surface", "SurfaceError"))
+
+
+def bad_input_errors(extra: tuple = ()) -> tuple:
+    """The exception classes :func:`run_main` reports as bad input: the project's own
+    (:class:`~lattice.scene.SceneError`, :class:`~lattice.scene.OptionError`,
+    :class:`~lattice.files.SaveError`, those of :data:`PROJECT_ERRORS` whose module is
+    loaded), ``FileNotFoundError``, and ``extra``."""
+    from .files import SaveError
+    loaded = tuple(getattr(sys.modules[m], c) for m, c in PROJECT_ERRORS if m in sys.modules
+                   and isinstance(getattr(sys.modules[m], c, None), type))
+    return (SceneError, OptionError, SaveError, FileNotFoundError) + loaded + tuple(extra)
+
+
 def run_main(body, args, bad_input: tuple = ()) -> int:
     """``body(args)`` as an exit status; bad input becomes ``error: <message>`` on
     stderr and :data:`EXIT_BAD_INPUT`, without a traceback (``-vv`` logs it).
 
-    Bad input: :class:`lattice.scene.SceneError`, ``ValueError`` (option validation),
-    ``FileNotFoundError`` (a given input file), and the classes in ``bad_input``
-    (e.g. :class:`dcone_fem.mesh.MeshError`).
+    Bad input is the project's own error classes only (:func:`bad_input_errors`):
+    :class:`lattice.scene.SceneError`, :class:`lattice.scene.OptionError` (option and
+    input-file validation), :class:`lattice.files.SaveError`, ``FileNotFoundError`` (a
+    given input file), :class:`dcone_fem.mesh.MeshError` and the measurements' errors,
+    and the classes in ``bad_input``.  Any other exception, a plain ``ValueError``
+    included, is a bug and keeps its traceback.
     """
-    errors = (SceneError, ValueError, FileNotFoundError) + tuple(bad_input)
     try:
         return int(body(args))
-    except errors as e:
+    except Exception as e:
+        # the classes as of now: a module loaded by ``body`` (the FEM's mesh) counts
+        if not isinstance(e, bad_input_errors(tuple(bad_input))):
+            raise
         log.debug("bad input", exc_info=True)
         print(f"error: {_message(e)}", file=sys.stderr, flush=True)
         return EXIT_BAD_INPUT

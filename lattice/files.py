@@ -2,7 +2,9 @@
 
 Every result is saved as ``stem.npz`` (arrays), ``stem.json`` (scene, certificates,
 metadata) and ``stem.vtu`` (the deformed surface for ParaView).  Each file is written to
-a temporary name and renamed, so an interrupted run never leaves a half-written result.
+a temporary name and renamed, so an interrupted run never leaves a half-written result;
+a failed write removes its temporary, and one left by a killed writer (older than
+:data:`TEMP_MAX_AGE_S`) is removed by the next write into the same folder.
 
 The ``.vtu`` has one layout for every model, so one ParaView pipeline opens any of them:
 
@@ -20,6 +22,7 @@ one ``.vtu`` per load step and a ``.pvd`` listing them (:func:`write_pvd`).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -31,6 +34,7 @@ import numpy as np
 from .scene import Scene
 
 __all__ = ["json_number", "surface_grid", "write_result_files", "read_result_files", "atomic_write",
+           "remove_stale_temps", "TEMP_MAX_AGE_S",
            "write_pvd", "save_vtu", "SaveError", "check_restart", "arrays_digest", "StepWriter", "SheetResult", "POINT_FIELDS", "CELL_FIELDS", "UNITS"]
 
 #: point data of every ``.vtu``: name -> meaning (lattice units: length a, force k a)
@@ -91,18 +95,51 @@ _UMASK = os.umask(0o022)
 os.umask(_UMASK)
 
 
+#: a temporary file of an atomic write older than this (s) belongs to a writer that died
+TEMP_MAX_AGE_S = 3600.0
+
+
 def atomic_write(path: Path, write, suffix=""):
     """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it into place:
-    a reader sees the old file or the whole new one, never a partial write."""
+    a reader sees the old file or the whole new one, never a partial write.  The
+    temporary (``.<stem>.XXXXXXXX<suffix>``) is removed whatever goes wrong in
+    ``write`` or the rename; only a killed process leaves one, which
+    :func:`remove_stale_temps` clears later."""
+    path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=suffix)
-    os.close(fd)
     try:
+        os.close(fd)
         write(tmp)
         os.chmod(tmp, 0o666 & ~_UMASK)     # as a plain open() would (mkstemp makes it 0600)
         os.replace(tmp, path)
     finally:
-        if os.path.exists(tmp):
+        with contextlib.suppress(FileNotFoundError):
             os.remove(tmp)
+
+
+def remove_stale_temps(directory, pattern: str, max_age_s: float = TEMP_MAX_AGE_S) -> list[str]:
+    """Remove the files of ``directory`` matching the glob ``pattern`` (a temporary of
+    an atomic write) last modified more than ``max_age_s`` ago: left by a writer that
+    was killed.  A younger one may be a write in progress and is kept.  Returns the
+    names removed (each logged at INFO)."""
+    import logging
+    import time
+    now, gone = time.time(), []
+    try:
+        candidates = list(Path(directory).glob(pattern))
+    except OSError:
+        return gone
+    for p in candidates:
+        try:
+            if now - p.stat().st_mtime > max_age_s and p.is_file():
+                p.unlink()
+                gone.append(p.name)
+        except OSError:      # removed meanwhile by another process, or not ours to remove
+            continue
+    if gone:
+        logging.getLogger(__name__).info("removed %d stale temporary file(s) in %s: %s", len(gone),
+                                         directory, ", ".join(sorted(gone)))
+    return gone
 
 
 def _cell_array(v, T: int) -> np.ndarray:
@@ -183,6 +220,7 @@ class StepWriter:
         self.scene, self.model = scene, model
         self.stem = stem or f"{model}_steps"
         self.entries: list = []
+        remove_stale_temps(self.out, f".{self.stem}[._]*")     # of an earlier writer that was killed
 
     def __call__(self, rec: dict, state: dict) -> None:
         if not rec.get("converged"):
@@ -200,6 +238,7 @@ def write_result_files(out_dir, stem: str, arrays: dict, meta: dict, grid) -> di
     """Write ``stem.npz``, ``stem.json`` and ``stem.vtu`` atomically; their paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    remove_stale_temps(out, f".{stem}.*")       # of an earlier writer that was killed
     meta = {**meta, "arrays_sha256": arrays_digest(arrays)}
     paths = {"npz": out / f"{stem}.npz", "json": out / f"{stem}.json", "vtu": out / f"{stem}.vtu"}
     atomic_write(paths["npz"], lambda p: np.savez_compressed(p, **arrays), suffix=".npz")

@@ -23,7 +23,10 @@ class SceneError(ValueError):
 
 
 class OptionError(ValueError):
-    """A solver option outside its range (its name and value in the message)."""
+    """A solver or command-line option outside its range, or an input file (a sweep
+    plan) that cannot be used: its name and value in the message.  A ValueError, so
+    library callers that catch those are unaffected; the command lines report it as
+    bad input (:func:`lattice.cli.run_main`), unlike a plain ValueError."""
 
 
 def check_option(name: str, value, low: float = 0.0, inclusive: bool = False, allow_inf: bool = False) -> float:

@@ -207,13 +207,14 @@ def build_parser():
 
 
 def _main(a) -> int:
+    from lattice.scene import OptionError
     sizes = {"Rp": a.Rp, "R": a.R, "--h-rim": a.h_rim, "--h-tip": a.h_tip, "--h-far": a.h_far,
              "--rim-band": a.rim_band, "--tip-radius": a.tip_radius}
     for name, v in sizes.items():
         if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a positive number, got {v!r}")
+            raise OptionError(f"{name} must be a positive number, got {v!r}")
     if a.R >= a.Rp * math.sqrt(3.0) / 2.0:
-        raise ValueError(f"rim radius R={a.R!r} must be inside the hexagon of side Rp={a.Rp!r} "
+        raise OptionError(f"rim radius R={a.R!r} must be inside the hexagon of side Rp={a.Rp!r} "
                          f"(inradius {a.Rp * math.sqrt(3.0) / 2.0:.4g})")
     (build_half if a.half else build)(a.out, a.Rp, a.R, a.h_tip, a.h_rim, a.h_far, a.rim_band,
                                       a.tip_radius)

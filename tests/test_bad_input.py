@@ -241,3 +241,256 @@ def test_fem_settings_are_checked_against_its_solver_too():
     with pytest.raises(ValueError, match=r"unknown setting\(s\) \['mesh_siz'\] for model 'fem'"):
         Chain("f", (SMALL,), model="fem", settings={"mesh_siz": 1.0})
     assert Chain("f", (SMALL,), model="fem", settings={"mesh_size": 1.0}).settings == {"mesh_size": 1.0}
+
+
+# ---------------------------------------------------------------- temporary files
+def _age(path, seconds):
+    import os
+    import time
+    t = time.time() - seconds
+    os.utime(path, (t, t))
+
+
+def test_a_failed_write_leaves_no_temporary_and_the_old_file_whole(tmp_path):
+    from lattice.files import atomic_write
+    p = tmp_path / "x.json"
+    p.write_text("old")
+
+    def half_written(t):
+        open(t, "w").write("{half")
+        raise OSError("disk full")
+    with pytest.raises(OSError, match="disk full"):
+        atomic_write(p, half_written)
+    with pytest.raises(KeyboardInterrupt):
+        atomic_write(p, lambda t: (_ for _ in ()).throw(KeyboardInterrupt()), suffix=".npz")
+    assert p.read_text() == "old" and [q.name for q in tmp_path.iterdir()] == ["x.json"]
+
+
+def test_stale_temporaries_of_a_killed_writer_are_removed_young_ones_kept(saved_small, tmp_path):
+    """Result folders (the next save into them) and the sweep store (when opened)."""
+    from comparisons.sweep import Store
+    d = _copy(saved_small[0], tmp_path / "out")
+    old, young = d / ".lattice.k1ll3d.npz", d / ".lattice.wr1t1ng.npz"
+    for q in (old, young):
+        q.write_bytes(b"")
+    _age(old, 2 * 3600)
+    saved_small[1].save(d)
+    assert not old.exists() and young.exists()
+    store = tmp_path / "store"
+    store.mkdir()
+    old, young, other = store / ".abc.x1.npz", store / ".abc.x2.npz", store / "abc.lock"
+    for q in (old, young, other):
+        q.write_bytes(b"")
+    _age(old, 2 * 3600)
+    _age(other, 2 * 3600)
+    Store(store)
+    assert not old.exists() and young.exists() and other.exists()    # a lock has its own rule
+
+
+def test_the_mesh_cache_keeps_no_temporary_of_a_failed_or_killed_mesher(tmp_path):
+    from dcone_fem.mesh import MeshError, _cached
+
+    def gmsh_fails(tmp):
+        raise RuntimeError("gmsh: out of memory")
+    with pytest.raises(RuntimeError, match="out of memory"):
+        _cached("a.msh", gmsh_fails, tmp_path)
+    with pytest.raises(MeshError, match="the mesher wrote nothing for b.msh"):
+        _cached("b.msh", lambda tmp: None, tmp_path)          # an empty file is not cached
+    assert list(tmp_path.iterdir()) == []
+    killed, running = tmp_path / ".tmp.k1ll3d.msh", tmp_path / ".tmp.runn1ng.msh"
+    killed.write_bytes(b"")
+    running.write_bytes(b"")
+    _age(killed, 2 * 3600)
+    path = _cached("c.msh", lambda tmp: open(tmp, "w").write("$MeshFormat"), tmp_path)
+    assert path.read_text() == "$MeshFormat"
+    assert sorted(q.name for q in tmp_path.iterdir()) == [".tmp.runn1ng.msh", "c.msh"]
+
+
+def test_an_empty_store_file_is_named_and_moved_aside(tmp_path, caplog):
+    import logging
+
+    from comparisons.sweep import Store
+    caplog.set_level(logging.WARNING)
+    (tmp_path / "k0.npz").write_bytes(b"")
+    assert not Store(tmp_path).has("k0")
+    assert "k0.npz is damaged" in caplog.text and (tmp_path / "damaged" / "k0.npz").exists()
+
+
+# ---------------------------------------------------------------- bad input vs bugs
+def test_only_the_projects_bad_input_is_exit_2_a_bug_keeps_its_traceback(capsys):
+    from lattice.cli import run_main
+    from lattice.files import SaveError
+
+    def raises(e):
+        def body(_):
+            raise e
+        return body
+    for e in (OptionError("--x must be > 0, got -1"), SceneError("R must be positive"),
+              SaveError("d/lattice.npz is damaged"), FileNotFoundError(2, "No such file", "f.toml")):
+        assert run_main(raises(e), None) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and "Traceback" not in err
+    with pytest.raises(ValueError, match="operands could not be broadcast"):
+        run_main(raises(ValueError("operands could not be broadcast")), None)
+    with pytest.raises(KeyError):
+        run_main(raises(KeyError("x")), None)
+    # a project error class of a module loaded while the body ran (the FEM's mesh)
+    from dcone_fem.mesh import MeshError
+    assert run_main(raises(MeshError("mesh m.msh has a sliver")), None) == 2
+
+
+@pytest.mark.parametrize("module, argv, words", [
+    ("lattice.__main__", ["--preset", "small", "--half", "--buckle-azimuth", "1"], "--half solves the mirror half"),
+    ("dcone_fem.__main__", ["--preset", "small", "--half", "--buckle-azimuth", "1"], "half=True needs the buckle"),
+    ("dcone_fem.__main__", ["--preset", "small", "--mesh-size", "1000"], "mesh_size 1000 is too large"),
+    ("comparisons.crossmodel", ["--preset", "small", "--element", "morly"], "unknown element 'morly'"),
+    ("comparisons.crossmodel", ["--preset", "small", "--half", "--buckle-azimuth", "0.3"],
+     "half=True solves the mirror half y >= 0"),
+    ("comparisons.speed_accuracy", ["--quick", "--fem-meshes", "1,abc"], "--fem-meshes must be comma-separated"),
+    ("comparisons.speed_accuracy", ["--quick", "--scales", "0"], "--scales must be comma-separated positive"),
+    ("comparisons.speed_accuracy", ["--quick", "--models", "lattise"], "unknown model(s) ['lattise'] in --models"),
+    ("comparisons.opening_angle", ["--preset", "small", "--plot-eps-series", "--plot", "p", "--F", "0.01"],
+     "needs a scene under displacement control"),
+    ("comparisons.sweep", ["PLAN", "--store", "S", "--workers", "0"], "--workers must be a whole number"),
+])
+def test_option_errors_reach_the_command_line_as_exit_2_before_any_work(module, argv, words, tmp_path,
+                                                                         monkeypatch, capsys):
+    """Each was a plain ValueError before (exit 2 only because every ValueError was)."""
+    import importlib
+    import json
+    import time
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "PLAN").write_text(json.dumps({"chains": [{"name": "a", "scenes": [SMALL.to_dict()]}]}))
+    t0 = time.perf_counter()
+    assert importlib.import_module(module).main(argv) == 2
+    err = capsys.readouterr().err
+    assert words in err and "Traceback" not in err
+    assert time.perf_counter() - t0 < 20          # refused before solving (a cold FEM import included)
+
+
+def test_a_mesh_size_the_mesher_would_clip_is_refused_in_the_spec():
+    from dcone_fem.mesh import MeshError, spec_for_scene
+    with pytest.raises(MeshError, match=r"mesh_size 1000 is too large .* R/6 = 2.167 .* use mesh_size <= 2.167"):
+        spec_for_scene(SMALL, 1000.0)
+    assert spec_for_scene(SMALL, 2.0).h_rim == 2.0          # the quick ladder's coarsest is kept
+
+
+# ---------------------------------------------------------------- FEM restarts
+def _fem_save(d, scene=SMALL, **meta):
+    """A saved FEM result as the restart reads it (fem.json, fem.npz with its digest)."""
+    import json
+
+    from lattice.files import arrays_digest
+    d.mkdir()
+    X = np.zeros((3, 3))
+    arrays = {"positions": X, "reference": X, "triangles": np.array([[0, 1, 2]]), "dofs": np.zeros(5)}
+    m = {"scene": scene.to_dict(), "converged": True, "pierced": False, "mesh_size": 1.4,
+         "element": "morley", "half": True, "message": "certified equilibrium", **meta}
+    for k in m.pop("_drop", ()):          # arrays and metadata a save lacks
+        arrays.pop(k, None)
+        m.pop(k, None)
+    m["arrays_sha256"] = arrays_digest(arrays)
+    np.savez_compressed(d / "fem.npz", **arrays)
+    (d / "fem.json").write_text(json.dumps(m))
+    return d
+
+
+@pytest.mark.parametrize("meta, argv, words", [
+    ({}, ["--eps", "0.10"], "is of another scene (eps 0.15 there, 0.1 here)"),
+    ({"converged": False}, [], "is not converged"),
+    ({"pierced": True}, [], "is pierced"),
+    ({"_drop": ("dofs",)}, [], "holds no dofs to restart from"),
+    ({"_drop": ("mesh_size",)}, [], "fem.json lacks 'mesh_size'"),
+])
+def test_a_fem_restart_from_an_unusable_save_is_refused_before_meshing(tmp_path, monkeypatch, capsys,
+                                                                        meta, argv, words):
+    import dcone_fem.__main__ as fem_cli
+
+    def no_solve(*a, **k):
+        raise AssertionError("nothing may be solved")
+    monkeypatch.setattr(fem_cli, "solve", no_solve)
+    d = _fem_save(tmp_path / "s", **meta)
+    assert fem_cli.main(["--preset", "small", "--from", str(d), "-q", *argv]) == 2
+    err = capsys.readouterr().err
+    assert words in err and "Traceback" not in err
+
+
+def test_a_damaged_fem_save_is_named_on_the_command_line(tmp_path, capsys):
+    from dcone_fem.__main__ import main
+    d = _fem_save(tmp_path / "s")
+    (d / "fem.npz").write_bytes((d / "fem.npz").read_bytes()[:50])
+    assert main(["--preset", "small", "--from", str(d), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert "fem.npz is damaged" in err and "Traceback" not in err
+
+
+def test_a_pierced_lattice_save_is_refused_unless_forced(saved_small, tmp_path):
+    import json
+
+    from lattice.files import SaveError
+    from lattice.result import load_state
+    d = _copy(saved_small[0], tmp_path / "p")
+    meta = json.loads((d / "lattice.json").read_text())
+    meta["pierced"] = True
+    (d / "lattice.json").write_text(json.dumps(meta))
+    with pytest.raises(SaveError, match="is pierced .*--force"):
+        load_state(d)
+    assert load_state(d, force=True).lobes == saved_small[1].lobes
+
+
+@pytest.mark.parametrize("kw", [dict(d_eps=0.0), dict(d_eps=-0.05)])
+def test_the_continuation_step_is_checked_under_force_control_too(kw):
+    from lattice.solve import solve
+    with pytest.raises(OptionError, match="d_eps must be > 0"):
+        solve(SMALL.replace(F=0.01), **kw)
+
+
+def test_a_rim_that_gives_way_in_a_sweep_is_stored_as_failed_and_a_rerun_goes_on(tmp_path, monkeypatch):
+    """The sweep's side of the soft-rim row (the FEM's own is the slow test above): a pierced,
+    not converged FEM result is stored as failed, and a rerun reports it without solving."""
+    import types
+
+    from comparisons import sweep as sw
+    calls = []
+
+    def gives_way(model, scene, start, settings):
+        calls.append(model)
+        X = np.zeros((3, 3))
+        return types.SimpleNamespace(scene=scene, positions=X, reference=X, triangles=np.array([[0, 1, 2]]),
+                                     rim_force=X, tip_force=0.0, converged=False, pierced=True,
+                                     message="the rim gave way at load fraction 0.33", eps=scene.eps,
+                                     lobes=0, fields={}, warnings=["the rim gave way"])
+    monkeypatch.setattr(sw, "_solve", gives_way)
+    ch = sw.Chain("soft", (SMALL.replace(Cp=1e-7),), model="fem")
+    assert [r["status"] for r in sw.run_chain(ch, tmp_path)] == ["failed"]
+    assert [r["status"] for r in sw.run_chain(ch, tmp_path)] == ["stored"] and calls == ["fem"]
+    assert sw.Store(tmp_path).meta(ch.keys()[0])["message"].startswith("the rim gave way")
+
+
+def test_the_report_from_a_store_names_a_damaged_file_and_goes_on(tmp_path, caplog, capsys):
+    """``comparisons.paper --analyse-only`` with a garbage file among the stored states."""
+    import logging
+
+    from comparisons import paper
+    caplog.set_level(logging.WARNING)
+    key = paper.all_chains(paper.plan_chains(paper.QUICK))[0].keys()[0]
+    (tmp_path / "store").mkdir()
+    (tmp_path / "store" / f"{key}.npz").write_bytes(b"PK\x03\x04 not a zip")
+    assert paper.main(["--quick", "--analyse-only", "--out", str(tmp_path)]) == 0
+    assert f"{key}.npz is damaged" in caplog.text and "Traceback" not in capsys.readouterr().err
+    assert (tmp_path / "store" / "damaged" / f"{key}.npz").exists()
+
+
+@pytest.mark.parametrize("module, argv, words", [
+    ("lattice.bench", ["--methods", "newton,foo"], ["--methods", "'foo'"]),
+    ("lattice.bench", ["--cap", "-1"], ["cap", "-1"]),
+    ("lattice.bench", ["--tol", "nan"], ["tol", "nan"]),
+    ("comparisons.paraview", ["/no/such/folder"], ["vtk_dir", "/no/such/folder"]),
+])
+def test_the_benchmark_and_paraview_entry_points_refuse_bad_input_before_any_work(module, argv, words, capsys):
+    import importlib
+    assert importlib.import_module(module).main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and "Traceback" not in err
+    assert all(w in err for w in words), err
+    assert "full path" not in err               # refused before the first solve started
