@@ -6,7 +6,7 @@ solver's result by :meth:`Surface.from_result`:
 - :mod:`comparisons.curvature`  per-triangle quadratic-fit curvature (PHYSICS.md §4)
 - :mod:`comparisons.profiles`   azimuthal profiles C·r, C·r/ε about the lifted centre
 - :mod:`comparisons.angles`     take-off points, opening angle, rim-force profile
-- :mod:`comparisons.stress`     virial / membrane stress, power laws, force balance
+- :mod:`comparisons.stress`     the models' membrane stress, power laws, force balance
 - :mod:`comparisons.theory`     the exact small-slope d-cone, ε → 0 extrapolation
 - :mod:`comparisons.opening_angle`  the main job (``python -m comparisons.opening_angle``)
 - :mod:`comparisons.plots`      figures

@@ -14,12 +14,16 @@ listing the models costs nothing (the FEM's gmsh is not loaded to print a table)
 from __future__ import annotations
 
 import importlib
+import logging
+import math
 from dataclasses import dataclass
 from typing import Callable
 
-from lattice.scene import Scene
+from lattice.scene import OptionError, Scene
 
 from .surface import Surface
+
+log = logging.getLogger(__name__)
 
 __all__ = ["Model", "register", "get", "names", "solve_model"]
 
@@ -31,13 +35,39 @@ class Model:
     ``solve``: the function, or ``"module:function"`` imported on first use;
     ``label``: how tables and figures name it; ``continue_from``: the keyword of its
     solve function that takes a stored equilibrium of the same sheet to continue from
-    (None: it always starts afresh); ``half``: accepts ``half=`` (the mirror half sheet)."""
+    (None: it always starts afresh); ``half``: accepts ``half=`` (the mirror half sheet);
+    ``kinematics``: how the membrane stress components it writes (``stress_xx``,
+    ``stress_yy``, ``stress_xy``, reference frame) act on its deformed sheet, ``"fvk"``
+    (a Föppl–von Kármán plate: N in the reference plane, vertical traction N·∇w) or
+    ``"exact"`` (geometrically exact: a second Piola–Kirchhoff resultant S, the Cauchy
+    stress F S Fᵀ/J on each deformed triangle; :func:`comparisons.stress.triangle_stress`)."""
 
     name: str
     solve: Callable | str
     label: str
     continue_from: str | None = None
     half: bool = False
+    kinematics: str = "fvk"
+    #: ``"module:function"`` computing, from ``(positions, reference, triangles, scene)``,
+    #: the fields a file written by an older version of the model lacks (None: nothing)
+    restore_fields: str | None = None
+
+    def complete_fields(self, fields: dict, positions, reference, triangles, scene) -> dict:
+        """``fields`` with what :attr:`restore_fields` computes added where missing (a
+        store file from before the model wrote them is migrated on read, not recomputed)."""
+        if self.restore_fields is None:
+            return fields
+        mod, fn = self.restore_fields.split(":")
+        extra = getattr(importlib.import_module(mod), fn)(positions, reference, triangles, scene)
+        missing = {k: v for k, v in extra.items() if k not in fields}
+        if missing:
+            log.info("%s: fields %s computed from the stored state (a file from before they were written)",
+                     self.name, ", ".join(missing))
+        return {**fields, **missing}
+
+    def __post_init__(self):
+        if self.kinematics not in ("fvk", "exact"):
+            raise ValueError(f"model {self.name!r}: kinematics must be 'fvk' or 'exact', got {self.kinematics!r}")
 
     #: settings a job may add beside the solve function's own keywords
     EXTRA_OPTIONS = {"lattice": ("paper_protocol",)}
@@ -82,33 +112,40 @@ def names() -> list[str]:
 
 
 def get(name: str) -> Model:
-    """The model called ``name``; a ValueError naming the choices otherwise."""
+    """The model called ``name``; an :class:`~lattice.scene.OptionError` (a ValueError)
+    naming the choices otherwise."""
     try:
         return _REGISTRY[name]
     except KeyError:
-        raise ValueError(f"unknown model {name!r}; choose from {', '.join(_REGISTRY)}") from None
+        raise OptionError(f"unknown model {name!r}; choose from {', '.join(_REGISTRY)}") from None
 
 
 def solve_model(scene: Scene, name: str, from_state=None, half: bool | None = None, **options):
     """Solve ``scene`` with the model ``name``; returns (result, Surface).
 
     ``from_state`` (a stored equilibrium to continue from) and ``half`` are passed only
-    to a model that supports them; asking a model for what it cannot do is a
-    ValueError, not a silent whole-sheet or from-scratch solve.  Other keywords go to
+    to a model that supports them; asking a model for what it cannot do is an
+    OptionError (a ValueError), not a silent whole-sheet or from-scratch solve.  Other keywords go to
     the model's solve function as they are."""
     m = get(name)
     if from_state is not None:
         if m.continue_from is None:
-            raise ValueError(f"model {name!r} cannot continue from a stored equilibrium; solve it afresh")
+            raise OptionError(f"model {name!r} cannot continue from a stored equilibrium; solve it afresh")
         options[m.continue_from] = from_state
     if half is not None:
         if m.half:
             options["half"] = bool(half)
         elif half:
-            raise ValueError(f"model {name!r} has no mirror half sheet (half=True); solve the whole sheet")
+            raise OptionError(f"model {name!r} has no mirror half sheet (half=True); solve the whole sheet")
+        if half and abs(math.remainder(scene.buckle_azimuth, math.pi)) > 1e-12:
+            # every model's half sheet is y >= 0, its lobe seeded on the mirror line y = 0
+            raise OptionError(f"half=True solves the mirror half y >= 0: the buckle must be on the mirror "
+                              f"line (buckle azimuth 0 or pi), got {scene.buckle_azimuth:g}")
     res = m.solver()(scene, **options)
     return res, Surface.from_result(res, model=name)
 
 
-register(Model("lattice", "lattice.solve:solve", "spring lattice", continue_from="start", half=True))
+register(Model("lattice", "lattice.solve:solve", "spring lattice", continue_from="start", half=True,
+               restore_fields="lattice.stress:stress_fields",
+               kinematics="exact"))
 register(Model("fem", "dcone_fem.solve:solve", "FEM (FvK plate)", half=True))

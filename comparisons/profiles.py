@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lattice.rim import ring_height
+from lattice.rim import contact_pattern, ring_bin_centres, ring_height, ring_nbins
 
 from .curvature import Curvature, triangle_curvature
 from .surface import Surface
@@ -34,44 +34,36 @@ def wrap(theta):
 def ring_gap(surface: Surface, nbins: int | None = None):
     """Height of the sheet over the rim ring, z at ρ = R, per azimuthal bin.
 
-    Returns (θ_bin_centres, height) in the lab azimuth (not shifted); see
-    :func:`lattice.rim.ring_height` for the per-bin line fit.
+    Returns (θ_bin_centres, height) in the lab azimuth (not shifted); the bins and the
+    per-bin line fit are :func:`lattice.rim.ring_height`'s (default
+    :func:`lattice.rim.ring_nbins`), those of :func:`lattice.rim.contact_pattern`.
     """
     sc = surface.scene
     a = getattr(sc, "a", 1.0)
     if nbins is None:
-        nbins = int(np.clip(round(2 * math.pi * sc.R / (1.5 * a)), 24, 360))
+        nbins = ring_nbins(sc.R, a)
     h = ring_height(surface.positions, sc.R, nbins, band=2.0 * a)
-    th = -math.pi + (np.arange(nbins) + 0.5) * 2 * math.pi / nbins
-    return th, h
+    return ring_bin_centres(nbins), h
 
 
 def lifted_centre(surface: Surface, nbins: int | None = None) -> float:
-    """Azimuth θ₀ of the centre of the (highest) lifted region (rad, lab frame).
+    """Azimuth θ₀ of the centre of the (highest) lifted region (rad, lab frame): the main
+    lifted arc's centre of :func:`lattice.rim.contact_pattern`, the one definition the
+    solvers report as ``buckle_azimuth``.
 
     The sheet's height over the rim ring h(θ) is measured per bin (:func:`ring_gap`);
     the contact height h_c is its 25th percentile.  The lifted arc is the run of bins
     around the highest one where h − h_c exceeds a quarter of its maximum, and θ₀ is
     the circular mean of the bins of that arc weighted by (h − h_c).  Only that arc
-    counts, so a state with several lobes still gets the centre of its main one.
+    counts, so a state with several lobes still gets the centre of its main one, and a
+    barely lifted sheet (no lobe for the solvers) still gets one.
     """
-    th, h = ring_gap(surface, nbins)
-    h = np.where(np.isnan(h), np.nanmin(h), h)
-    ex = h - np.percentile(h, 25)
-    if not ex.max() > 0:
+    sc = surface.scene
+    cp = contact_pattern(surface.positions, sc.R, getattr(sc, "a", 1.0), nbins)
+    if not math.isfinite(cp.centre):
         log.warning("no lifted region found over the rim; θ₀ = 0")
         return 0.0
-    n = len(h)
-    i0 = int(np.argmax(ex))
-    lifted = ex > 0.25 * ex[i0]
-    arc = [i0]
-    for step in (-1, 1):
-        i = (i0 + step) % n
-        while lifted[i] and i != i0 and len(arc) < n:
-            arc.append(i)
-            i = (i + step) % n
-    arc = np.array(sorted(set(arc)))
-    return float(np.angle(np.sum(ex[arc] * np.exp(1j * th[arc]))))
+    return cp.centre
 
 
 def contact_height(surface: Surface, theta0: float | None = None, in_contact=None) -> float:

@@ -1,15 +1,19 @@
 r"""In-plane stress per triangle, its polar components, power laws and the force balance.
 
-Lattice (virial stress).  A bond of length ℓ carries the tension t = k(ℓ − a); half of
-each bond belongs to each of its two triangles, so with A the deformed triangle area
+Every model writes its own membrane stress (:func:`triangle_stress` only reads it):
+``fields["stress"]`` (T, 2, 2) in the reference x–y frame or (T, 3, 3) in the deformed
+frame, or the components ``stress_xx``, ``stress_yy``, ``stress_xy`` in the reference
+frame (:data:`lattice.files.CELL_FIELDS`, see :mod:`comparisons.surface`).  How those
+components act on the deformed sheet is the model's kinematics
+(:attr:`comparisons.surface.Surface.kinematics`): the N of a Föppl–von Kármán plate
+(the FEM) is read as it is, in the reference frame; the components of a geometrically
+exact model (the lattice: the second Piola–Kirchhoff resultant S of its springs,
+:mod:`lattice.stress`) as the Cauchy stress on each deformed triangle,
 
-.. math::  σ_t = \frac{1}{A_t} \sum_{e ∈ t} \tfrac12\, t_e\, ℓ_e\, \hat e ⊗ \hat e
+.. math::  σ_t = F_t S_t F_t^{\rm T} / J_t ,
 
-(3 × 3, tangent to the triangle; force per unit length).  A uniform tension t on the
-equilateral lattice gives σ = (√3 t / a)·1, the continuum value.
-
-FEM.  ``fields["stress"]`` (T, 2, 2), the membrane stress in the reference x–y frame
-(see :mod:`comparisons.surface`).
+F_t the triangle's affine map from the reference, J_t = A_t/A⁰_t (:func:`deformed_stress`);
+for the lattice this is its virial stress (1/A_t) Σ_e ½ t_e ℓ_e ê⊗ê.
 
 Polar components use the generator direction r̂ (from the tip, in the tangent plane)
 and θ̂ = n̂ × r̂ for 3-D stresses, the reference radial frame for 2-D ones.  In the
@@ -37,7 +41,7 @@ from .surface import Surface
 
 log = logging.getLogger(__name__)
 
-__all__ = ["virial_stress", "triangle_stress", "PolarStress", "polar_stress", "radial_profile",
+__all__ = ["deformed_stress", "triangle_stress", "PolarStress", "polar_stress", "radial_profile",
            "lattice_cut_forces",
            "power_law_fit", "force_balance", "stress_fits", "STRESS_FIT_RANGE", "STRESS_BIN_RANGE"]
 
@@ -47,42 +51,44 @@ STRESS_FIT_RANGE = (0.3, 0.8)
 STRESS_BIN_RANGE = (0.1, 0.95)
 
 
-def virial_stress(positions: np.ndarray, triangles: np.ndarray, k: float, a: float) -> np.ndarray:
-    """(T, 3, 3) virial stress of the spring lattice (formula in the module doc)."""
-    x = np.asarray(positions, float)
-    t = np.asarray(triangles, np.int64)
-    p = x[t]
-    area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
-    sig = np.zeros((len(t), 3, 3))
-    for i in range(3):
-        e = p[:, (i + 1) % 3] - p[:, i]
-        ell = np.linalg.norm(e, axis=1)
-        tension = k * (ell - a)
-        sig += (0.5 * tension / ell)[:, None, None] * e[:, :, None] * e[:, None, :]
-    return sig / area[:, None, None]
+#: the per-triangle stress components in the reference frame (:data:`lattice.files.CELL_FIELDS`)
+STRESS_COMPONENTS = ("stress_xx", "stress_yy", "stress_xy")
+
+
+def deformed_stress(surface: Surface, stress: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) Cauchy stress F S Fᵀ / J on the deformed triangles of a (T, 2, 2)
+    second Piola–Kirchhoff resultant S in the reference frame (module doc): F the affine
+    map of each triangle from its reference to its deformed position, J = A/A⁰."""
+    t = surface.triangles
+    p, P = surface.positions[t], surface.reference[t][:, :, :2]
+    d = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]], axis=2)           # (T, 3, 2)
+    D = np.stack([P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]], axis=2)           # (T, 2, 2)
+    F = d @ np.linalg.inv(D)
+    area0 = 0.5 * np.abs(np.linalg.det(D))
+    return F @ np.asarray(stress, float) @ F.transpose(0, 2, 1) * (area0 / surface.areas)[:, None, None]
 
 
 def triangle_stress(surface: Surface) -> np.ndarray:
-    """The surface's per-triangle stress: ``fields["stress"]`` if given, else the
-    components ``stress_xx``, ``stress_yy``, ``stress_xy`` (reference frame, as
-    ``dcone_fem`` writes them), else the virial stress of the triangulation's edges as
-    springs with the scene's k, a (the lattice, and any model built on it)."""
+    """The model's own per-triangle stress: ``fields["stress"]`` if given, else the
+    components ``stress_xx``, ``stress_yy``, ``stress_xy`` (reference frame), read as the
+    model's kinematics says (module doc: (T, 2, 2) for a Föppl–von Kármán plate, the
+    (T, 3, 3) :func:`deformed_stress` for a geometrically exact model).  A surface with
+    neither is a ValueError: the comparisons compute no stress of their own."""
     if "stress" in surface.fields:
         s = np.asarray(surface.fields["stress"], float)
         if s.shape[1:] not in ((2, 2), (3, 3)):
             raise ValueError(f"fields['stress'] must be (T, 2, 2) or (T, 3, 3), got {s.shape}")
         return s
-    if all(k in surface.fields for k in ("stress_xx", "stress_yy", "stress_xy")):
-        # the FEM's componentwise form of the same contract
-        f = surface.fields
-        s = np.empty((len(surface.triangles), 2, 2))
-        s[:, 0, 0], s[:, 1, 1] = f["stress_xx"], f["stress_yy"]
-        s[:, 0, 1] = s[:, 1, 0] = f["stress_xy"]
-        return s
-    # no stress of the model's own: the sheet is read as the spring network of its
-    # triangulation (every edge a spring k of rest length a), which is what the lattice is
-    sc = surface.scene
-    return virial_stress(surface.positions, surface.triangles, sc.k, sc.a)
+    f = surface.fields
+    if not all(k in f for k in STRESS_COMPONENTS):
+        missing = [k for k in STRESS_COMPONENTS if k not in f]
+        raise ValueError(f"the {surface.model!r} surface carries no membrane stress: it has no "
+                         f"fields['stress'] and lacks {missing} (a result stored before its model "
+                         "wrote its stress must be solved again)")
+    s = np.empty((len(surface.triangles), 2, 2))
+    s[:, 0, 0], s[:, 1, 1] = f["stress_xx"], f["stress_yy"]
+    s[:, 0, 1] = s[:, 1, 0] = f["stress_xy"]
+    return deformed_stress(surface, s) if surface.kinematics == "exact" else s
 
 
 @dataclass(frozen=True)

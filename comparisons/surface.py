@@ -19,13 +19,15 @@ attribute         shape       meaning
 ``fields``        dict        per-triangle arrays, shape (T, …)
 ================  ==========  ===============================================================
 
-Per-triangle stress contract.  ``fields["stress"]``, when present, is the in-plane
-membrane (Cauchy, force per unit length) stress, either (T, 2, 2) in the reference
-x–y frame (the FEM: σ from the membrane strain e = sym∇u + ½∇w⊗∇w) or (T, 3, 3) in
-the deformed 3-D frame, tangent to the triangle; equivalently the three (T,) fields
-``stress_xx``, ``stress_yy``, ``stress_xy`` in the reference frame.  Without them
-:func:`comparisons.stress.triangle_stress` computes the virial stress of the
-triangulation's edges as springs (the lattice; needs the scene's ``k`` and ``a``).
+Per-triangle stress contract.  Every model writes its own in-plane membrane stress
+(force per unit length): the three (T,) fields ``stress_xx``, ``stress_yy``,
+``stress_xy`` in the reference x–y frame (:data:`lattice.files.CELL_FIELDS`: the FEM's
+N from the membrane strain e = sym∇u + ½∇w⊗∇w, the lattice's second Piola–Kirchhoff
+resultant of its springs, :mod:`lattice.stress`), or ``fields["stress"]``, (T, 2, 2) in
+the reference frame or (T, 3, 3) in the deformed 3-D frame, tangent to the triangle.
+How reference-frame components act on the deformed sheet is the model's
+:attr:`Surface.kinematics` (:func:`comparisons.stress.triangle_stress`).  A surface
+without a stress of its own has none: the comparisons do not make one up.
 """
 
 from __future__ import annotations
@@ -117,6 +119,16 @@ class Surface:
                    rim_force=getattr(result, "rim_force", None), scene=getattr(result, "scene", None),
                    model=model, fields=fields, converged=bool(getattr(result, "converged", True)),
                    time_s=float(getattr(result, "time_s", np.nan)))
+
+    @property
+    def kinematics(self) -> str:
+        """How the model's reference-frame stress components act on its deformed sheet:
+        ``"exact"`` (geometrically exact, the components are a second Piola–Kirchhoff
+        resultant) or ``"fvk"`` (a Föppl–von Kármán plate), as the model registry
+        declares it (:class:`comparisons.models.Model`); ``"fvk"`` for a model not
+        registered (a synthetic surface)."""
+        from . import models
+        return models.get(self.model).kinematics if self.model in models.names() else "fvk"
 
     # -- derived geometry ----------------------------------------------------------
     @property

@@ -23,7 +23,21 @@ last stored equilibrium, and a sweep whose files all exist computes nothing (and
 no cluster).  A scene that failed to converge is stored too (``converged`` false), the
 rest of its chain is skipped and reported; ``retry_failed=True`` solves it again.
 The store does not know about code changes: delete it (or use a new one) after changing
-the solver.  A continued solve that fails is retried through the scene halfway between
+the solver.
+
+One writer per scene.  Several runners may share a store (two ``comparisons.sweep``
+processes, or workers on several hosts): before solving a scene a runner creates
+``<store>/<key>.lock`` beside the result, atomically (``O_CREAT | O_EXCL``), holding
+its host, pid and time, and removes it once the result is stored or the solve failed
+(:meth:`Store.try_lock`, :meth:`Store.unlock`).  A runner that finds a live lock does
+not solve that scene: it reports it as ``locked`` ("being solved by pid … on host …")
+and skips the rest of its chain, which continues from it (a rerun once the other runner
+is done finds them stored).  A stale lock is taken over with a warning: its pid is no
+longer alive on this host, or it is older than :data:`LOCK_MAX_AGE_S` (24 h; the only
+test for a lock of another host, so a worker there that died holds its scenes that
+long).  A runner checks the store again once it holds the lock, so a scene stored in
+the meantime is not solved twice.  A temporary ``.<key>.*.npz`` of a writer that was
+killed is removed when the store is next opened (after an hour).  A continued solve that fails is retried through the scene halfway between
 (up to three halvings, :func:`_solve_continued`); a lattice solve that ran out of Newton
 iterations is first resumed once from where it stopped.  The file records how many
 ``substeps`` it took, and the key stays that of the chain's scene.
@@ -37,8 +51,8 @@ CLI::
     python -m comparisons.sweep SWEEP.json --store DIR [--scheduler ADDR | --serial]
                                 [--workers N] [--retry-failed] [--json] [-q] [-v]
 
-Exit status 0 when every scene is stored converged, 1 when some failed or were skipped,
-2 on bad input (a missing or malformed SWEEP.json).
+Exit status 0 when every scene is stored converged, 1 when some failed, were skipped or
+are being solved by another worker, 2 on bad input (a missing or malformed SWEEP.json).
 
 where SWEEP.json is ``{"chains": [{"name": ..., "model": "lattice", "settings": {...},
 "scenes": [{scene fields}, ...]}, ...]}`` (:meth:`Chain.to_dict`).
@@ -64,13 +78,14 @@ import numpy as np
 from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_arguments, progress_bar,
                          run_main, setup_logging)
 from lattice.files import SaveError, arrays_digest, atomic_write
-from lattice.scene import Scene
+from lattice.scene import OptionError, Scene, SceneError
 
+from . import models
 from .surface import Surface
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Chain", "StoredResult", "Store", "scene_key", "chain_keys", "continuation_chain",
+__all__ = ["Chain", "StoredResult", "Store", "LOCK_MAX_AGE_S", "scene_key", "chain_keys", "continuation_chain",
            "run_chain", "run_sweep", "chain_results", "SweepReport", "sweep_bar", "main"]
 
 
@@ -103,22 +118,22 @@ class Chain:
     def __post_init__(self):
         object.__setattr__(self, "scenes", tuple(self.scenes))
         if not self.scenes:
-            raise ValueError(f"chain {self.name!r} has no scenes")
+            raise OptionError(f"chain {self.name!r} has no scenes")
         from . import models
         if self.model not in models.names():
-            raise ValueError(f"chain {self.name!r}: unknown model {self.model!r}; choose from {models.names()}")
+            raise OptionError(f"chain {self.name!r}: unknown model {self.model!r}; choose from {models.names()}")
         for s in self.scenes:
             if not isinstance(s, Scene):
                 raise TypeError(f"chain {self.name!r}: {s!r} is not a Scene")
         if models.get(self.model).continue_from is not None:
             rp = {s.Rp for s in self.scenes}
             if len(rp) > 1 or len({s.a for s in self.scenes}) > 1:
-                raise ValueError(f"chain {self.name!r}: a {self.model} chain continues on one sheet; "
+                raise OptionError(f"chain {self.name!r}: a {self.model} chain continues on one sheet; "
                                  f"it has the sheet sizes Rp = {sorted(rp)}")
         _canonical(self.settings)   # must be JSON
         unknown = models.get(self.model).unknown_options(self.settings)
         if unknown:
-            raise ValueError(f"chain {self.name!r}: unknown setting(s) {unknown} for model {self.model!r}")
+            raise OptionError(f"chain {self.name!r}: unknown setting(s) {unknown} for model {self.model!r}")
 
     def keys(self) -> list[str]:
         return chain_keys(self)
@@ -195,16 +210,139 @@ def _summary(result) -> dict:
     return {}
 
 
-class Store:
-    """One ``.npz`` per equilibrium in a directory, keyed by :func:`scene_key`."""
+#: a scene lock older than this (s) is stale whoever holds it (a solve of one scene takes
+#: minutes to hours; a worker on another host that died leaves its lock behind)
+LOCK_MAX_AGE_S = 24 * 3600.0
 
-    def __init__(self, root):
+
+def _pid_alive(pid) -> bool:
+    """Whether process ``pid`` runs on this host (one we may not signal counts as alive)."""
+    if isinstance(pid, bool) or not isinstance(pid, int) or pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    except OverflowError:
+        return False
+    return True
+
+
+class Store:
+    """One ``.npz`` per equilibrium in a directory, keyed by :func:`scene_key`; a
+    ``<key>.lock`` beside it while a worker solves that scene (:meth:`try_lock`)."""
+
+    def __init__(self, root, lock_max_age_s: float = LOCK_MAX_AGE_S):
+        from lattice.files import remove_stale_temps
         self.root = Path(root)
         self.root.mkdir(parents=True, exist_ok=True)
         self._verified: set[str] = set()
+        self.lock_max_age_s = float(lock_max_age_s)
+        # temporaries of a writer that was killed mid-write (atomic_write's ".<key>.*.npz")
+        remove_stale_temps(self.root, ".*.npz")
 
     def path(self, key: str) -> Path:
         return self.root / f"{key}.npz"
+
+    # -- one writer per scene -----------------------------------------------------
+    def lock_path(self, key: str) -> Path:
+        return self.root / f"{key}.lock"
+
+    def lock_holder(self, key: str) -> dict | None:
+        """What the lock of ``key`` says (``host``, ``pid``, ``time``, ``token``), None
+        without a lock, ``{}`` for a lock not (yet) readable."""
+        try:
+            data = json.loads(self.lock_path(key).read_text())
+        except FileNotFoundError:
+            return None
+        except (OSError, ValueError):
+            return {}
+        return data if isinstance(data, dict) else {}
+
+    def _stale(self, key: str, holder: dict) -> str | None:
+        """Why the lock ``holder`` of ``key`` is stale (None: it is live)."""
+        try:
+            age = time.time() - self.lock_path(key).stat().st_mtime
+        except FileNotFoundError:
+            return "gone"
+        if age > self.lock_max_age_s:
+            return f"older than {self.lock_max_age_s:g} s ({age:.0f} s)"
+        if not holder:
+            # written in the instant after its creation, or by a writer that died there
+            return None if age < 60.0 else f"unreadable and {age:.0f} s old"
+        if holder.get("host") == socket.gethostname() and not _pid_alive(holder.get("pid")):
+            return f"pid {holder.get('pid')} is no longer alive on this host"
+        return None
+
+    def try_lock(self, key: str) -> tuple[str | None, dict | None]:
+        """Claim the scene ``key`` for this process before solving it.
+
+        The lock is ``<key>.lock`` beside the result, created atomically
+        (``O_CREAT | O_EXCL``) with this host, pid and time.  Returns ``(token, None)``
+        when claimed (give the token to :meth:`unlock`), or ``(None, holder)`` when a
+        live lock is held by another worker.  A stale lock (its pid no longer alive on
+        this host, or older than ``lock_max_age_s``) is taken over with a warning."""
+        path = self.lock_path(key)
+        token = f"{socket.gethostname()}:{os.getpid()}:{time.time_ns()}"
+        body = json.dumps({"host": socket.gethostname(), "pid": os.getpid(), "time": time.time(),
+                           "token": token}).encode()
+        for _ in range(3):
+            try:
+                fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+            except FileExistsError:
+                holder = self.lock_holder(key)
+                if holder is None:
+                    continue                     # released meanwhile: try again
+                why = self._stale(key, holder)
+                if why is None:
+                    return None, holder
+                if why == "gone" or not self._take_over(key, holder, body):
+                    continue
+                log.warning("stored result %s: took over the stale lock of pid %s on host %s (%s)",
+                            key, holder.get("pid", "?"), holder.get("host", "?"), why)
+                return token, None
+            try:
+                os.write(fd, body)
+            finally:
+                os.close(fd)
+            return token, None
+        return None, self.lock_holder(key) or {}
+
+    def _take_over(self, key: str, stale: dict, body: bytes) -> bool:
+        """Replace the stale lock ``stale`` of ``key`` by ``body``; one worker at a time
+        (a second, short-lived ``<key>.lock.takeover``), and only if the lock is still
+        the stale one."""
+        guard = self.root / f"{key}.lock.takeover"
+        try:
+            gfd = os.open(guard, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        except FileExistsError:
+            with contextlib.suppress(OSError):
+                if time.time() - guard.stat().st_mtime > 60.0:    # its writer died
+                    guard.unlink()
+            return False
+        os.close(gfd)
+        try:
+            if self.lock_holder(key) != stale:
+                return False
+            tmp = self.root / f".{key}.lock.{os.getpid()}"
+            tmp.write_bytes(body)
+            os.replace(tmp, self.lock_path(key))
+            return True
+        finally:
+            with contextlib.suppress(FileNotFoundError):
+                guard.unlink()
+
+    def unlock(self, key: str, token: str) -> None:
+        """Remove the lock of ``key`` if it is still the one claimed with ``token``."""
+        holder = self.lock_holder(key)
+        if holder and holder.get("token") == token:
+            with contextlib.suppress(FileNotFoundError):
+                self.lock_path(key).unlink()
+        elif holder is not None:
+            log.warning("stored result %s: its lock is no longer this worker's (%s); left in place",
+                        key, holder)
 
     def has(self, key: str) -> bool:
         """Whether ``key`` is stored and readable: the first time a key is asked for, its
@@ -279,7 +417,11 @@ class Store:
             raise SaveError(f"stored result {path} lacks {missing or ['scene']}")
         self._verified.add(key)
         fields = {k[6:]: v for k, v in arrays.items() if k.startswith("field_")}
-        return StoredResult(scene=Scene.from_dict(meta["scene"]), model=meta["model"],
+        scene = Scene.from_dict(meta["scene"])
+        if meta["model"] in models.names():
+            fields = models.get(meta["model"]).complete_fields(fields, arrays["positions"], arrays["reference"],
+                                                               arrays["triangles"], scene)
+        return StoredResult(scene=scene, model=meta["model"],
                             positions=arrays["positions"], reference=arrays["reference"],
                             triangles=arrays["triangles"], rim_force=arrays["rim_force"],
                             tip_force=meta["tip_force"], converged=meta["converged"],
@@ -299,11 +441,11 @@ def _solve(model: str, scene: Scene, start, settings: dict):
             # the published study's loading (force control, CG stopped by its rule)
             from lattice.paper_protocol import PaperProtocol, solve_paper_protocol
             if start is not None:
-                raise ValueError("a paper-protocol chain loads from the flat sheet: give one scene")
+                raise OptionError("a paper-protocol chain loads from the flat sheet: give one scene")
             return solve_paper_protocol(scene, PaperProtocol(**settings["paper_protocol"]))
     from . import models
     if start is not None and models.get(model).continue_from is None:
-        raise ValueError(f"{model} chains cannot continue from a stored equilibrium; "
+        raise OptionError(f"{model} chains cannot continue from a stored equilibrium; "
                          f"give one scene per {model} chain")
     return models.solve_model(scene, model, from_state=start, **settings)[0]
 
@@ -350,9 +492,10 @@ def run_chain(chain: Chain, store_dir, retry_failed: bool = False, on_solved=Non
     previous equilibrium, storing each as it is found.
 
     Returns one record per scene: ``key``, ``status`` (``"stored"``: found in the store,
-    ``"computed"``, ``"failed"``: computed and not converged, ``"skipped"``: after a
-    failure), ``converged``, ``time_s``, ``cpu_s``.  ``on_solved(index, record)`` is
-    called after each computed scene.
+    ``"computed"``, ``"failed"``: computed and not converged, ``"locked"``: being
+    solved by another worker, named in ``holder`` (:meth:`Store.try_lock`),
+    ``"skipped"``: after a failure or a locked scene), ``converged``, ``time_s``,
+    ``cpu_s``.  ``on_solved(index, record)`` is called after each computed scene.
     """
     from threadpoolctl import threadpool_limits
 
@@ -376,17 +519,39 @@ def run_chain(chain: Chain, store_dir, retry_failed: bool = False, on_solved=Non
                     prev = None
                     failed = not m["converged"]
                     continue
-            if i > 0 and prev is None:
-                prev = store.load(keys[i - 1])
-            t0, c0 = time.perf_counter(), time.process_time()
-            result, substeps = _solve_continued(chain.model, scene, prev if i > 0 else None,
-                                                chain.settings)
-            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-            store.save(key, result, chain.model, extra={
-                "chain": chain.name, "index": i, "start": keys[i - 1] if i > 0 else None,
-                "substeps": substeps,
-                "settings": chain.settings, "solve_wall_s": wall, "solve_cpu_s": cpu,
-                "host": socket.gethostname(), "pid": os.getpid(), "finished": time.time()})
+            token, holder = store.try_lock(key)
+            if token is None:
+                # another worker solves this scene now: not twice; the rest of the chain
+                # continues from it, so that worker's run (or a rerun) does it
+                who = f"being solved by pid {holder.get('pid', '?')} on host {holder.get('host', '?')}"
+                log.warning("chain %s: scene %d (%s) is %s; skipped here with the rest of its chain",
+                            chain.name, i, key, who)
+                out.append({**rec, "status": "locked", "converged": False, "holder": who})
+                failed = True
+                continue
+            try:
+                if store.has(key):       # stored by another worker since it was looked for
+                    m = store.meta(key)
+                    if m["converged"] or not retry_failed:
+                        out.append({**rec, "status": "stored", "converged": m["converged"],
+                                    "time_s": m.get("solve_wall_s", m["time_s"]),
+                                    "cpu_s": m.get("solve_cpu_s", math.nan)})
+                        prev = None
+                        failed = not m["converged"]
+                        continue
+                if i > 0 and prev is None:
+                    prev = store.load(keys[i - 1])
+                t0, c0 = time.perf_counter(), time.process_time()
+                result, substeps = _solve_continued(chain.model, scene, prev if i > 0 else None,
+                                                    chain.settings)
+                wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+                store.save(key, result, chain.model, extra={
+                    "chain": chain.name, "index": i, "start": keys[i - 1] if i > 0 else None,
+                    "substeps": substeps,
+                    "settings": chain.settings, "solve_wall_s": wall, "solve_cpu_s": cpu,
+                    "host": socket.gethostname(), "pid": os.getpid(), "finished": time.time()})
+            finally:
+                store.unlock(key, token)
             ok = bool(result.converged)
             r = {**rec, "status": "computed" if ok else "failed", "converged": ok,
                  "time_s": wall, "cpu_s": cpu}
@@ -417,9 +582,10 @@ class SweepReport:
         return self.count("computed") + self.count("failed")
 
     def summary(self) -> str:
+        locked = f", {self.count('locked')} being solved by another worker" if self.count("locked") else ""
         return (f"{len(self.records)} scenes: {self.count('computed')} computed, "
                 f"{self.count('stored')} already stored, {self.count('failed')} failed, "
-                f"{self.count('skipped')} skipped; wall {self.wall_s:.1f} s, "
+                f"{self.count('skipped')} skipped{locked}; wall {self.wall_s:.1f} s, "
                 f"solver CPU {self.cpu_s:.1f} s")
 
 
@@ -471,9 +637,9 @@ def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 
     chains = list(chains)
     names = [c.name for c in chains]
     if len(set(names)) != len(names):
-        raise ValueError(f"chain names must be unique: {names}")
+        raise OptionError(f"chain names must be unique: {names}")
     if scheduler is None and (isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1):
-        raise ValueError(f"--workers must be a whole number >= 1, got {n_workers!r}")
+        raise OptionError(f"--workers must be a whole number >= 1, got {n_workers!r}")
     store = Store(store_dir)
     keys = [chain_keys(c) for c in chains]
     t0 = time.perf_counter()
@@ -572,22 +738,22 @@ def load_sweep(path) -> list[Chain]:
     except FileNotFoundError:
         raise
     except (OSError, UnicodeDecodeError, ValueError) as e:
-        raise ValueError(f"sweep plan {path}: not a readable JSON file ({e})") from None
+        raise OptionError(f"sweep plan {path}: not a readable JSON file ({e})") from None
     chains = data.get("chains") if isinstance(data, dict) else None
     if not isinstance(chains, list) or not chains:
-        raise ValueError(f'sweep plan {path}: needs a non-empty list "chains"')
+        raise OptionError(f'sweep plan {path}: needs a non-empty list "chains"')
     out = []
     for i, c in enumerate(chains):
         try:
             out.append(Chain.from_dict(c))
         except (KeyError, TypeError) as e:
-            raise ValueError(f"sweep plan {path}: chain {i} lacks or mistypes {e}") from None
-        except ValueError as e:
-            raise ValueError(f"sweep plan {path}: {e}") from None
+            raise OptionError(f"sweep plan {path}: chain {i} lacks or mistypes {e}") from None
+        except (OptionError, SceneError) as e:
+            raise OptionError(f"sweep plan {path}: {e}") from None
     names = [c.name for c in out]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
-        raise ValueError(f"sweep plan {path}: chain names must be unique, repeated: {dup}")
+        raise OptionError(f"sweep plan {path}: chain names must be unique, repeated: {dup}")
     return out
 
 
@@ -618,8 +784,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
     p.add_argument("--retry-failed", action="store_true", help="solve stored failures again")
     add_output_arguments(p, json_help="print the counts and the per-scene records as one JSON object",
-                         exit_status="exit status: 0 every scene stored converged, 1 some failed "
-                                     "or were skipped, 2 bad input")
+                         exit_status="exit status: 0 every scene stored converged, 1 some failed, "
+                                     "were skipped or are being solved by another worker, 2 bad input")
     return p
 
 
@@ -627,12 +793,12 @@ def _main(ns) -> int:
     try:
         chains = load_sweep(ns.sweep)
     except (KeyError, TypeError, json.JSONDecodeError) as e:
-        raise ValueError(f"{ns.sweep} is not a sweep description ({type(e).__name__}: {e})") from e
+        raise OptionError(f"{ns.sweep} is not a sweep description ({type(e).__name__}: {e})") from e
     with sweep_bar(ns) as on_stored:
         rep = run_sweep(chains, ns.store, scheduler="serial" if ns.serial else ns.scheduler,
                         n_workers=ns.workers, retry_failed=ns.retry_failed, on_stored=on_stored)
     if ns.json:
-        counts = {k: rep.count(k) for k in ("computed", "stored", "failed", "skipped")}
+        counts = {k: rep.count(k) for k in ("computed", "stored", "failed", "skipped", "locked")}
         def clean(v):
             return None if isinstance(v, float) and not math.isfinite(v) else v
         records = [{k: clean(v) for k, v in r.items()} for r in rep.records]
@@ -640,7 +806,7 @@ def _main(ns) -> int:
                           "cpu_s": rep.cpu_s, "records": records}, indent=1, default=float))
     else:
         print(rep.summary())
-    ok = rep.count("failed") == 0 and rep.count("skipped") == 0
+    ok = all(rep.count(k) == 0 for k in ("failed", "skipped", "locked"))
     return EXIT_CERTIFIED if ok else EXIT_NOT_CERTIFIED
 
 

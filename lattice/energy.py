@@ -22,6 +22,7 @@ import scipy.sparse as sp
 from .rim import rim_energy, rim_gradient, rim_hessian, rim_step
 from .scene import Scene
 from .sheet import Sheet
+from .stress import reference_stress
 
 try:  # the compiled assembly; the vectorised reference below is used without numba
     from . import _kernels
@@ -167,8 +168,11 @@ def triangle_fields(sheet: Sheet, x: np.ndarray, k: float, J: float, rim: tuple 
     potential's energy density (a node's share split equally between its triangles),
     the lattice's own total curvature C_t = Σ_e θ_e |e| / (2 A_t) and its Gaussian
     curvature from the angle deficit (2π − Σ angles at a node over a third of its
-    triangles' area, averaged over the triangle's corners).  NaN on boundary triangles,
-    which miss hinges or have a corner without a full ring of triangles."""
+    triangles' area, averaged over the triangle's corners), NaN on boundary triangles,
+    which miss hinges or have a corner without a full ring of triangles; and the membrane
+    stress of the springs ``stress_xx``, ``stress_yy``, ``stress_xy``, the second
+    Piola–Kirchhoff resultant in the reference frame (:func:`lattice.stress.reference_stress`,
+    the frame and units of the FEM's N), on every triangle."""
     T = len(sheet.triangles)
     area0 = math.sqrt(3.0) / 4.0 * sheet.a ** 2
     eb = stretch_energy(x, sheet.bonds, k, sheet.a)
@@ -200,7 +204,9 @@ def triangle_fields(sheet: Sheet, x: np.ndarray, k: float, J: float, rim: tuple 
     node_area = np.bincount(t.ravel(), np.repeat(area / 3.0, 3), N)
     full_ring = np.bincount(t.ravel(), minlength=N) == 6      # an interior node of the hexagonal lattice
     K_node = np.where(full_ring, (2 * math.pi - angle_sum) / np.where(node_area > 0, node_area, np.nan), np.nan)
+    S = reference_stress(x, sheet.ref, t, k, sheet.a)
     out = {"stretch_density": es / area0, "bend_density": ebend / area0,
+           "stress_xx": S[:, 0, 0], "stress_yy": S[:, 1, 1], "stress_xy": S[:, 0, 1],
            "curvature_model": curv, "gauss_model": K_node[t].mean(axis=1)}
     if rim is not None:
         e_node = rim_energy(x, *rim)

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["rim_energy", "rim_gradient", "rim_hessian", "rim_step", "pierced", "ContactPattern",
-           "contact_pattern", "ring_height", "rim_barrier"]
+           "contact_pattern", "ring_height", "ring_nbins", "ring_bin_centres", "rim_barrier"]
 
 
 def _q_parts(x, R):
@@ -92,28 +92,52 @@ def pierced(x: np.ndarray, R: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ContactPattern:
-    """Where the sheet touches the rim, read from the sheet's height over the ring.
+    """Where the sheet touches the rim and where it is lifted off, read from the sheet's
+    height over the ring (:func:`contact_pattern`, the one definition the solvers and
+    the measurements use).
 
     Attributes
     ----------
     lobes : int
-        Number of separate lifted arcs: 1 for a d-cone, 0 for a cone resting on the
-        whole rim, −1 when the sheet is nowhere near the rim.
-    buckle_azimuth : float
-        Centre of the highest lifted arc (rad, in (−π, π]); NaN without one.
-    lifted_width : float
-        Angular width of that arc (rad).
+        Number of lifted arcs that count as lobes: 1 for a d-cone, 0 for a cone resting
+        on the whole rim, −1 when the sheet is nowhere near the rim.
+    centre : float
+        Centre of the main (highest) lifted arc (rad, in (−π, π]), whether or not it
+        counts as a lobe; NaN when the ring is level (or empty).
+    width : float
+        Angular width of that arc (rad); NaN when the ring is level (or empty).
     height : (nbins,) array
         Height of the sheet over the ring, z at ρ = R, per azimuthal bin.
     contact : (nbins,) bool
-        Bins counted as resting on the rim.
+        Bins not lifted (resting on the rim).
     """
 
     lobes: int
-    buckle_azimuth: float
-    lifted_width: float
+    centre: float
+    width: float
     height: np.ndarray
     contact: np.ndarray
+
+    @property
+    def buckle_azimuth(self) -> float:
+        """The main lobe's centre (rad); NaN without a lobe (the solvers' result)."""
+        return self.centre if self.lobes >= 1 else math.nan
+
+    @property
+    def lifted_width(self) -> float:
+        """The main lobe's width (rad); 0 without a lobe, NaN without a ring."""
+        return self.width if self.lobes >= 1 else (0.0 if self.lobes == 0 else math.nan)
+
+
+def ring_nbins(R: float, a: float = 1.0) -> int:
+    """The default number of azimuthal ring bins: one per about 1.5 lattice spacings of
+    rim, 24 to 360."""
+    return int(np.clip(round(2 * math.pi * R / (1.5 * a)), 24, 360))
+
+
+def ring_bin_centres(nbins: int) -> np.ndarray:
+    """Azimuths (rad) of the centres of the ``nbins`` ring bins of :func:`ring_height`."""
+    return -math.pi + (np.arange(nbins) + 0.5) * 2 * math.pi / nbins
 
 
 def ring_height(x: np.ndarray, R: float, nbins: int, band: float = 2.0) -> np.ndarray:
@@ -135,43 +159,43 @@ def ring_height(x: np.ndarray, R: float, nbins: int, band: float = 2.0) -> np.nd
 
 def contact_pattern(x: np.ndarray, R: float, a: float = 1.0, nbins: int | None = None,
                     rel_threshold: float = 0.25, min_lift: float = 1.0,
-                    min_arc_bins: int = 2) -> ContactPattern:
-    """Count the lifted arcs of the sheet over the rim.
+                    min_arc_bins: int = 4) -> ContactPattern:
+    """The lifted arcs of the sheet over the rim: their number, the main one's centre
+    and width (the one definition; :func:`comparisons.profiles.lifted_centre` is its
+    ``centre``).
 
-    The height h(θ) of the sheet over the ring is taken per bin (:func:`ring_height`);
-    the contact height h_c is its 10th percentile.  A bin is lifted when
-    h > h_c + max(``min_lift``·a, ``rel_threshold``·(max h − h_c)); so an arc counts
-    as a lobe when it rises a lattice spacing and a quarter of the main lobe's rise.
-    Arcs narrower than ``min_arc_bins`` bins are not counted.  By default a bin spans
-    about 3 lattice spacings of the rim.
+    The height h(θ) of the sheet over the ring is taken per bin (:func:`ring_height`,
+    ``nbins`` default :func:`ring_nbins`, band 2a; an empty bin counts as the lowest);
+    the contact height h_c is its 25th percentile.  A bin is lifted when h − h_c
+    exceeds ``rel_threshold`` of the maximum of h − h_c; the lifted arcs are the runs of
+    lifted bins on the circle.  The main arc is the one around the highest bin, its
+    centre the circular mean of its bin centres weighted by h − h_c.  An arc counts as a
+    lobe when it spans at least ``min_arc_bins`` bins (about 6a of rim by default) and
+    rises more than ``min_lift``·a above h_c, so the ripple of a sheet resting on the
+    whole rim is no lobe.
     """
     if nbins is None:
-        nbins = int(np.clip(round(2 * math.pi * R / (3 * a)), 12, 120))
+        nbins = ring_nbins(R, a)
     h = ring_height(x, R, nbins, band=2.0 * a)
     if np.all(np.isnan(h)):
         return ContactPattern(-1, math.nan, math.nan, h, np.zeros(nbins, bool))
-    h = np.where(np.isnan(h), np.nanmax(h), h)
-    hc = np.percentile(h, 10)
-    thr = hc + max(min_lift * a, rel_threshold * (h.max() - hc))
-    contact = h <= thr
-    if contact.all():
-        return ContactPattern(0, math.nan, 0.0, h, contact)
-    # runs of lifted bins on the circle: rotate so that bin 0 is in contact
-    shift = int(np.flatnonzero(contact)[0])
-    lifted = ~np.roll(contact, -shift)
-    edges = np.diff(np.concatenate([[0], lifted.astype(int), [0]]))
+    h = np.where(np.isnan(h), np.nanmin(h), h)
+    ex = h - np.percentile(h, 25)
+    if not ex.max() > 0:
+        return ContactPattern(0, math.nan, math.nan, h, np.ones(nbins, bool))
+    i0 = int(np.argmax(ex))
+    lifted = ex > rel_threshold * ex[i0]
+    # runs of lifted bins on the circle: rotate so that bin 0 is in contact (one is: at
+    # least a quarter of the bins have h ≤ h_c)
+    shift = int(np.flatnonzero(~lifted)[0])
+    lr = np.roll(lifted, -shift)
+    edges = np.diff(np.concatenate([[0], lr.astype(int), [0]]))
     starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    widths = ends - starts
-    keep = widths >= min_arc_bins
-    lobes = int(keep.sum())
-    if lobes == 0:
-        return ContactPattern(0, math.nan, 0.0, h, contact)
-    hr = np.roll(h, -shift)
-    peak = [hr[s:e].max() if k else -np.inf for s, e, k in zip(starts, ends, keep)]
-    w = int(np.argmax(peak))
-    # azimuth: lift-weighted circular mean over the arc, finer than one bin
-    idx = (np.arange(starts[w], ends[w]) + shift) % nbins
-    centres = -math.pi + (idx + 0.5) * 2 * math.pi / nbins
-    wt = h[idx] - thr
-    az = math.atan2(float(np.sum(wt * np.sin(centres))), float(np.sum(wt * np.cos(centres))))
-    return ContactPattern(lobes, az, widths[w] * 2 * math.pi / nbins, h, contact)
+    exr = np.roll(ex, -shift)
+    lobes = int(sum(e - s >= min_arc_bins and exr[s:e].max() > min_lift * a for s, e in zip(starts, ends)))
+    # the main arc, and its centre: the (h − h_c)-weighted circular mean, finer than a bin
+    m = int(np.flatnonzero((starts <= (i0 - shift) % nbins) & ((i0 - shift) % nbins < ends))[0])
+    arc = np.sort((np.arange(starts[m], ends[m]) + shift) % nbins)
+    th = ring_bin_centres(nbins)
+    centre = float(np.angle(np.sum(ex[arc] * np.exp(1j * th[arc]))))
+    return ContactPattern(lobes, centre, len(arc) * 2 * math.pi / nbins, h, ~lifted)

@@ -38,6 +38,15 @@ def test_lifted_centre_found(surf):
     assert lifted_centre(surf) == pytest.approx(THETA0, abs=math.radians(1.0))
 
 
+def test_lifted_centre_is_the_solvers_buckle_azimuth(surf):
+    # one definition of the main lobe (lattice.rim.contact_pattern) for the solvers and
+    # the measurements
+    from lattice.rim import contact_pattern
+    cp = contact_pattern(surf.positions, surf.scene.R, surf.scene.a)
+    assert cp.lobes == 1 and cp.buckle_azimuth == cp.centre == lifted_centre(surf)
+    assert 0 < cp.lifted_width < math.pi
+
+
 def test_profile_matches_exact_solution_and_collapses(surf):
     th0 = lifted_centre(surf)
     profs = [azimuthal_profile(surf, r, th0) for r in (15.0, 25.0, 35.0)]

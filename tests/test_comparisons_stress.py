@@ -1,15 +1,18 @@
-"""Virial stress against the continuum value, and the vertical force balance on
-surfaces with a known stress, through both the 3-D (lattice) and the 2-D (FEM) paths."""
+"""The lattice's virial stress against the continuum value and its two frames, how the
+comparisons read each model's own stress, and the vertical force balance on surfaces
+with a known stress, through both the 3-D (lattice) and the 2-D (FEM) paths."""
 
 import math
 
 import numpy as np
 import pytest
 
-from comparisons.stress import force_balance, polar_stress, power_law_fit, radial_profile, virial_stress
+from comparisons.stress import (deformed_stress, force_balance, polar_stress, power_law_fit, radial_profile,
+                                 triangle_stress)
 from comparisons.surface import Surface
 from lattice.scene import Scene
 from lattice.sheet import hexagon_sheet
+from lattice.stress import reference_stress, virial_stress
 
 
 @pytest.mark.parametrize("lam", [1.01, 0.98])
@@ -22,6 +25,48 @@ def test_virial_stress_of_uniform_stretch(lam):
     expect = math.sqrt(3.0) * t / lam       # σ = √3 t / (λ a): force per deformed length
     np.testing.assert_allclose(sig[:, :2, :2], np.broadcast_to(expect * np.eye(2), (len(sig), 2, 2)), atol=1e-14)
     assert np.abs(sig[:, 2, :]).max() < 1e-15
+    # a uniform stretch: the reference-frame (second Piola–Kirchhoff) resultant is the same
+    S = reference_stress(x, sh.ref, sh.triangles, k, 1.0)
+    np.testing.assert_allclose(S, np.broadcast_to(expect * np.eye(2), (len(S), 2, 2)), atol=1e-14)
+
+
+def _bent_sheet(seed=0):
+    """A lattice sheet bent into a cone and jiggled: every bond stretched differently."""
+    sh = hexagon_sheet(8)
+    X = sh.ref
+    rng = np.random.default_rng(seed)
+    x = X * (1.0 + 0.02 * rng.standard_normal((len(X), 1)))
+    x[:, 2] = 0.3 * np.hypot(X[:, 0], X[:, 1]) + 0.05 * rng.standard_normal(len(X))
+    return sh, X, x
+
+
+def test_reference_stress_is_the_virial_stress_on_the_deformed_triangles():
+    sh, X, x = _bent_sheet()
+    S = reference_stress(x, X, sh.triangles, 1.7, 1.0)
+    surf = Surface(x, X, sh.triangles, model="synthetic")
+    sig = virial_stress(x, sh.triangles, 1.7, 1.0)
+    np.testing.assert_allclose(deformed_stress(surf, S), sig, rtol=0, atol=1e-13 * np.abs(sig).max())
+
+
+def test_the_stress_fields_are_read_as_the_model_s_kinematics_says():
+    sh, X, x = _bent_sheet(1)
+    S = reference_stress(x, X, sh.triangles, 1.0, 1.0)
+    f = {"stress_xx": S[:, 0, 0], "stress_yy": S[:, 1, 1], "stress_xy": S[:, 0, 1]}
+    # the lattice (geometrically exact): the Cauchy stress on the deformed triangles
+    lat = Surface(x, X, sh.triangles, model="lattice", fields=f)
+    assert lat.kinematics == "exact"
+    np.testing.assert_allclose(triangle_stress(lat), virial_stress(x, sh.triangles, 1.0, 1.0), atol=1e-13)
+    # an FvK plate (the FEM) and an unregistered model: N as it is, in the reference frame
+    for model in ("fem", "synthetic"):
+        s = Surface(x, X, sh.triangles, model=model, fields=f)
+        assert s.kinematics == "fvk"
+        np.testing.assert_array_equal(triangle_stress(s), S)
+
+
+def test_a_surface_without_a_stress_of_its_own_is_an_error():
+    sh, X, x = _bent_sheet(2)
+    with pytest.raises(ValueError, match="carries no membrane stress.*stress_xx"):
+        polar_stress(Surface(x, X, sh.triangles, model="lattice"))
 
 
 def cone_with_radial_stress(F=0.3, s=0.15, dim=2):

@@ -167,6 +167,11 @@ def test_contact_pattern_counts_lobes():
         assert cp.lobes == n
     cone = np.stack([20 * np.cos(th), 20 * np.sin(th), np.full_like(th, 0.8)], axis=1)
     assert contact_pattern(cone, 20.0).lobes == 0
+    # a ripple lower than a lattice spacing is no lobe, though its highest arc has a centre
+    ripple = cone + np.stack([0 * th, 0 * th, 0.3 * np.clip(np.cos(th - 1.0), 0, None)], axis=1)
+    cp = contact_pattern(ripple, 20.0)
+    assert cp.lobes == 0 and math.isnan(cp.buckle_azimuth) and cp.lifted_width == 0.0
+    assert cp.centre == pytest.approx(1.0, abs=0.02)
 
 
 def test_cli_writes_files_and_json(tmp_path, capsys):

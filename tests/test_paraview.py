@@ -36,7 +36,7 @@ MEASURED = {"curvature", "curvature_k1", "curvature_k2", "curvature_gauss", "str
 PROMISED_CELLS = set(CELL_FIELDS) | MEASURED
 SCENE_DATA = {"scene_R", "scene_Rp", "scene_k", "scene_J", "scene_h", "tip_force"}
 #: model fields a model does not compute: NaN everywhere, so ParaView finds no finite range
-ALL_NAN = {"lattice": {"stress_xx", "stress_yy", "stress_xy"}, "fem": set()}
+ALL_NAN = {"lattice": set(), "fem": set()}
 
 needs_pvbatch = pytest.mark.skipif(shutil.which("pvbatch") is None,
                                    reason="pvbatch (ParaView) is not on PATH: install it with `.ci/setup --paraview`")

@@ -64,6 +64,21 @@ def test_store_round_trip_and_continuation_from_file(tmp_path):
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]   # no temp files left
 
 
+def test_a_store_file_from_before_the_lattice_wrote_its_stress_is_migrated_on_read(tmp_path):
+    """Older lattice files have no stress fields: reading one computes them from the
+    stored state, equal to what the solver writes now, and nothing is recomputed."""
+    import dataclasses
+    from lattice.solve import solve
+    r = solve(TINY)
+    old = dataclasses.replace(r, fields={k: v for k, v in r.fields.items() if not k.startswith("stress_")})
+    store = Store(tmp_path)
+    store.save("old", old, "lattice")
+    back = store.load("old")
+    for k in ("stress_xx", "stress_yy", "stress_xy"):
+        np.testing.assert_allclose(back.fields[k], r.fields[k], rtol=1e-12, atol=1e-15)
+    assert np.isfinite(back.surface().fields["stress_xx"]).all()
+
+
 def test_interrupted_chain_resumes_and_rerun_computes_nothing(tmp_path, monkeypatch):
     chain = tiny_chain()
     ref = run_chain(chain, tmp_path / "ref")

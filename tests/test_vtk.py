@@ -60,8 +60,11 @@ def test_missing_values_are_nan_never_zero_and_the_scene_is_in_the_field_data(re
     # boundary triangles miss hinges: no value, written as NaN; the interior all finite
     assert np.isnan(c).any() and np.isfinite(c).mean() > 0.8
     assert not np.any(c == 0.0)
-    # the lattice computes no membrane stress of its own: NaN everywhere, not 0
-    assert np.all(np.isnan(lat.cell_data["stress_xx"][0]))
+    # the lattice writes its membrane stress (lattice.stress) on every triangle: the
+    # springs' tensions, the same stress the comparisons read for it
+    sxx = lat.cell_data["stress_xx"][0]
+    assert np.all(np.isfinite(sxx)) and np.any(sxx != 0.0)
+    assert np.array_equal(sxx, res["lattice"].fields["stress_xx"])
     # its rim energy density adds up to the rim energy
     area0 = math.sqrt(3) / 4
     assert np.nansum(lat.cell_data["rim_density"][0]) * area0 == pytest.approx(res["lattice"].energy["rim"], rel=1e-9)
