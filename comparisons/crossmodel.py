@@ -172,18 +172,19 @@ def measure_model(surface: Surface, result=None) -> dict:
                              "Cr_eps": [None if not math.isfinite(v) else float(v) for v in p.Cr_eps]}
     m["profiles"] = profs
     if result is not None:
+        d = result.diagnostics
         m["diagnostics"] = {
-            "lobes": int(getattr(result, "lobes", -9)),
-            "buckle_azimuth": float(getattr(result, "buckle_azimuth", math.nan)),
-            "balance": float(getattr(result, "balance", math.nan)),
-            "max_slope": float(getattr(result, "max_slope", math.nan)),
-            "max_curvature_a": float(getattr(result, "max_curvature_a", math.nan)),
-            "mesh_size": float(getattr(result, "mesh_size", math.nan)),
-            "n_dofs": int(getattr(result, "n_dofs", 0) or 3 * len(result.positions)),
-            "energy": {k: float(v) for k, v in getattr(result, "energy", {}).items()},
-            "half": bool(getattr(result, "half", False)),
-            "message": str(getattr(result, "message", "")),
-            "warnings": list(getattr(result, "warnings", [])),
+            "lobes": int(result.lobes),
+            "buckle_azimuth": float(result.buckle_azimuth),
+            "balance": float(result.balance),
+            "max_slope": float(d.get("max_slope", math.nan)),
+            "max_curvature_a": float(d.get("max_curvature_a", math.nan)),
+            "mesh_size": float(d.get("mesh_size", math.nan)),
+            "n_dofs": int(d.get("n_dofs", 0) or 3 * len(result.positions)),
+            "energy": {k: float(v) for k, v in result.energy.items()},
+            "half": bool(result.half),
+            "message": str(result.message),
+            "warnings": list(result.warnings),
         }
     return m
 

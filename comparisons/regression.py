@@ -52,6 +52,7 @@ def record_case(model: str, preset: str, overrides: dict, options: dict) -> dict
     scene = PRESETS[preset].replace(**overrides)
     res, surface = solve_model(scene, model, **options)
     out = {k: _clean(getattr(res, k)) for k in SCALARS if hasattr(res, k)}
+    out.update({k: _clean(res.diagnostics[k]) for k in SCALARS if k in res.diagnostics})
     out["energy"] = {k: _clean(v) for k, v in res.energy.items()}
     out["steps"] = [{k: _clean(s.get(k)) for k in STEP_KEYS} for s in res.steps]
     try:

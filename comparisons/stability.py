@@ -193,7 +193,7 @@ def probe_core(scene: Scene, quick: bool = False, hs=None, epss=None) -> dict:
         chk = core_curvature_check(Surface.from_result(res, model="lattice"))
         warned = any("|C|·a" in w for w in res.warnings)
         rows.append({"h": h, "eps": eps, "R_over_h": sc.R / h, "converged": res.converged,
-                     "lobes": res.lobes, "max_curvature_a_solver": res.max_curvature_a,
+                     "lobes": res.lobes, "max_curvature_a_solver": res.diagnostics["max_curvature_a"],
                      "max_curvature_a": chk["max_curvature_a"], "r_warn": chk["r_warn"],
                      "r_limit": chk["r_limit"], "status": chk["status"],
                      "max_curvature_a_outer": chk["max_curvature_a_outer"],
@@ -206,7 +206,7 @@ def probe_core(scene: Scene, quick: bool = False, hs=None, epss=None) -> dict:
             "threshold": {"R_over_h_at_max_Ca_0.5": thr, "eps": scene.eps,
                           "text": (f"max |C|·a reaches {CORE_LIMIT} at R/h ≈ {thr:.0f} (ε = {scene.eps})"
                                    if thr is not None else f"max |C|·a stays below {CORE_LIMIT} on the ladder")},
-            "detected_by": "LatticeResult.max_curvature_a and its warning above 0.3 (lattice.solve); "
+            "detected_by": "the lattice result's diagnostics['max_curvature_a'] and its warning above 0.3 (lattice.solve); "
                            "core_curvature_check gives r_warn, the radius inside which the lattice "
                            "is not a continuum sheet"}
 
@@ -235,7 +235,7 @@ def probe_fvk(scene: Scene, quick: bool = False, mesh_size: float = 1.5, epss=No
                      "d_angle": None if al is None or af is None else af - al,
                      "lattice_F": rl.tip_force, "fem_F": rf.tip_force,
                      "F_ratio": rf.tip_force / rl.tip_force,
-                     "fem_max_slope": rf.max_slope,
+                     "fem_max_slope": rf.diagnostics["max_slope"],
                      "lattice_slope_outside_core": sl["max_slope_outside_core"],
                      "fem_slope_outside_core": sf["max_slope_outside_core"],
                      "fem_slope_warned": any("small-slope" in w for w in rf.warnings),
@@ -277,7 +277,7 @@ def probe_fvk(scene: Scene, quick: bool = False, mesh_size: float = 1.5, epss=No
                           "eps_force_drift_5pct": thr_drift, "eps_slope_warn": thr_slope,
                           "eps_slope_outside_core": thr_slope_out,
                           "text": "; ".join(txt)},
-            "detected_by": "FemResult.max_slope and its small-slope warning (dcone_fem.solve, "
+            "detected_by": "the FEM result's diagnostics['max_slope'] and its small-slope warning (dcone_fem.solve, "
                            f"max|∇w| > {SLOPE_WARN}: set by the tip, it fires at every ε); "
                            "slope_check() for the slope outside the core (not in the solver); "
                            "the cross-model comparison (comparisons.crossmodel) for the size of the departure"}

@@ -1,6 +1,6 @@
 """The common surface that every measurement reads, built from either solver's result.
 
-Both ``lattice.solve`` (:class:`lattice.result.LatticeResult`) and the FEM solver of
+Both ``lattice.solve`` and the FEM solver of
 ``dcone_fem`` return results with the same attribute names; :meth:`Surface.from_result`
 reads only these:
 

@@ -381,7 +381,7 @@ class Store:
                 "eps": None if eps is None or not math.isfinite(eps) else float(eps),
                 "lobes": int(getattr(result, "lobes", -1)),
                 "time_s": float(getattr(result, "time_s", math.nan)),
-                "max_curvature_a": float(getattr(result, "max_curvature_a", math.nan)),
+                "max_curvature_a": float(getattr(result, "diagnostics", {}).get("max_curvature_a", math.nan)),
                 "warnings": list(getattr(result, "warnings", []) or []),
                 "summary": _summary(result),
                 # the loading path, step by step (load, iterations, stop reason)

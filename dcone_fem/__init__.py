@@ -12,8 +12,7 @@ one concept each:
 ``_kernels``  compiled element-Hessian contraction (numba)
 ``symmetry``  the mirror half-sheet: its conditions and the full sheet it stands for
 ``newton``    Newton with a convexified Hessian and the lattice's certificate
-``solve``     continuation in ε, one-lobe start, the certified :class:`FemResult`
-``result``    :class:`FemResult` and its files
+``solve``     continuation in ε, one-lobe start, the certified result (:class:`lattice.result.SolveResult`)
 ``verify``    PHYSICS.md §6 plate checks (``python -m dcone_fem.verify --json``)
 """
 
@@ -21,7 +20,6 @@ import logging
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())   # the CLIs configure logging
 
-from .result import FemResult, load_result  # noqa: E402
-from .solve import DconeProblem, solve
+from .solve import DconeProblem, solve  # noqa: E402
 
-__all__ = ["solve", "DconeProblem", "FemResult", "load_result"]
+__all__ = ["solve", "DconeProblem"]

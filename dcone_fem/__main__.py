@@ -18,7 +18,7 @@ import sys
 
 from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, ContinuationBar, add_output_arguments,
                          add_scene_arguments, run_main, scene_from_args, setup_logging)
-from lattice.files import SaveError, StepWriter, check_restart
+from lattice.files import SaveError, StepWriter
 
 from .mesh import MeshError
 from .solve import DEFAULT_MESH_SIZE, solve
@@ -64,32 +64,31 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _restart(where, scene, force: bool):
+    """The FEM save in ``where`` to restart ``scene`` from on another mesh: refused (a
+    SaveError naming it) when damaged, not certified (unless ``force``), without dofs,
+    or of another scene."""
+    from lattice.result import load_state
+    prev = load_state(where, "fem", force)
+    if prev.model != "fem" or prev.state is None:
+        raise SaveError(f"{where}/fem.npz holds no dofs to restart from")
+    if prev.scene != scene:
+        a, b = prev.scene.to_dict(), scene.to_dict()
+        diff = ", ".join(f"{k} {a.get(k)!r} there, {b.get(k)!r} here" for k in sorted(set(a) | set(b))
+                         if a.get(k) != b.get(k))
+        raise SaveError(f"the save in {where} is of another scene ({diff}): --from "
+                        "restarts the same scene on another mesh")
+    for k in ("mesh_size", "element"):
+        if k not in prev.diagnostics:
+            raise SaveError(f"{where}/fem.json lacks {k!r}: not a saved FEM result")
+    return prev
+
+
 def _main(args) -> int:
     scene = scene_from_args(args)
     initial = None
     if args.from_dir:
-        import types
-
-        from .result import load_result
-        prev = load_result(args.from_dir)
-        check_restart(prev, args.from_dir, args.force)
-        if "dofs" not in prev["arrays"]:
-            raise SaveError(f"{args.from_dir}/fem.npz holds no dofs to restart from")
-        if prev["scene"] != scene:
-            a, b = prev["scene"].to_dict(), scene.to_dict()
-            diff = ", ".join(f"{k} {a.get(k)!r} there, {b.get(k)!r} here" for k in sorted(set(a) | set(b))
-                             if a.get(k) != b.get(k))
-            raise SaveError(f"the save in {args.from_dir} is of another scene ({diff}): --from "
-                            "restarts the same scene on another mesh")
-        for k in ("mesh_size", "element"):
-            if k not in prev["meta"]:
-                raise SaveError(f"{args.from_dir}/fem.json lacks {k!r}: not a saved FEM result")
-        initial = types.SimpleNamespace(dofs=prev["arrays"]["dofs"], scene=prev["scene"],
-                                        mesh_size=prev["meta"]["mesh_size"],
-                                        tip_size=prev["meta"].get("tip_size"),
-                                        rim_size=prev["meta"].get("rim_size"),
-                                        element=prev["meta"]["element"],
-                                        half=bool(prev["meta"].get("half", False)))
+        initial = _restart(args.from_dir, scene, args.force)
     steps = StepWriter(args.steps, scene, "fem") if args.steps else None
     with ContinuationBar(args, "fem") as bar:
         res = solve(scene, mesh_size=args.mesh_size, element=args.element, max_time=args.max_time,
@@ -107,7 +106,7 @@ def _main(args) -> int:
         print(f"{'converged' if res.converged else 'NOT converged'}: {res.message}")
         print(f"  tip force {res.tip_force:.6g}, rim force {res.rim_force_total:.6g}, "
               f"lobes {res.lobes}, lifted width {s['lifted_width_deg']} deg")
-        print(f"  {res.n_dofs} dofs, {res.iterations} Newton iterations, {res.time_s:.1f} s")
+        print(f"  {res.diagnostics['n_dofs']} dofs, {res.iterations} Newton iterations, {res.time_s:.1f} s")
         for w in res.warnings:
             print(f"  warning: {w}")
     return EXIT_CERTIFIED if res.converged else EXIT_NOT_CERTIFIED

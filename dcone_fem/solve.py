@@ -42,7 +42,7 @@ from .forms import PlateEnergy, RimLaw
 from .material import Material, material_for_scene
 from .mesh import hexagon_mesh, spec_for_scene
 from .newton import UNBOUNDED, ConvexDiagonalShift
-from .result import FemResult
+from lattice.result import SolveResult
 from .space import PlateSpace, prolong
 from .symmetry import Mirror, check_buckle_azimuth, mirror_fixed_dofs, on_mirror_line
 
@@ -227,17 +227,16 @@ def _whole_sheet(pb, energy, U) -> dict:
     return {"positions": X, "reference": ref, "triangles": tri, "rim_force": rim_f, "fields": fields}
 
 
-def _transferred(initial, pb: DconeProblem) -> np.ndarray:
-    """The dofs of ``initial`` (an equilibrium of the same scene on another mesh) on
-    ``pb``'s mesh: a half state extends to the full sheet by reflection; a full state
-    restricts to the half (its asymmetric part is dropped by the mirror conditions)."""
-    if initial.dofs is None or initial.scene != pb.scene:
-        raise OptionError("initial must be a FemResult of the same scene, with its dofs")
-    src_half = bool(getattr(initial, "half", False))
-    src = DconeProblem(pb.scene, initial.mesh_size, initial.element, pb.material, half=src_half,
-                       tip_size=getattr(initial, "tip_size", None),
-                       rim_size=getattr(initial, "rim_size", None))
-    return prolong(initial.dofs, src.space, pb.space, mirror=src_half and not pb.half)
+def _transferred(initial: SolveResult, pb: DconeProblem) -> np.ndarray:
+    """The unknowns of ``initial`` (an FEM equilibrium of the same scene on another
+    mesh) on ``pb``'s mesh: a half state extends to the full sheet by reflection; a full
+    state restricts to the half (its asymmetric part is dropped by the mirror conditions)."""
+    if initial.model != "fem" or initial.state is None or initial.scene != pb.scene:
+        raise OptionError("initial must be an FEM result of the same scene, with its dofs (state)")
+    d = initial.diagnostics
+    src = DconeProblem(pb.scene, d["mesh_size"], d["element"], pb.material, half=initial.half,
+                       tip_size=d.get("tip_size"), rim_size=d.get("rim_size"))
+    return prolong(initial.state, src.space, pb.space, mirror=initial.half and not pb.half)
 
 
 class PlatePath(LoadPath):
@@ -339,9 +338,9 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
           max_time: float = math.inf, balance_rtol: float = 1e-5, progress=None,
           problem: DconeProblem | None = None, material: Material | None = None,
           start: str = "developable", eps_start: float = 0.05,
-          initial: FemResult | None = None, half: bool | None = None,
+          initial: SolveResult | None = None, half: bool | None = None,
           tip_size: float | None = None, rim_size: float | None = None, on_state=None,
-          allow_large: bool = False, predictor: str = "tangent") -> FemResult:
+          allow_large: bool = False, predictor: str = "tangent") -> SolveResult:
     """Load the plate to the scene's ε (or F) and certify the result.
 
     Parameters
@@ -372,7 +371,7 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
         (:meth:`DconeProblem.developable_cone`), then continuation.  ``"flat"``: the
         lattice's protocol, the flat sheet lifted by ξ with the one-lobe seed until a
         lobe forms (on the canonical scene it ended in a three-lobe state).
-    initial : FemResult (or any object with dofs, scene, mesh_size, element, half), optional
+    initial : SolveResult, optional
         An equilibrium of the same scene on another mesh: its dofs are transferred
         (:func:`dcone_fem.space.prolong`) and Newton starts from them at the full load
         (a mesh-refinement restart; no continuation).  A half-sheet result may start a
@@ -436,15 +435,17 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
     converged, msg = end.verdict(balance, balance_rtol, extra)
     warnings, steps, total_it, is_pierced = end.warnings, end.steps, end.totals["it"], end.a.pierced
     eps_reached = -float(X[pb.mesh.tip, 2]) / sc.R
-    return FemResult(
-        scene=sc, converged=converged, message=msg, positions=X, reference=ref,
+    return SolveResult(
+        model="fem", scene=sc, converged=converged, message=msg, positions=X, reference=ref,
         triangles=tri, tip_force=float(F_tip), rim_force=rim_f,
-        energy={k: pb.copies * v for k, v in energy.terms_full(Un).items()}, lobes=cp.lobes, buckle_azimuth=cp.buckle_azimuth,
-        lifted_width=cp.lifted_width, pierced=is_pierced, iterations=total_it,
-        time_s=time.perf_counter() - t0, element=element, mesh_size=pb.mesh_size, tip_size=pb.tip_size,
-        rim_size=pb.rim_size,
-        n_dofs=int(energy.n_free), criterion=crit.describe() + f", force balance <= {balance_rtol:g}",
+        energy={k: pb.copies * v for k, v in energy.terms_full(Un).items()}, lobes=cp.lobes,
+        buckle_azimuth=cp.buckle_azimuth, lifted_width=cp.lifted_width, pierced=is_pierced,
+        iterations=total_it, time_s=time.perf_counter() - t0,
+        criterion=crit.describe() + f", force balance <= {balance_rtol:g}",
         max_force=r.max_force, energy_gap=r.gap, min_eig=r.min_eig, hessian_pd=r.hessian_pd,
-        balance=balance, max_slope=slope, eps=eps_reached, material=pb.material.to_dict(),
-        mesh=pb.mesh.quality(), steps=steps, fields=fields, warnings=warnings, dofs=Un,
-        half=pb.half)
+        balance=balance, eps=eps_reached, steps=steps, fields=fields, warnings=warnings, state=Un,
+        half=pb.half, diagnostics={
+            "element": element, "mesh_size": float(pb.mesh_size), "n_dofs": int(energy.n_free),
+            "tip_size": None if pb.tip_size is None else float(pb.tip_size),
+            "rim_size": None if pb.rim_size is None else float(pb.rim_size),
+            "max_slope": float(slope), "material": pb.material.to_dict(), "mesh": pb.mesh.quality()})

@@ -85,7 +85,7 @@ def _main(args) -> int:
         print(f"  max force {r.max_force:.2e}, energy gap {r.energy_gap:.2e}, "
               f"min eigenvalue {r.min_eig:.3g}")
         print(f"  lobes {r.lobes}, buckle azimuth {r.buckle_azimuth:.4f} rad, pierced {r.pierced},"
-              f" max|C|a {r.max_curvature_a:.3f}")
+              f" max|C|a {r.diagnostics['max_curvature_a']:.3f}")
         for w in r.warnings:
             print(f"  warning: {w}")
         if args.out:

@@ -35,7 +35,7 @@ from .scene import Scene
 
 __all__ = ["json_number", "surface_grid", "write_result_files", "read_result_files", "atomic_write",
            "remove_stale_temps", "TEMP_MAX_AGE_S",
-           "write_pvd", "save_vtu", "SaveError", "check_restart", "arrays_digest", "StepWriter", "SheetResult", "POINT_FIELDS", "CELL_FIELDS", "UNITS"]
+           "write_pvd", "save_vtu", "SaveError", "check_restart", "arrays_digest", "StepWriter", "POINT_FIELDS", "CELL_FIELDS", "UNITS"]
 
 #: point data of every ``.vtu``: name -> meaning (lattice units: length a, force k a)
 POINT_FIELDS = {
@@ -69,26 +69,6 @@ def _js(o):
     if isinstance(o, np.ndarray):
         return o.tolist()
     raise TypeError(type(o))
-
-
-class SheetResult:
-    """What every model's result derives from its whole-sheet arrays (``positions``,
-    ``rim_force``), so the lattice and FEM results share the same names."""
-
-    @property
-    def n_nodes(self) -> int:
-        return len(self.positions)
-
-    @property
-    def rim_force_total(self) -> float:
-        """Total vertical force of the rim on the sheet."""
-        return float(self.rim_force[:, 2].sum())
-
-    def to_vtk(self):
-        """The deformed surface in the shared ``.vtu`` layout (:func:`surface_grid`)."""
-        return surface_grid(self.positions, self.reference, self.triangles, self.rim_force, self.fields,
-                            self.scene, self.MODEL, info={"tip_force": float(self.tip_force),
-                                                          "converged": float(bool(self.converged))})
 
 
 _UMASK = os.umask(0o022)

@@ -36,11 +36,11 @@ import numpy as np
 
 from .energy import LatticeEnergy
 from .minimize import Criterion, Objective, cg
-from .result import LatticeResult
+from .result import SolveResult
 from .rim import pierced
 from .scene import Scene, SceneError
 from .sheet import hexagon_sheet
-from .solve import CURVATURE_WARN, analyse, developable_state
+from .solve import CURVATURE_WARN, analyse, developable_state, diagnostics
 
 log = logging.getLogger(__name__)
 
@@ -121,25 +121,25 @@ def _next_force(hist, target: float, max_step: float) -> float:
 
 def _stopped_result(scene: Scene, sheet, energy: LatticeEnergy, X, r, *, criterion: str, half: bool,
                     converged: bool, message: str, tip_force: float, iterations: int, steps: list,
-                    warnings: list, t0: float, a: dict | None = None) -> LatticeResult:
+                    warnings: list, t0: float, a: dict | None = None) -> SolveResult:
     """The result of a state a CG stopped at: never certified (no Hessian test).
     ``a``: :func:`lattice.solve.analyse` of X, where the caller has it already."""
     a = analyse(energy, X) if a is None else a
     cp = a["contact"]
-    return LatticeResult(
-        scene=scene, method="cg", criterion=criterion, half=half,
+    return SolveResult(
+        model="lattice", scene=scene, method="cg", criterion=criterion, half=half,
         converged=converged, message=message, positions=X.copy(), reference=sheet.ref.copy(),
         triangles=sheet.triangles, energy=a["energy"], tip_force=tip_force,
         rim_force=a["rim_force"], max_force=a["max_force"], energy_gap=r.gap, hessian_pd=False,
         min_eig=math.nan, balance=a["balance"], lobes=cp.lobes, buckle_azimuth=cp.buckle_azimuth,
-        lifted_width=cp.lifted_width, pierced=a["pierced"], max_curvature_a=a["max_curvature_a"],
-        curvature_warn_radius=a["curvature_warn_radius"], iterations=iterations, n_fev=r.n_fev,
-        n_hev=r.n_hev, n_factor=r.n_factor, time_s=time.perf_counter() - t0, steps=steps,
-        history=r.history, fields=a["fields"], warnings=warnings, eps=-float(X[sheet.centre, 2]) / scene.R)
+        lifted_width=cp.lifted_width, pierced=a["pierced"], iterations=iterations,
+        time_s=time.perf_counter() - t0, steps=steps, history=r.history, fields=a["fields"],
+        warnings=warnings, eps=-float(X[sheet.centre, 2]) / scene.R,
+        diagnostics=diagnostics(a, r.n_fev, r.n_hev, r.n_factor))
 
 
 def solve_paper_protocol(scene: Scene, protocol: PaperProtocol = PaperProtocol(),
-                         progress=None, max_time: float = math.inf) -> LatticeResult:
+                         progress=None, max_time: float = math.inf) -> SolveResult:
     """Load ``scene`` (displacement control: its ε is the target) by the published
     protocol and return the state it stops at.
 
@@ -209,7 +209,7 @@ def solve_paper_protocol(scene: Scene, protocol: PaperProtocol = PaperProtocol()
                            iterations=total_it, steps=steps, warnings=warnings, t0=t0, a=a)
 
 
-def relax_at_force(start: LatticeResult, budgets, etol: float = 0.0):
+def relax_at_force(start: SolveResult, budgets, etol: float = 0.0):
     """CG continued at the stopped state's own force, from its configuration: the
     snapshots after each of ``budgets`` (cumulative CG iterations, increasing) as
     results, so one run shows how every measurement moves as the effort grows from

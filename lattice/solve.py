@@ -25,7 +25,7 @@ from .logs import tagged
 from .minimize import Criterion, Objective
 from .protocol import PREDICTORS, Assessment, LoadPath, PathState, follow_load, seed_state, tangent_step
 from .resources import check_size, lattice_nodes
-from .result import LatticeResult
+from .result import SolveResult
 from .rim import contact_pattern, pierced
 from .scene import OptionError, Scene, check_option
 from .sheet import Sheet, hexagon_sheet
@@ -222,6 +222,14 @@ class LatticePath(LoadPath):
                 "rim_force": a.extra["rim_force"], "fields": a.extra["fields"]}
 
 
+def diagnostics(a: dict, n_fev: int, n_hev: int, n_factor: int) -> dict:
+    """What only the lattice's result says: its evaluation counts and how far from the
+    tip the lattice stops being a continuum sheet (:func:`analyse`)."""
+    return {"n_fev": int(n_fev), "n_hev": int(n_hev), "n_factor": int(n_factor),
+            "max_curvature_a": float(a["max_curvature_a"]),
+            "curvature_warn_radius": float(a["curvature_warn_radius"])}
+
+
 def check_solver_options(method: str, d_eps: float, d_eps_max: float, seed: float, max_time: float,
                          step_max_time: float, balance_rtol: float) -> None:
     """Refuse, before any work, an option that would hang, run backwards or mean nothing."""
@@ -273,12 +281,12 @@ def _start_path(start, sheet: Sheet, scene: Scene) -> PathState:
 
 @tagged("lattice")
 def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
-          start: LatticeResult | None = None, d_eps: float = 0.05, d_eps_max: float = 0.05,
+          start: SolveResult | None = None, d_eps: float = 0.05, d_eps_max: float = 0.05,
           seed: float = 0.2, step_crit: Criterion = STEP_CRITERION, max_time: float = math.inf,
           step_max_time: float = math.inf, balance_rtol: float = 1e-6, progress=None,
           sheet: Sheet | None = None, on_iteration=None, half: bool = False,
           symmetric_path: bool = True, on_state=None, allow_large: bool = False,
-          predictor: str = "tangent") -> LatticeResult:
+          predictor: str = "tangent") -> SolveResult:
     """Load the sheet quasi-statically to the scene's ε (or F) and certify the result.
 
     Parameters
@@ -289,7 +297,7 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
         Minimiser for every continuation step.
     crit : Criterion
         Criterion of the final state; intermediate steps use ``step_crit``.
-    start : LatticeResult, optional
+    start : SolveResult, optional
         Continue from this equilibrium (same sheet and rim) instead of the flat sheet.
     d_eps, d_eps_max : float
         First and largest continuation step in ε (force control: the same fractions
@@ -353,14 +361,13 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
     criterion = crit.describe() + f", force balance <= {balance_rtol:g}"
     if half:
         criterion += " (mirror-symmetric states: the certificate covers symmetric perturbations)"
-    return LatticeResult(
-        scene=scene, method=method, criterion=criterion, half=half,
+    return SolveResult(
+        model="lattice", scene=scene, method=method, criterion=criterion, half=half,
         converged=converged, message=msg, positions=Xn, reference=sheet.ref.copy(),
         triangles=sheet.triangles, energy=a["energy"], tip_force=a["tip_force"],
-        rim_force=a["rim_force"], max_force=a["max_force"], energy_gap=r.gap, hessian_pd=r.hessian_pd, min_eig=r.min_eig,
-        balance=a["balance"], lobes=cp.lobes, buckle_azimuth=cp.buckle_azimuth,
-        lifted_width=cp.lifted_width, pierced=end.a.pierced, max_curvature_a=a["max_curvature_a"],
-        curvature_warn_radius=a["curvature_warn_radius"],
-        iterations=totals["it"], n_fev=totals["fev"], n_hev=totals["hev"], n_factor=totals["fac"],
+        rim_force=a["rim_force"], max_force=a["max_force"], energy_gap=r.gap, hessian_pd=r.hessian_pd,
+        min_eig=r.min_eig, balance=a["balance"], lobes=cp.lobes, buckle_azimuth=cp.buckle_azimuth,
+        lifted_width=cp.lifted_width, pierced=end.a.pierced, iterations=totals["it"],
         time_s=time.perf_counter() - t0, steps=end.steps, history=r.history, fields=a["fields"],
-        warnings=warnings, eps=eps_reached)
+        warnings=warnings, eps=eps_reached,
+        diagnostics=diagnostics(a, totals["fev"], totals["hev"], totals["fac"]))

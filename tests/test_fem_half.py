@@ -52,7 +52,7 @@ def test_mirrored_half_state_is_an_equilibrium_of_the_full_sheet(half):
     # mesh plus its image, on which the extension is exact.
     pb, r = half
     full = DconeProblem(SMALL, MESH, mesh=pb.mirror.full_mesh(pb.mesh))
-    U = prolong(r.dofs, pb.space, full.space, mirror=True)
+    U = prolong(r.state, pb.space, full.space, mirror=True)
     e = full.energy(1.0)
     E, g = e.fun_grad(e.reduce(U))
     assert E == pytest.approx(r.energy["total"], rel=1e-10)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from dcone_fem.__main__ import main
-from dcone_fem.result import FemResult, load_result
+from lattice.result import SolveResult, load_result
 from dcone_fem.solve import solve
 from lattice.scene import PRESETS, Scene
 
@@ -31,7 +31,7 @@ def test_converged_with_force_balance(tiny):
 
 
 def test_result_contract(tiny):
-    assert dataclasses.is_dataclass(tiny) and isinstance(tiny, FemResult)
+    assert dataclasses.is_dataclass(tiny) and isinstance(tiny, SolveResult) and tiny.model == "fem"
     with pytest.raises(dataclasses.FrozenInstanceError):
         tiny.converged = False
     N, T = len(tiny.reference), len(tiny.triangles)
@@ -58,9 +58,15 @@ def test_energy_densities_integrate_to_energies(tiny):
 def test_save_round_trip(tiny, tmp_path):
     import meshio
     paths = tiny.save(tmp_path)
-    back = load_result(tmp_path)
+    back = load_result(tmp_path, "fem")
     assert np.allclose(back["arrays"]["positions"], tiny.positions)
     assert back["scene"] == TINY
+    # the one result type reads back what it wrote: arrays, fields, diagnostics, dofs
+    r = SolveResult.load(tmp_path, "fem")
+    assert r.model == "fem" and r.converged == tiny.converged and r.lobes == tiny.lobes
+    np.testing.assert_array_equal(r.state, tiny.state)
+    np.testing.assert_array_equal(r.fields["stress_xx"], tiny.fields["stress_xx"])
+    assert r.diagnostics["n_dofs"] == tiny.diagnostics["n_dofs"] and r.tip_force == tiny.tip_force
     m = meshio.read(paths["vtu"])
     assert {"displacement", "rim_force"} <= set(m.point_data)
     assert "stretch_density" in m.cell_data

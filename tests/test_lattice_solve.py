@@ -42,7 +42,7 @@ def test_small_scene_is_a_certified_single_lobe_dcone(small):
     # the tip sits where it is held
     assert r.positions[hexagon_sheet(SMALL.Rp).centre, 2] == pytest.approx(-SMALL.d, abs=1e-12)
     # the lattice's own warning: where in the core |C|·a is too large to be a continuum
-    assert r.max_curvature_a > 0.3 and 1.0 <= r.curvature_warn_radius < 0.5 * SMALL.R
+    assert r.diagnostics["max_curvature_a"] > 0.3 and 1.0 <= r.diagnostics["curvature_warn_radius"] < 0.5 * SMALL.R
     assert any("out to r" in w for w in r.warnings)
     assert r.eps == pytest.approx(SMALL.eps, rel=1e-12)
 
