@@ -13,10 +13,9 @@ lines.  Exit status 0 when converged and certified, 1 when not, 2 on bad input.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
-from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, ContinuationBar, add_output_arguments,
+from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, ContinuationBar, add_output_arguments, report_result,
                          add_scene_arguments, run_main, scene_from_args, setup_logging)
 from lattice.files import SaveError, StepWriter
 
@@ -95,14 +94,8 @@ def _main(args) -> int:
                     start=args.start, initial=initial, tip_size=args.tip_size,
                     rim_size=args.rim_size, progress=bar.progress, on_state=steps, allow_large=args.allow_large,
                     half=args.half if args.half is not None or initial is None else initial.half)
-    s = res.summary()
-    if args.out:
-        s["files"] = res.save(args.out)
-    if steps is not None and steps.entries:
-        s.setdefault("files", {})["pvd"] = steps.pvd
-    if args.json:
-        print(json.dumps(s, indent=1))
-    else:
+    s = report_result(res, args, steps)
+    if not args.json:
         print(f"{'converged' if res.converged else 'NOT converged'}: {res.message}")
         print(f"  tip force {res.tip_force:.6g}, rim force {res.rim_force_total:.6g}, "
               f"lobes {res.lobes}, lifted width {s['lifted_width_deg']} deg")

@@ -169,9 +169,7 @@ class PlateEnergy:
         free = np.ones(space.n, dtype=bool)
         free[self.fixed_idx] = False
         self.free = free
-        if pattern is None or not np.array_equal(pattern.free, free):
-            pattern = HessianPattern(space, free)
-        self.pattern = pattern
+        self.pattern = HessianPattern.reuse(pattern, free, space)
         self.n_free = int(free.sum())
         self.tip_w = int(space.vw[space.tip])
         self.n_fev = self.n_hev = 0

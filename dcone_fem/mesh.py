@@ -10,14 +10,12 @@ no triangle is inverted or a sliver, and the area is that of the domain.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import hashlib
 import json
 import logging
 import math
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -278,28 +276,23 @@ class _quiet_stdout:
 
 
 def _cached(name: str, build, cache_dir) -> Path:
-    """``cache/name``, built first if missing: ``build(tmp)`` writes a temporary
-    ``.tmp.*.msh`` in the cache, renamed into place when whole.  The temporary is
-    removed whatever goes wrong (a gmsh error, an interruption); one left by a mesher
-    that was killed is removed when the cache is next opened, once older than
+    """``cache/name``, built first if missing: ``build(tmp)`` writes a hidden temporary
+    ``.*.msh`` in the cache, renamed into place when whole (:func:`lattice.files.atomic_write`).
+    The temporary is removed whatever goes wrong (a gmsh error, an interruption); one left
+    by a mesher that was killed is removed when the cache is next opened, once older than
     :data:`lattice.files.TEMP_MAX_AGE_S` (a younger one may be another mesher's)."""
-    from lattice.files import remove_stale_temps
+    from lattice.files import atomic_write, remove_stale_temps
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     cache.mkdir(parents=True, exist_ok=True)
-    remove_stale_temps(cache, ".tmp.*")
+    remove_stale_temps(cache, ".*.msh")
     path = cache / name
     if not path.exists():
-        fd, tmp = tempfile.mkstemp(dir=cache, prefix=".tmp.", suffix=".msh")
-        try:
-            os.close(fd)
+        def write(tmp):
             with _quiet_stdout():
                 build(tmp)
             if not os.path.getsize(tmp):
                 raise MeshError(f"the mesher wrote nothing for {path.name}")
-            os.replace(tmp, path)
-        finally:
-            with contextlib.suppress(FileNotFoundError):
-                os.remove(tmp)
+        atomic_write(path, write, suffix=".msh")
         log.info("meshed %s", path)
     return path
 

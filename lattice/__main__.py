@@ -13,10 +13,9 @@ continuation step.  Exit status 0 when converged and certified, 1 when not, 2 on
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
-from .cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, ContinuationBar, add_output_arguments,
+from .cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, ContinuationBar, add_output_arguments, report_result,
                   add_scene_arguments, run_main, scene_from_args, setup_logging)
 from .files import StepWriter
 from .minimize import METHODS, Criterion
@@ -67,14 +66,8 @@ def _main(args) -> int:
                   start=start, max_time=args.max_time, progress=bar.progress,
                   on_iteration=bar.on_iteration, half=args.half, on_state=steps,
                   allow_large=args.allow_large)
-    out = r.summary()
-    if args.out:
-        out["files"] = r.save(args.out)
-    if steps is not None and steps.entries:
-        out.setdefault("files", {})["pvd"] = steps.pvd
-    if args.json:
-        print(json.dumps(out, indent=1))
-    else:
+    out = report_result(r, args, steps)
+    if not args.json:
         print(f"{'converged' if r.converged else 'NOT converged'}: {r.message}")
         print(f"  method {r.method}, {r.iterations} iterations, {r.time_s:.2f} s, {r.n_nodes} nodes")
         e = r.energy

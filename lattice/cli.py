@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import dataclasses
 import logging
 import os
@@ -180,6 +181,20 @@ def bad_input_errors(extra: tuple = ()) -> tuple:
     loaded = tuple(getattr(sys.modules[m], c) for m, c in PROJECT_ERRORS if m in sys.modules
                    and isinstance(getattr(sys.modules[m], c, None), type))
     return (SceneError, OptionError, SaveError, FileNotFoundError) + loaded + tuple(extra)
+
+
+def report_result(res, args, steps=None) -> dict:
+    """A solve's summary as the CLIs print it: its files written into ``--out`` (if
+    given), the ``.pvd`` of ``--steps`` (a :class:`lattice.files.StepWriter`) named, and
+    the whole printed as JSON with ``--json``.  Returns the summary."""
+    s = res.summary()
+    if getattr(args, "out", None):
+        s["files"] = res.save(args.out)
+    if steps is not None and steps.entries:
+        s.setdefault("files", {})["pvd"] = steps.pvd
+    if args.json:
+        print(json.dumps(s, indent=1))
+    return s
 
 
 def run_main(body, args, bad_input: tuple = ()) -> int:

@@ -20,7 +20,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from .rim import rim_energy, rim_gradient, rim_hessian, rim_step
-from .scene import Scene
+from .scene import OptionError, Scene
+from .sparse import ElementPattern
 from .sheet import Sheet
 from .stress import reference_stress
 
@@ -216,48 +217,19 @@ def triangle_fields(sheet: Sheet, x: np.ndarray, k: float, J: float, rim: tuple 
 
 
 # ----------------------------------------------------------------- total energy
-class HessianPattern:
-    """Sparsity pattern of the reduced Hessian and where each local entry lands."""
+class HessianPattern(ElementPattern):
+    """Sparsity pattern of the reduced Hessian and where each local entry lands: the
+    shared :class:`lattice.sparse.ElementPattern` of the bonds (6 coordinates), hinges
+    (12) and nodes (3), with the per-block slot maps the compiled assembly scatters
+    through (``slots_bonds``, ``slots_hinges``, ``slots_nodes``; −1: fixed)."""
 
     def __init__(self, sheet: Sheet, free: np.ndarray):
-        N = sheet.n_nodes
-        self.free = free.copy()
-        self.n_full = 3 * N
-        red = -np.ones(3 * N, dtype=np.int64)
-        red[free] = np.arange(int(free.sum()))
-        self.n = int(free.sum())
         ar3 = np.arange(3)
-        rows, cols = [], []
-        for nodes in (sheet.bonds, sheet.hinges, np.arange(N)[:, None]):
-            dofs = (3 * nodes[:, :, None] + ar3).reshape(len(nodes), -1)
-            m = dofs.shape[1]
-            rows.append(np.broadcast_to(dofs[:, :, None], (len(nodes), m, m)).ravel())
-            cols.append(np.broadcast_to(dofs[:, None, :], (len(nodes), m, m)).ravel())
-        sizes = [len(r) for r in rows]
-        rows, cols = np.concatenate(rows), np.concatenate(cols)
-        rr, cc = red[rows], red[cols]
-        self.keep = np.flatnonzero((rr >= 0) & (cc >= 0))
-        key = rr[self.keep] * self.n + cc[self.keep]
-        ukey, self.slot = np.unique(key, return_inverse=True)
-        self.nnz = len(ukey)
-        self.indices = (ukey % self.n).astype(np.int32)
-        r_of = ukey // self.n
-        self.indptr = np.searchsorted(r_of, np.arange(self.n + 1)).astype(np.int32)
-        # per-element slot maps for the compiled assembly (−1: fixed coordinate)
-        full = -np.ones(len(rows), dtype=np.int64)
-        full[self.keep] = self.slot
-        b0, b1 = sizes[0], sizes[0] + sizes[1]
-        self.slots_bonds = full[:b0].reshape(len(sheet.bonds), 36)
-        self.slots_hinges = full[b0:b1].reshape(len(sheet.hinges), 144)
-        self.slots_nodes = full[b1:].reshape(N, 9)
-
-    def matrix(self, data) -> sp.csr_matrix:
-        return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
-
-    def assemble(self, blocks) -> sp.csr_matrix:
-        """Reference assembly from dense local blocks (bonds, hinges, nodes)."""
-        vals = np.concatenate([b.ravel() for b in blocks])
-        return self.matrix(np.bincount(self.slot, vals[self.keep], self.nnz))
+        blocks = [(3 * nodes[:, :, None] + ar3).reshape(len(nodes), -1)
+                  for nodes in (sheet.bonds, sheet.hinges, np.arange(sheet.n_nodes)[:, None])]
+        super().__init__(blocks, free)
+        self.slots_bonds, self.slots_hinges, self.slots_nodes = self.slots
+        self.mirror = None
 
 
 def mirror_partners(sheet: Sheet) -> np.ndarray:
@@ -361,24 +333,20 @@ class LatticeEnergy:
             self._setup_mirror(free, pattern)
         else:
             self.free = free
-            if pattern is None or not np.array_equal(pattern.free, free):
-                pattern = HessianPattern(sheet, free)
-            self.pattern = pattern
+            self.pattern = HessianPattern.reuse(pattern, free, sheet)
         self.n = int(self.free.sum())
         self.n_fev = self.n_hev = 0
 
     def _setup_mirror(self, free_all: np.ndarray, pattern):
         sheet, scene = self.sheet, self.scene
         if scene.buckle_azimuth != 0.0:
-            raise ValueError("the mirror-symmetric half sheet needs the buckle on the mirror "
+            raise OptionError("the mirror-symmetric half sheet needs the buckle on the mirror "
                              f"line y = 0 (buckle_azimuth = 0), not {scene.buckle_azimuth:g}")
         # the whole sheet's pattern serves both: the coordinates it holds that the
         # mirror fixes (y on the line) map to no reduced coordinate and drop out
         self.free_all = free_all
-        if pattern is None or not np.array_equal(pattern.free, free_all):
-            pattern = HessianPattern(sheet, free_all)
-        self.pattern = pattern
-        if getattr(pattern, "mirror", None) is None:
+        self.pattern = pattern = HessianPattern.reuse(pattern, free_all, sheet)
+        if pattern.mirror is None:
             pattern.mirror = _MirrorMap(sheet, free_all, pattern)
         m = pattern.mirror
         self.partner, self.lower, self.free = m.partner, m.lower, m.free

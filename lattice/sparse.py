@@ -53,6 +53,14 @@ class ElementPattern:
         bounds = np.cumsum([0] + [E * mm for E, mm in sizes])
         self.slots = [full[b0:b1].reshape(E, mm) for (E, mm), b0, b1 in zip(sizes, bounds[:-1], bounds[1:])]
 
+    @classmethod
+    def reuse(cls, pattern, free: np.ndarray, *args):
+        """``pattern`` when it was built for the same free coordinates, else a new one
+        ``cls(*args, free)``: a pattern is built once per set of free coordinates."""
+        if pattern is not None and np.array_equal(pattern.free, free):
+            return pattern
+        return cls(*args, free)
+
     def matrix(self, data) -> sp.csr_matrix:
         """The (n × n) CSR matrix with this pattern and ``data``."""
         return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
