@@ -1,0 +1,614 @@
+r"""The geometrically exact Kirchhoff–Love (Koiter) shell, initially flat: its discrete
+space and its energy with exact derivatives (issue 16, first piece: the energy only).
+
+Model
+-----
+A flat reference plate Ω ⊂ R² is deformed by φ = X + (u₁, u₂, w): Ω → R³.  The energy is
+
+.. math::
+
+    E = \int_Ω W_m(∇φ) + W_b(∇φ, ∇∇φ)\,dA \;+\; \text{loads},
+
+with the exact membrane strain E = ½(∇φᵀ∇φ − I) in W_m (plane-stress St Venant–
+Kirchhoff, the FvK plate's constants Yh, ν) and the second fundamental form
+b_αβ = ∂_αβφ · n in W_b = (κ/2)(tr b)² + κ_G det b (the FvK plate's κ, κ_G), see
+:mod:`dcone_fem.shell_density`.  In the small-slope limit (w = O(δ), u = O(δ²)) both
+densities reduce to the FvK plate's term by term, with relative corrections O(δ²)
+(the test suite measures them).  Loads here: a point force F on the tip (+F·w(tip),
+F downward, as :class:`dcone_fem.forms.PlateEnergy`), a dead pressure q (−q∫w dA), and
+edge couples (:class:`EdgeCouple`, the work of a moment per unit length on a straight
+edge).  Not yet here: the rim, continuation and registry (later, through
+:mod:`lattice.protocol`).
+
+Discretisation: Argyris (C¹ quintic) for all three components of φ
+----------------------------------------------------------------------
+* **Conforming.**  The bending energy needs ∂_αβφ of *all three* components (the
+  in-plane ones enter through ∂_αβφ·n once the sheet is tilted), so all three must be
+  H²: a Morley w with P2 u (the FvK plate's pair) is not enough for a shell.  With
+  Argyris for u₁, u₂ and w the discrete energy is the continuum energy restricted to a
+  subspace of H²(Ω)³: no jump or penalty terms, no stabilisation parameter; a
+  Ritz method, so (with exact quadrature) a discrete minimum energy bounds the
+  continuum's from above.  The alternatives considered: C⁰ interior penalty on P2
+  (a penalty parameter to choose, and jump terms of the nonlinear normal across
+  edges), HHJ (Neunteufel–Schöberl: cheap and locking-free, but mixed: the moments are
+  unknowns with normal–normal continuity, the Newton matrix is a saddle point, and the
+  project's Newton — Cholesky of a shifted Hessian, a positive-definiteness
+  certificate — is not built for that without hybridisation), Morley for all three
+  components (nonconforming in the membrane term as well).
+* **Accuracy per unknown.**  The interpolation error of P5 is O(h⁶) in φ and O(h⁴) in
+  the curvatures, so on smooth regions few, large elements suffice (the isometric
+  wraps of the tests: bending-energy error ∝ h⁶, 4·10⁻⁷ on a 12 × 4 cylinder mesh).
+  About 9 dofs per vertex and component (6 vertex dofs, one per edge): 2.3× the FvK
+  plate's dofs on the same mesh, and a denser Hessian (63 local dofs per triangle).
+* **Locking.**  Membrane locking is a discrete space with too few (nearly)
+  inextensional deformations; it fades quickly with the polynomial degree.  The
+  interpolant of an exact isometry (cylinder, cone) carries a membrane energy 10⁻¹⁰ of
+  its bending energy on the test meshes, so the space holds inextensional states to
+  high accuracy.  Not yet measured: locking in the thin limit of the d-cone itself
+  (h/R → 0, the stability map's column).  The quadrature (``intorder``, default 8: 16 points, exact for the
+  quadratic-in-∇u membrane stiffness and the linear bending stiffness) integrates the
+  nonlinear terms to within the discretisation error; it is not a reduced rule.
+* **What scikit-fem supports.**  scikit-fem 12 ships ``ElementTriArgyris``, but as an
+  ``ElementGlobal``: its basis comes from inverting, per triangle, the Vandermonde
+  matrix of the *global* monomials xⁱyʲ (i + j ≤ 5).  On the d-cone's meshes
+  (coordinates up to 60, elements down to 0.35) that matrix has condition numbers up to
+  4·10¹⁷ (median 8·10¹⁵, measured on the canonical half mesh) and the basis loses its
+  partition of unity at the 10⁻⁶ level.  This module therefore builds the same
+  Argyris element itself, from the Vandermonde matrix of monomials in the triangle's
+  *centred and scaled* coordinates ξ = (x − x_c)/s (condition numbers of order 10³–10⁴,
+  independent of position and size), and uses scikit-fem for the mesh topology (facets,
+  ``t2f``, ``f2t``) and the quadrature rules.  DOF layout of the global vector::
+
+      U = [ u₁ (Argyris dofs) | u₂ | w ],   each  [ 6 per vertex | 1 per edge ]
+
+  the six vertex dofs of each component in the order (u, u_x, u_y, u_xx, u_xy, u_yy)
+  (:data:`VERTEX_DOFS`, index 6·v + k), then the normal derivative u_n at each edge
+  midpoint (index 6·N_v + f), n the Morley convention of :mod:`dcone_fem.space`
+  (n = rot₋₉₀(p_i − p_j) for edge i < j; outward on the border).
+
+At every quadrature point the space gives, per component c, the six quantities
+(u, u_x, u_y, u_xx, u_xy, u_yy), each linear in the element's 21 dofs of that
+component through one table :attr:`ShellSpace.T` (E, Q, 6, 21); the densities see
+z = (g₁, g₂, h₁₁, h₁₂, h₂₂) with g_α = e_α + ∂_α u, h = ∂∂u.
+
+Boundary conditions by dof name (essential ones only; the rest is natural):
+
+* clamped straight edge along y (:func:`clamp_dofs`): at its vertices the trace u, u_y,
+  u_yy and the normal derivative u_x, u_xy of each component, and u_n on its edges
+  (u_xx stays free); ``stretch_free=True`` leaves the normal in-plane component's normal
+  derivative free (position and direction of the fibre held, not its length);
+* mirror line y = 0 of a half sheet (:func:`mirror_fixed_dofs`): u₁ and w even —
+  u_y = u_xy = 0 at the line's vertices and u_n = 0 on its edges; u₂ odd — u = u_x =
+  u_xx = u_yy = 0 at the line's vertices.  These are exactly the conditions that make
+  the half problem the mirror-symmetric subspace of the whole sheet's Argyris space
+  (the tests solve both and compare; dropping any one of them shows).
+
+Cost on the canonical half mesh (``hexagon_mesh(spec_for_scene(Scene(), 1.4),
+half=True)``: 3032 triangles): 42 315 dofs (FvK: 18 585), 5.55 M Hessian nonzeros
+(FvK: 0.62 M); energy + gradient ≈ 0.15 s, element Hessians + assembly ≈ 1 s in numpy
+(FvK: 0.01 s and 0.05 s with its compiled kernel), a sparse Cholesky ≈ 1.5 s (FvK: 0.2 s).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from lattice.sparse import ElementPattern
+
+from .shell_density import NZ, bending_density, membrane_density
+
+__all__ = ["ShellSpace", "ShellEnergy", "EdgeCouple", "ShellPattern", "VERTEX_DOFS", "clamp_dofs",
+           "boundary_facets_where",
+           "mirror_fixed_dofs", "scalar_tables"]
+
+#: names of the six vertex dofs of each component (scikit-fem's Argyris names)
+VERTEX_DOFS = ("u", "u_x", "u_y", "u_xx", "u_xy", "u_yy")
+#: polynomial degree and local dofs per component
+DEGREE, NLOC = 5, 21
+_POW = np.array([(i, j) for i in range(DEGREE + 1) for j in range(DEGREE + 1 - i)])
+#: power of the element scale s in each local dof (value 0, first derivatives 1, ...)
+_DOF_ORDER = np.array([0, 1, 1, 2, 2, 2] * 3 + [1, 1, 1])
+
+
+def _monomials(xi, eta):
+    """Monomials ξⁱηʲ (i + j ≤ 5) and their derivatives up to second order:
+    (…, 6, 21) in the order (value, ∂ξ, ∂η, ∂ξξ, ∂ξη, ∂ηη)."""
+    i, j = _POW[:, 0], _POW[:, 1]
+    xi, eta = xi[..., None], eta[..., None]
+
+    def pw(x, k):
+        return np.where(k >= 0, x ** np.maximum(k, 0), 0.0)
+
+    out = np.stack([pw(xi, i) * pw(eta, j),
+                    i * pw(xi, i - 1) * pw(eta, j),
+                    j * pw(xi, i) * pw(eta, j - 1),
+                    i * (i - 1) * pw(xi, i - 2) * pw(eta, j),
+                    i * j * pw(xi, i - 1) * pw(eta, j - 1),
+                    j * (j - 1) * pw(xi, i) * pw(eta, j - 2)], -2)
+    return out
+
+
+def scalar_tables(coef, centre, scale, x):
+    """Argyris basis functions of elements ``coef`` (E, 21, 21) (monomial coefficients in
+    the scaled coordinates, columns = local dofs), centred at ``centre`` (E, 2) with
+    scale ``scale`` (E,), evaluated at points x (E, P, 2): (E, P, 6, 21) with rows
+    (value, ∂x, ∂y, ∂xx, ∂xy, ∂yy)."""
+    xi = (x - centre[:, None, :]) / scale[:, None, None]
+    mono = _monomials(xi[..., 0], xi[..., 1])                   # (E, P, 6, 21)
+    T = mono @ coef[:, None, :, :]                               # (E, P, 6, 21)
+    s = scale[:, None, None, None]
+    rows = np.array([0, 1, 1, 2, 2, 2])
+    T = T * s ** (_DOF_ORDER[None, None, None, :] - rows[None, None, :, None])
+    return T
+
+
+def _skmesh(mesh):
+    from skfem import MeshTri
+    if isinstance(mesh, MeshTri):
+        return mesh, None
+    return mesh.skfem(), mesh
+
+
+class ShellSpace:
+    """Argyris C¹ quintics for u₁, u₂, w on one triangle mesh, with one quadrature rule.
+
+    Parameters
+    ----------
+    mesh : SheetMesh or skfem.MeshTri
+        A :mod:`dcone_fem.mesh` sheet mesh (its ``tip`` is kept) or a plain scikit-fem
+        triangle mesh (the tip is then the vertex nearest the origin).
+    intorder : int
+        Degree of the triangle quadrature (scikit-fem's rules): 8 (16 points) by
+        default, see the module docstring.
+    """
+
+    def __init__(self, mesh, intorder: int = 8):
+        from skfem.quadrature import get_quadrature
+        from skfem.refdom import RefTri
+        m, sheet = _skmesh(mesh)
+        self.skmesh, self.mesh = m, sheet
+        self.intorder = int(intorder)
+        p = m.p.T                                   # (N, 2)
+        self.p = p
+        nv, nf = p.shape[0], m.facets.shape[1]
+        self.nv, self.nf = nv, nf
+        self.nc = 6 * nv + nf                       # dofs per component
+        self.n = 3 * self.nc
+        self.offsets = (0, self.nc, 2 * self.nc)
+        self.off_u1, self.off_u2, self.off_w = self.offsets
+        self.tip = int(sheet.tip) if sheet is not None else int(np.argmin(np.hypot(p[:, 0], p[:, 1])))
+        t = m.t.T                                   # (E, 3), scikit-fem's local order
+        self.t = t
+        t2f = m.t2f.T                               # (E, 3)
+        E = t.shape[0]
+        # -- local dofs of a component: 6 per vertex, then the 3 edges -------------------
+        ldofs = np.concatenate([6 * t[:, [k]] + np.arange(6)[None, :] for k in range(3)] + [6 * nv + t2f], 1)
+        self.ldofs = ldofs.astype(np.int64)         # (E, 21)
+        self.edofs = np.hstack([self.ldofs + o for o in self.offsets])   # (E, 63)
+        # -- facet normals (Morley convention) -------------------------------------------
+        self.normals = self._facet_normals()
+        # -- element bases in centred, scaled coordinates ------------------------------
+        P = p[t]                                    # (E, 3, 2)
+        centre = P.mean(1)
+        edges = np.stack([P[:, 1] - P[:, 0], P[:, 2] - P[:, 1], P[:, 0] - P[:, 2]], 1)
+        scale = np.linalg.norm(edges, axis=2).max(1)
+        self.centre, self.scale = centre, scale
+        mids = 0.5 * (p[m.facets[0]] + p[m.facets[1]])              # (F, 2)
+        A = np.zeros((E, NLOC, NLOC))
+        xv = (P - centre[:, None]) / scale[:, None, None]
+        mv = _monomials(xv[..., 0], xv[..., 1])                      # (E, 3, 6, 21)
+        A[:, :18] = mv.reshape(E, 18, NLOC)
+        xm = (mids[t2f] - centre[:, None]) / scale[:, None, None]    # (E, 3, 2)
+        mm = _monomials(xm[..., 0], xm[..., 1])
+        nrm = self.normals[:, t2f].transpose(1, 2, 0)                # (E, 3, 2)
+        A[:, 18:] = nrm[..., 0, None] * mm[:, :, 1] + nrm[..., 1, None] * mm[:, :, 2]
+        self.vandermonde_cond = np.linalg.cond(A)
+        self.coef = np.linalg.inv(A)                                 # (E, 21, 21)
+        # -- quadrature -------------------------------------------------------------
+        Xr, Wr = get_quadrature(RefTri, self.intorder)               # (2, Q), (Q,)
+        J0, J1 = P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]
+        self.Xq = P[:, None, 0] + Xr[0][None, :, None] * J0[:, None] + Xr[1][None, :, None] * J1[:, None]
+        det = np.abs(J0[:, 0] * J1[:, 1] - J0[:, 1] * J1[:, 0])
+        self.dx = det[:, None] * Wr[None, :]                         # (E, Q)
+        self.area_t = 0.5 * det
+        self.T = scalar_tables(self.coef, centre, scale, self.Xq)    # (E, Q, 6, 21)
+
+    # -- dofs ----------------------------------------------------------------------------
+    def _facet_normals(self) -> np.ndarray:
+        m = self.skmesh
+        lo, hi = m.p[:, m.facets[0]], m.p[:, m.facets[1]]
+        d = lo - hi
+        n = np.vstack([d[1], -d[0]]) / np.linalg.norm(d, axis=0)
+        bf = m.boundary_facets()
+        mid = 0.5 * (lo[:, bf] + hi[:, bf])
+        cen = m.p[:, m.t[:, m.f2t[0, bf]]].mean(axis=1)
+        flip = np.sum(n[:, bf] * (mid - cen), 0) < 0
+        n[:, bf[flip]] *= -1
+        return n
+
+    def vertex_dof(self, component: int, name: str, vertices) -> np.ndarray:
+        """Global index of the vertex dof ``name`` (:data:`VERTEX_DOFS`) of ``component``
+        (0: u₁, 1: u₂, 2: w) at ``vertices``."""
+        return self.offsets[component] + 6 * np.asarray(vertices, dtype=np.int64) + VERTEX_DOFS.index(name)
+
+    def facet_dof(self, component: int, facets) -> np.ndarray:
+        """Global index of the edge-normal-derivative dof u_n of ``component`` on ``facets``."""
+        return self.offsets[component] + 6 * self.nv + np.asarray(facets, dtype=np.int64)
+
+    @property
+    def tip_w(self) -> int:
+        return int(self.vertex_dof(2, "u", self.tip))
+
+    # -- interpolation -------------------------------------------------------------------
+    def interpolate(self, f) -> np.ndarray:
+        """Argyris dofs (length :attr:`nc`) of a smooth scalar field: ``f(x, y)`` returns
+        the six arrays (f, f_x, f_y, f_xx, f_xy, f_yy) at the points."""
+        m = self.skmesh
+        out = np.zeros(self.nc)
+        vals = f(m.p[0], m.p[1])
+        for k in range(6):
+            out[6 * np.arange(self.nv) + k] = np.broadcast_to(vals[k], (self.nv,))
+        mid = 0.5 * (m.p[:, m.facets[0]] + m.p[:, m.facets[1]])
+        v = f(mid[0], mid[1])
+        out[6 * self.nv:] = v[1] * self.normals[0] + v[2] * self.normals[1]
+        return out
+
+    def interpolate_map(self, f1, f2, f3) -> np.ndarray:
+        """Full dof vector of the displacement (u₁, u₂, w), each given as for
+        :meth:`interpolate`."""
+        return np.concatenate([self.interpolate(f) for f in (f1, f2, f3)])
+
+    # -- evaluation ----------------------------------------------------------------------
+    def local(self, U: np.ndarray) -> np.ndarray:
+        """Element dofs (E, 3, 21)."""
+        return U[self.edofs].reshape(-1, 3, NLOC)
+
+    def derivatives(self, U: np.ndarray) -> np.ndarray:
+        """(u, ∂ₓu, ∂ᵧu, ∂ₓₓu, ∂ₓᵧu, ∂ᵧᵧu) of each component at every quadrature
+        point: (E, Q, 6, 3)."""
+        return np.einsum("eqri,eci->eqrc", self.T, self.local(U))
+
+    def quantities(self, U: np.ndarray) -> np.ndarray:
+        """The densities' z = (g₁, g₂, h₁₁, h₁₂, h₂₂) at every quadrature point (E, Q, 15)."""
+        return _z_of(self.derivatives(U))
+
+    def vertex_positions(self, U: np.ndarray) -> np.ndarray:
+        """Deformed vertex positions X + u (N, 3)."""
+        v = np.column_stack([U[self.vertex_dof(c, "u", np.arange(self.nv))] for c in range(3)])
+        v[:, :2] += self.p
+        return v
+
+    def per_triangle(self, dq: np.ndarray) -> np.ndarray:
+        """Triangle averages of a density given at the quadrature points (E, Q)."""
+        return (dq * self.dx).sum(1) / self.area_t
+
+
+def _z_of(Z: np.ndarray) -> np.ndarray:
+    z = Z[..., 1:6, :].reshape(Z.shape[:-2] + (NZ,)).copy()
+    z[..., 0] += 1.0                # g₁ = e₁ + ∂₁u
+    z[..., 4] += 1.0                # g₂ = e₂ + ∂₂u
+    return z
+
+
+def boundary_facets_where(space: ShellSpace, pred) -> np.ndarray:
+    """Boundary facets whose two end points satisfy ``pred(x, y)`` (a bool array)."""
+    m = space.skmesh
+    bf = m.boundary_facets()
+    a, b = m.p[:, m.facets[0, bf]], m.p[:, m.facets[1, bf]]
+    return bf[pred(a[0], a[1]) & pred(b[0], b[1])]
+
+
+def clamp_dofs(space: ShellSpace, facets, components=(0, 1, 2), stretch_free: bool = False) -> dict:
+    """{dof: 0} clamping the axis-parallel straight boundary edges ``facets``: the trace
+    φ = X (u and its tangential first and second derivatives at the edges' vertices) and
+    the normal derivative ∂_nφ = n (u_n, and at the vertices ∂_n u and its tangential
+    derivative) of every component in ``components``; the normal–normal second
+    derivative stays free.
+
+    ``stretch_free=True`` holds only the *direction* of the material fibre ∂_nφ (the
+    Kirchhoff–Love clamp: position and normal held), not its length: the normal
+    derivative of the normal in-plane component stays free.  Holding the length too
+    pins the fibre's stretch at the edge, which the continuum energy does not see (it
+    has no ∂_n of the stretch), so the discrete solution gets an element-wide boundary
+    layer and converges only as O(h) (measured on the end-moment strip)."""
+    m = space.skmesh
+    facets = np.asarray(facets)
+    verts = np.unique(m.facets[:, facets])
+    d = m.p[:, m.facets[1, facets]] - m.p[:, m.facets[0, facets]]
+    tol = 1e-12 * np.abs(d).max()
+    if np.all(np.abs(d[0]) <= tol):             # edges along y: normal x
+        trace, normal, ncomp = ("u", "u_y", "u_yy"), ("u_x", "u_xy"), 0
+    elif np.all(np.abs(d[1]) <= tol):           # edges along x: normal y
+        trace, normal, ncomp = ("u", "u_x", "u_xx"), ("u_y", "u_xy"), 1
+    else:
+        raise ValueError("clamp_dofs needs edges parallel to x or to y")
+    fixed = {}
+    for c in components:
+        names = trace if (stretch_free and c == ncomp) else trace + normal
+        for nm in names:
+            fixed.update({int(i): 0.0 for i in space.vertex_dof(c, nm, verts)})
+        if not (stretch_free and c == ncomp):
+            fixed.update({int(i): 0.0 for i in space.facet_dof(c, facets)})
+    return fixed
+
+
+def mirror_fixed_dofs(space: ShellSpace) -> dict:
+    """{dof: 0} of the mirror symmetry y → −y on the line y = 0 of a half mesh
+    (module docstring): u₁, w even (u_y, u_xy at the vertices, u_n on the edges),
+    u₂ odd (u, u_x, u_xx, u_yy at the vertices)."""
+    scale = float(np.abs(space.p).max())
+    fac = boundary_facets_where(space, lambda x, y: np.abs(y) <= 1e-12 * scale)
+    if len(fac) == 0:
+        raise ValueError("the half mesh has no edges on the mirror line y = 0")
+    verts = np.unique(space.skmesh.facets[:, fac])
+    fixed = {}
+    for c in (0, 2):
+        for nm in ("u_y", "u_xy"):
+            fixed.update({int(i): 0.0 for i in space.vertex_dof(c, nm, verts)})
+        fixed.update({int(i): 0.0 for i in space.facet_dof(c, fac)})
+    for nm in ("u", "u_x", "u_xx", "u_yy"):
+        fixed.update({int(i): 0.0 for i in space.vertex_dof(1, nm, verts)})
+    return fixed
+
+
+@dataclass
+class EdgeCouple:
+    """A dead couple of ``moment`` per unit reference length on the straight boundary
+    edges ``facets``, about the edges' own axis: the potential −m ∫ θ ds, θ the angle of
+    the material fibre ∂_nφ (n the reference outward normal, constant along the edge)
+    in the plane spanned by n and e_z, counted from n towards +z.  θ is continued from
+    ``theta_ref`` (branch cut at θ_ref ± π): set it to the last equilibrium's end angle
+    while the end turns by more than π (:meth:`angles`).
+
+    θ is the rotation about the edge's axis only: an end that tilts out of the (n, e_z)
+    plane can pass the projection through zero and lower the potential by πm per unit
+    length.  On a whole-width strip rolled by Newton steps of Δθ = π/2 this happens near
+    θ = 2π; the mirror half strip (no twist, no lateral bending) follows the planar
+    branch to the closed ring (tests/test_shell.py)."""
+
+    space: ShellSpace
+    facets: np.ndarray
+    moment: float
+    theta_ref: float = 0.0
+    npoints: int = 6
+
+    def __post_init__(self):
+        sp_ = self.space
+        m = sp_.skmesh
+        f = np.asarray(self.facets, dtype=np.int64)
+        self.facets = f
+        self.elems = m.f2t[0, f]
+        a, b = m.p[:, m.facets[0, f]].T, m.p[:, m.facets[1, f]].T        # (F, 2)
+        x, w = np.polynomial.legendre.leggauss(self.npoints)
+        s = 0.5 * (x + 1.0)
+        pts = a[:, None] + s[None, :, None] * (b - a)[:, None]
+        length = np.linalg.norm(b - a, axis=1)
+        self.ds = 0.5 * w[None, :] * length[:, None]                      # (F, P)
+        nrm = sp_.normals[:, f].T                                         # (F, 2) outward
+        self.n = nrm
+        e = self.elems
+        T = scalar_tables(sp_.coef[e], sp_.centre[e], sp_.scale[e], pts)   # (F, P, 6, 21)
+        self.Tn = nrm[:, None, 0, None] * T[:, :, 1] + nrm[:, None, 1, None] * T[:, :, 2]  # ∂_n
+
+    def _ac(self, U):
+        loc = self.space.local(U)[self.elems]                             # (F, 3, 21)
+        dn = np.einsum("fpi,fci->fpc", self.Tn, loc)                      # ∂_n u (F, P, 3)
+        n = self.n[:, None, :]
+        a = 1.0 + n[..., 0] * dn[..., 0] + n[..., 1] * dn[..., 1]         # ∂_nφ · n
+        c = dn[..., 2]                                                    # ∂_nφ · e_z
+        return a, c
+
+    def angles(self, U) -> np.ndarray:
+        """θ at the edge quadrature points (F, P)."""
+        a, c = self._ac(U)
+        ca, sa = math.cos(self.theta_ref), math.sin(self.theta_ref)
+        return self.theta_ref + np.arctan2(ca * c - sa * a, ca * a + sa * c)
+
+    def energy(self, U, order: int = 0):
+        """The potential; with ``order`` 1 also the local gradient (F, 63), with 2 also
+        the local Hessians (F, 63, 63)."""
+        th = self.angles(U)
+        V = -self.moment * float(np.sum(th * self.ds))
+        if order == 0:
+            return V
+        a, c = self._ac(U)
+        r2 = a * a + c * c
+        ta, tc = -c / r2, a / r2                                          # ∂θ/∂(a, c)
+        n = self.n
+        F = len(self.facets)
+        # d(a, c)/d(local dofs): a ← n₁ ∂_n u₁ + n₂ ∂_n u₂, c ← ∂_n w
+        wts = -self.moment * self.ds
+        coef = np.zeros(a.shape + (3,))
+        coef[..., 0] = ta * n[:, None, 0]
+        coef[..., 1] = ta * n[:, None, 1]
+        coef[..., 2] = tc
+        g = np.einsum("fp,fpc,fpi->fci", wts, coef, self.Tn).reshape(F, 3 * NLOC)
+        if order == 1:
+            return V, g
+        taa, tcc, tac = 2 * a * c / r2 ** 2, -2 * a * c / r2 ** 2, (c * c - a * a) / r2 ** 2
+        Ja = np.zeros((F, 1, 3))
+        Ja[:, 0, :2] = n
+        Jc = np.array([0.0, 0.0, 1.0])
+        JaJa = Ja[..., :, None] * Ja[..., None, :]                             # (F, 1, 3, 3)
+        JaJc = Ja[..., :, None] * Jc[None, None, None, :]
+        Hac = (taa[..., None, None] * JaJa + tcc[..., None, None] * np.outer(Jc, Jc)
+               + tac[..., None, None] * (JaJc + np.swapaxes(JaJc, -1, -2)))
+        K = np.einsum("fp,fpcd,fpi,fpj->fcidj", wts, Hac, self.Tn, self.Tn).reshape(F, 3 * NLOC, 3 * NLOC)
+        return V, g, K
+
+
+class ShellPattern(ElementPattern):
+    """CSR pattern of the shell Hessian on the free dofs (the shared
+    :class:`lattice.sparse.ElementPattern` on the (E, 63) element dofs)."""
+
+    def __init__(self, space: ShellSpace, free: np.ndarray):
+        super().__init__([space.edofs], free)
+
+    def assemble(self, K: np.ndarray) -> sp.csr_matrix:
+        return super().assemble([K])
+
+
+class ShellEnergy:
+    """Total energy of the Koiter shell on a :class:`ShellSpace` as a function of the
+    free dofs, with the interface of :class:`dcone_fem.forms.PlateEnergy`:
+    ``fun_grad(q)``, ``hessian(q, convex=False)`` (CSR on the free dofs), ``full``,
+    ``reduce``, ``terms_full`` (keys stretch, bend, rim, load, total), ``reaction``,
+    ``fields``; fixed dofs as a dict {index: value}.
+
+    Parameters
+    ----------
+    space : ShellSpace
+    material : Material
+        κ, κ_G, Yh, ν (:mod:`dcone_fem.material`).
+    fixed : dict {dof index: value}
+    tip_force : float
+        Downward point force on the tip (potential +F·w(tip)).
+    pressure : float
+        Dead uniform pressure along +z (potential −q ∫ w dA).
+    couples : sequence of EdgeCouple
+    """
+
+    rim = None
+
+    def __init__(self, space: ShellSpace, material, fixed: dict | None = None, tip_force: float = 0.0,
+                 pressure: float = 0.0, couples=(), pattern: ShellPattern | None = None):
+        self.space, self.material = space, material
+        self.tip_force_load, self.pressure = float(tip_force), float(pressure)
+        self.couples = list(couples)
+        fixed = dict(fixed or {})
+        self.fixed_idx = np.array(sorted(fixed), dtype=np.int64)
+        self.fixed_val = np.array([fixed[i] for i in self.fixed_idx], dtype=float)
+        free = np.ones(space.n, dtype=bool)
+        free[self.fixed_idx] = False
+        self.free = free
+        if pattern is None or not np.array_equal(pattern.free, free):
+            pattern = ShellPattern(space, free)
+        self.pattern = pattern
+        self.n_free = int(free.sum())
+        self.tip_w = space.tip_w
+        self.n_fev = self.n_hev = 0
+
+    # -- dof vectors ---------------------------------------------------------------------
+    def full(self, q: np.ndarray) -> np.ndarray:
+        U = np.empty(self.space.n)
+        U[self.free] = q
+        U[self.fixed_idx] = self.fixed_val
+        return U
+
+    def reduce(self, U: np.ndarray) -> np.ndarray:
+        return U[self.free].copy()
+
+    # -- energy --------------------------------------------------------------------------
+    def terms_full(self, U: np.ndarray) -> dict:
+        """Energy by mechanism for a full dof vector (keys stretch, bend, rim, load, total)."""
+        sp_ = self.space
+        Z = sp_.derivatives(U)
+        z = _z_of(Z)
+        Wm = membrane_density(z, self.material, 0)[0]
+        Wb = bending_density(z, self.material, 0)[0]
+        e = {"stretch": float(np.sum(Wm * sp_.dx)), "bend": float(np.sum(Wb * sp_.dx)), "rim": 0.0}
+        load = self.tip_force_load * U[self.tip_w]
+        if self.pressure:
+            load -= self.pressure * float(np.sum(Z[..., 0, 2] * sp_.dx))
+        load += sum(c.energy(U) for c in self.couples)
+        e["load"] = load
+        e["total"] = e["stretch"] + e["bend"] + load
+        return e
+
+    def fun_grad_full(self, U: np.ndarray):
+        """Total energy and its gradient with respect to every dof (fixed ones included)."""
+        sp_ = self.space
+        Z = sp_.derivatives(U)
+        z = _z_of(Z)
+        Wm, gm, _, _ = membrane_density(z, self.material, 1, full=False)
+        Wb, gb, _, _, _ = bending_density(z, self.material, 1)
+        gb[..., :6] += gm
+        dx = sp_.dx
+        E = float(np.sum((Wm + Wb) * dx))
+        G = np.zeros(Z.shape)                                     # (E, Q, 6, 3)
+        G[..., 1:6, :] = (gb * dx[..., None]).reshape(Z.shape[:2] + (5, 3))
+        if self.pressure:
+            E -= self.pressure * float(np.sum(Z[..., 0, 2] * dx))
+            G[..., 0, 2] -= self.pressure * dx
+        loc = np.einsum("eqri,eqrc->eci", sp_.T, G).reshape(-1, 3 * NLOC)
+        for c in self.couples:
+            Ec, gc = c.energy(U, 1)
+            E += Ec
+            np.add.at(loc, c.elems, gc)
+        g = np.bincount(sp_.edofs.ravel(), loc.ravel(), minlength=sp_.n)
+        E += self.tip_force_load * U[self.tip_w]
+        g[self.tip_w] += self.tip_force_load
+        self.n_fev += 1
+        return E, g
+
+    def point_hessians(self, U: np.ndarray, convex: bool = False) -> np.ndarray:
+        """Hessian of the density in z at every quadrature point, times the weight
+        (E, Q, 15, 15)."""
+        z = self.space.quantities(U)
+        H = bending_density(z, self.material, 2, convex)[2]
+        H[..., :6, :6] += membrane_density(z, self.material, 2, convex, full=False)[2]
+        H *= self.space.dx[..., None, None]
+        return H
+
+    def element_hessians(self, U: np.ndarray, convex: bool = False) -> np.ndarray:
+        """Element matrices (E, 63, 63) in the local order (component, local dof).
+
+        ``convex=True``: the modified Hessian for Newton steps far from a minimum — the
+        membrane's geometric stiffness by the positive part of N, the bending part by its
+        Gauss–Newton term (:mod:`dcone_fem.shell_density`); PSD when K is."""
+        sp_ = self.space
+        Hp = self.point_hessians(U, convex)                       # (E, Q, 15, 15)
+        ne, nq = sp_.dx.shape
+        T5 = sp_.T[:, :, 1:6, :]                                  # (E, Q, 5, 21)
+        Tt = np.ascontiguousarray(np.swapaxes(T5.reshape(ne, nq * 5, NLOC), 1, 2))   # (E, 21, Q·5)
+        # z index = 3 r + c (r: derivative, c: component)  →  H[e, q, r, c, s, d]
+        H6 = Hp.reshape(ne, nq, 5, 3, 5, 3)
+        K = np.empty((ne, 3, NLOC, 3, NLOC))
+        for c in range(3):
+            for d in range(c, 3):
+                Y = np.matmul(np.ascontiguousarray(H6[:, :, :, c, :, d]), T5)   # (E, Q, 5, 21)
+                Kcd = np.matmul(Tt, Y.reshape(ne, nq * 5, NLOC))                # (E, 21, 21)
+                K[:, c, :, d, :] = Kcd
+                if d != c:
+                    K[:, d, :, c, :] = np.swapaxes(Kcd, 1, 2)
+        K = K.reshape(ne, 3 * NLOC, 3 * NLOC)
+        for c in self.couples:
+            K[c.elems] += c.energy(U, 2)[2]
+        return K
+
+    # -- objective on free dofs ------------------------------------------------------------
+    def fun_grad(self, q: np.ndarray):
+        E, g = self.fun_grad_full(self.full(q))
+        return E, g[self.free]
+
+    def hessian(self, q: np.ndarray, convex: bool = False):
+        H = self.pattern.assemble(self.element_hessians(self.full(q), convex))
+        self.n_hev += 1
+        return H
+
+    # -- reactions and fields ----------------------------------------------------------------
+    def reaction(self, U: np.ndarray, dof: int) -> float:
+        """∂E/∂U_dof of the internal energy (no point load): at a held dof, minus the
+        force the constraint exerts along it."""
+        _, g = self.fun_grad_full(U)
+        return float(g[dof] - (self.tip_force_load if dof == self.tip_w else 0.0))
+
+    def fields(self, U: np.ndarray) -> dict:
+        """Per-triangle fields with the FvK plate's names: ``stretch_density``,
+        ``bend_density``, ``stress_xx/yy/xy`` (second Piola–Kirchhoff resultant N),
+        ``curvature_model`` = −tr b, ``gauss_model`` = det b (in the reference metric;
+        the Gaussian curvature is det b / det(∇φᵀ∇φ))."""
+        sp_ = self.space
+        z = sp_.quantities(U)
+        Wm, _, _, N = membrane_density(z, self.material, 0)
+        Wb, _, _, b, _ = bending_density(z, self.material, 0)
+        out = {"stretch_density": sp_.per_triangle(Wm), "bend_density": sp_.per_triangle(Wb)}
+        for i, k in enumerate(("stress_xx", "stress_yy", "stress_xy")):
+            out[k] = sp_.per_triangle(N[..., i])
+        out["curvature_model"] = -sp_.per_triangle(b[..., 0] + b[..., 1])
+        out["gauss_model"] = sp_.per_triangle(b[..., 0] * b[..., 1] - b[..., 2] ** 2)
+        return out
