@@ -15,7 +15,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, ContinuationBar, add_output_arguments, report_result,
+from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, ContinuationBar, add_output_arguments, add_result_outputs,
+                         add_solve_arguments, report_result,
                          add_scene_arguments, run_main, scene_from_args, setup_logging)
 from lattice.files import SaveError, StepWriter
 
@@ -51,15 +52,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--from", dest="from_dir", metavar="DIR",
                    help="restart from fem.npz/fem.json in DIR (same scene, another mesh): "
                         "transfer its dofs and solve at the full load")
-    p.add_argument("--allow-large", action="store_true",
-                   help="solve even when the memory estimate exceeds what the machine has")
-    p.add_argument("--force", action="store_true",
-                   help="with --from: accept a save that is not converged or is pierced")
-    p.add_argument("--max-time", type=float, default=float("inf"), help="wall-time cap (s)")
-    o = add_output_arguments(p, json_help="print the summary as JSON")
-    o.add_argument("--out", metavar="DIR", help="write fem.npz, fem.json, fem.vtu here")
-    o.add_argument("--steps", metavar="DIR", help="write each accepted continuation step as a .vtu "
-                   "and the ParaView time series DIR/fem_steps.pvd (time = load fraction)")
+    add_solve_arguments(p, "--from")
+    add_result_outputs(add_output_arguments(p, json_help="print the summary as JSON"), "fem")
     return p
 
 

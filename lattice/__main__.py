@@ -15,7 +15,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, ContinuationBar, add_output_arguments, report_result,
+from .cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, ContinuationBar, add_output_arguments, add_result_outputs,
+                  add_solve_arguments, report_result,
                   add_scene_arguments, run_main, scene_from_args, setup_logging)
 from .files import StepWriter
 from .minimize import METHODS, Criterion
@@ -34,17 +35,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--d-eps", type=float, default=0.05, help="continuation step in eps")
     s.add_argument("--seed", type=float, default=0.2, help="one-lobe seed amplitude (a)")
     s.add_argument("--start", metavar="DIR", help="continue from the equilibrium saved in DIR")
-    s.add_argument("--allow-large", action="store_true",
-                   help="solve even when the memory estimate exceeds what the machine has")
-    s.add_argument("--force", action="store_true",
-                   help="with --start: accept a save that is not converged or is pierced")
-    s.add_argument("--max-time", type=float, default=float("inf"), help="wall-time cap (s)")
+    add_solve_arguments(s, "--start")
     s.add_argument("--half", action="store_true",
                    help="mirror-symmetric half sheet (buckle on +x): half the linear algebra")
-    o = add_output_arguments(p)
-    o.add_argument("--out", metavar="DIR", help="write lattice.npz/.json/.vtu into DIR")
-    o.add_argument("--steps", metavar="DIR", help="write each accepted continuation step as a .vtu "
-                   "and the ParaView time series DIR/lattice_steps.pvd (time = load fraction)")
+    add_result_outputs(add_output_arguments(p), "lattice")
     return p
 
 

@@ -183,6 +183,24 @@ def bad_input_errors(extra: tuple = ()) -> tuple:
     return (SceneError, OptionError, SaveError, FileNotFoundError) + loaded + tuple(extra)
 
 
+def add_solve_arguments(group, restart: str) -> None:
+    """The solver options every model's CLI shares: ``--allow-large``, ``--force``
+    (with the restart option ``restart``) and ``--max-time``."""
+    group.add_argument("--allow-large", action="store_true",
+                       help="solve even when the memory estimate exceeds what the machine has")
+    group.add_argument("--force", action="store_true",
+                       help=f"with {restart}: accept a save that is not converged or is pierced")
+    group.add_argument("--max-time", type=float, default=float("inf"), help="wall-time cap (s)")
+
+
+def add_result_outputs(output_group, model: str) -> None:
+    """``--out DIR`` (the result's files) and ``--steps DIR`` (every accepted step, a
+    ParaView time series) for ``model``'s CLI."""
+    output_group.add_argument("--out", metavar="DIR", help=f"write {model}.npz/.json/.vtu into DIR")
+    output_group.add_argument("--steps", metavar="DIR", help="write each accepted continuation step as a .vtu "
+                              f"and the ParaView time series DIR/{model}_steps.pvd (time = load fraction)")
+
+
 def report_result(res, args, steps=None) -> dict:
     """A solve's summary as the CLIs print it: its files written into ``--out`` (if
     given), the ``.pvd`` of ``--steps`` (a :class:`lattice.files.StepWriter`) named, and
