@@ -343,9 +343,13 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
           allow_large: bool = False, predictor: str = "tangent") -> SolveResult:
     """Load the plate to the scene's ε (or F) and certify the result.
 
+    Options shared by every model (``crit``, ``step_crit``, ``d_eps``, ``d_eps_max``,
+    ``seed`` — here of the ``"flat"`` start —, ``max_time``, ``balance_rtol``,
+    ``predictor``, ``progress``, ``on_state``, ``allow_large``) mean what
+    :mod:`lattice.protocol` says; the plate's own:
+
     Parameters
     ----------
-    scene : Scene
     mesh_size : float
         Size s of the mesh family :func:`dcone_fem.mesh.spec_for_scene` (s on the rim
         band, s/4 at the tip, bulk growing at slope 0.1·s up to 3·s; lattice units).
@@ -358,13 +362,6 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
         membrane energy on the 3-point rule, free of membrane locking) or
         ``"morley-full"`` (the same on the exact 6-point rule, which locks: tip force
         and stretching converge slowly from above).
-    crit, step_crit : Criterion
-        Criterion of the final state and of intermediate steps (lattice.minimize).
-    d_eps, d_eps_max : float
-        First and largest continuation step in ε (force control: fractions 0.05, 0.2).
-    seed : float
-        Amplitude of the one-lobe lift (lattice units at ρ = R) of the ``"flat"`` start;
-        0 disables it.
     start : {"developable", "flat"}
         ``"developable"`` (displacement control only): the first step is a
         length-preserving one-lobe cone at ε = min(ε, ``eps_start``) lifted by ξ
@@ -377,19 +374,6 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
         (a mesh-refinement restart; no continuation).  A half-sheet result may start a
         full-sheet solve (its mirror extension), e.g. to test the symmetric state against
         the lobe-rotation mode that the half sheet excludes.
-    max_time : float
-        Wall-time cap (s) of the whole path.
-    balance_rtol : float
-        Largest accepted |F_tip − ΣF_rim,z| / F_tip.
-    progress : callable, optional
-        Called with a dict after every continuation step.
-    allow_large : bool
-        Solve even when the memory estimate (:mod:`lattice.resources`) exceeds what the
-        machine has available (refused by default, before meshing).
-    on_state : callable, optional
-        Called as ``on_state(rec, state)`` after every continuation step with the whole
-        sheet's surface (``positions``, ``reference``, ``triangles``, ``rim_force``,
-        ``fields``): e.g. :class:`lattice.files.StepWriter`.
     half : bool or None
         Solve the mirror half y >= 0 (module docstring); needs ``buckle_azimuth`` 0 or π.
         The result describes the full sheet and has ``half=True``.  None (default): the

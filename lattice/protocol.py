@@ -21,6 +21,20 @@ What a model provides, as a subclass of :class:`LoadPath` (the protocol):
 - ``surface(energy, assessment)``: the whole sheet's surface (positions, reference,
   triangles, rim force, fields) for a step writer.
 
+Options every model's ``solve`` takes with the same meaning: ``crit``/``step_crit``
+(the criterion of the final state and of the intermediate steps), ``d_eps``/``d_eps_max``
+(first and largest step in ε; under force control 5 % and 20 % of F), ``seed`` (the
+amplitude of the one-lobe seed at ρ = R, 0 to switch symmetry breaking off),
+``max_time`` (wall-time cap of the path, s), ``balance_rtol`` (largest accepted
+|F_tip − ΣF_rim,z| / F_tip), ``predictor`` (:data:`PREDICTORS`), ``progress`` (called with
+each step's record), ``on_state`` (called as ``on_state(rec, surface)`` after each step
+with the whole sheet's ``positions``, ``reference``, ``triangles``, ``rim_force`` and
+``fields``: e.g. :class:`lattice.files.StepWriter`), ``allow_large`` (solve even when the
+memory estimate of :mod:`lattice.resources` exceeds what the machine has; refused by
+default before anything is built) and ``half`` (the mirror half sheet y ≥ 0, the buckle
+on the mirror line; the result is the whole sheet, its certificate covers symmetric
+perturbations).
+
 :func:`follow_load` runs the loop and returns a :class:`PathEnd`, whose
 :meth:`PathEnd.verdict` states whether the path converged, by which criterion, and why
 not.  Symmetry handling (the mirror half sheet) and model-specific predictors stay in

@@ -289,39 +289,20 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
           predictor: str = "tangent") -> SolveResult:
     """Load the sheet quasi-statically to the scene's ε (or F) and certify the result.
 
+    Options shared by every model (``crit``, ``step_crit``, ``d_eps``, ``d_eps_max``,
+    ``seed``, ``max_time``, ``balance_rtol``, ``predictor``, ``progress``, ``on_state``,
+    ``allow_large``, ``half``) mean what :mod:`lattice.protocol` says; the lattice's own:
+
     Parameters
     ----------
-    scene : Scene
-        The target scene.
     method : {"newton", "lbfgs", "cg"}
         Minimiser for every continuation step.
-    crit : Criterion
-        Criterion of the final state; intermediate steps use ``step_crit``.
     start : SolveResult, optional
         Continue from this equilibrium (same sheet and rim) instead of the flat sheet.
-    d_eps, d_eps_max : float
-        First and largest continuation step in ε (force control: the same fractions
-        of the target force).
-    seed : float
-        Amplitude (lattice units, at ρ = R) of the one-lobe lift added while the rim
-        contact is still axisymmetric; 0 disables symmetry breaking.
-    max_time, step_max_time : float
-        Wall-time caps (s) for the whole path and for one step.
-    progress : callable, optional
-        Called with a dict after every continuation step.
-    allow_large : bool
-        Solve even when the memory estimate (:mod:`lattice.resources`) exceeds what the
-        machine has available (refused by default, before anything is built).
-    on_state : callable, optional
-        Called as ``on_state(rec, state)`` after every continuation step, ``rec`` the
-        progress dict and ``state`` the whole sheet (``positions``, ``reference``,
-        ``triangles``, ``rim_force``, ``fields``): e.g. :class:`lattice.files.StepWriter`.
+    step_max_time : float
+        Wall-time cap (s) of one step.
     on_iteration : callable, optional
         Passed to the minimiser: called with a dict (iteration, energy, largest force).
-    half : bool
-        Solve on the mirror-symmetric half sheet (states symmetric under y → −y, the
-        buckle on +x; :class:`lattice.energy.LatticeEnergy` ``mirror``).  The result is
-        the whole sheet; its certificate covers symmetric perturbations only.
     symmetric_path : bool
         Solve the intermediate load steps of a mirror-symmetric loading (displacement
         control, buckle on +x, from the flat sheet) on the half sheet, and only the
