@@ -3,7 +3,7 @@ with a stated tolerance and the reason for it.
 
 ``python -m comparisons.crossmodel [scene options] [--mesh-size H] [--json]`` solves
 one scene with both models (the Seung–Nelson lattice and the FvK plate), measures both
-through the common surface (:func:`comparisons.opening_angle.measure`) and compares
+through the common surface (:func:`comparisons.measures.measurement.measure_model`) and compares
 
 =======================  ==========  =========================================================
 quantity                 tolerance   why this tolerance
@@ -49,23 +49,15 @@ from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_argument
 from lattice.minimize import METHODS
 from lattice.scene import Scene
 
-from .curvature import triangle_curvature
 from . import models as registry
-from .opening_angle import measure
-from .profiles import azimuthal_profile, wrap
-from .surface import Surface
+from .measures.core_size import core_radius
+from .measures.measurement import measure_model, profile_radii
+from .measures.profiles import profile_rms, wrap
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Tolerance", "TOLERANCES", "profile_radii", "core_radius", "profile_rms",
-           "solve_surface", "HalfUnsupported", "measure_model", "compare", "run",
+__all__ = ["Tolerance", "TOLERANCES", "solve_surface", "HalfUnsupported", "compare", "run",
            "format_table", "to_json", "main"]
-
-#: canonical radii of the C·r/ε profiles (issue 5: r = 20 … 50 on R = 38)
-CANONICAL_RADII = (20.0, 30.0, 40.0, 50.0)
-CANONICAL_R = 38.0
-PROFILE_BINS = 72          # 5° bins: the FEM's elements at r ≈ 30 span ≈ 5 a
-PROFILE_BAND = 1.5         # half width of the radial band, in units of a
 
 
 @dataclass(frozen=True)
@@ -124,69 +116,6 @@ def solve_surface(scene: Scene, model: str, half: bool | None = None, **kw):
         raise HalfUnsupported(f"model {model!r} has no half= option (mirror half-domain); "
                               f"solve the full {model} sheet")
     return registry.solve_model(scene, model, half=half if m.half else None, **kw)
-
-
-# ------------------------------------------------------------------ measurements
-def core_radius(scene: Scene) -> float:
-    """Scale of the stretched core, R_c ≈ h^{1/3} R^{2/3} (Cerda & Mahadevan; the
-    prefactor is O(1)), used only to keep the profiles outside it."""
-    return scene.h ** (1.0 / 3.0) * scene.R ** (2.0 / 3.0)
-
-
-def profile_radii(scene: Scene) -> list[float]:
-    """Radii of the C·r/ε comparison: 20 … 50 on the canonical R = 38, scaled by R/38;
-    only those at least 2 R_c from the tip and whose band (± 1.5 a) lies inside the
-    hexagon's inradius."""
-    s = scene.R / CANONICAL_R
-    inr = scene.Rp * math.sqrt(3.0) / 2.0
-    rc = core_radius(scene)
-    return [s * r for r in CANONICAL_RADII if 2.0 * rc <= s * r <= inr - PROFILE_BAND * scene.a]
-
-
-def profile_rms(ref: np.ndarray, other: np.ndarray) -> float:
-    """RMS of ``other − ref`` over the bins where both are finite, relative to the peak
-    |ref| (the value at the centre of the lifted region).  NaN without common bins."""
-    ref, other = np.asarray(ref, float), np.asarray(other, float)
-    ok = np.isfinite(ref) & np.isfinite(other)
-    if ok.sum() < 3:
-        return math.nan
-    peak = float(np.nanmax(np.abs(ref)))
-    return float(np.sqrt(np.mean((other[ok] - ref[ok]) ** 2)) / peak) if peak > 0 else math.nan
-
-
-def measure_model(surface: Surface, result=None) -> dict:
-    """:func:`comparisons.opening_angle.measure` plus what the comparison needs: the
-    C·r/ε profiles at :func:`profile_radii`, and
-    the solver's own diagnostics (certificate, lobes, slopes, core curvature, energies)."""
-    curv = triangle_curvature(surface)
-    m = measure(surface, curv).to_dict()
-    th0 = m["theta0_rad"]
-    profs = {}
-    for r in profile_radii(surface.scene):
-        try:
-            p = azimuthal_profile(surface, r, th0, curv, nbins=PROFILE_BINS,
-                                  band=PROFILE_BAND * surface.scene.a)
-        except ValueError:
-            continue
-        profs[f"{r:.4g}"] = {"r": r, "theta": p.theta.tolist(),
-                             "Cr_eps": [None if not math.isfinite(v) else float(v) for v in p.Cr_eps]}
-    m["profiles"] = profs
-    if result is not None:
-        d = result.diagnostics
-        m["diagnostics"] = {
-            "lobes": int(result.lobes),
-            "buckle_azimuth": float(result.buckle_azimuth),
-            "balance": float(result.balance),
-            "max_slope": float(d.get("max_slope", math.nan)),
-            "max_curvature_a": float(d.get("max_curvature_a", math.nan)),
-            "mesh_size": float(d.get("mesh_size", math.nan)),
-            "n_dofs": int(d.get("n_dofs", 0) or 3 * len(result.positions)),
-            "energy": {k: float(v) for k, v in result.energy.items()},
-            "half": bool(result.half),
-            "message": str(result.message),
-            "warnings": list(result.warnings),
-        }
-    return m
 
 
 def _nan(v):
@@ -291,7 +220,7 @@ def _value(quantity: str, m: dict):
 
 def compare(lat: dict, fem: dict, coarse: dict | None = None, a: float = 1.0,
             axis: float = 0.0) -> list[dict]:
-    """The comparisons of two models' :func:`measure_model` dicts, one record each:
+    """The comparisons of two models' :func:`~comparisons.measures.measurement.measure_model` dicts, one record each:
     ``quantity, lattice, fem, difference, tolerance, kind, unit, within, reason`` and, when
     not within, ``suspected_causes``.  ``coarse`` is the FEM on a coarser mesh, ``a`` the
     lattice spacing (the scale of a contact-height difference that counts), ``axis`` the

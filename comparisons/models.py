@@ -4,7 +4,7 @@ Every job (the main job, the cross-model check, the speed–accuracy chart, the 
 map, the sweeps and the reports) asks this registry for a model by name, so a new
 model is one :func:`register` call in its own module.  A model is a solve function
 ``solve(scene, **options) -> result`` whose result carries what
-:meth:`comparisons.surface.Surface.from_result` reads (``positions``, ``reference``,
+:meth:`comparisons.measures.surface.Surface.from_result` reads (``positions``, ``reference``,
 ``triangles``, ``rim_force``, ``tip_force``, ``converged``, ``scene``, ``fields``), and
 what the model can do: continue from a stored equilibrium (``start=``) and solve the
 mirror half sheet (``half=``).  The solve function is imported when first used, so
@@ -21,7 +21,7 @@ from typing import Callable
 
 from lattice.scene import OptionError, Scene
 
-from .surface import Surface
+from .measures.surface import Surface
 
 log = logging.getLogger(__name__)
 
@@ -40,7 +40,7 @@ class Model:
     ``stress_yy``, ``stress_xy``, reference frame) act on its deformed sheet, ``"fvk"``
     (a Föppl–von Kármán plate: N in the reference plane, vertical traction N·∇w) or
     ``"exact"`` (geometrically exact: a second Piola–Kirchhoff resultant S, the Cauchy
-    stress F S Fᵀ/J on each deformed triangle; :func:`comparisons.stress.triangle_stress`)."""
+    stress F S Fᵀ/J on each deformed triangle; :func:`comparisons.measures.stress.triangle_stress`)."""
 
     name: str
     solve: Callable | str

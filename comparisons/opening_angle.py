@@ -9,8 +9,9 @@ DIR``; ``--plot-eps-series`` also solves the scene at ε = 0.10, 0.15, 0.20 for 
 figure, and says so first) and ParaView files (``--vtk DIR``).  Exit status 0 when every
 model converged, 1 when one did not, 2 on bad input.
 
-The CLI is a thin layer over :func:`measure` (one surface → one dict of measurements),
-:func:`solve_model` (scene → surface) and :func:`run` (scene, models → report).
+The CLI is a thin layer over :func:`comparisons.measures.measurement.measure` (one surface
+→ its measurements), :func:`solve_model` (scene → surface) and :func:`run` (scene, models →
+report); its figures and files are drawn by :mod:`comparisons.plots`.
 """
 
 from __future__ import annotations
@@ -23,33 +24,21 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_arguments, add_scene_arguments,
                          run_main, scene_from_args, setup_logging)
 from lattice.scene import OptionError, Scene
 
-from .angles import (contact_lookup, delta_ratio, lifted_arcs, rim_force_profile, takeoff_from_curvature, takeoff_from_gap,
-                     takeoff_from_rim_force)
-from .curvature import triangle_curvature
-from .profiles import collapsed_profile, contact_height, lifted_centre
 from . import models as registry
-from .measurement import Measurement
-from .stress import STRESS_FIT_RANGE, force_balance, lattice_cut_forces, polar_stress, stress_fits
-from .surface import Surface
-from .theory import EXPERIMENT_OPENING_DEG, exact_dcone
+from .measures.measurement import measure
+from .measures.surface import Surface
+from .theory.dcone import EXPERIMENT_OPENING_DEG, exact_dcone
 
 log = logging.getLogger(__name__)
 
-__all__ = ["measure", "solve_model", "available_models", "eps_series", "run", "format_table",
-           "main", "EPS_SERIES"]
+__all__ = ["solve_model", "available_models", "eps_series", "run", "format_table", "main", "EPS_SERIES"]
 
 #: the ε of the ε → 0 figure (``--plot-eps-series``)
 EPS_SERIES = (0.10, 0.15, 0.20)
-
-#: r-range of the curvature collapse, in units of R (the stress fits: stress.STRESS_FIT_RANGE)
-COLLAPSE_RANGE = (0.5, 0.9)
-BALANCE_RADII = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
 
 
 # ------------------------------------------------------------------ models
@@ -87,97 +76,6 @@ def eps_series(scene: Scene, model: str = "lattice", result=None, eps=EPS_SERIES
         res, surf = solve_model(scene.replace(eps=e), model, **kw)
         out[e] = surf
     return dict(sorted(out.items()))
-
-
-# ------------------------------------------------------------------ measurements
-def _f(v):
-    v = float(v)
-    return v if math.isfinite(v) else None
-
-
-def measure(surface: Surface, curvature=None) -> Measurement:
-    """Every PHYSICS.md §4 measurement of one surface that the opening-angle job reports.
-
-    Returns a :class:`comparisons.measurement.Measurement` (typed attributes, and a
-    read-only JSON-ready mapping): opening angle and take-off azimuths by the rim force
-    (main value), the curvature profile and the contact gap, each with its uncertainty;
-    the rim-force peak/uniform ratio; the contact height and effective slope; stress
-    exponents with fit errors and the force balance ratios; max |C|·a.
-    """
-    sc = surface.scene
-    R, a = sc.R, sc.a
-    curv = triangle_curvature(surface) if curvature is None else curvature
-    th0 = lifted_centre(surface)
-    rf = rim_force_profile(surface, th0)
-    t_force = takeoff_from_rim_force(rf)
-    ratio = delta_ratio(rf, t_force)
-    in_contact = contact_lookup(rf)
-    t_gap = takeoff_from_gap(surface, th0, in_contact=in_contact)
-    prof = collapsed_profile(surface, COLLAPSE_RANGE[0] * R, COLLAPSE_RANGE[1] * R, th0, curv)
-    t_curv = takeoff_from_curvature(prof, in_contact=in_contact)
-    # the sheet rests on the rim potential at a height h_c above the rim plane, so the
-    # contact cone's slope is (d + h_c)/R, not ε
-    hc = contact_height(surface, th0, in_contact)
-    eps = surface.eps
-    eps_eff = eps + hc / R
-    contact = prof.Cr_eps[in_contact(prof.theta)]
-    # stresses
-    ps = polar_stress(surface)
-    # type I σ_θθ ∝ κ/r² balances the normal force where the rim does not push: fit it
-    # on the central half of the lifted arc (its mean over all θ vanishes, see stress.py)
-    half_lift = 0.5 * min(abs(t_gap.minus), abs(t_gap.plus)) if math.isfinite(t_gap.opening) else 0.5
-    sf = stress_fits(surface, th0, half_lift, ps=ps)
-    fit_rr, fit_tt, fit_tt_rms = sf["sigma_rr"], sf["sigma_tt"], sf["sigma_tt_rms"]
-    fb = force_balance(surface, [f * R for f in BALANCE_RADII], ps=ps)
-    cut = lattice_cut_forces(surface, fb["r"]) if surface.model == "lattice" else None
-    Cabs = np.abs(curv.C[np.isfinite(curv.C)])
-    # a model's own curvature (FEM: −Δw) against the common fit, PHYSICS.md §4
-    own = {}
-    for key in ("curvature_model",):
-        if key in surface.fields:
-            c_own = np.asarray(surface.fields[key], float)   # same sign convention (PHYSICS.md §4)
-            ok = np.isfinite(c_own) & np.isfinite(curv.C)
-            if ok.any():
-                own[key] = _f(np.median(np.abs(c_own[ok] - curv.C[ok])) / np.median(np.abs(curv.C[ok])))
-    return Measurement(**{
-        "converged": bool(surface.converged),
-        "time_s": _f(surface.time_s),
-        "tip_force": _f(surface.tip_force),
-        "theta0_rad": th0,
-        "opening_angle_deg": _f(t_force.opening_deg),
-        "opening_angle_sigma_deg": _f(t_force.sigma_deg),
-        "takeoff_rad": [_f(t_force.minus), _f(t_force.plus)],
-        "opening_angle_deg_curvature": _f(t_curv.opening_deg),
-        "opening_angle_sigma_deg_curvature": _f(t_curv.sigma_deg),
-        "takeoff_rad_curvature": [_f(t_curv.minus), _f(t_curv.plus)],
-        "opening_angle_deg_gap": _f(t_gap.opening_deg),
-        "opening_angle_sigma_deg_gap": _f(t_gap.sigma_deg),
-        "takeoff_rad_gap": [_f(t_gap.minus), _f(t_gap.plus)],
-        "delta_ratio": _f(ratio["ratio"]),
-        "delta_ratio_sides": [_f(ratio["ratio_left"]), _f(ratio["ratio_right"])],
-        "lifted_arcs": lifted_arcs(rf),
-        "rim_force_total_z": _f(rf.total_z),
-        "contact_height": _f(hc),
-        "eps": _f(eps),
-        "eps_eff": _f(eps_eff),
-        "contact_Cr_eps": _f(np.nanmedian(contact)),
-        "collapse_range": [COLLAPSE_RANGE[0] * R, COLLAPSE_RANGE[1] * R],
-        "stress_fit_range": [STRESS_FIT_RANGE[0] * R, STRESS_FIT_RANGE[1] * R],
-        "sigma_rr_exponent": _f(fit_rr["exponent"]),
-        "sigma_rr_exponent_err": _f(fit_rr["stderr"]),
-        "sigma_tt_exponent": _f(fit_tt["exponent"]),
-        "sigma_tt_exponent_err": _f(fit_tt["stderr"]),
-        "sigma_tt_sign": fit_tt["sign"],
-        "sigma_tt_sector_rad": half_lift,
-        "sigma_tt_exponent_rms_all": _f(fit_tt_rms["exponent"]),
-        "sigma_tt_exponent_rms_all_err": _f(fit_tt_rms["stderr"]),
-        "force_balance_r": [float(v) for v in fb["r"]],
-        "force_balance_ratio": [_f(v) for v in fb["ratio"]],
-        "cut_force_springs_ratio": None if cut is None else [_f(v) for v in cut["springs_ratio"]],
-        "cut_force_hinges_ratio": None if cut is None else [_f(v) for v in cut["hinges_ratio"]],
-        "max_curvature_a": _f(Cabs.max() * a) if Cabs.size else None,
-        "own_curvature_rel_diff": own,
-    })
 
 
 def theory_summary() -> dict:
@@ -317,18 +215,18 @@ def _main(ns) -> int:
     surfaces = report.pop("_surfaces", {})
     results = report.pop("_results", {})
     if ns.vtk:
-        from .vtk import write_vtk
+        from .plots.vtk import write_vtk
         for name, s in surfaces.items():
             report["models"][name]["vtk"] = write_vtk(s, Path(ns.vtk) / f"dcone_{name}.vtu")
-        from .paraview import write_state
+        from .plots.paraview import write_state
         report["paraview_state"] = str(write_state(Path(ns.vtk), names=list(surfaces)))
     if ns.plot:
-        from .plots import make_all
+        from .plots.dcone import make_all
         for name, s in surfaces.items():
             series = eps_series(scene, name, result=results.get(name)) if ns.plot_eps_series else None
             report["models"][name]["plots"] = make_all(s, Path(ns.plot), name, eps_surfaces=series)
         if len(surfaces) > 1:
-            from .plots import plot_models_overlay
+            from .plots.dcone import plot_models_overlay
             report["overlay_plot"] = plot_models_overlay(surfaces, Path(ns.plot),
                                                          measurements={n: report["models"][n] for n in surfaces})
     if ns.json:

@@ -48,7 +48,7 @@ def _clean(v):
 
 def record_case(model: str, preset: str, overrides: dict, options: dict) -> dict:
     from comparisons.models import solve_model
-    from comparisons.opening_angle import measure
+    from comparisons.measures.measurement import measure
     scene = PRESETS[preset].replace(**overrides)
     res, surface = solve_model(scene, model, **options)
     out = {k: _clean(getattr(res, k)) for k in SCALARS if hasattr(res, k)}

@@ -53,20 +53,20 @@ from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_argument
                          setup_logging)
 from lattice.scene import Scene
 
-from .angles import contact_lookup, delta_ratio, rim_force_profile, takeoff_from_curvature, takeoff_from_rim_force
-from .core_size import CoreSizeError, core_size
-from .curvature import triangle_curvature
-from .fits import line_fit, power_law
-from .force_equation import paper_definitions, paper_rp_prediction
-from .opening_angle import measure
-from .profiles import Profile, azimuthal_profile, collapsed_profile, lifted_centre
-from .profiles import contact_height as profile_contact_height
+from .measures.angles import (curvature_takeoffs, definition_spread, rim_contact_height, rim_torque,
+                              takeoff_from_curvature, torque_ratio)
+from .measures.core_size import CoreSizeError, core_size
+from .measures.curvature import triangle_curvature
+from .measures.fits import line_fit, power_law
+from .measures.measurement import measure
+from .measures.profiles import Profile, azimuthal_profile, collapsed_profile
 from .sweep import Chain, Store, chain_keys, continuation_chain, run_sweep, scene_key
-from .theory import extrapolate_eps0
+from .theory.dcone import extrapolate_eps0
+from .theory.force_equation import paper_definitions, paper_rp_prediction
 
 log = logging.getLogger(__name__)
 
-__all__ = ["load_paper", "phase_one", "phase_two", "rim_torque", "measure_state", "build_rows", "main"]
+__all__ = ["load_paper", "phase_one", "phase_two", "measure_state", "build_rows", "main"]
 
 CANONICAL = Scene(Rp=60.0, R=38.0, J=0.0013, eps=0.15)
 EPS_SERIES = (0.10, 0.15, 0.20)
@@ -142,7 +142,7 @@ def phase_two(store: Store, one: dict) -> dict:
                         ("h-R37-eps0.10", h_states[i102], H_SWEEP_R)):
         if st is None or not st.converged:
             continue
-        hc = contact_height(st.surface())
+        hc = rim_contact_height(st.surface())
         e_new = round(st.scene.eps - hc / R, 5)
         out["epsdef"].append(_one(f"reproduce-epsdef-{name}", st.scene.replace(eps=e_new)))
     for ch in one.get("protocol", []):
@@ -153,6 +153,28 @@ def phase_two(store: Store, one: dict) -> dict:
         if ch.name.endswith("-loose"):
             out["protocol_cert"].append(_one(f"{ch.name}-certified-at-F",
                                              CANONICAL.replace(eps=None, F=float(st.tip_force))))
+    return out
+
+
+def rim_force_states(store: Store, one: dict) -> dict:
+    """The stored states the rim-force figure draws
+    (:func:`comparisons.plots.reproduce.plot_rim_force`): the canonical certified one, the
+    FEM's, each protocol run's and the loose protocol's stop relaxed the furthest."""
+    def state(chain, i=0):
+        k = chain_keys(chain)[i]
+        return store.load(k) if store.has(k) else None
+    out = {"certified": state(one["eps"][0], 1)}
+    if out["certified"] is None:
+        return out
+    if "fem" in one:
+        out["fem"] = state(one["fem"][0])
+    out["protocol"] = [(ch.name.rsplit("-", 1)[-1], state(ch)) for ch in one.get("protocol", [])]
+    loose = next((c for c in one.get("protocol", []) if c.name.endswith("-loose")), None)
+    out["relaxed"] = None
+    if loose is not None:
+        k = relax_keys(loose)[RELAX_BUDGETS[-1]]
+        if store.has(k):
+            out["relaxed"] = (RELAX_BUDGETS[-1], store.load(k))
     return out
 
 
@@ -236,75 +258,6 @@ def all_chains(groups: dict) -> list:
 
 
 # ------------------------------------------------------------------ measurements
-def contact_height(surface) -> float:
-    """The height above the rim plane at which the sheet rides on the rim over the rim
-    force's contact arc, as :func:`comparisons.opening_angle.measure` reports it."""
-    th0 = lifted_centre(surface)
-    return profile_contact_height(surface, th0, contact_lookup(rim_force_profile(surface, th0)))
-
-
-def rim_torque(surface) -> dict:
-    """The rim's torque about the tip, over F·R, and what torque balance implies for
-    the rim-force peaks.
-
-    At equilibrium the tip force passes through the tip, so the rim forces carry no net
-    torque about it: Σ rᵢ × fᵢ = 0.  For a rim force made of a uniform part f_u over the
-    contact arc |θ| > θ_p and two peaks P at ±θ_p, the torque about the axis normal to
-    the buckle is 2P cos θ_p − 2 f_u sin θ_p, so P/(uniform part) = tan θ_p/(2(π − θ_p))
-    (the exact solution's 0.693 at θ_p = θ_c).  ``torque_rel``: |Σ r × f|/(F R)."""
-    X, f = surface.positions, surface.rim_force
-    tip = X[surface.tip]
-    tau = np.cross(X - tip, f).sum(axis=0)
-    F = float(surface.tip_force)
-    return {"torque_rel": float(np.linalg.norm(tau[:2]) / (abs(F) * surface.scene.R))}
-
-
-def torque_ratio(theta_p: float) -> float:
-    """One peak over the uniform part that torque balance allows for peaks at ±θ_p."""
-    return math.tan(theta_p) / (2 * (math.pi - theta_p))
-
-
-def curvature_takeoffs(surface, curv=None, radii=PAPER_RADII) -> dict:
-    """Take-off azimuths from the curvature profile C·r at each of ``radii`` (where the
-    sheet reaches them; the study's r = 30, 40, 50 a)."""
-    curv = triangle_curvature(surface) if curv is None else curv
-    th0 = lifted_centre(surface)
-    rf = rim_force_profile(surface, th0)
-    inc = contact_lookup(rf)
-    out = {}
-    for r in radii:
-        try:
-            prof = azimuthal_profile(surface, r, th0, curv)
-        except ValueError:
-            continue
-        t = takeoff_from_curvature(prof, in_contact=inc)
-        out[f"{r:g}"] = {"takeoff_rad": [t.minus, t.plus], "opening_deg": t.opening_deg,
-                         "sigma_deg": t.sigma_deg}
-    return out
-
-
-def definition_spread(surface) -> dict:
-    """The rim-force peaks and the peak/uniform ratio under other bin widths and
-    smoothings (1–4 a of rim per bin, Gaussian smoothing 0–2 bins) and a wider or
-    narrower margin for the uniform level: how much the method alone moves them."""
-    th0 = lifted_centre(surface)
-    R = surface.scene.R
-    opens, ratios, peaks = [], [], []
-    for per_bin in (1.0, 2.0, 4.0):
-        nb = int(round(2 * math.pi * R / per_bin))
-        rf = rim_force_profile(surface, th0, nbins=nb)
-        for sm in (0.0, 1.0, 2.0):
-            t = takeoff_from_rim_force(rf, smooth_bins=sm)
-            for margin in (0.2, 0.4, 0.6):
-                r = delta_ratio(rf, t, margin=margin)
-                if math.isfinite(r["ratio"]):
-                    ratios.append(r["ratio"])
-            opens.append(t.opening_deg)
-            peaks.append(0.5 * (t.plus - t.minus))
-    return {"opening_deg": [min(opens), max(opens)], "ratio": [min(ratios), max(ratios)],
-            "peak_rad": [min(peaks), max(peaks)]}
-
-
 def measure_state(st) -> dict:
     """Everything the rows read from one stored state."""
     s = st.surface()
@@ -315,7 +268,7 @@ def measure_state(st) -> dict:
     m["stored_converged"] = bool(st.converged)
     m["message"] = st.meta.get("message", "")
     m.update(rim_torque(s))
-    m["curvature_at_radii"] = curvature_takeoffs(s, curv)
+    m["curvature_at_radii"] = curvature_takeoffs(s, PAPER_RADII, curv)
     m["definitions"] = definition_spread(s)
     try:
         m["R_c"] = core_size(s, curv).R_c
@@ -563,44 +516,44 @@ def _g(m, *path):
     return m
 
 
-def build_rows(meas: dict, report: dict, paper: dict, eps0: dict, hs: dict, rps: dict) -> tuple[list, dict]:
-    """Every row of the comparison, and the derived analyses behind them (``eps0``:
-    :func:`eps0_curvature_opening`; ``hs``: :func:`h_sweep_analysis`; ``rps``:
-    :func:`rp_sweep_analysis`)."""
-    can = meas.get("reproduce-eps@0.15")
-    fem = meas.get("reproduce-fem")
-    rims = {f"Cp = {cp:g}, ξ = {xi:g}": meas.get(f"reproduce-rim-Cp{cp:g}-xi{xi:g}") for cp, xi in RIM_VARIANTS}
-    prot = {n: meas.get(f"reproduce-protocol-{n}") for n, _, _ in PROTOCOL_LEVELS}
-    epsdef = meas.get("reproduce-epsdef-canonical")
-    extra = {}
-    rows = []
-    if can is None:
-        raise SystemExit("the canonical equilibrium is not in the store: run without --analyse-only")
+def _converged_label(text: str, m) -> str:
+    """A run that did not converge is listed with its value but never named a cause."""
+    return text if (m is None or m.get("stored_converged")) else text + " (not converged: not counted)"
 
-    relax = {f"loose + CG to {b}": meas.get(f"reproduce-relax-{b}") for b in RELAX_BUDGETS}
 
-    def protocol_values(fn):
-        vals = {n: fn(m) if m else None for n, m in prot.items()}
-        vals.update({n: fn(m) if m else None for n, m in relax.items()})
+class _Runs:
+    """The measured states the rim-force rows compare: the canonical certified state, the
+    FEM, the rim variants, the paper protocol and its relaxation, ε from the contact height."""
+
+    def __init__(self, meas: dict):
+        self.meas = meas
+        self.can = meas.get("reproduce-eps@0.15")
+        self.fem = meas.get("reproduce-fem")
+        self.rims = {f"Cp = {cp:g}, ξ = {xi:g}": meas.get(f"reproduce-rim-Cp{cp:g}-xi{xi:g}")
+                     for cp, xi in RIM_VARIANTS}
+        self.prot = {n: meas.get(f"reproduce-protocol-{n}") for n, _, _ in PROTOCOL_LEVELS}
+        self.epsdef = meas.get("reproduce-epsdef-canonical")
+        self.relax = {f"loose + CG to {b}": meas.get(f"reproduce-relax-{b}") for b in RELAX_BUDGETS}
+
+    def protocol_values(self, fn):
+        vals = {n: fn(m) if m else None for n, m in self.prot.items()}
+        vals.update({n: fn(m) if m else None for n, m in self.relax.items()})
         return {n: v for n, v in vals.items() if v is not None} or None
 
-    def lab(text, m):
-        # a run that did not converge is listed with its value but never named a cause
-        return text if (m is None or m.get("stored_converged")) else text + " (not converged: not counted)"
-
-    def common(fn, defs_key=None, side=None):
+    def common(self, fn, defs_key=None, side=None) -> list:
         """Candidates shared by the rim-force rows."""
-        c = [(lab("FEM (FvK plate, same scene)", fem), fn(fem) if fem else None)]
+        lab, meas = _converged_label, self.meas
+        c = [(lab("FEM (FvK plate, same scene)", self.fem), fn(self.fem) if self.fem else None)]
         if defs_key:
-            lo, hi = can["definitions"][defs_key]
+            lo, hi = self.can["definitions"][defs_key]
             c.append(("bins 1-4 a, smoothing 0-2 bins, margin 0.2-0.6 rad (extreme)",
                       (hi if side is None or side > 0 else -hi)))
-        for name, m in rims.items():
+        for name, m in self.rims.items():
             c.append((lab(f"rim {name}", m), fn(m) if m else None))
-        c.append((lab("ε from the contact height", epsdef), fn(epsdef) if epsdef else None))
-        for n, m in prot.items():
+        c.append((lab("ε from the contact height", self.epsdef), fn(self.epsdef) if self.epsdef else None))
+        for n, m in self.prot.items():
             c.append((f"paper protocol, {n}", fn(m) if m else None))
-        for n, m in relax.items():
+        for n, m in self.relax.items():
             c.append((f"paper protocol, {n} iterations at its force", fn(m) if m else None))
         c.append(("ε = 0.10", fn(meas.get("reproduce-eps@0.1"))))
         c.append(("ε = 0.20", fn(meas.get("reproduce-eps@0.2"))))
@@ -608,45 +561,53 @@ def build_rows(meas: dict, report: dict, paper: dict, eps0: dict, hs: dict, rps:
         c.append((lab("down branch (ε = 0.20 back to 0.15)", down), fn(down) if down else None))
         return c
 
-    def takeoff_curv(m, i):
-        return _g(m, "takeoff_rad_curvature", i)
 
-    extra["hysteresis"] = hysteresis_summary(meas)
-
-    # rim-force peaks and the opening angle
+def _peak_rows(runs: _Runs, paper: dict) -> list:
+    """The rim-force peaks and the opening angle from them."""
+    can, fem, rows = runs.can, runs.fem, []
     for pid, i, sgn in (("peak_right_rad", 1, 1), ("peak_left_rad", 0, -1)):
         fn = lambda m, i=i: _g(m, "takeoff_rad", i)     # noqa: E731
         ours = fn(can)
         err = math.hypot(math.radians(can["opening_angle_sigma_deg"]) / math.sqrt(2),
                          0.5 * (can["definitions"]["peak_rad"][1] - can["definitions"]["peak_rad"][0]))
-        cands = common(fn, "peak_rad", sgn) + [("curvature-profile take-off (not a force peak)", takeoff_curv(can, i))]
+        cands = runs.common(fn, "peak_rad", sgn) + [("curvature-profile take-off (not a force peak)",
+                                                     _g(can, "takeoff_rad_curvature", i))]
         cause, tried = _tested(paper["numbers"][pid]["value"], ours, cands)
-        rows.append(_row(paper, pid, ours, err, protocol_values(fn), fn(fem), cause, tried))
+        rows.append(_row(paper, pid, ours, err, runs.protocol_values(fn), fn(fem), cause, tried))
     fn = lambda m: _g(m, "opening_angle_deg")     # noqa: E731
     lo, hi = can["definitions"]["opening_deg"]
     err = math.hypot(can["opening_angle_sigma_deg"], 0.5 * (hi - lo))
-    cands = common(fn, "opening_deg") + [("opening from the curvature profile", can["opening_angle_deg_curvature"])]
+    cands = runs.common(fn, "opening_deg") + [("opening from the curvature profile", can["opening_angle_deg_curvature"])]
     cause, tried = _tested(127.0, fn(can), cands)
-    rows.append(_row(paper, "opening_force_deg", fn(can), err, protocol_values(fn), fn(fem), cause, tried))
-    # the peak/uniform ratio, and what torque balance allows at the paper's own peaks
+    rows.append(_row(paper, "opening_force_deg", fn(can), err, runs.protocol_values(fn), fn(fem), cause, tried))
+    return rows
+
+
+def _ratio_row(runs: _Runs, paper: dict) -> tuple[dict, dict]:
+    """The peak/uniform ratio, and what torque balance allows at the paper's own peaks
+    (returned as the second value, the ``torque`` analysis)."""
+    can = runs.can
     fn = lambda m: _g(m, "delta_ratio")     # noqa: E731
     lo, hi = can["definitions"]["ratio"]
     err = 0.5 * (hi - lo)
     th_paper = 0.5 * (paper["numbers"]["peak_right_rad"]["value"] - paper["numbers"]["peak_left_rad"]["value"])
     th_ours = 0.5 * (can["takeoff_rad"][1] - can["takeoff_rad"][0])
-    extra["torque"] = {"paper_peaks_rad": th_paper, "ratio_allowed_at_paper_peaks": torque_ratio(th_paper),
-                       "ours_peaks_rad": th_ours, "ratio_allowed_at_our_peaks": torque_ratio(th_ours),
-                       "ours_ratio": fn(can), "ours_torque_rel": can["torque_rel"],
-                       "protocol_torque_rel": {n: _g(m, "torque_rel") for n, m in prot.items()}}
-    cands = common(fn, "ratio")
-    cause, tried = _tested(0.70, fn(can), cands)
+    torque = {"paper_peaks_rad": th_paper, "ratio_allowed_at_paper_peaks": torque_ratio(th_paper),
+              "ours_peaks_rad": th_ours, "ratio_allowed_at_our_peaks": torque_ratio(th_ours),
+              "ours_ratio": fn(can), "ours_torque_rel": can["torque_rel"],
+              "protocol_torque_rel": {n: _g(m, "torque_rel") for n, m in runs.prot.items()}}
+    cause, tried = _tested(0.70, fn(can), runs.common(fn, "ratio"))
     cause += (f".  Torque balance about the tip (ours holds it to {can['torque_rel']:.1e} F R) "
               f"allows one peak / uniform = tan θ_p/(2(π − θ_p)) = {torque_ratio(th_paper):.3f} for the "
               f"paper's own peaks at ±{th_paper:.3f} rad, not its 0.70; at our peaks ±{th_ours:.3f} rad it "
               f"allows {torque_ratio(th_ours):.3f} and we measure {fn(can):.3f}: the paper's peak positions "
               f"and its ratio cannot both hold in an equilibrium with a uniform contact force")
-    rows.append(_row(paper, "delta_ratio", fn(can), err, protocol_values(fn), fn(fem), cause, tried))
-    # the curvature opening angle as ε → 0
+    return _row(paper, "delta_ratio", fn(can), err, runs.protocol_values(fn), fn(runs.fem), cause, tried), torque
+
+
+def _curvature_rows(runs: _Runs, paper: dict, eps0: dict) -> list:
+    """The curvature opening angle as ε → 0, and the largest |C|·a."""
+    can = runs.can
     e0 = eps0 or {}
     ours = _g(e0, "collapse", "opening_deg")
     err = _g(e0, "collapse", "sigma_deg")
@@ -656,18 +617,33 @@ def build_rows(meas: dict, report: dict, paper: dict, eps0: dict, hs: dict, rps:
     for r, v in (can.get("curvature_at_radii") or {}).items():
         cands.append((f"curvature opening at r = {r} a, ε = 0.15", v["opening_deg"]))
     cause, tried = _tested(138.0, ours, cands) if _fin(ours) else ("", [])
-    rows.append(_row(paper, "opening_curvature_eps0_deg", ours if _fin(ours) else math.nan, err, None,
-                     None, cause, tried, note="the collapsed profile over r = 0.5R-0.9R, extrapolated "
-                     "through ε = 0.10, 0.15, 0.20 (the toolkit's definition)"))
+    rows = [_row(paper, "opening_curvature_eps0_deg", ours if _fin(ours) else math.nan, err, None,
+                 None, cause, tried, note="the collapsed profile over r = 0.5R-0.9R, extrapolated "
+                 "through ε = 0.10, 0.15, 0.20 (the toolkit's definition)")]
     fn = lambda m: _g(m, "max_curvature_a")     # noqa: E731
-    rows.append(_row(paper, "max_curvature_a", fn(can), 0.05, protocol_values(fn), fn(fem),
+    rows.append(_row(paper, "max_curvature_a", fn(can), 0.05, runs.protocol_values(fn), fn(runs.fem),
                      "", [], note="the paper states an order of magnitude ('about 0.5'); ±0.05 taken as its resolution"))
+    return rows
+
+
+def build_rows(meas: dict, report: dict, paper: dict, eps0: dict, hs: dict, rps: dict) -> tuple[list, dict]:
+    """Every row of the comparison, and the derived analyses behind them (``eps0``:
+    :func:`eps0_curvature_opening`; ``hs``: :func:`h_sweep_analysis`; ``rps``:
+    :func:`rp_sweep_analysis`)."""
+    runs = _Runs(meas)
+    if runs.can is None:
+        raise SystemExit("the canonical equilibrium is not in the store: run without --analyse-only")
+    extra = {"hysteresis": hysteresis_summary(meas)}
+    rows = _peak_rows(runs, paper)
+    row, extra["torque"] = _ratio_row(runs, paper)
+    rows.append(row)
+    rows += _curvature_rows(runs, paper, eps0)
     rows += _sweep_rows(meas, report, paper, hs, rps, extra)
     return rows, extra
 
 
-def _sweep_rows(meas, report, paper, hs, rps, extra) -> list:
-    """The rows built on parameter sweeps: R_c exponents, force equation, Table I."""
+def _exponent_rows(meas, report, paper, extra) -> list:
+    """The R_c exponents p and q at ε = 0.10, 0.15 from the full report."""
     rows = []
     ex, fex = report["exponents"], report.get("fem_exponents", {})
     for e in (0.10, 0.15):
@@ -692,6 +668,12 @@ def _sweep_rows(meas, report, paper, hs, rps, extra) -> list:
                           f"from {can['R_c']:.3f} to {can['R_c_window_paper']:.3f} a")
             rows.append(_row(paper, f"{kind}_eps{e:.2f}", ours, err, None, _g(fex, key, "exponent"), cause,
                              tried, note=f"ours from {report['dir']}/exponents.json (R/h 253-543)"))
+    return rows
+
+
+def _force_line_rows(report, paper, hs) -> list:
+    """S1, I1 from the report's R sweep; S2, I2 from the h sweep at R = 37 here."""
+    rows = []
     f10 = report["force"].get(0.10, {})
     ff10 = report.get("fem_force", {}).get(0.10, {})
     h10 = hs.get(0.10) or {}
@@ -708,7 +690,11 @@ def _sweep_rows(meas, report, paper, hs, rps, extra) -> list:
         rows.append(_row(paper, pid, h10.get(k), h10.get(k + "_err"), None, ff10.get(rk),
                          *_tested(paper["numbers"][pid]["value"], h10.get(k, math.nan), cands),
                          note=f"ours: h = {', '.join(f'{v:g}' for v in H_VALUES)} at R = 37, Rp = 60"))
-    # the tip force the paper's h-sweep line gives at h = 0.102, against ours
+    return rows
+
+
+def _force_at_h_row(meas, paper) -> dict:
+    """The tip force the paper's h-sweep line gives at h = 0.102, against ours."""
     pS2, pI2 = paper["numbers"]["S2"], paper["numbers"]["I2"]
     hh = 0.102
     F_paper = (pI2["value"] + pS2["value"] * math.log(hh)) * hh ** 2
@@ -726,15 +712,21 @@ def _sweep_rows(meas, report, paper, hs, rps, extra) -> list:
                                if m and meas.get("reproduce-rim-base") and _fin(F_ours) else None)
                               for lab, m in ((f"Cp = {cp:g}, ξ = {xi:g}", meas.get(f"reproduce-rim-Cp{cp:g}-xi{xi:g}"))
                                              for cp, xi in RIM_VARIANTS)])
-    rows.append({"id": "F_eps0.10_R37_h0.102", "quantity": "tip force at ε = 0.10, R = 37, h = 0.102 (the paper's h-sweep line)",
-                 "unit": "k a", "paper": F_paper, "paper_err": F_paper_err, "ours": F_ours, "ours_err": None,
-                 "protocol": None, "fem": None,
-                 "difference_in_errors": (F_ours - F_paper) / F_paper_err if _fin(F_ours) else None,
-                 "verdict": ("not measured" if not _fin(F_ours) else
-                             "agrees" if abs(F_ours - F_paper) <= 2 * F_paper_err else "differs"),
-                 "cause": cause, "tried": tried,
-                 "note": "derived, not printed: I2 + S2 ln h times h^2 from the paper's own fit"})
-    # Rp sweep at the paper's scene, and the paper's prediction of it
+    return {"id": "F_eps0.10_R37_h0.102", "quantity": "tip force at ε = 0.10, R = 37, h = 0.102 (the paper's h-sweep line)",
+            "unit": "k a", "paper": F_paper, "paper_err": F_paper_err, "ours": F_ours, "ours_err": None,
+            "protocol": None, "fem": None,
+            "difference_in_errors": (F_ours - F_paper) / F_paper_err if _fin(F_ours) else None,
+            "verdict": ("not measured" if not _fin(F_ours) else
+                        "agrees" if abs(F_ours - F_paper) <= 2 * F_paper_err else "differs"),
+            "cause": cause, "tried": tried,
+            "note": "derived, not printed: I2 + S2 ln h times h^2 from the paper's own fit"}
+
+
+def _rp_rows(report, paper, hs, rps) -> list:
+    """The Rp sweep at the paper's scene, the paper's prediction of it, R_c's spread over Rp."""
+    f10 = report["force"].get(0.10, {})
+    h10 = hs.get(0.10) or {}
+    rows = []
     for pid, k in (("S3", "S3"), ("I3", "I3")):
         rows.append(_row(paper, pid, rps.get(k), rps.get(k + "_err"), None, None, "", [],
                          note=f"ours: Rp = {', '.join(f'{v:g}' for v in RP_VALUES)} at J = 0.003, R = 25, ε = 0.10"))
@@ -754,21 +746,35 @@ def _sweep_rows(meas, report, paper, hs, rps, extra) -> list:
                      note=f"'a couple percent' read as at most 3 %; half the range of R_c over Rp = {', '.join(f'{v:g}' for v in RP_VALUES)} "
                           f"(J = 0.003, R = 25, ε = 0.10), over its mean: R_c = "
                           + ", ".join(f"{v:.3f}" for v in Rc)))
-    # Table I in the paper's definitions, for each ε
-    tab = {}
+    return rows
+
+
+def _table_one(report, hs, e) -> dict | None:
+    """Table I in the paper's definitions at one ε: ours, with S2 at the fixed contact
+    slope, and the refined FEM's; None without the four fits."""
+    fr, he = report["force"].get(round(e, 2), {}), hs.get(e) or {}
+    if not all(_fin(v) for v in (fr.get("FR_slope"), fr.get("FR_intercept"), he.get("S2"), he.get("I2"))):
+        return None
+    errs = [fr["FR_slope_err"], fr["FR_intercept_err"], he["S2_err"], he["I2_err"]]
+    t = paper_definitions(fr["FR_slope"], fr["FR_intercept"], he["S2"], he["I2"], errs, R2=H_SWEEP_R)
+    t_eff = (paper_definitions(fr["FR_slope"], fr["FR_intercept"], he["S2_fixed_eps_eff"], he["I2"], errs,
+                               R2=H_SWEEP_R) if _fin(he.get("S2_fixed_eps_eff")) else {})
+    fe = report.get("fem_force", {}).get(round(e, 2), {})
+    t_fem = (paper_definitions(fe["FR_slope"], fe["FR_intercept"], fe["Fh2_slope"], fe["Fh2_intercept"],
+                               [fe["FR_slope_err"], fe["FR_intercept_err"], fe["Fh2_slope_err"],
+                                fe["Fh2_intercept_err"]], R2=38.0) if fe else {})
+    return {"ours": t, "fixed_eps_eff": t_eff, "fem_refined": t_fem, "project_B_over_p": fr.get("B_over_p")}
+
+
+def _table_one_rows(report, paper, hs, extra) -> list:
+    """Table I in the paper's definitions, for each ε (the analysis in ``extra["table_I"]``)."""
+    rows, tab = [], {}
     for e in EPS_FORCE:
-        fr, he = report["force"].get(round(e, 2), {}), hs.get(e) or {}
-        if not all(_fin(v) for v in (fr.get("FR_slope"), fr.get("FR_intercept"), he.get("S2"), he.get("I2"))):
+        d = _table_one(report, hs, e)
+        if d is None:
             continue
-        errs = [fr["FR_slope_err"], fr["FR_intercept_err"], he["S2_err"], he["I2_err"]]
-        t = paper_definitions(fr["FR_slope"], fr["FR_intercept"], he["S2"], he["I2"], errs, R2=H_SWEEP_R)
-        t_eff = (paper_definitions(fr["FR_slope"], fr["FR_intercept"], he["S2_fixed_eps_eff"], he["I2"], errs,
-                                   R2=H_SWEEP_R) if _fin(he.get("S2_fixed_eps_eff")) else {})
-        fe = report.get("fem_force", {}).get(round(e, 2), {})
-        t_fem = (paper_definitions(fe["FR_slope"], fe["FR_intercept"], fe["Fh2_slope"], fe["Fh2_intercept"],
-                                   [fe["FR_slope_err"], fe["FR_intercept_err"], fe["Fh2_slope_err"],
-                                    fe["Fh2_intercept_err"]], R2=38.0) if fe else {})
-        tab[e] = {"ours": t, "fixed_eps_eff": t_eff, "fem_refined": t_fem, "project_B_over_p": fr.get("B_over_p")}
+        tab[e] = d
+        t, t_eff, t_fem = d["ours"], d["fixed_eps_eff"], d["fem_refined"]
         if e == 0.10:
             rows.append(_row(paper, "q_over_p_eps0.10", t["q_over_p"], t["q_over_p_err"], None, None,
                              *_tested(1.879, t["q_over_p"], [("S2 at fixed contact slope", t_eff.get("q_over_p"))]),
@@ -782,6 +788,13 @@ def _sweep_rows(meas, report, paper, hs, rps, extra) -> list:
                                   "S1, I1 from the report's R sweep, S2, I2 from the h sweep at R = 37 here"))
     extra["table_I"] = tab
     return rows
+
+
+def _sweep_rows(meas, report, paper, hs, rps, extra) -> list:
+    """The rows built on parameter sweeps: R_c exponents, force equation, Table I."""
+    return (_exponent_rows(meas, report, paper, extra) + _force_line_rows(report, paper, hs)
+            + [_force_at_h_row(meas, paper)] + _rp_rows(report, paper, hs, rps)
+            + _table_one_rows(report, paper, hs, extra))
 
 
 # ------------------------------------------------------------------ output
@@ -827,10 +840,8 @@ def json_ready(o):
     return o
 
 
-def write_outputs(out: Path, rows, extra, meas, paper, figures) -> None:
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "reproduce.csv").write_text(rows_csv(rows))
-    (out / "reproduce.json").write_text(json.dumps(json_ready({"rows": rows, "analyses": extra}), indent=1))
+def _head_lines(rows, paper) -> list:
+    """The report's head: its source, how ours was computed, the rows and their causes."""
     L = ["# The published lattice study's numbers beside ours", "",
          f"Source: {paper['source']}", "",
          "Written by `python -m comparisons.reproduce`.  Ours: the certified lattice equilibrium "
@@ -847,91 +858,124 @@ def write_outputs(out: Path, rows, extra, meas, paper, figures) -> None:
             gc = t["gap_closed"]
             L.append(f"  - {t['test']}: {_num(t['value'])}"
                      + ("" if gc is None else f", closes {gc:+.0%} of the gap"))
-    pr = extra.get("protocol") or {}
-    if pr:
-        L += ["", "## The paper's protocol along the CG effort (canonical scene)", "",
-              "Force control stepped to |ε − 0.15| <= 0.002 from the one-lobe developable cone at "
-              "ε = 0.05, each force step a CG from the last state, stopped at 2|ΔE| <= etol(|E| + |E_old|) "
-              "or after the iteration budget (`lattice.paper_protocol.PaperProtocol`, mirror half sheet).  "
-              "'Above the minimum': elastic energy (springs, hinges, rim) over the certified equilibrium "
-              "at the same ε.", "",
-              "| effort | etol | CG its/step | force steps | CG its | ε reached | F | F/F_certified | energy above the minimum (k a²) | opening: force | gap | curvature | one peak / uniform | R_c | lobes | rim torque / F R | stop |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-        for n, d in pr.items():
-            if not d.get("stored"):
-                L.append(f"| {n} | {d['etol']:g} | {d['max_iter']} | not run | | | | | | | | | | | | | |")
-                continue
-            L.append(f"| {n} | {d['etol']:g} | {d['max_iter']} | {d['force_steps']} | {d['cg_iterations']} | "
-                     f"{_num(d['eps'])} | {_num(d['tip_force'])} | {_num(d.get('tip_force_over_certified'))} | "
-                     f"{_num(d.get('elastic_energy_above_certified'), 3)} | {_num(d['opening_angle_deg'])} | "
-                     f"{_num(d['opening_angle_deg_gap'])} | {_num(d['opening_angle_deg_curvature'])} | "
-                     f"{_num(d['delta_ratio'], 3)} | {_num(d['R_c'], 3)} | {d['lobes']} | "
-                     f"{_num(d['torque_rel'], 2)} | {d['message']} |")
-    rx = extra.get("relaxation") or []
-    if rx:
-        L += ["", "## The loose protocol's stop relaxed by CG at its own force", "",
-              "CG iterations counted from the stop; energy: total (with the load term F·z_tip) above the "
-              "certified minimum at the same force.", "",
-              "| state (CG its) | ε | energy above the minimum (k a²) | opening: force | gap | curvature | one peak / uniform | R_c | lobes | rim torque / F R | max abs(C)·a |",
-              "|---|---|---|---|---|---|---|---|---|---|---|"]
-        for d in rx:
-            if not d["stored"]:
-                L.append(f"| {d['state']} | not stored | | | | | | | | | |")
-                continue
-            L.append(f"| {d['state']} | {_num(d['eps'])} | {_num(d['energy_above_minimum'], 3)} | "
-                     f"{_num(d['opening_force_deg'])} | {_num(d['opening_gap_deg'])} | "
-                     f"{_num(d['opening_curvature_deg'])} | {_num(d['delta_ratio'], 3)} | {_num(d['R_c'], 3)} | "
-                     f"{d['lobes']} | {_num(d['torque_rel'], 2)} | {_num(d['max_curvature_a'], 3)} |")
-    hs = extra.get("h_sweep") or {}
-    if hs:
-        L += ["", "## The F/h² slope against ε (R = 37, Rp = 60)", "",
-              "The force equation at fixed p makes S₂ = d(F/h²)/d ln h grow in proportion to ε "
-              "(S₂/ε constant), as the paper's Table I does.  Measured here on the certified lattice, "
-              "with ε from the rim plane and with ε held at the sheet's own contact slope (d + h_c)/R:", "",
-              "| ε | S₂ | ± | S₂/ε | FEM S₂/ε (refined, R = 38) | S₂ at fixed (d + h_c)/R | ± | dh_c/d ln h (a) | stretching/bending energy (h = 0.07 … 0.15) | max abs(C)·a |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
-        ffe = extra.get("_fem_force") or {}
-        for e, v in sorted(hs.items()):
-            if not v:
-                L.append(f"| {e:.2f} | not stored | | | | | | | | |")
-                continue
-            fem_se = (ffe[round(e, 2)]["Fh2_slope"] / e) if round(e, 2) in ffe else None
-            L.append(f"| {e:.2f} | {v['S2']:.4g} | {v['S2_err']:.2g} | {v['S2'] / e:.4g} | {_num(fem_se)} | {_num(v['S2_fixed_eps_eff'])} | "
-                     f"{_num(v['S2_fixed_eps_eff_err'], 2)} | {v['dhc_dlnh']:.3g} | "
-                     + ", ".join(f"{x:.2f}" for x in v["stretch_over_bend"]) + " | "
-                     + ", ".join(f"{x:.2f}" for x in v["max_curvature_a"]) + " |")
-    if hs:
-        L += ["", "## Force peaks against curvature take-off, by thickness (R = 37)", "",
-              "| ε | h | opening: rim-force peaks | contact gap | curvature profile | one peak / uniform |",
-              "|---|---|---|---|---|---|"]
-        for e, v in sorted(hs.items()):
-            if not v:
-                continue
-            for k, h in enumerate(v["h"]):
-                L.append(f"| {e:.2f} | {h:g} | {v['opening_force_deg'][k]:.1f} | {v['opening_gap_deg'][k]:.1f} | "
-                         f"{v['opening_curvature_deg'][k]:.1f} | {v['delta_ratio'][k]:.3f} |")
-    hy = extra.get("hysteresis") or {}
-    if hy:
-        L += ["", "## Up and down branches (canonical scene, ε = 0.10 → 0.20 → 0.10)", "",
-              "The same scene reached on the way up and on the way back down, each certified; the study's "
-              "error bars are such up/down differences.", "",
-              "| ε | both converged | quantity | up | down | up − down |", "|---|---|---|---|---|---|"]
-        for e, d in hy.items():
-            if not d.get("stored"):
-                L.append(f"| {e} | not stored | | | | |")
-                continue
-            for k, v in d.items():
-                if isinstance(v, dict):
-                    L.append(f"| {e} | {d['both_converged']} | {k} | {_num(v['up'])} | {_num(v['down'])} | "
-                             f"{_num(v['up_minus_down'], 3)} |")
-    rw = extra.get("rc_windows") or {}
-    if rw:
-        L += ["", "## R_c ∼ h^p by the asymptote window (h sweep at R = 37 here)", "",
-              "| ε | window | p | ± | R_c (h = " + ", ".join(f"{h:g}" for h in H_VALUES) + ") |", "|---|---|---|---|---|"]
-        for e, win in rw.items():
-            for w, v in win.items():
-                L.append(f"| {e} | {w} | " + ("not enough states | | |" if not v else
-                         f"{v['p']:.3f} | {v['p_err']:.3f} | " + ", ".join(f"{x:.3f}" for x in v["R_c"]) + " |"))
+    return L
+
+
+def _protocol_lines(pr: dict) -> list:
+    if not pr:
+        return []
+    L = ["", "## The paper's protocol along the CG effort (canonical scene)", "",
+         "Force control stepped to |ε − 0.15| <= 0.002 from the one-lobe developable cone at "
+         "ε = 0.05, each force step a CG from the last state, stopped at 2|ΔE| <= etol(|E| + |E_old|) "
+         "or after the iteration budget (`lattice.paper_protocol.PaperProtocol`, mirror half sheet).  "
+         "'Above the minimum': elastic energy (springs, hinges, rim) over the certified equilibrium "
+         "at the same ε.", "",
+         "| effort | etol | CG its/step | force steps | CG its | ε reached | F | F/F_certified | energy above the minimum (k a²) | opening: force | gap | curvature | one peak / uniform | R_c | lobes | rim torque / F R | stop |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for n, d in pr.items():
+        if not d.get("stored"):
+            L.append(f"| {n} | {d['etol']:g} | {d['max_iter']} | not run | | | | | | | | | | | | | |")
+            continue
+        L.append(f"| {n} | {d['etol']:g} | {d['max_iter']} | {d['force_steps']} | {d['cg_iterations']} | "
+                 f"{_num(d['eps'])} | {_num(d['tip_force'])} | {_num(d.get('tip_force_over_certified'))} | "
+                 f"{_num(d.get('elastic_energy_above_certified'), 3)} | {_num(d['opening_angle_deg'])} | "
+                 f"{_num(d['opening_angle_deg_gap'])} | {_num(d['opening_angle_deg_curvature'])} | "
+                 f"{_num(d['delta_ratio'], 3)} | {_num(d['R_c'], 3)} | {d['lobes']} | "
+                 f"{_num(d['torque_rel'], 2)} | {d['message']} |")
+    return L
+
+
+def _relaxation_lines(rx: list) -> list:
+    if not rx:
+        return []
+    L = ["", "## The loose protocol's stop relaxed by CG at its own force", "",
+         "CG iterations counted from the stop; energy: total (with the load term F·z_tip) above the "
+         "certified minimum at the same force.", "",
+         "| state (CG its) | ε | energy above the minimum (k a²) | opening: force | gap | curvature | one peak / uniform | R_c | lobes | rim torque / F R | max abs(C)·a |",
+         "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for d in rx:
+        if not d["stored"]:
+            L.append(f"| {d['state']} | not stored | | | | | | | | | |")
+            continue
+        L.append(f"| {d['state']} | {_num(d['eps'])} | {_num(d['energy_above_minimum'], 3)} | "
+                 f"{_num(d['opening_force_deg'])} | {_num(d['opening_gap_deg'])} | "
+                 f"{_num(d['opening_curvature_deg'])} | {_num(d['delta_ratio'], 3)} | {_num(d['R_c'], 3)} | "
+                 f"{d['lobes']} | {_num(d['torque_rel'], 2)} | {_num(d['max_curvature_a'], 3)} |")
+    return L
+
+
+def _h_sweep_lines(hs: dict, ffe: dict) -> list:
+    """The F/h² slope against ε, and the force peaks against the curvature take-off by h."""
+    if not hs:
+        return []
+    L = ["", "## The F/h² slope against ε (R = 37, Rp = 60)", "",
+         "The force equation at fixed p makes S₂ = d(F/h²)/d ln h grow in proportion to ε "
+         "(S₂/ε constant), as the paper's Table I does.  Measured here on the certified lattice, "
+         "with ε from the rim plane and with ε held at the sheet's own contact slope (d + h_c)/R:", "",
+         "| ε | S₂ | ± | S₂/ε | FEM S₂/ε (refined, R = 38) | S₂ at fixed (d + h_c)/R | ± | dh_c/d ln h (a) | stretching/bending energy (h = 0.07 … 0.15) | max abs(C)·a |",
+         "|---|---|---|---|---|---|---|---|---|---|"]
+    for e, v in sorted(hs.items()):
+        if not v:
+            L.append(f"| {e:.2f} | not stored | | | | | | | | |")
+            continue
+        fem_se = (ffe[round(e, 2)]["Fh2_slope"] / e) if round(e, 2) in ffe else None
+        L.append(f"| {e:.2f} | {v['S2']:.4g} | {v['S2_err']:.2g} | {v['S2'] / e:.4g} | {_num(fem_se)} | {_num(v['S2_fixed_eps_eff'])} | "
+                 f"{_num(v['S2_fixed_eps_eff_err'], 2)} | {v['dhc_dlnh']:.3g} | "
+                 + ", ".join(f"{x:.2f}" for x in v["stretch_over_bend"]) + " | "
+                 + ", ".join(f"{x:.2f}" for x in v["max_curvature_a"]) + " |")
+    L += ["", "## Force peaks against curvature take-off, by thickness (R = 37)", "",
+          "| ε | h | opening: rim-force peaks | contact gap | curvature profile | one peak / uniform |",
+          "|---|---|---|---|---|---|"]
+    for e, v in sorted(hs.items()):
+        if not v:
+            continue
+        for k, h in enumerate(v["h"]):
+            L.append(f"| {e:.2f} | {h:g} | {v['opening_force_deg'][k]:.1f} | {v['opening_gap_deg'][k]:.1f} | "
+                     f"{v['opening_curvature_deg'][k]:.1f} | {v['delta_ratio'][k]:.3f} |")
+    return L
+
+
+def _hysteresis_lines(hy: dict) -> list:
+    if not hy:
+        return []
+    L = ["", "## Up and down branches (canonical scene, ε = 0.10 → 0.20 → 0.10)", "",
+         "The same scene reached on the way up and on the way back down, each certified; the study's "
+         "error bars are such up/down differences.", "",
+         "| ε | both converged | quantity | up | down | up − down |", "|---|---|---|---|---|---|"]
+    for e, d in hy.items():
+        if not d.get("stored"):
+            L.append(f"| {e} | not stored | | | | |")
+            continue
+        for k, v in d.items():
+            if isinstance(v, dict):
+                L.append(f"| {e} | {d['both_converged']} | {k} | {_num(v['up'])} | {_num(v['down'])} | "
+                         f"{_num(v['up_minus_down'], 3)} |")
+    return L
+
+
+def _rc_window_lines(rw: dict) -> list:
+    if not rw:
+        return []
+    L = ["", "## R_c ∼ h^p by the asymptote window (h sweep at R = 37 here)", "",
+         "| ε | window | p | ± | R_c (h = " + ", ".join(f"{h:g}" for h in H_VALUES) + ") |", "|---|---|---|---|---|"]
+    for e, win in rw.items():
+        for w, v in win.items():
+            L.append(f"| {e} | {w} | " + ("not enough states | | |" if not v else
+                     f"{v['p']:.3f} | {v['p_err']:.3f} | " + ", ".join(f"{x:.3f}" for x in v["R_c"]) + " |"))
+    return L
+
+
+def write_outputs(out: Path, rows, extra, meas, paper, figures) -> None:
+    """``reproduce.csv``, ``reproduce.json`` (rows and analyses) and ``reproduce.md``."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "reproduce.csv").write_text(rows_csv(rows))
+    (out / "reproduce.json").write_text(json.dumps(json_ready({"rows": rows, "analyses": extra}), indent=1))
+    L = _head_lines(rows, paper)
+    L += _protocol_lines(extra.get("protocol") or {})
+    L += _relaxation_lines(extra.get("relaxation") or [])
+    L += _h_sweep_lines(extra.get("h_sweep") or {}, extra.get("_fem_force") or {})
+    L += _hysteresis_lines(extra.get("hysteresis") or {})
+    L += _rc_window_lines(extra.get("rc_windows") or {})
     L += ["", "## Figures", ""] + [f"- `{Path(f).name}`" for f in figures]
     (out / "reproduce.md").write_text("\n".join(L) + "\n")
 
@@ -1002,8 +1046,8 @@ def run(ns, sweeps: list | None = None) -> tuple[list, dict]:
     extra.update({"eps0_curvature": eps0, "h_sweep": hs, "Rp_sweep": rps,
                   "_fem_force": report.get("fem_force", {}),
                   "protocol": protocol_summary(meas), "relaxation": relax_summary(meas)})
-    from .reproduce_plots import plot_all
-    figures = plot_all(out, store, one, two, meas, extra, paper)
+    from .plots.reproduce import plot_all
+    figures = plot_all(out, rim_force_states(store, one), meas, extra, paper)
     write_outputs(out, rows, extra, meas, paper, figures)
     return rows, extra
 

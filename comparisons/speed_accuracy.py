@@ -30,7 +30,7 @@ reference:
 
 for the opening angle (rim-force peaks, degrees), the tip force (relative; lattice
 forces compared as F/s) and the C·r/ε profiles at r = 20…50 (× R/38: RMS over θ
-relative to the peak, averaged over the radii; :func:`comparisons.crossmodel.profile_rms`).
+relative to the peak, averaged over the radii; :func:`comparisons.measures.profiles.profile_rms`).
 It writes ``speed_accuracy.csv`` and ``speed_accuracy.png`` (time and error on log
 axes, one marker per method, hollow = not certified; rows: the common reference with the
 Pareto front of the certified runs, each model's own reference, the minimiser alone;
@@ -61,11 +61,15 @@ from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_argument
                          progress_bar, run_main, scene_from_args, setup_logging)
 from lattice.scene import PRESETS, OptionError, Scene
 
+from .measures.fits import richardson
+from .measures.measurement import measure_model
+from .measures.profiles import profile_rms
+
 log = logging.getLogger(__name__)
 
 __all__ = ["RunSpec", "scaled_scene", "ladder", "run_child", "worker", "add_errors",
            "pareto_front", "cheapest", "cost", "write_csv", "plot", "run", "main",
-           "richardson", "continuum_limit", "common_reference", "add_common_errors", "read_csv",
+           "continuum_limit", "common_reference", "add_common_errors", "read_csv",
            "ACCURACY_LEVELS", "CSV_FIELDS"]
 
 ACCURACY_LEVELS = {"angle": (3.0, 1.0, 0.3, 0.1), "tip_force": (0.1, 0.03, 0.01, 0.003),
@@ -173,7 +177,7 @@ def _criteria(tol: float):
 
 def worker(spec: RunSpec, scene: Scene) -> dict:
     """Solve one run in this process and measure it (what the child writes)."""
-    from .crossmodel import measure_model, solve_surface
+    from .crossmodel import solve_surface
     sc = scaled_scene(scene, spec.scale) if spec.scale != 1.0 else scene
     if spec.model == "lattice":
         crit, step, bal = _criteria(spec.tol)
@@ -239,8 +243,7 @@ def run_child(spec: RunSpec, scene: Scene, timeout: float | None = None) -> dict
 
 # ------------------------------------------------------------------ errors and fronts
 def _profile_err(p, q) -> float:
-    """Mean over the common radii of :func:`crossmodel.profile_rms` (p the reference)."""
-    from .crossmodel import profile_rms
+    """Mean over the common radii of :func:`comparisons.measures.profiles.profile_rms` (p the reference)."""
     if not p or not q:
         return math.nan
     vals = []
@@ -425,39 +428,6 @@ def read_csv(path) -> list[dict]:
     return rows
 
 
-def richardson(a, y) -> dict:
-    """The a → 0 limit of y(a) = y∞ + c·a^p from three spacings (any order).
-
-    p is solved from (y₁ − y₂)/(y₂ − y₃) = (a₁^p − a₂^p)/(a₂^p − a₃^p) on 0.25 ≤ p ≤ 8;
-    ``y_inf`` uses it, ``y_inf_p1`` and ``y_inf_p2`` assume p = 1 and 2 (a spread for
-    the uncertainty).  Non-monotone data (the differences change sign) give NaN for the
-    fitted p and its limit, and say so in ``note``."""
-    from scipy.optimize import brentq
-
-    a, y = np.asarray(a, float), np.asarray(y, float)
-    o = np.argsort(-a)
-    a, y = a[o], y[o]
-    if len(a) != 3 or len(set(a)) != 3 or not np.all(np.isfinite(y)):
-        raise ValueError(f"richardson needs three distinct spacings with finite values, got {a}, {y}")
-
-    def limit(p):
-        return float(y[2] - (y[1] - y[2]) * a[2] ** p / (a[1] ** p - a[2] ** p))
-    out = {"a": a.tolist(), "y": y.tolist(), "y_inf_p1": limit(1.0), "y_inf_p2": limit(2.0),
-           "p": math.nan, "y_inf": math.nan, "note": ""}
-    d1, d2 = y[0] - y[1], y[1] - y[2]
-    if d1 * d2 <= 0 or d2 == 0:
-        out["note"] = "not monotone in a: no convergence order"
-        return out
-    f = lambda p: (a[0] ** p - a[1] ** p) / (a[1] ** p - a[2] ** p) - d1 / d2  # noqa: E731
-    lo, hi = 0.25, 8.0
-    if f(lo) * f(hi) > 0:
-        out["note"] = f"convergence order outside [{lo}, {hi}]"
-        return out
-    p = brentq(f, lo, hi)
-    out.update(p=float(p), y_inf=limit(p))
-    return out
-
-
 def continuum_limit(rows: list[dict]) -> dict | None:
     """The lattice's a → 0 limit of the opening angle and tip force from the three finest
     continuum-limit runs (certified Newton, scale = 1/a), beside the finest FEM run of
@@ -540,8 +510,50 @@ def write_csv(rows: list[dict], path) -> Path:
     return path
 
 
-MARKERS = {"lattice newton": "o", "lattice lbfgs": "s", "lattice cg": "^",
-           "lattice newton (continuum limit)": "P", "lattice newton half": "h"}
+def _panel_what(key: str, metric: str, rows: list[dict], ref: dict, pts: list, own: str) -> str:
+    """The title of one panel: the reference its errors are against."""
+    if key == "err":
+        return own
+    if key != "common_err":
+        return "minimiser only: lattice at scale 1 against Newton at tolerance 1e-10 on the same lattice"
+    what = f"against one reference for both models: {ref[metric]['label']}"
+    if ref[metric]["run"]:
+        what += " (itself not drawn: error 0)"
+    missing = sorted({r["model"] for r in rows if _is_ok(r) and r.get("label") != ref[metric]["run"]}
+                     - {r["model"] for _, _, r in pts})
+    if missing:
+        what += (f"; no {', '.join(m.upper() if m == 'fem' else m for m in missing)} points: their "
+                 "error against it needs the runs' profiles, not in the CSV")
+    return what
+
+
+def _panel_band(key: str, metric: str, ref: dict, pts: list) -> float | None:
+    """The common reference's own uncertainty (relative for the tip force), shaded below
+    it in the common panels; None where there is none to draw."""
+    if key != "common_err":
+        return None
+    sp = ref[metric]["spread"]
+    if metric == "tip_force" and math.isfinite(sp) and ref[metric]["value"]:
+        sp = sp / abs(ref[metric]["value"])
+    return sp if pts and math.isfinite(sp) and sp > 0 else None
+
+
+def _panel(rows: list[dict], ref: dict, key: str, metric: str, own: str) -> dict:
+    """What one panel of the chart draws: the runs' (cost, error, family, certified), the
+    Pareto front of the certified ones (not for the per-model errors, whose references
+    differ), the reference's uncertainty band, its title and y label."""
+    pts = [(cost(r), r[f"{key}_{metric}"], r) for r in rows
+           if cost(r) > 0 and math.isfinite(r.get(f"{key}_{metric}", math.nan))
+           and r[f"{key}_{metric}"] > 0]
+    okp = [(t, e) for t, e, r in pts if _is_ok(r)]
+    front = None
+    if okp and key != "err":
+        t, e = zip(*okp)
+        fr = pareto_front(t, e)
+        front = ([t[i] for i in fr], [e[i] for i in fr])
+    return {"points": [(t, e, r["family"], _is_ok(r)) for t, e, r in pts], "front": front,
+            "band": _panel_band(key, metric, ref, pts), "title": _panel_what(key, metric, rows, ref, pts, own),
+            "ylabel": METRIC_LABEL[metric]}
 
 
 def plot(rows: list[dict], path, title: str = "") -> Path:
@@ -555,90 +567,18 @@ def plot(rows: list[dict], path, title: str = "") -> Path:
     3. the minimiser's error alone (lattice at scale 1, against Newton at 1e-10).
 
     A hollow marker is a run that did not certify; the reference runs themselves (error 0)
-    cannot appear on log axes."""
-    import textwrap
-
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    cannot appear on log axes.  The numbers are this module's, the drawing
+    :func:`comparisons.plots.speed_accuracy.draw_chart`'s."""
+    from .plots.speed_accuracy import draw_chart
 
     rows = [dict(r) for r in rows]
     ref = add_common_errors(rows)
-    fig, axes = plt.subplots(3, 3, figsize=(16, 14), layout="constrained")
-    fams = sorted({r["family"] for r in rows})
-    colors = {f: plt.cm.tab10(i % 10) for i, f in enumerate(fams)}
     lat_ref = next((r["reference"] for r in rows if r["model"] == "lattice" and r.get("reference")), None)
     own = ("against each model's own finest run (lattice: " + (lat_ref or "none")
            + "; FEM: the finest mesh of each element); the references differ, so no shared Pareto front")
-    for row, key in ((0, "common_err"), (1, "err"), (2, "solver_err")):
-        for col, metric in enumerate(("angle", "tip_force", "profile")):
-            ax = axes[row, col]
-            pts = [(cost(r), r[f"{key}_{metric}"], r) for r in rows
-                   if cost(r) > 0 and math.isfinite(r.get(f"{key}_{metric}", math.nan))
-                   and r[f"{key}_{metric}"] > 0]
-            for f in fams:
-                for ok in (True, False):
-                    sel = [(t, e) for t, e, r in pts if r["family"] == f and _is_ok(r) == ok]
-                    if not sel:
-                        continue
-                    t, e = zip(*sel)
-                    mk = MARKERS.get(f, "D")
-                    ax.scatter(t, e, marker=mk, s=60, label=f if ok else f"{f} (not certified)",
-                               facecolors=colors[f] if ok else "none", edgecolors=colors[f])
-            okp = [(t, e) for t, e, r in pts if _is_ok(r)]
-            if okp and key != "err":
-                t, e = zip(*okp)
-                fr = pareto_front(t, e)
-                ft, fe = [t[i] for i in fr], [e[i] for i in fr]
-                ax.step(ft, fe, where="post", color="k", lw=1, alpha=0.6, label="Pareto front (certified runs)")
-            ax.set_xscale("log")
-            if pts:
-                from .plots import log_ticks
-                ax.set_yscale("log")
-                tlo, thi = min(t for t, _, _ in pts) / 1.3, max(t for t, _, _ in pts) * 1.3
-                ax.set_xlim(tlo, thi)
-                log_ticks(ax.xaxis, tlo, thi)
-                elo, ehi = min(e for _, e, _ in pts) / 2, max(e for _, e, _ in pts) * 2
-                ax.set_ylim(elo, ehi)
-                log_ticks(ax.yaxis, elo, ehi)
-            if key == "common_err":
-                what = f"against one reference for both models: {ref[metric]['label']}"
-                if ref[metric]["run"]:
-                    what += " (itself not drawn: error 0)"
-                sp = ref[metric]["spread"]
-                if metric == "tip_force" and math.isfinite(sp) and ref[metric]["value"]:
-                    sp = sp / abs(ref[metric]["value"])
-                if pts and math.isfinite(sp) and sp > 0:
-                    lo = min(e for _, e, _ in pts)
-                    ax.axhspan(min(lo, sp) / 10, sp, color="0.5", alpha=0.15, zorder=0,
-                               label="below: within the a → 0 limit's own uncertainty")
-                    ax.set_ylim(min(ax.get_ylim()[0], sp / 2), ax.get_ylim()[1])
-                missing = sorted({r["model"] for r in rows if _is_ok(r) and r.get("label") != ref[metric]["run"]}
-                                 - {r["model"] for _, _, r in pts})
-                if missing:
-                    what += (f"; no {', '.join(m.upper() if m == 'fem' else m for m in missing)} points: their "
-                             "error against it needs the runs' profiles, not in the CSV")
-            elif key == "err":
-                what = own
-            else:
-                what = "minimiser only: lattice at scale 1 against Newton at tolerance 1e-10 on the same lattice"
-            ax.set_xlabel("solver CPU time [s]")
-            ax.set_ylabel(METRIC_LABEL[metric])
-            ax.set_title(textwrap.fill(what, 62), fontsize=8)
-            ax.grid(True, which="both", alpha=0.3)
-    h, l = [], []
-    for ax in axes.flat:
-        for hh, ll in zip(*ax.get_legend_handles_labels()):
-            if ll not in l:
-                h.append(hh)
-                l.append(ll)
-    fig.legend(h, l, loc="outside lower center", ncol=4, fontsize=8)
-    fig.suptitle(title + ("\n" if title else "") + "top: one common reference; middle: each model's own; "
-                 "bottom: the minimiser alone", fontsize=10)
-    path = Path(path)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    panels = [[_panel(rows, ref, key, metric, own) for metric in COMMON_METRICS]
+              for key in ("common_err", "err", "solver_err")]
+    return draw_chart(panels, sorted({r["family"] for r in rows}), path, title)
 
 
 def format_cheapest(rows: list[dict]) -> str:

@@ -39,117 +39,15 @@ from lattice.cli import (EXIT_CERTIFIED, add_output_arguments, add_scene_argumen
                          run_main, scene_from_args, setup_logging)
 from lattice.scene import OptionError, Scene
 
-from .curvature import triangle_curvature
-from .surface import Surface
+from .measures.checks import CORE_LIMIT, core_curvature_check, first_crossing, rim_resolution, slope_check
+from .measures.measurement import measure
+from .measures.surface import Surface
+from .plots.stability import plot_regime
 
 log = logging.getLogger(__name__)
 
-__all__ = ["core_curvature_check", "rim_resolution", "slope_check", "first_crossing", "probe_core", "probe_fvk",
-           "probe_rim", "probe_minimiser", "probe_continuation", "REGIMES", "run", "plot_regime",
-           "format_regime", "main", "CORE_WARN", "CORE_LIMIT", "RIM_RESOLVED"]
-
-CORE_WARN = 0.3    # |C|·a above which a triangle is no longer a piece of a continuum sheet
-CORE_LIMIT = 0.5   # PHYSICS.md §2: in the core |C|·a can approach 0.5
-#: FEM rim-band element size over ξ above which the rim law is not resolved (measured by
-#: the ``rim`` regime on the small preset; see the README)
-RIM_RESOLVED = 2.0
-
-
-# ------------------------------------------------------------------ detectors
-def core_curvature_check(surface: Surface, warn: float = CORE_WARN, limit: float = CORE_LIMIT,
-                         core: float = 0.5) -> dict:
-    """How far from the tip the lattice is not a continuum sheet.
-
-    From the common curvature fit (PHYSICS.md §4), over the inner region r < ``core``·R (the
-    core and the inner cone; the sheet's bend over the rim, whose radius is set by ξ,
-    is reported apart as ``max_curvature_a_outer``): max |C|·a, and the largest distance
-    from the tip of a triangle with |C|·a > ``warn`` (``r_warn``) and > ``limit``
-    (``r_limit``), in units of a.  Measurements at r < ``r_warn`` read the lattice, not
-    the sheet.  ``status`` is "ok", "warn" (max above ``warn``) or "fail" (above
-    ``limit``).
-    """
-    sc = surface.scene
-    a = getattr(sc, "a", 1.0)
-    C = np.abs(triangle_curvature(surface).C) * a
-    r, _ = surface.polar
-    ok = np.isfinite(C)
-    inner = ok & (r < core * sc.R)
-    cmax = float(C[inner].max()) if inner.any() else math.nan
-    outer = ok & ~inner
-    cout = float(C[outer].max()) if outer.any() else math.nan
-
-    def reach(th):
-        m = inner & (C > th)
-        return float(r[m].max() / a) if m.any() else 0.0
-    status = "fail" if cmax > limit else ("warn" if cmax > warn else "ok")
-    return {"max_curvature_a": cmax, "max_curvature_a_outer": cout, "r_warn": reach(warn),
-            "r_limit": reach(limit), "frac_warn": float(np.mean(C[inner] > warn)) if inner.any() else math.nan,
-            "status": status,
-            "message": (f"max |C|·a = {cmax:.3g} for r < {core:g} R; |C|·a > {warn:g} out to "
-                        f"r = {reach(warn):.1f} a, > {limit:g} out to r = {reach(limit):.1f} a")}
-
-
-def rim_resolution(surface: Surface, resolved: float = RIM_RESOLVED) -> dict:
-    """Whether the discretisation resolves the rim potential of width ξ.
-
-    ``element_size`` is the median edge length of the reference triangles with a vertex
-    within 2ξ (at least a) of the rim ring; ``ratio`` = element_size/ξ.  The rim law acts
-    over a band of a few ξ; an element much wider than that carries the contact on one
-    row of vertices, whose rim force then jumps from node to node (``carriers_per_rad``:
-    nodes carrying 1 % of the largest rim force, per radian of contact).
-    """
-    sc = surface.scene
-    P = surface.reference
-    rho = np.hypot(P[:, 0], P[:, 1])
-    near = np.abs(rho - sc.R) < max(2.0 * sc.xi, sc.a)
-    t = surface.triangles[np.any(near[surface.triangles], axis=1)]
-    e = np.linalg.norm(P[t[:, [1, 2, 0]]] - P[t], axis=2).ravel()
-    size = float(np.median(e)) if e.size else math.nan
-    f = np.linalg.norm(surface.rim_force, axis=1)
-    carriers = int(np.sum(f > 0.01 * f.max())) if f.max() > 0 else 0
-    ratio = size / sc.xi
-    return {"element_size": size, "xi": sc.xi, "ratio": ratio, "carriers": carriers,
-            "carriers_per_rad": carriers / (2 * math.pi), "resolved": bool(ratio <= resolved),
-            "message": (f"rim-band element size {size:.3g} = {ratio:.2g} ξ "
-                        + ("(resolved)" if ratio <= resolved else f"> {resolved:g} ξ: the rim law is not resolved"))}
-
-
-def slope_check(surface: Surface, r_min: float | None = None, warn: float = 0.3) -> dict:
-    """The largest slope |∇z| of the sheet outside the core, r ≥ ``r_min`` (default
-    2 R_c, :func:`comparisons.crossmodel.core_radius`) and inside the rim: where FvK's
-    small-slope strain ½∇w⊗∇w must hold for the d-cone's shape.  Per triangle from the
-    linear interpolant of z over the reference positions; works on either model.
-
-    (The FEM's own max|∇w| is taken over the whole plate and is set by the point load
-    at the tip: 0.35 already at ε = 0.03 on a small scene, so it does not tell ε apart.)
-    """
-    from .crossmodel import core_radius
-    sc = surface.scene
-    r_min = 2.0 * core_radius(sc) if r_min is None else r_min
-    P = surface.reference[surface.triangles]
-    z = surface.positions[surface.triangles, 2]
-    D = np.stack([P[:, 1, :2] - P[:, 0, :2], P[:, 2, :2] - P[:, 0, :2]], axis=1)
-    dz = np.stack([z[:, 1] - z[:, 0], z[:, 2] - z[:, 0]], axis=1)
-    g = np.linalg.solve(D, dz[..., None])[..., 0]
-    slope = np.hypot(g[:, 0], g[:, 1])
-    rr = np.hypot(*(P.mean(axis=1)[:, :2] - surface.reference[surface.tip, :2]).T)
-    m = (rr >= r_min) & (rr <= sc.R)
-    smax = float(slope[m].max()) if m.any() else math.nan
-    return {"max_slope_outside_core": smax, "r_min": r_min, "small_slope": bool(smax <= warn),
-            "message": f"max |∇z| = {smax:.3g} for {r_min:.3g} ≤ r ≤ R"
-                       + ("" if smax <= warn else f" > {warn:g}: outside FvK's small-slope range")}
-
-
-def first_crossing(x, y, level: float):
-    """The x where y first reaches ``level`` (linear interpolation; x ascending in the
-    order given).  None when it never does; x[0] when it already does at the start."""
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    for i in range(len(x)):
-        if np.isfinite(y[i]) and y[i] >= level:
-            if i == 0 or not np.isfinite(y[i - 1]):
-                return float(x[i])
-            return float(x[i - 1] + (level - y[i - 1]) * (x[i] - x[i - 1]) / (y[i] - y[i - 1]))
-    return None
+__all__ = ["probe_core", "probe_fvk", "probe_rim", "probe_minimiser", "probe_continuation", "REGIMES", "run",
+           "format_regime", "main"]
 
 
 # ------------------------------------------------------------------ solving helpers
@@ -170,7 +68,6 @@ def _fem(scene, **kw):
 
 
 def _angle(res, model):
-    from .opening_angle import measure
     return measure(Surface.from_result(res, model=model)).to_dict()
 
 
@@ -482,142 +379,6 @@ def format_regime(rep: dict) -> str:
             out += [f"  -- {extra[5:]}", _table(rep[extra])]
     out += [f"  threshold: {rep['threshold']['text']}", f"  detected by: {rep['detected_by']}"]
     return "\n".join(out)
-
-
-#: the models each regime's panels show, for the figure titles
-REGIME_MODELS = {"core": ("spring lattice", "spring lattice"),
-                 "fvk": ("spring lattice and FEM (FvK plate)", "FEM (FvK plate) against the spring lattice"),
-                 "rim": ("spring lattice", "FEM (FvK plate)"),
-                 "minimiser": ("spring lattice, nonlinear CG", "spring lattice and FEM (FvK plate)"),
-                 "continuation": ("spring lattice, Newton", "spring lattice, Newton")}
-
-
-def _wrap_title(text: str, width: int = 130) -> str:
-    import textwrap
-    return "\n".join(textwrap.fill(part, width) for part in text.split("\n"))
-
-
-def plot_regime(rep: dict, out_dir) -> str:
-    """One PNG per regime: the regime's indicators against its control parameter, with
-    the threshold lines; each panel names its model, the title the scene, and the whole
-    threshold text is wrapped into the title (constrained layout, nothing clipped)."""
-    import textwrap
-
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.ticker import MaxNLocator
-
-    from .plots import log_ticks, scene_label
-
-    reg = rep["regime"]
-    fig, axes = plt.subplots(1, 2, figsize=(12, 5), layout="constrained")
-    rows = [r for r in rep["rows"] if not any("error" in k for k in r)]
-    extra_handles = {}
-    if reg == "core":
-        for eps in sorted({r["eps"] for r in rows}):
-            sub = sorted([r for r in rows if r["eps"] == eps], key=lambda r: r["R_over_h"])
-            axes[0].plot([r["R_over_h"] for r in sub], [r["max_curvature_a"] for r in sub], "o-", label=f"ε = {eps:g}")
-            axes[1].plot([r["R_over_h"] for r in sub], [r["r_warn"] for r in sub], "o-", label=f"ε = {eps:g}")
-        axes[0].axhline(CORE_LIMIT, color="r", ls="--", label=f"|C|·a = {CORE_LIMIT}")
-        axes[0].axhline(CORE_WARN, color="orange", ls=":", label=f"solver warns ({CORE_WARN})")
-        axes[0].set(xlabel="R/h (dimensionless)", ylabel="max |C|·a (dimensionless)")
-        axes[1].set(xlabel="R/h (dimensionless)", ylabel=f"largest r where |C|·a > {CORE_WARN}  [a]")
-    elif reg == "fvk":
-        def col(k):
-            return [np.nan if r.get(k) is None else r[k] for r in rows]
-        x = col("eps")
-        axes[0].plot(x, col("lattice_angle"), "o-", label="spring lattice")
-        axes[0].plot(x, col("fem_angle"), "s-", label="FEM (FvK plate)")
-        bad = [r for r in rows if not r.get("same_state")]
-        if bad:
-            axes[0].plot([r["eps"] for r in bad], [np.nan if r["fem_angle"] is None else r["fem_angle"] for r in bad],
-                         "rx", ms=10, label="FEM in another state (lobes)")
-        axes[0].set(xlabel="ε = d/R", ylabel="opening angle [°]")
-        axes[1].plot(x, col("F_ratio"), "o-", label="F_FEM / F_lattice")
-        axes[1].plot(x, col("fem_max_slope"), "^--", label="FEM max|∇w| (whole plate)")
-        axes[1].plot(x, col("fem_slope_outside_core"), "v--", label="FEM slope outside the core")
-        axes[1].axhline(1.05, color="r", ls="--", lw=0.8, label="F ratio ±5 %")
-        axes[1].axhline(0.95, color="r", ls="--", lw=0.8)
-        axes[1].set(xlabel="ε = d/R", ylabel="force ratio, slope |∇w| (both dimensionless)")
-    elif reg == "rim":
-        x = [r["Cp"] for r in rows]
-        axes[0].loglog(x, [r["barrier_max_force"] for r in rows], "o-", label="rim's largest force per node")
-        axes[0].axhline(rows[0]["max_node_rim_force"], color="k", ls="--", label="needed (held sheet)")
-        pierced = [r for r in rows if r["pierced"]]
-        if pierced:
-            axes[0].plot([r["Cp"] for r in pierced], [r["barrier_max_force"] for r in pierced], "rx", ms=12,
-                         label="pierced (not held)")
-        axes[0].set(xlabel="Cp, rim potential strength  [k·a¹⁰]", ylabel="force per node  [k·a]")
-        mesh = [r for r in rep.get("rows_mesh", []) if "error" not in r]
-        if mesh:
-            axes[1].plot([r["ratio"] for r in mesh], [r.get("d_angle_vs_finest", np.nan) for r in mesh], "o-",
-                         label="FEM opening angle − finest mesh's")
-            for r in mesh:
-                if r["lobes"] != 1:
-                    axes[1].annotate(f"{r['lobes']} lobes", (r["ratio"], r.get("d_angle_vs_finest", 0.0)),
-                                     xytext=(-6, 6), textcoords="offset points", ha="right", fontsize=8)
-            axes[1].axvline(RIM_RESOLVED, color="r", ls="--", label=f"{RIM_RESOLVED:g} ξ (resolved below)")
-            axes[1].set(xlabel="rim-band element size / ξ (dimensionless)", ylabel="Δ opening angle [°]")
-            axes[1].margins(x=0.08, y=0.12)
-    elif reg == "minimiser":
-        x = [r["J"] for r in rows]
-        axes[0].semilogx(x, [r["cg_max_force"] for r in rows], "o-", label="CG's largest force at the end")
-        axes[0].set_yscale("log")
-        axes[0].set(xlabel="J, bending coefficient  [k·a²]", ylabel="largest force on a free node  [k·a]")
-        if x:
-            axes[0].set_xlim(min(x) / 1.3, max(x) * 1.3)
-            log_ticks(axes[0].xaxis, min(x) / 1.3, max(x) * 1.3)
-        bad = [r for r in rows if not r["cg_converged"]]
-        if bad:
-            axes[0].plot([r["J"] for r in bad], [r["cg_max_force"] for r in bad], "o", mfc="none", mec="r", ms=12,
-                         ls="none", label="not certified")
-        tw = axes[0].twinx()
-        tw.plot(x, [r["cg_load_fraction"] for r in rows], "s--", color="C1", label="load fraction reached")
-        tw.set_ylim(0, 1.08)
-        tw.set_ylabel("load fraction reached (dimensionless)")
-        extra_handles[0] = tw.get_legend_handles_labels()
-        if x:
-            log_ticks(axes[0].xaxis, min(x) / 1.3, max(x) * 1.3)
-        lb = [r for r in rep.get("rows_lobes", []) if "error" not in r]
-        axes[1].bar(range(len(lb)), [r["lobes"] for r in lb], color=["C0" if r["lobes"] == 1 else "C3" for r in lb])
-        axes[1].set_xticks(range(len(lb)), [textwrap.fill(r["variant"], 22) for r in lb], fontsize=7)
-        axes[1].yaxis.set_major_locator(MaxNLocator(integer=True))
-        axes[1].set(ylabel="lobes of the state reached (1 = d-cone)")
-    elif reg == "continuation":
-        for name in sorted({r["protocol"] for r in rows}):
-            sub = [r for r in rows if r["protocol"] == name]
-            axes[0].plot([r["eps"] for r in sub], [abs(r["energy_rel_to_continuation"]) + 1e-16 for r in sub],
-                         "o-", label=name)
-            axes[1].plot([r["eps"] for r in sub], [r["time_s"] for r in sub], "o-", label=name)
-        sub = [r for r in rows if r["protocol"].startswith("one step, dev")]
-        axes[1].plot([r["eps"] for r in sub], [r["continuation_time_s"] for r in sub], "k^--", label="continuation")
-        axes[0].set_yscale("log")
-        axes[0].set(xlabel="ε = d/R", ylabel="|E/E_continuation − 1| (dimensionless)")
-        axes[1].set(xlabel="ε = d/R", ylabel="solve time [s]")
-    models = REGIME_MODELS.get(reg, ("", ""))
-    for i, ax in enumerate(axes):
-        h, lab = ax.get_legend_handles_labels()
-        if i in extra_handles:
-            h, lab = h + extra_handles[i][0], lab + extra_handles[i][1]
-        if h:
-            ax.legend(h, lab, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16),
-                      ncol=2 if len(h) > 3 else 1)
-        ax.grid(alpha=0.3)
-        if models[i]:
-            ax.set_title(models[i], fontsize=9)
-    if reg == "minimiser":
-        axes[0].set_title(f"{models[0]}, at most {rep['cap_s']:g} s", fontsize=9)
-    try:
-        scene = scene_label(Scene.from_dict(rep["scene"]))
-    except (KeyError, TypeError, ValueError):
-        scene = "scene not recorded"
-    mesh = f", FEM mesh size {rep['mesh_size']:g}" if rep.get("mesh_size") is not None else ""
-    fig.suptitle(_wrap_title(f"{rep['title']} (base scene {scene}{mesh})\n{rep['threshold']['text']}"), fontsize=8.5)
-    path = Path(out_dir) / f"stability_{reg}.png"
-    fig.savefig(path, dpi=100, bbox_inches="tight")
-    plt.close(fig)
-    return str(path)
 
 
 def _probe(name: str, scene: dict, quick: bool, one_thread: bool = False) -> dict:

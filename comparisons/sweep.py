@@ -81,7 +81,7 @@ from lattice.files import SaveError, arrays_digest, atomic_write
 from lattice.scene import OptionError, Scene, SceneError
 
 from . import models
-from .surface import Surface
+from .measures.surface import Surface
 
 log = logging.getLogger(__name__)
 
@@ -613,6 +613,72 @@ def _progress_counts(chains, keys, store: Store) -> tuple[int, int, str]:
     return done, total, ", ".join(parts)
 
 
+def _run_on_dask(pending: list, store: Store, scheduler, n_workers: int, retry_failed: bool, prio, tell,
+                 poll: float) -> dict:
+    """Run the ``pending`` chains (sorted, highest priority first) on dask.distributed: a
+    LocalCluster of ``n_workers`` (``scheduler`` None) or the scheduler at that address;
+    ``tell(last)`` is called as the store changes.  Returns ``{chain name: records}``."""
+    from dask.distributed import Client, LocalCluster
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                               dashboard_address=":0")
+        client = Client(cluster)
+    else:
+        client = Client(scheduler)
+    out = {}
+    try:
+        # Chains go to dask only as threads free up, highest priority first.  Submitted
+        # all at once, dask does not keep the order: it queues large task groups on the
+        # scheduler but hands small ones straight to the workers, whose local queues then
+        # run ahead of the queued ones whatever their priority (a full-plan run did its
+        # one-scene FEM chains, priority 3000, after the lattice's ε = 0.20 chains, 0).
+        queue = list(pending)            # sorted, highest priority first
+        futs = {}
+        last = ""
+        remaining = set()
+        while queue or remaining:
+            room = max(1, sum(client.nthreads().values())) - len(remaining)
+            while queue and room > 0:
+                c = queue.pop(0)
+                f = client.submit(run_chain, c, str(store.root.resolve()), retry_failed,
+                                  pure=False, key=f"chain-{c.name}-{chain_keys(c)[-1][:8]}",
+                                  priority=prio(c))
+                futs[f] = c
+                remaining.add(f)
+                room -= 1
+            ready = [f for f in remaining if f.done()]
+            for f in ready:
+                remaining.discard(f)
+                out[futs[f].name] = f.result()   # re-raises a worker's error
+            last = tell(last)
+            if remaining and not ready:
+                time.sleep(poll)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return out
+
+
+def _check_sweep(chains: list, scheduler, n_workers) -> None:
+    names = [c.name for c in chains]
+    if len(set(names)) != len(names):
+        raise OptionError(f"chain names must be unique: {names}")
+    if scheduler is None and (isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1):
+        raise OptionError(f"--workers must be a whole number >= 1, got {n_workers!r}")
+
+
+def _chain_todo(store: Store, keys: list, retry_failed: bool) -> bool:
+    """Whether a chain has a scene to solve: one not stored, or stored failed and retried."""
+    for k in keys:
+        if not store.has(k):
+            return True
+        if retry_failed and not store.meta(k)["converged"]:
+            return True
+    return False
+
+
 def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 2,
               retry_failed: bool = False, progress=None, poll: float = 2.0,
               priority=None, on_stored=None) -> SweepReport:
@@ -635,11 +701,7 @@ def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 
         chain is sequential and the longest bounds the wall time).
     """
     chains = list(chains)
-    names = [c.name for c in chains]
-    if len(set(names)) != len(names):
-        raise OptionError(f"chain names must be unique: {names}")
-    if scheduler is None and (isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1):
-        raise OptionError(f"--workers must be a whole number >= 1, got {n_workers!r}")
+    _check_sweep(chains, scheduler, n_workers)
     store = Store(store_dir)
     keys = [chain_keys(c) for c in chains]
     t0 = time.perf_counter()
@@ -654,17 +716,9 @@ def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 
                 on_stored(done, total, detail)
         return detail
 
-    def todo(c, ks):
-        for k in ks:
-            if not store.has(k):
-                return True
-            if retry_failed and not store.meta(k)["converged"]:
-                return True
-        return False
-
     prio = priority or (lambda c: len(c.scenes))
-    pending = sorted((c for c, ks in zip(chains, keys) if todo(c, ks)), key=lambda c: -prio(c))
-    records: list = []
+    pending = sorted((c for c, ks in zip(chains, keys) if _chain_todo(store, ks, retry_failed)),
+                     key=lambda c: -prio(c))
     done_records = {c.name: None for c in chains}
     if pending and scheduler == "serial":
         for c in pending:
@@ -672,45 +726,8 @@ def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 
                 c, store.root, retry_failed,
                 on_solved=lambda i, r: tell())
     elif pending:
-        from dask.distributed import Client, LocalCluster
-        cluster = None
-        if scheduler is None:
-            cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=":0")
-            client = Client(cluster)
-        else:
-            client = Client(scheduler)
-        try:
-            # Chains go to dask only as threads free up, highest priority first.  Submitted
-            # all at once, dask does not keep the order: it queues large task groups on the
-            # scheduler but hands small ones straight to the workers, whose local queues then
-            # run ahead of the queued ones whatever their priority (a full-plan run did its
-            # one-scene FEM chains, priority 3000, after the lattice's ε = 0.20 chains, 0).
-            queue = list(pending)            # sorted, highest priority first
-            futs = {}
-            last = ""
-            remaining = set()
-            while queue or remaining:
-                room = max(1, sum(client.nthreads().values())) - len(remaining)
-                while queue and room > 0:
-                    c = queue.pop(0)
-                    f = client.submit(run_chain, c, str(store.root.resolve()), retry_failed,
-                                      pure=False, key=f"chain-{c.name}-{chain_keys(c)[-1][:8]}",
-                                      priority=prio(c))
-                    futs[f] = c
-                    remaining.add(f)
-                    room -= 1
-                ready = [f for f in remaining if f.done()]
-                for f in ready:
-                    remaining.discard(f)
-                    done_records[futs[f].name] = f.result()   # re-raises a worker's error
-                last = tell(last)
-                if remaining and not ready:
-                    time.sleep(poll)
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+        done_records.update(_run_on_dask(pending, store, scheduler, n_workers, retry_failed, prio, tell, poll))
+    records: list = []
     for c, ks in zip(chains, keys):
         recs = done_records[c.name]
         if recs is None:    # nothing to do: every scene stored

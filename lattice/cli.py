@@ -168,8 +168,8 @@ def _message(e: BaseException) -> str:
 
 #: the project's bad-input errors of modules a command may not have loaded, as
 #: (module, class): a module that is not loaded raised none of them
-PROJECT_ERRORS = (("dcone_fem.mesh", "MeshError"), ("comparisons.core_size", "CoreSizeError"),
-                  ("comparisons.surface", "SurfaceError"))
+PROJECT_ERRORS = (("dcone_fem.mesh", "MeshError"), ("comparisons.measures.core_size", "CoreSizeError"),
+                  ("comparisons.measures.surface", "SurfaceError"))
 
 
 def bad_input_errors(extra: tuple = ()) -> tuple:

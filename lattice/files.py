@@ -15,7 +15,7 @@ The ``.vtu`` has one layout for every model, so one ParaView pipeline opens any 
 - field data: the scene's parameters (``scene_R``, ``scene_J``, …, one number each) and
   the tip force; a comment in the file's header names the model and the units.
 
-The comparisons add their measured fields (:mod:`comparisons.vtk`) under their own
+The comparisons add their measured fields (:mod:`comparisons.plots.vtk`) under their own
 names, again the same for every model.  A continuation path is a ParaView time series:
 one ``.vtu`` per load step and a ``.pvd`` listing them (:func:`write_pvd`).
 """

@@ -161,7 +161,7 @@ def contact_pattern(x: np.ndarray, R: float, a: float = 1.0, nbins: int | None =
                     rel_threshold: float = 0.25, min_lift: float = 1.0,
                     min_arc_bins: int = 4) -> ContactPattern:
     """The lifted arcs of the sheet over the rim: their number, the main one's centre
-    and width (the one definition; :func:`comparisons.profiles.lifted_centre` is its
+    and width (the one definition; :func:`comparisons.measures.profiles.lifted_centre` is its
     ``centre``).
 
     The height h(θ) of the sheet over the ring is taken per bin (:func:`ring_height`,

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from comparisons.theory import exact_dcone
+from comparisons.theory.dcone import exact_dcone
 from lattice.sheet import hexagon_sheet
 
 DC = exact_dcone()

@@ -471,12 +471,12 @@ def test_the_report_from_a_store_names_a_damaged_file_and_goes_on(tmp_path, capl
     """``comparisons.paper --analyse-only`` with a garbage file among the stored states."""
     import logging
 
-    from comparisons import paper
+    from comparisons.paper import cli, plans
     caplog.set_level(logging.WARNING)
-    key = paper.all_chains(paper.plan_chains(paper.QUICK))[0].keys()[0]
+    key = plans.all_chains(plans.plan_chains(plans.QUICK))[0].keys()[0]
     (tmp_path / "store").mkdir()
     (tmp_path / "store" / f"{key}.npz").write_bytes(b"PK\x03\x04 not a zip")
-    assert paper.main(["--quick", "--analyse-only", "--out", str(tmp_path)]) == 0
+    assert cli.main(["--quick", "--analyse-only", "--out", str(tmp_path)]) == 0
     assert f"{key}.npz is damaged" in caplog.text and "Traceback" not in capsys.readouterr().err
     assert (tmp_path / "store" / "damaged" / f"{key}.npz").exists()
 
@@ -485,7 +485,7 @@ def test_the_report_from_a_store_names_a_damaged_file_and_goes_on(tmp_path, capl
     ("lattice.bench", ["--methods", "newton,foo"], ["--methods", "'foo'"]),
     ("lattice.bench", ["--cap", "-1"], ["cap", "-1"]),
     ("lattice.bench", ["--tol", "nan"], ["tol", "nan"]),
-    ("comparisons.paraview", ["/no/such/folder"], ["vtk_dir", "/no/such/folder"]),
+    ("comparisons.plots.paraview", ["/no/such/folder"], ["vtk_dir", "/no/such/folder"]),
 ])
 def test_the_benchmark_and_paraview_entry_points_refuse_bad_input_before_any_work(module, argv, words, capsys):
     import importlib

@@ -17,7 +17,7 @@ from lattice.scene import PRESETS, Scene
 SCENE_CLIS = ["lattice.__main__", "dcone_fem.__main__", "comparisons.opening_angle",
               "comparisons.crossmodel", "comparisons.speed_accuracy", "comparisons.stability"]
 #: entry points that run a fixed plan
-PLAN_CLIS = ["comparisons.sweep", "comparisons.paper", "comparisons.reproduce", "meshes.hexagon"]
+PLAN_CLIS = ["comparisons.sweep", "comparisons.paper.cli", "comparisons.reproduce", "meshes.hexagon"]
 
 
 @pytest.fixture(autouse=True)
@@ -214,7 +214,7 @@ def _no_solving(monkeypatch):
 
 
 def test_make_all_draws_without_solving(small_lattice, monkeypatch, tmp_path):
-    from comparisons.plots import make_all
+    from comparisons.plots.dcone import make_all
     _, surf = small_lattice
     _no_solving(monkeypatch)
     names = {p.rsplit("/", 1)[-1] for p in make_all(surf, tmp_path, "lattice", eps_surfaces={0.15: surf})}
@@ -243,3 +243,14 @@ def test_plot_solves_only_what_is_asked_and_says_so(small_lattice, monkeypatch, 
     err = capsys.readouterr().err
     assert "WARNING" in err and "2 more scene(s): lattice at ε = 0.1, 0.2" in err
     assert (tmp_path / "eps_extrapolation_lattice.png").exists()
+
+
+def test_every_project_error_class_named_for_the_clis_exists():
+    """run_main reports these as bad input; a name that no longer resolves (a module
+    moved) would let that error reach the user as a traceback."""
+    import importlib
+
+    from lattice.cli import PROJECT_ERRORS
+    for module, name in PROJECT_ERRORS:
+        cls = getattr(importlib.import_module(module), name)
+        assert issubclass(cls, Exception), (module, name)

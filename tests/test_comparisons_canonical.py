@@ -10,13 +10,14 @@ import math
 import pytest
 
 from comparisons import opening_angle as job
+from comparisons.measures.measurement import measure
 from lattice.scene import PRESETS
 
 
 @pytest.fixture(scope="module")
 def canonical():
     res, surf = job.solve_model(PRESETS["canonical"], "lattice")
-    return res, job.measure(surf)
+    return res, measure(surf)
 
 
 @pytest.mark.slow

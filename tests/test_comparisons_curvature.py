@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from comparisons.curvature import triangle_curvature
-from comparisons.surface import Surface
+from comparisons.measures.curvature import triangle_curvature
+from comparisons.measures.surface import Surface
 from lattice.sheet import hexagon_sheet
 
 

@@ -6,6 +6,8 @@ import math
 import pytest
 
 from comparisons import opening_angle as job
+from comparisons.measures.measurement import measure
+from comparisons.measures.surface import Surface
 from lattice.scene import PRESETS
 
 
@@ -25,7 +27,7 @@ def test_surface_from_lattice_result(solved):
 
 def test_small_scene_measurements(solved):
     res, surf = solved
-    m = job.measure(surf)
+    m = measure(surf)
     assert m["converged"] and m["lifted_arcs"] == 1
     # the three opening-angle measures are finite, and rim force and gap agree within
     # their resolution plus a few degrees on this thick, small sheet (R/h ≈ 84)
@@ -44,12 +46,12 @@ def test_small_scene_measurements(solved):
         assert fv == pytest.approx(fs, abs=0.05)   # canonical: within 0.6 %; this sheet is 13 a across
     # one contact height: the reproduce report's is the measurement's, and the default
     # arc (|θ| > π/2) stays within a tenth of a lattice spacing of the rim force's arc
-    from comparisons.profiles import contact_height
-    from comparisons.reproduce import contact_height as reproduce_contact_height
-    assert reproduce_contact_height(surf) == m["contact_height"]
+    from comparisons.measures.profiles import contact_height
+    from comparisons.measures.angles import rim_contact_height
+    assert rim_contact_height(surf) == m["contact_height"]
     assert abs(contact_height(surf) - m["contact_height"]) < 0.1
     # one typed result: attributes for code, a read-only mapping and a JSON-ready dict
-    from comparisons.measurement import Measurement
+    from comparisons.measures.measurement import Measurement
     assert isinstance(m, Measurement) and m.opening_angle_deg == m["opening_angle_deg"]
     assert list(m) == list(m.to_dict()) and "no_such_key" not in m
     with pytest.raises(TypeError):
@@ -88,7 +90,7 @@ def test_cli_rejects_bad_input(capsys):
 
 
 def test_plots(solved, tmp_path):
-    from comparisons.plots import make_all
+    from comparisons.plots.dcone import make_all
     res, surf = solved
     paths = make_all(surf, tmp_path, "lattice")          # the solved surface only: solves nothing
     names = {p.rsplit("/", 1)[-1] for p in paths}
@@ -103,8 +105,8 @@ def test_fem_small_scene_through_the_same_measurements():
     """The FEM result converts to the same surface and every measurement runs on it."""
     fem = pytest.importorskip("dcone_fem.solve")
     res = fem.solve(PRESETS["small"], mesh_size=1.0)
-    surf = job.Surface.from_result(res, model="fem")
-    m = job.measure(surf)
+    surf = Surface.from_result(res, model="fem")
+    m = measure(surf)
     assert m["converged"]
     assert m["rim_force_total_z"] == pytest.approx(m["tip_force"], rel=1e-4)
     assert m["opening_angle_deg"] is not None and m["sigma_rr_exponent"] is not None

@@ -6,11 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from comparisons.angles import (contact_lookup, delta_ratio, lifted_arcs, rim_force_profile,
+from comparisons.measures.angles import (contact_lookup, delta_ratio, lifted_arcs, rim_force_profile,
                                 takeoff_from_curvature, takeoff_from_gap, takeoff_from_rim_force)
-from comparisons.profiles import Profile, azimuthal_profile, collapsed_profile, lifted_centre
-from comparisons.surface import Surface
-from comparisons.theory import exact_dcone
+from comparisons.measures.profiles import Profile, azimuthal_profile, collapsed_profile, lifted_centre
+from comparisons.measures.surface import Surface
+from comparisons.theory.dcone import exact_dcone
 from lattice.scene import Scene
 
 from exact_sheet import exact_dcone_sheet

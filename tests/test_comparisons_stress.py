@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from comparisons.stress import (deformed_stress, force_balance, polar_stress, power_law_fit, radial_profile,
+from comparisons.measures.stress import (deformed_stress, force_balance, polar_stress, power_law_fit, radial_profile,
                                  triangle_stress)
-from comparisons.surface import Surface
+from comparisons.measures.surface import Surface
 from lattice.scene import Scene
 from lattice.sheet import hexagon_sheet
 from lattice.stress import reference_stress, virial_stress

@@ -7,7 +7,7 @@ import mpmath as mp
 import numpy as np
 import pytest
 
-from comparisons.theory import exact_dcone, extrapolate_eps0, length_constraint, takeoff_condition
+from comparisons.theory.dcone import exact_dcone, extrapolate_eps0, length_constraint, takeoff_condition
 
 
 @pytest.fixture(scope="module")

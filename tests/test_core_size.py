@@ -6,12 +6,12 @@ import math
 import numpy as np
 import pytest
 
-from comparisons.core_size import CoreSizeError, asymptote_core_radius, core_size, hyperbola_fit, theory_scale
-from comparisons.fits import line_fit
+from comparisons.measures.core_size import CoreSizeError, asymptote_core_radius, core_size, hyperbola_fit, theory_scale
+from comparisons.measures.fits import line_fit
 
 
 def fit_line(s, t):
-    """One side's asymptote, fitted as :func:`comparisons.core_size.core_size` fits it."""
+    """One side's asymptote, fitted as :func:`comparisons.measures.core_size.core_size` fits it."""
     return line_fit(s, t, method="svd")
 
 
@@ -103,7 +103,7 @@ def test_lines_that_meet_in_front_of_the_tip_are_refused():
 
 
 def test_small_lattice_dcone_core_size(small_result):
-    from comparisons.surface import Surface
+    from comparisons.measures.surface import Surface
     surf = Surface.from_result(small_result)
     cs = core_size(surf)
     sc = small_result.scene
@@ -133,8 +133,8 @@ def small_result():
 def test_minor_radius_of_a_paraboloid_section():
     # z = x²/(2ρ) + y²/(2ρ'): the section along x through the tip is a parabola whose
     # largest curvature, 1/ρ, is at the tip; the quadratic fit is exact there
-    from comparisons.minor_radius import minor_radius, section
-    from comparisons.surface import Surface
+    from comparisons.measures.minor_radius import minor_radius, section
+    from comparisons.measures.surface import Surface
     from lattice.sheet import hexagon_sheet
     sh = hexagon_sheet(12.0, 1.0)
     X = sh.ref.copy()
@@ -163,8 +163,8 @@ def test_refined_loci_follow_the_curvature_minimum_between_coarse_elements():
     # itself noisy on an irregular mesh, which limits the parabola)
     from scipy.spatial import Delaunay
 
-    from comparisons.core_size import curvature_loci
-    from comparisons.surface import Surface
+    from comparisons.measures.core_size import curvature_loci
+    from comparisons.measures.surface import Surface
     from lattice.scene import Scene
 
     rng = np.random.default_rng(3)

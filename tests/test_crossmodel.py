@@ -14,6 +14,9 @@ import numpy as np
 import pytest
 
 from comparisons import crossmodel as cm
+from comparisons.measures.core_size import core_radius
+from comparisons.measures.measurement import PROFILE_BAND, profile_radii
+from comparisons.measures.profiles import profile_rms
 from lattice.scene import PRESETS, Scene
 
 
@@ -34,14 +37,14 @@ def _assert_within(report, quantity):
 def test_profile_rms_is_relative_to_the_peak():
     th = np.linspace(-math.pi, math.pi, 72, endpoint=False)
     ref = -1.0 + 10.0 * np.exp(-th ** 2 / 0.1)
-    assert cm.profile_rms(ref, ref) == 0.0
+    assert profile_rms(ref, ref) == 0.0
     # a uniform offset of 0.5 on a peak of 9 is 0.5/9 of the peak
-    assert cm.profile_rms(ref, ref + 0.5) == pytest.approx(0.5 / np.abs(ref).max(), rel=1e-12)
+    assert profile_rms(ref, ref + 0.5) == pytest.approx(0.5 / np.abs(ref).max(), rel=1e-12)
     # empty bins (NaN) are left out, not counted as zero
     other = ref + 0.5
     other[::3] = np.nan
-    assert cm.profile_rms(ref, other) == pytest.approx(0.5 / np.abs(ref).max(), rel=1e-12)
-    assert math.isnan(cm.profile_rms(ref, np.full_like(ref, np.nan)))
+    assert profile_rms(ref, other) == pytest.approx(0.5 / np.abs(ref).max(), rel=1e-12)
+    assert math.isnan(profile_rms(ref, np.full_like(ref, np.nan)))
 
 
 def test_tolerances_abs_and_rel():
@@ -56,11 +59,11 @@ def test_tolerances_abs_and_rel():
 
 
 def test_profile_radii_are_the_issues_on_the_canonical_scene():
-    assert cm.profile_radii(PRESETS["canonical"]) == pytest.approx([20.0, 30.0, 40.0, 50.0])
+    assert profile_radii(PRESETS["canonical"]) == pytest.approx([20.0, 30.0, 40.0, 50.0])
     small = PRESETS["small"]
-    radii = cm.profile_radii(small)
+    radii = profile_radii(small)
     inradius = small.Rp * math.sqrt(3) / 2
-    assert radii and all(2 * cm.core_radius(small) <= r <= inradius - cm.PROFILE_BAND for r in radii)
+    assert radii and all(2 * core_radius(small) <= r <= inradius - PROFILE_BAND for r in radii)
 
 
 def test_half_domain_asked_of_a_model_without_it_is_a_clear_error():
@@ -131,14 +134,14 @@ def test_small_stresses_and_rim_ratio_agree(small, quantity):
 
 @pytest.mark.parametrize("i", [0, 1])
 def test_small_profiles_agree_outside_the_core(small, i):
-    r = cm.profile_radii(PRESETS["small"])[i]
+    r = profile_radii(PRESETS["small"])[i]
     _assert_within(small, f"profile_r{r:.4g}")
 
 
 def test_small_profile_at_the_rim(small):
     """Measured 0.096 of the peak at r = R (FEM at 0f0646d; 0.107 with the FEM's earlier
     6-point membrane rule), where the take-off peaks of the rim force sit."""
-    r = cm.profile_radii(PRESETS["small"])[2]
+    r = profile_radii(PRESETS["small"])[2]
     _assert_within(small, f"profile_r{r:.4g}")
 
 

@@ -81,8 +81,8 @@ def test_cli_half_json(capsys):
 
 
 def _measure(r):
-    from comparisons.opening_angle import measure
-    from comparisons.surface import Surface
+    from comparisons.measures.measurement import measure
+    from comparisons.measures.surface import Surface
     return measure(Surface.from_result(r))
 
 

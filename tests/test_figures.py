@@ -12,10 +12,17 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from comparisons import paper, plots
+from comparisons.measures.measurement import lifted_sector
+from comparisons.measures.stress import stress_fits
+from comparisons.paper import analysis as paper_analysis
+from comparisons.paper import figures as paper_figures
+from comparisons.paper import plans as paper_plans
+from comparisons.paper import replot as paper_replot
+from comparisons.plots import dcone as dcone_plots
+from comparisons.plots.style import log_ticks
 from comparisons import speed_accuracy as sa
-from comparisons.surface import Surface
-from comparisons.theory import exact_dcone
+from comparisons.measures.surface import Surface
+from comparisons.theory.dcone import exact_dcone
 from lattice.scene import Scene
 
 from exact_sheet import exact_dcone_sheet
@@ -93,12 +100,12 @@ def _outside(fig, ax):
     return lb.x0 >= ab.x1 - 1 or lb.y1 <= ab.y0 + 1 or lb.x1 <= ab.x0 + 1 or lb.y0 >= ab.y1 - 1
 
 
-# ------------------------------------------------------------------ plots.py
+# ------------------------------------------------------------------ plots/dcone.py
 def test_stress_legend_shows_the_measured_exponents(surf, tmp_path, figs):
-    from comparisons.opening_angle import measure
-    from comparisons.stress import polar_stress, power_law_fit, radial_profile
+    from comparisons.measures.measurement import measure
+    from comparisons.measures.stress import polar_stress, power_law_fit, radial_profile
     meas = measure(surf)
-    path = plots.plot_stress(surf, tmp_path, "synthetic", measurement=meas)
+    path = dcone_plots.plot_stress(surf, tmp_path, "synthetic", measurement=meas)
     _png_ok(path)
     (fig,) = figs
     ax = fig.axes[0]
@@ -107,7 +114,7 @@ def test_stress_legend_shows_the_measured_exponents(surf, tmp_path, figs):
     want = [meas["sigma_rr_exponent"], meas["sigma_tt_exponent"], meas["sigma_tt_exponent_rms_all"]]
     assert got == pytest.approx([round(w, 3) for w in want], abs=1.5e-3)
     # the same without the JSON: the figure finds θ₀ and the sector as the measurement does
-    sf = plots.stress_fits(surf, *plots._lifted_sector(surf))
+    sf = stress_fits(surf, *lifted_sector(surf))
     assert sf["sigma_rr"]["exponent"] == pytest.approx(meas["sigma_rr_exponent"], abs=1e-12)
     assert sf["sigma_tt"]["exponent"] == pytest.approx(meas["sigma_tt_exponent"], abs=1e-12)
     # the old figure's own bins (from 0.05R) would have shown another exponent
@@ -128,7 +135,7 @@ def test_stress_legend_shows_the_measured_exponents(surf, tmp_path, figs):
 
 
 def test_rim_force_has_a_unit_and_its_legend_off_the_take_off_lines(surf, tmp_path, figs):
-    path = plots.plot_rim_force(surf, tmp_path, "fem")
+    path = dcone_plots.plot_rim_force(surf, tmp_path, "fem")
     _png_ok(path)
     (fig,) = figs
     ax = fig.axes[0]
@@ -136,7 +143,7 @@ def test_rim_force_has_a_unit_and_its_legend_off_the_take_off_lines(surf, tmp_pa
     assert "FEM" in ax.get_title() and "R = 13" in ax.get_title()
     assert _outside(fig, ax)
     # the plotted level is the profile's force per radian over R
-    from comparisons.angles import rim_force_profile
+    from comparisons.measures.angles import rim_force_profile
     rf = rim_force_profile(surf)
     y = ax.lines[0].get_ydata()
     assert np.nanmax(y) == pytest.approx(np.nanmax(rf.per_angle) / surf.scene.R)
@@ -145,7 +152,7 @@ def test_rim_force_has_a_unit_and_its_legend_off_the_take_off_lines(surf, tmp_pa
 def test_models_overlay_puts_both_models_on_shared_axes(tmp_path, figs):
     s1 = synthetic(model="lattice")
     s2 = synthetic(wiggle=0.1, model="fem")
-    path = plots.plot_models_overlay({"lattice": s1, "fem": s2}, tmp_path)
+    path = dcone_plots.plot_models_overlay({"lattice": s1, "fem": s2}, tmp_path)
     assert Path(path).name == "overlay_lattice_fem.png"
     _png_ok(path)
     (fig,) = figs
@@ -160,7 +167,7 @@ def test_models_overlay_puts_both_models_on_shared_axes(tmp_path, figs):
     assert "exact" in " ".join(_legend_texts(fig.axes[0]))
     assert "1/r²" in " ".join(_legend_texts(fig.axes[2]))
     with pytest.raises(ValueError, match="different scenes"):
-        plots.plot_models_overlay({"lattice": s1, "fem": synthetic(SCENE.replace(R=12.0))}, tmp_path)
+        dcone_plots.plot_models_overlay({"lattice": s1, "fem": synthetic(SCENE.replace(R=12.0))}, tmp_path)
 
 
 @pytest.mark.parametrize("lo, hi", [(0.07, 0.15), (26.0, 46.0), (1e-11, 50.0), (2.0, 500.0)])
@@ -168,24 +175,24 @@ def test_log_ticks_label_several_distinct_ticks(lo, hi):
     fig, ax = plt.subplots()
     ax.set_xscale("log")
     ax.set_xlim(lo, hi)
-    plots.log_ticks(ax.xaxis, lo, hi)
+    log_ticks(ax.xaxis, lo, hi)
     ticks = [t for t in ax.get_xticks() if lo <= t <= hi]
     labels = [ax.xaxis.get_major_formatter()(t, 0) for t in ticks]
     plt.close(fig)
     assert 3 <= len(ticks) <= 8 and len(set(labels)) == len(labels)
 
 
-# ------------------------------------------------------------------ paper.py
+# ------------------------------------------------------------------ paper/figures.py
 def _series():
     h = np.round(np.geomspace(0.07, 0.15, 14), 5)
-    return {f"ε={e:.2f}": (h, 3 * h ** k, 0.02 * 3 * h ** k, paper.power_law(h, 3 * h ** k, 0.02 * 3 * h ** k))
+    return {f"ε={e:.2f}": (h, 3 * h ** k, 0.02 * 3 * h ** k, paper_analysis.power_law(h, 3 * h ** k, 0.02 * 3 * h ** k))
             for e, k in ((0.10, 0.5), (0.15, 0.7))}
 
 
 def test_rc_plot_has_several_h_ticks_and_names_the_model(tmp_path, figs):
     out = tmp_path / "rc_vs_h.png"
-    paper._rc_plot(_series(), "h", 1 / 3, out, "R_c vs h at R = 38, Rp = 60 (full plan)",
-                   model=paper._plan_model_text(paper.FULL))
+    paper_figures.rc_plot(_series(), "h", 1 / 3, out, "R_c vs h at R = 38, Rp = 60 (full plan)",
+                   model=paper_figures.plan_model_text(paper_plans.FULL))
     _png_ok(out)
     (fig,) = figs
     ax = fig.axes[0]
@@ -196,12 +203,12 @@ def test_rc_plot_has_several_h_ticks_and_names_the_model(tmp_path, figs):
     assert ax.get_title().startswith("spring lattice:") and "R = 38" in ax.get_title()
     assert ax.get_xlabel() == "h [a]" and "[a]" in ax.get_ylabel()
     assert any("theory" in t for t in _legend_texts(ax))
-    paper._rc_plot(_series(), "h", 1 / 3, out, "t", model=paper._plan_model_text(paper.FEM_FINE))
+    paper_figures.rc_plot(_series(), "h", 1 / 3, out, "t", model=paper_figures.plan_model_text(paper_plans.FEM_FINE))
     assert "FEM (FvK plate), mesh s = 0.7, rim elements 0.25" in figs[1].axes[0].get_title()
 
 
 def _force_analysis(eps=0.15):
-    from comparisons.force_equation import ForceSweep, analyse, synthetic_force
+    from comparisons.theory.force_equation import ForceSweep, analyse, synthetic_force
     R = np.arange(26.0, 47.0, 2.0)
     h = np.round(np.geomspace(0.07, 0.15, 14), 5)
     Rp = np.array([56.0, 60.0, 66.0, 72.0])
@@ -214,7 +221,7 @@ def _force_analysis(eps=0.15):
 def test_force_h_has_a_title_the_model_and_the_force_equation_line(tmp_path, figs):
     a = _force_analysis()
     out = tmp_path / "force_h.png"
-    paper._force_plot([a], "h", "ln h", "F/h²", out, model="spring lattice", plan_name="full")
+    paper_figures.force_plot([a], "h", "ln h", "F/h²", out, model="spring lattice", plan_name="full")
     _png_ok(out)
     (fig,) = figs
     ax = fig.axes[0]
@@ -231,15 +238,15 @@ def test_force_h_has_a_title_the_model_and_the_force_equation_line(tmp_path, fig
 
 
 def test_replot_from_the_points_table_redraws_without_a_store(tmp_path):
-    from comparisons.force_equation import synthetic_force
-    plan = paper.Plan("t", Scene(Rp=30.0, R=19.0, J=0.003, eps=0.15), h_values=(0.12, 0.14, 0.155, 0.17),
+    from comparisons.theory.force_equation import synthetic_force
+    plan = paper_plans.Plan("t", Scene(Rp=30.0, R=19.0, J=0.003, eps=0.15), h_values=(0.12, 0.14, 0.155, 0.17),
                       R_values=(15.0, 17.0, 19.0, 21.0), Rp_values=(30.0, 34.0, 38.0), eps_force=(0.15,),
                       eps_hysteresis=(0.15,))
     cols = ["chain", "index", "branch", "h", "R", "Rp", "eps", "F", "R_c", "R_c_err", "R_c_hyperbola", "R_c_whole",
             "C_rim_ratio", "C_rim_ratio_spread", "max_C_a", "max_C_a_r2", "max_C_a_lattice", "lobes", "converged",
             "solve_wall_s", "solve_cpu_s", "key"]
     lines = [",".join(cols)]
-    for c in paper.all_chains(paper.plan_chains(plan)):
+    for c in paper_plans.all_chains(paper_plans.plan_chains(plan)):
         seen = set()
         for i, sc in enumerate(c.scenes):
             key = (round(sc.h, 9), sc.R, sc.eps)
@@ -253,7 +260,7 @@ def test_replot_from_the_points_table_redraws_without_a_store(tmp_path):
             seen.add(key)
             lines.append(",".join(str(row[k]) for k in cols))
     (tmp_path / "rc_points.csv").write_text("\n".join(lines) + "\n")
-    got = paper.replot(plan, tmp_path)
+    got = paper_replot.replot(plan, tmp_path)
     assert got["exponents"]["R_c~h^k, eps=0.15"]["exponent"] == pytest.approx(1 / 3, abs=1e-9)
     assert got["exponents"]["R_c~R^k, eps=0.15"]["exponent"] == pytest.approx(2 / 3, abs=1e-9)
     for name in ("rc_vs_h", "rc_vs_R", "rc_vs_Rp", "force_R", "force_h", "force_Rp", "curvature_reach",
@@ -267,15 +274,15 @@ def test_replot_of_the_committed_report_gives_its_exponents(tmp_path):
     if not (src / "rc_points.csv").exists():
         pytest.skip("no committed report")
     (tmp_path / "rc_points.csv").write_bytes((src / "rc_points.csv").read_bytes())
-    got = paper.replot(paper.FULL, tmp_path)
+    got = paper_replot.replot(paper_plans.FULL, tmp_path)
     ref = json.loads((src / "exponents.json").read_text())
     for k, v in got["exponents"].items():
         assert v["exponent"] == pytest.approx(ref[k]["exponent"], abs=1e-9), k
 
 
-# ------------------------------------------------------------------ stability.py
+# ------------------------------------------------------------------ plots/stability.py
 def test_stability_titles_are_whole_and_every_axis_is_labelled(tmp_path, figs):
-    from comparisons.stability import plot_regime
+    from comparisons.plots.stability import plot_regime
     rep = json.loads((FIGURES / "stability" / "stability.json").read_text())
     for name, r in rep.items():
         n0 = len(figs)
@@ -291,7 +298,7 @@ def test_stability_titles_are_whole_and_every_axis_is_labelled(tmp_path, figs):
         assert any(ax.get_title() for ax in fig.axes)
 
 
-# ------------------------------------------------------------------ speed_accuracy.py
+# ------------------------------------------------------------------ plots/speed_accuracy.py
 def _sa_rows(scales=(1.0, 1.5)):
     prof = {"20": {"r": 20.0, "Cr_eps": [-1.0, 5.0, -1.0, -1.0]}}
     prof2 = {"20": {"r": 20.0, "Cr_eps": [-1.0, 4.5, -1.0, -1.0]}}
@@ -377,15 +384,15 @@ def test_replot_beyond_of_the_committed_report_gives_its_exponents(tmp_path, fig
     report = FIGURES / "paper_full" / "report.md"
     if not report.exists():
         pytest.skip("no committed report")
-    calls, real = [], paper._rc_plot
+    calls, real = [], paper_figures.rc_plot
 
     def one_figure(series, *args, **kw):
         calls.append(series)
         if len(calls) == 1:
             real(series, *args, **kw)
-    monkeypatch.setattr(paper, "_rc_plot", one_figure)
-    got = paper.replot_beyond(report, tmp_path, strict=False)
-    plans = (paper.BEYOND, paper.BEYOND_LARGE, paper.BEYOND_FEM, paper.BEYOND_FEM_FINE)
+    monkeypatch.setattr(paper_figures, "rc_plot", one_figure)
+    got = paper_replot.replot_beyond(report, tmp_path, strict=False)
+    plans = (paper_plans.BEYOND, paper_plans.BEYOND_LARGE, paper_plans.BEYOND_FEM, paper_plans.BEYOND_FEM_FINE)
     assert list(got) == [p.name for p in plans] and len(calls) == 4
     for plan, series in zip(plans, calls):
         d = got[plan.name]
@@ -396,13 +403,13 @@ def test_replot_beyond_of_the_committed_report_gives_its_exponents(tmp_path, fig
             assert abs(fit[q] - float(d["printed"][q])) <= 5e-4 + d["rounding_shift"][q], (plan.name, q)
     if not all(d["exact"] for d in got.values()):
         with pytest.raises(ValueError, match="the report says"):
-            paper.replot_beyond(report, tmp_path / "strict")
+            paper_replot.replot_beyond(report, tmp_path / "strict")
     # a misread R_c (here: shifted in the table) disagrees with the row's own ratio column
     bad = tmp_path / "bad.md"
     row = "| 0.0441 | 1587 | 0.0002486 | 0.876 |"
     bad.write_text(report.read_text().replace(row, row.replace("0.876", "0.976")))
     with pytest.raises(ValueError, match="ratio column"):
-        paper.replot_beyond(bad, tmp_path / "bad", strict=False)
+        paper_replot.replot_beyond(bad, tmp_path / "bad", strict=False)
     out = tmp_path / "rc_vs_h_beyond.png"
     _png_ok(out)
     assert sorted(p.name for p in tmp_path.rglob("*.png")) == [out.name]

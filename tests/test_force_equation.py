@@ -1,12 +1,12 @@
-"""Force-equation algebra on forces generated from known p, q, λ (comparisons.force_equation)."""
+"""Force-equation algebra on forces generated from known p, q, λ (comparisons.theory.force_equation)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from comparisons.fits import line_fit
-from comparisons.force_equation import (ForceSweep, analyse, synthetic_force, table_csv, table_markdown,
+from comparisons.measures.fits import line_fit
+from comparisons.theory.force_equation import (ForceSweep, analyse, synthetic_force, table_csv, table_markdown,
                                         table_rows)
 
 Rs = np.array([26.0, 30.0, 34.0, 38.0, 42.0, 46.0])

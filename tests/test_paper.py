@@ -6,16 +6,16 @@ import math
 import numpy as np
 import pytest
 
-from comparisons import paper
+from comparisons.paper import analysis, cli, plans
 from comparisons.sweep import Store, run_sweep
 from lattice.scene import PRESETS
 
 
 def test_fem_plan_is_one_scene_chains_with_the_tip_rule():
-    plan = paper.Plan("t", PRESETS["small"], h_values=(0.1, 0.2), R_values=(12.0,), Rp_values=(20.0, 22.0),
+    plan = plans.Plan("t", PRESETS["small"], h_values=(0.1, 0.2), R_values=(12.0,), Rp_values=(20.0, 22.0),
                       eps_force=(0.10, 0.15), model="fem", tip_per_h=2.5)
-    ch = paper.plan_chains(plan)
-    chains = paper.all_chains(ch)
+    ch = plans.plan_chains(plan)
+    chains = plans.all_chains(ch)
     assert len(chains) == 2 * (2 + 1) + 2 * 2
     assert all(c.model == "fem" and len(c.scenes) == 1 for c in chains)
     # the tip element follows h where that is finer than the family's s/4, else s/4
@@ -28,14 +28,14 @@ def test_fem_plan_is_one_scene_chains_with_the_tip_rule():
 def test_fem_plan_runs_measures_and_scales(tmp_path):
     base = PRESETS["small"]
     hs = (0.13, 0.155, 0.19)
-    plan = paper.Plan("t", base, h_values=hs, R_values=(12.0, 13.0, 14.0), Rp_values=(20.0, 22.0, 24.0),
+    plan = plans.Plan("t", base, h_values=hs, R_values=(12.0, 13.0, 14.0), Rp_values=(20.0, 22.0, 24.0),
                       eps_force=(0.15,), eps_hysteresis=(0.15,), model="fem")
-    ch = paper.plan_chains(plan)
-    rep = run_sweep(paper.all_chains(ch), tmp_path / "store", scheduler="serial")
+    ch = plans.plan_chains(plan)
+    rep = run_sweep(plans.all_chains(ch), tmp_path / "store", scheduler="serial")
     # the base scene is in both the R and the Rp sweep: one key, solved once
     assert rep.count("failed") == 0 and rep.count("computed") == 8
     store = Store(tmp_path / "store")
-    rows = paper.measure_chains(ch, store)
+    rows = analysis.measure_chains(ch, store)
     hrows = rows[("h", 0.15)]
     assert [r["h"] for r in hrows] == list(hs)
     assert all(r["converged"] and r["lobes"] == 1 for r in hrows)
@@ -47,16 +47,16 @@ def test_fem_plan_runs_measures_and_scales(tmp_path):
     assert np.ptp(np.log(fh2)) < 0.25
     out = tmp_path / "out"
     out.mkdir()
-    report = paper.analyse_plan(plan, ch, store, out)
+    report = analysis.analyse_plan(plan, ch, store, out)
     assert report["n_scenes"] == report["n_planned"] == 8 and report["n_unconverged"] == 0
     assert (out / "force_table.md").exists() and "0.15" in (out / "force_table.md").read_text()
     assert math.isfinite(report["exponents"]["R_c~h^k, eps=0.15"]["exponent"])
 
 
 def test_analyse_only_reports_an_empty_store_without_solving(tmp_path):
-    assert paper.main(["--quick", "--analyse-only", "--out", str(tmp_path)]) == 0
+    assert cli.main(["--quick", "--analyse-only", "--out", str(tmp_path)]) == 0
     text = (tmp_path / "report.md").read_text()
-    n = len(paper._unique_keys(paper.all_chains(paper.plan_chains(paper.QUICK))))
+    n = len(plans.unique_keys(plans.all_chains(plans.plan_chains(plans.QUICK))))
     assert f"0 equilibria stored of {n} planned" in text
     assert not list((tmp_path / "store").glob("*.npz"))
     assert '"stored_of_planned": "0/' in (tmp_path / "timing.json").read_text()
@@ -70,7 +70,7 @@ def test_mesh_change_matches_scenes_and_skips_failed_ones():
     coarse = {("h", 0.15): [_row(0.07, 2.0, 2.0), _row(0.10, 4.0, 2.5), _row(0.15, 8.0, 3.0)]}
     fine = {("h", 0.15): [_row(0.07, 1.9, 1.7), _row(0.10, 3.96, 2.25, converged=False), _row(0.12, 5.0, 2.6),
                           _row(0.15, 7.92, 2.7)]}
-    m = paper.mesh_change(coarse, fine)
+    m = analysis.mesh_change(coarse, fine)
     # only h = 0.07 and 0.15 are held converged by both meshes
     assert m["F"]["n"] == m["R_c"]["n"] == 2
     assert m["F"]["min"] == pytest.approx(-0.05) and m["F"]["max"] == pytest.approx(-0.01)
@@ -79,19 +79,19 @@ def test_mesh_change_matches_scenes_and_skips_failed_ones():
 
 
 def test_fem_fine_section_is_reported_from_an_empty_store(tmp_path):
-    assert paper.main(["--quick", "--analyse-only", "--fem-fine", "--out", str(tmp_path)]) == 0
+    assert cli.main(["--quick", "--analyse-only", "--fem-fine", "--out", str(tmp_path)]) == 0
     text = (tmp_path / "report.md").read_text()
-    n = len(paper._unique_keys(paper.all_chains(paper.plan_chains(paper.FEM_FINE))))
+    n = len(plans.unique_keys(plans.all_chains(plans.plan_chains(plans.FEM_FINE))))
     assert f"the refined mesh: bulk s = 0.7, rim elements 0.25 (fem-fine: every scene solved afresh, 0 of {n}" in text
     assert (tmp_path / "fem-fine" / "force_table.md").exists()
     assert all(c.settings == {"mesh_size": 0.7, "rim_size": 0.25}
-               for c in paper.all_chains(paper.plan_chains(paper.FEM_FINE)))
+               for c in plans.all_chains(plans.plan_chains(plans.FEM_FINE)))
 
 
 def test_size_extrapolation_recovers_a_continuum_with_a_one_over_R_correction():
     # a continuum ratio r∞ = 0.4 (R/h / 1000)^(-1), so R_c ∼ h^{1/3 + 1}, seen through a
     # lattice correction −c/R on sheets of R = 70 and 105
-    from comparisons.core_size import theory_scale
+    from comparisons.measures.core_size import theory_scale
 
     def sheet(R, hs, c=9.0):
         rows = []
@@ -102,7 +102,7 @@ def test_size_extrapolation_recovers_a_continuum_with_a_one_over_R_correction():
         return {"R": R, "rows": rows}
     small = sheet(70.0, 70.0 / np.geomspace(900, 2100, 9))
     large = sheet(105.0, 105.0 / np.geomspace(1000, 2000, 6))
-    s = paper.size_extrapolation(small, large)
+    s = analysis.size_extrapolation(small, large)
     assert len(s["rows"]) == 6
     for o in s["rows"]:
         # the small sheet is interpolated, not sampled at the large one's R/h: the error
@@ -111,7 +111,7 @@ def test_size_extrapolation_recovers_a_continuum_with_a_one_over_R_correction():
         assert o["ratio_large"] < o["ratio_inf"]
     assert s["exponent"]["exponent"] == pytest.approx(1 / 3 + 1, abs=0.02)
     # without a lattice correction both forms return the sheets' common ratio
-    s0 = paper.size_extrapolation(sheet(70.0, 70.0 / np.geomspace(900, 2100, 9), c=0.0),
+    s0 = analysis.size_extrapolation(sheet(70.0, 70.0 / np.geomspace(900, 2100, 9), c=0.0),
                                   sheet(105.0, 105.0 / np.geomspace(1000, 2000, 6), c=0.0))
     for o in s0["rows"]:
         assert o["ratio_inf"] == pytest.approx(o["ratio_large"], rel=0.02)
@@ -120,24 +120,24 @@ def test_size_extrapolation_recovers_a_continuum_with_a_one_over_R_correction():
 
 def test_mesh_limit_extrapolates_the_bulk_size_family_only():
     # R_c(s) = 0.8 + 0.5 s² on the refined plan's mesh (s = 0.7) and its s = 0.5, 0.35 checks
-    plan = paper.BEYOND_FEM_FINE
+    plan = plans.BEYOND_FEM_FINE
     h = 0.03431
 
     def row(s, chain=None):
         r = {"h": h, "R": 38.0, "converged": True, "lobes": 1, "R_c": 0.8 + 0.5 * s * s, "R_c_err": 0.05,
              "F": 3.6e-4 * (1 + 0.01 * s ** 2)}
         return {**r, "chain": chain} if chain else r
-    checks = [row(c.settings["mesh_size"], c.name) for c, _ in paper.BEYOND_FEM_FINE_CHECKS
+    checks = [row(c.settings["mesh_size"], c.name) for c, _ in plans.BEYOND_FEM_FINE_CHECKS
               if c.scenes[0].h == h and "mesh_size" in c.settings and c.settings["mesh_size"] < 0.7]
     assert len(checks) == 2
     # the rim check on the default bulk (s = 1.4) is of the family but not of its three
     # finest; the half-tip check changes the tip as well, so it is not of the family
     coarse = row(1.4, "beyond-fem-rim-h0.03431")
-    odd = {**row(0.2, paper.BEYOND_FEM_CHECK.name), "R_c": 5.0}
-    lim = paper.mesh_limit(plan, [row(0.7)], checks + [coarse, odd])
+    odd = {**row(0.2, plans.BEYOND_FEM_CHECK.name), "R_c": 5.0}
+    lim = analysis.mesh_limit(plan, [row(0.7)], checks + [coarse, odd])
     assert len(lim) == 1 and lim[0]["s"] == [0.35, 0.5, 0.7]
     assert lim[0]["R_c"]["p"] == pytest.approx(2.0, abs=1e-6)
     assert lim[0]["R_c"]["y_inf"] == pytest.approx(0.8, abs=1e-9)
     assert lim[0]["F"]["y_inf"] == pytest.approx(3.6e-4, rel=1e-9)
     # two sizes only: no limit is claimed
-    assert paper.mesh_limit(plan, [row(0.7)], checks[:1]) == []
+    assert analysis.mesh_limit(plan, [row(0.7)], checks[:1]) == []

@@ -1,4 +1,4 @@
-"""The ParaView state (:mod:`comparisons.paraview`) opened in a real ParaView: ``pvbatch``
+"""The ParaView state (:mod:`comparisons.plots.paraview`) opened in a real ParaView: ``pvbatch``
 renders both models' ``.vtu`` and their ``.pvd`` step series from a moved folder, prints
 no error, writes a screenshot that is not blank, and reads every promised array with the
 values the files hold.  The ParaView tests are skipped when ``pvbatch`` is not installed
@@ -16,7 +16,7 @@ import meshio
 import numpy as np
 import pytest
 
-from comparisons.paraview import (
+from comparisons.plots.paraview import (
     FALLBACK,
     STATE_NAME,
     UNITS,
@@ -24,8 +24,8 @@ from comparisons.paraview import (
     state_files,
     write_state,
 )
-from comparisons.surface import Surface
-from comparisons.vtk import write_vtk
+from comparisons.measures.surface import Surface
+from comparisons.plots.vtk import write_vtk
 from lattice.files import CELL_FIELDS, POINT_FIELDS, StepWriter
 from lattice.scene import PRESETS
 

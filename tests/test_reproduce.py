@@ -6,11 +6,12 @@ import math
 import numpy as np
 import pytest
 
-from comparisons.fits import line_fit
-from comparisons.force_equation import paper_definitions, paper_rp_prediction, synthetic_force
-from comparisons.reproduce import _tested, load_paper, rim_torque, torque_ratio
-from comparisons.surface import Surface
-from comparisons.theory import exact_dcone
+from comparisons.measures.angles import rim_torque, torque_ratio
+from comparisons.measures.fits import line_fit
+from comparisons.measures.surface import Surface
+from comparisons.reproduce import _tested, load_paper
+from comparisons.theory.dcone import exact_dcone
+from comparisons.theory.force_equation import paper_definitions, paper_rp_prediction, synthetic_force
 from lattice.minimize import Criterion, Objective, cg
 from lattice.paper_protocol import PaperProtocol, solve_paper_protocol
 from lattice.scene import PRESETS, SceneError
@@ -104,7 +105,7 @@ def small_certified():
 
 
 def test_certified_equilibrium_carries_no_rim_torque(small_certified):
-    from comparisons.angles import delta_ratio, rim_force_profile, takeoff_from_rim_force
+    from comparisons.measures.angles import delta_ratio, rim_force_profile, takeoff_from_rim_force
     s = Surface.from_result(small_certified)
     assert rim_torque(s)["torque_rel"] < 1e-6
     rf = rim_force_profile(s)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from comparisons import speed_accuracy as sa
+from comparisons.measures.fits import richardson
 from lattice.scene import PRESETS, Scene
 from lattice.sheet import hexagon_sheet
 
@@ -155,7 +156,7 @@ def test_pareto_front_of_a_real_row_set_is_monotone():
 @pytest.mark.parametrize("p", [1.0, 2.0, 3.5])
 def test_richardson_recovers_the_limit_and_order(p):
     a = np.array([1.0, 0.8, 2 / 3])
-    r = sa.richardson(a[::-1], 97.0 + 5.0 * a[::-1] ** p)     # any order of the spacings
+    r = richardson(a[::-1], 97.0 + 5.0 * a[::-1] ** p)     # any order of the spacings
     assert r["p"] == pytest.approx(p, rel=1e-6)
     assert r["y_inf"] == pytest.approx(97.0, abs=1e-9)
     # the fixed-order limits bracket the truth from the side of the data when p is larger
@@ -164,10 +165,10 @@ def test_richardson_recovers_the_limit_and_order(p):
 
 
 def test_richardson_refuses_an_order_from_non_monotone_data():
-    r = sa.richardson([1.0, 0.8, 2 / 3], [100.0, 99.0, 99.5])
+    r = richardson([1.0, 0.8, 2 / 3], [100.0, 99.0, 99.5])
     assert math.isnan(r["p"]) and math.isnan(r["y_inf"]) and "monotone" in r["note"]
     with pytest.raises(ValueError):
-        sa.richardson([1.0, 0.8], [1.0, 2.0])
+        richardson([1.0, 0.8], [1.0, 2.0])
 
 
 def test_continuum_limit_uses_the_three_finest_certified_scales():

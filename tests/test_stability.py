@@ -13,7 +13,9 @@ import numpy as np
 import pytest
 
 from comparisons import stability as st
-from comparisons.surface import Surface
+from comparisons.measures import checks
+from comparisons.plots.stability import plot_regime
+from comparisons.measures.surface import Surface
 from lattice.scene import PRESETS, Scene
 from lattice.sheet import hexagon_sheet
 
@@ -34,32 +36,32 @@ def _cone(slope, a=1.0, scene=SMALL):
 def test_core_check_finds_where_a_cone_exceeds_the_curvature_limit(s):
     """On the cone z = sρ, C = s/r (r the distance from the apex): |C|·a > 0.3 inside
     r = s/0.3.  The quadratic fit spans about ±a, hence the 1 a tolerance."""
-    c = st.core_curvature_check(_cone(s, scene=BIG))
-    assert c["r_warn"] == pytest.approx(s / st.CORE_WARN, abs=1.0)
-    assert c["status"] == "fail" and c["max_curvature_a"] > st.CORE_LIMIT
-    gentle = st.core_curvature_check(_cone(0.02))
+    c = checks.core_curvature_check(_cone(s, scene=BIG))
+    assert c["r_warn"] == pytest.approx(s / checks.CORE_WARN, abs=1.0)
+    assert c["status"] == "fail" and c["max_curvature_a"] > checks.CORE_LIMIT
+    gentle = checks.core_curvature_check(_cone(0.02))
     assert gentle["status"] == "ok" and gentle["r_warn"] == 0.0
 
 
 def test_slope_check_reads_the_cone_slope_outside_the_core():
     for s in (0.1, 0.6):
-        c = st.slope_check(_cone(s))
+        c = checks.slope_check(_cone(s))
         assert c["max_slope_outside_core"] == pytest.approx(s, rel=0.05)
         assert c["small_slope"] == (s <= 0.3)
 
 
 def test_rim_resolution_compares_the_rim_band_elements_with_xi():
-    fine = st.rim_resolution(_cone(0.0, a=1.0))            # the lattice: a = 2ξ
-    coarse = st.rim_resolution(_cone(0.0, a=3.0))          # elements of 6ξ
+    fine = checks.rim_resolution(_cone(0.0, a=1.0))            # the lattice: a = 2ξ
+    coarse = checks.rim_resolution(_cone(0.0, a=3.0))          # elements of 6ξ
     assert fine["ratio"] == pytest.approx(2.0) and fine["resolved"]
     assert coarse["ratio"] == pytest.approx(6.0) and not coarse["resolved"]
     assert "not resolved" in coarse["message"]
 
 
 def test_first_crossing_interpolates_and_reports_none_when_never_reached():
-    assert st.first_crossing([1, 2, 3], [0.1, 0.3, 0.7], 0.5) == pytest.approx(2.5)
-    assert st.first_crossing([1, 2, 3], [0.6, 0.7, 0.8], 0.5) == 1.0
-    assert st.first_crossing([1, 2, 3], [0.1, 0.2, 0.3], 0.5) is None
+    assert checks.first_crossing([1, 2, 3], [0.1, 0.3, 0.7], 0.5) == pytest.approx(2.5)
+    assert checks.first_crossing([1, 2, 3], [0.6, 0.7, 0.8], 0.5) == 1.0
+    assert checks.first_crossing([1, 2, 3], [0.1, 0.2, 0.3], 0.5) is None
 
 
 # ------------------------------------------------------------------ regimes on a tiny scene
@@ -74,7 +76,7 @@ def test_core_regime_thinner_sheet_curves_more_and_is_reported(tmp_path):
         assert r["status"] == ("fail" if r["max_curvature_a"] > 0.5 else "warn" if r["max_curvature_a"] > 0.3 else "ok")
     assert thin["status"] == "fail" and thin["r_warn"] >= thick["r_warn"]
     assert "R/h" in rep["threshold"]["text"] or "below" in rep["threshold"]["text"]
-    assert st.plot_regime(rep, tmp_path).endswith("stability_core.png")
+    assert plot_regime(rep, tmp_path).endswith("stability_core.png")
 
 
 def test_rim_regime_too_soft_a_rim_is_pierced_and_not_converged():
@@ -106,7 +108,7 @@ def test_minimiser_regime_cg_stall_and_multi_lobe_landing_are_reported(tmp_path)
     else:
         assert not unseeded["warned"] and abs(unseeded["energy_rel_to_default"]) < 1e-8
         assert rep["threshold"]["multi_lobe"] == []
-    st.plot_regime(rep, tmp_path)
+    plot_regime(rep, tmp_path)
 
 
 def test_continuation_regime_one_step_from_the_axisymmetric_push_lands_elsewhere():
@@ -132,7 +134,7 @@ def test_fvk_regime_on_the_small_preset(tmp_path):
     slopes = [r["fem_slope_outside_core"] for r in rows]
     assert all(b > a for a, b in zip(slopes, slopes[1:]))
     assert rep["threshold"]["text"]
-    st.plot_regime(rep, tmp_path)
+    plot_regime(rep, tmp_path)
 
 
 @pytest.mark.slow

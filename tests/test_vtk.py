@@ -8,8 +8,8 @@ import meshio
 import numpy as np
 import pytest
 
-from comparisons.surface import Surface
-from comparisons.vtk import write_vtk
+from comparisons.measures.surface import Surface
+from comparisons.plots.vtk import write_vtk
 from lattice.files import CELL_FIELDS, POINT_FIELDS, StepWriter
 from lattice.scene import PRESETS
 

@@ -1,4 +1,4 @@
-"""Figures and ParaView files of a measured d-cone (``--plot DIR``, ``--vtk DIR``).
+"""Figures of a measured d-cone (``--plot DIR`` of the main job).
 
 Every figure carries the exact small-slope d-cone (Cerda & Mahadevan, PRL 80, 2358
 (1998)) where it has a counterpart.  Profiles are shown as C·r/ε with ε = d/R (PHYSICS.md §4);
@@ -6,10 +6,11 @@ the effective slope ε_eff = (d + h_c)/R of the cone that actually rests on the 
 potential (h_c its contact height) is shown beside it, because the sheet does not touch
 z = 0 but floats on the potential.
 
-Every figure names its model and scene (:func:`model_label`, :func:`scene_label`) and
-gives its axes' units: lengths in the lattice spacing a, forces in k·a (k the bond spring
-constant), stresses and forces per length in k.  Figures only draw measured surfaces:
-:func:`plot_models_overlay` puts the models on shared axes from ``{name: Surface}``.
+Every figure names its model and scene (:func:`~comparisons.plots.style.model_label`,
+:func:`~comparisons.plots.style.scene_label`) and gives its axes' units: lengths in the
+lattice spacing a, forces in k·a (k the bond spring constant), stresses and forces per
+length in k.  Figures only draw measured surfaces: :func:`plot_models_overlay` puts the
+models on shared axes from ``{name: Surface}``.
 """
 
 from __future__ import annotations
@@ -21,97 +22,20 @@ from pathlib import Path
 
 import numpy as np
 
-from .angles import contact_lookup, rim_force_profile, takeoff_from_gap, takeoff_from_rim_force
-from .curvature import triangle_curvature
-from .profiles import azimuthal_profile, collapsed_profile, effective_eps, lifted_centre, wrap
-from .stress import STRESS_FIT_RANGE, polar_stress, radial_profile, stress_fits
-from .surface import Surface
-from .theory import exact_dcone, extrapolate_eps0
+from ..measures.angles import contact_lookup, rim_force_profile, takeoff_from_rim_force
+from ..measures.curvature import triangle_curvature
+from ..measures.measurement import lifted_sector
+from ..measures.profiles import azimuthal_profile, collapsed_profile, effective_eps, lifted_centre, wrap
+from ..measures.stress import STRESS_FIT_RANGE, polar_stress, radial_profile, stress_fits
+from ..measures.surface import Surface
+from ..theory.dcone import exact_dcone, extrapolate_eps0
+from .style import (FORCE_PER_LENGTH_UNIT, LENGTH_UNIT, finite_range, log_ticks, model_label, pyplot,
+                    save_figure, scene_label)
 
 log = logging.getLogger(__name__)
 
 __all__ = ["plot_profiles", "plot_eps_series", "plot_rim_force", "plot_stress",
-           "plot_models_overlay", "render_3d", "make_all",
-           "model_label", "scene_label", "log_ticks"]
-
-EPS_SERIES = (0.10, 0.15, 0.20)
-
-#: the models' names in figure titles
-MODEL_LABELS = {"lattice": "spring lattice", "fem": "FEM (FvK plate)", "synthetic": "synthetic surface"}
-#: the units of the axes: lengths in the lattice spacing a, forces in k·a (k the bond
-#: spring constant), so stresses and forces per length in k
-LENGTH_UNIT = "a"
-FORCE_UNIT = "k·a"
-FORCE_PER_LENGTH_UNIT = "k·a/a = k"
-
-
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
-
-
-def model_label(name: str) -> str:
-    """The model's name as a figure states it (``lattice`` → spring lattice, …)."""
-    return MODEL_LABELS.get(name, name)
-
-
-def scene_label(scene) -> str:
-    """Rp, R, h and the load of a scene, for a figure's title."""
-    if scene is None:
-        return "scene not given"
-    load = f"ε = {scene.eps:g}" if scene.eps is not None else f"F = {scene.F:.4g} {FORCE_UNIT}"
-    return f"Rp = {scene.Rp:g}, R = {scene.R:g}, h = {scene.h:.3g} {LENGTH_UNIT}, {load}"
-
-
-def log_ticks(axis, lo: float, hi: float) -> None:
-    """Readable labelled ticks on a log ``axis`` (``ax.xaxis``/``ax.yaxis``) spanning
-    [lo, hi]: decades (1, 2, 5 within each) when that gives three or more ticks in
-    range, else three to six evenly spaced round values; minor ticks unlabelled, so no
-    labels overlap and a range of less than a decade still has several ticks."""
-    from matplotlib.ticker import FixedLocator, FuncFormatter, MaxNLocator, NullFormatter
-
-    lo, hi = float(min(lo, hi)), float(max(lo, hi))
-    if not (lo > 0 and math.isfinite(hi)):
-        return
-    ks = range(math.floor(math.log10(lo)), math.ceil(math.log10(hi)) + 1)
-    ticks = [m * 10.0 ** k for k in ks for m in (1, 2, 5) if lo <= m * 10.0 ** k <= hi]
-    if len(ticks) > 8:
-        ticks = [10.0 ** k for k in ks if lo <= 10.0 ** k <= hi]
-        ticks = ticks[::max(1, math.ceil(len(ticks) / 7))]
-    for nbins in (5, 8, 12):
-        if len(ticks) >= 3:
-            break
-        ticks = [t for t in MaxNLocator(nbins=nbins, steps=[1, 2, 5, 10]).tick_values(lo, hi)
-                 if lo <= t <= hi and t > 0]
-    axis.set_major_locator(FixedLocator(ticks))
-    axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.3g}".replace("e-0", "e-").replace("e+0", "e")))
-    axis.set_minor_formatter(NullFormatter())
-
-
-def _finite_range(*arrays, positive: bool = True):
-    v = np.concatenate([np.abs(np.ravel(np.asarray(a, float))) if positive else np.ravel(np.asarray(a, float))
-                        for a in arrays if np.size(a)])
-    v = v[np.isfinite(v) & (v > 0)] if positive else v[np.isfinite(v)]
-    return (float(v.min()), float(v.max())) if v.size else (math.nan, math.nan)
-
-
-def _lifted_sector(surface: Surface):
-    """θ₀ and the half width of the lifted sector on which σ_θθ is fitted, found exactly as
-    :func:`comparisons.opening_angle.measure` finds them (the contact gap's take-off, with
-    the contact arc from the rim force)."""
-    th0 = lifted_centre(surface)
-    rf = rim_force_profile(surface, th0)
-    tg = takeoff_from_gap(surface, th0, in_contact=contact_lookup(rf))
-    half = 0.5 * min(abs(tg.minus), abs(tg.plus)) if math.isfinite(tg.opening) else 0.5
-    return th0, half
-
-
-def _save(fig, path, dpi=130) -> str:
-    fig.savefig(path, dpi=dpi, bbox_inches="tight")
-    _plt().close(fig)
-    return str(path)
+           "plot_models_overlay", "render_3d", "make_all"]
 
 
 def _radii(surface: Surface, wanted=(30.0, 40.0, 50.0)):
@@ -126,7 +50,7 @@ def _radii(surface: Surface, wanted=(30.0, 40.0, 50.0)):
 
 def plot_profiles(surface: Surface, out, name: str = "lattice", curvature=None) -> str:
     """C·r/ε at r = 30, 40, 50 with the exact solution."""
-    plt = _plt()
+    plt = pyplot()
     curv = triangle_curvature(surface) if curvature is None else curvature
     th0 = lifted_centre(surface)
     dc = exact_dcone()
@@ -157,7 +81,7 @@ def plot_eps_series(surfaces: dict, out, name: str = "lattice") -> str:
     right by the slope ε_eff = (d + h_c)/R of the cone resting on the rim potential (the
     contact height h_c makes ε_eff/ε = 1 + h_c/(εR) grow as ε → 0, which biases the
     nominal extrapolation)."""
-    plt = _plt()
+    plt = pyplot()
     dc = exact_dcone()
     eps = np.array(sorted(surfaces))
     tt = np.linspace(-math.pi, math.pi, 2001)
@@ -194,7 +118,7 @@ RIM_FORCE_YLABEL = f"rim force per unit rim length |dF/dθ|/R  [{FORCE_PER_LENGT
 
 def _rim_force_per_length(rf, surface: Surface) -> np.ndarray:
     """|f| per unit rim length: the profile's force per radian (bins of the rim ring,
-    :func:`comparisons.angles.rim_force_profile`) over the rim radius R."""
+    :func:`comparisons.measures.angles.rim_force_profile`) over the rim radius R."""
     return rf.per_angle / surface.scene.R
 
 
@@ -202,7 +126,7 @@ def plot_rim_force(surface: Surface, out, name: str = "lattice") -> str:
     """Rim force per unit rim length against θ, with the measured take-off peaks, the
     uniform level of the contact arc and the exact take-off azimuths (legend outside the
     axes, so it covers neither the peaks nor the take-off lines)."""
-    plt = _plt()
+    plt = pyplot()
     rf = rim_force_profile(surface)
     tf = takeoff_from_rim_force(rf)
     dc = exact_dcone()
@@ -227,17 +151,17 @@ def plot_rim_force(surface: Surface, out, name: str = "lattice") -> str:
     ax.set_ylim(bottom=0)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
     ax.set_title(f"Rim force, {model_label(name)}: {scene_label(surface.scene)}", fontsize=9)
-    return _save(fig, Path(out) / f"rim_force_{name}.png")
+    return save_figure(fig, Path(out) / f"rim_force_{name}.png")
 
 
 def _stress_panel(ax, surface: Surface, name: str, fit_range=None, measurement: dict | None = None,
                   color_offset: int = 0, extend: bool = True, reference_lines: bool = True,
                   prefix: str = "") -> dict:
     """Draw the measured stress profiles and power-law fits of ``surface`` on ``ax``
-    (log–log) and return the fits (:func:`comparisons.stress.stress_fits`).
+    (log–log) and return the fits (:func:`comparisons.measures.stress.stress_fits`).
 
     The fits are the measurement's own: the same bins, range and lifted sector as
-    :func:`comparisons.opening_angle.measure` (θ₀ and the sector from ``measurement``,
+    :func:`comparisons.measures.measurement.measure` (θ₀ and the sector from ``measurement``,
     its JSON dict, when given).  Bins outside the measured ones (down to 2a, out to
     1.3R) are drawn hollow, for context only."""
     R, a = surface.scene.R, surface.scene.a
@@ -247,7 +171,7 @@ def _stress_panel(ax, surface: Surface, name: str, fit_range=None, measurement: 
             and measurement.get("sigma_tt_sector_rad") is not None:
         th0, half = float(measurement["theta0_rad"]), float(measurement["sigma_tt_sector_rad"])
     else:
-        th0, half = _lifted_sector(surface)
+        th0, half = lifted_sector(surface)
     sf = stress_fits(surface, th0, half, ps=ps, fit_range=fit_range)
     rp, rpf, m = sf["all"], sf["lifted"], sf["mask"]
     if extend:
@@ -278,7 +202,7 @@ def _stress_panel(ax, surface: Surface, name: str, fit_range=None, measurement: 
     if extend and out_m.any():
         ax.plot([], [], "o", ms=3, mfc="none", color="0.4", label="bins outside the measured range (not fitted)")
         xs.append(ext["r"])
-    x_lo, x_hi = _finite_range(*xs)
+    x_lo, x_hi = finite_range(*xs)
     if reference_lines:
         rr = np.geomspace(x_lo, x_hi, 50)
         r_mid = math.sqrt(fit_range[0] * fit_range[1]) * R
@@ -297,7 +221,7 @@ def _stress_panel(ax, surface: Surface, name: str, fit_range=None, measurement: 
     ys = [np.abs(rp["srr"]), np.abs(rpf["stt"]), rp["stt_rms"]]
     if extend:
         ys += [np.abs(ext["srr"][out_m]), np.abs(extf["stt"][out_m]), ext["stt_rms"][out_m]]
-    y_lo, y_hi = _finite_range(*ys)
+    y_lo, y_hi = finite_range(*ys)
     if math.isfinite(y_lo):
         ax.set_ylim(0.8 * y_lo, 1.25 * y_hi)
         log_ticks(ax.yaxis, 0.8 * y_lo, 1.25 * y_hi)
@@ -310,29 +234,20 @@ def plot_stress(surface: Surface, out, name: str = "lattice", fit_range=None,
                 measurement: dict | None = None) -> str:
     """σ_rr (azimuthal mean), σ_θθ (mean over the central lifted arc, where the rim does
     not push, and r.m.s. over all θ) versus r, log–log, with the power-law fits that the
-    opening-angle measurement reports (:func:`comparisons.stress.stress_fits`: its bins,
+    opening-angle measurement reports (:func:`comparisons.measures.stress.stress_fits`: its bins,
     range and sector, so the legend's exponents are the JSON's) and the 1/r and 1/r²
     laws of the d-cone's outer region."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(9, 5))
     _stress_panel(ax, surface, name, fit_range, measurement)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
     ax.set_title(f"In-plane stress, {model_label(name)}: {scene_label(surface.scene)}\n"
                  "type II σ_rr ∝ 1/r, type I σ_θθ ∝ 1/r² (Cerda & Mahadevan 1998)", fontsize=9)
-    return _save(fig, Path(out) / f"stress_{name}.png")
+    return save_figure(fig, Path(out) / f"stress_{name}.png")
 
 
-def plot_models_overlay(surfaces: dict, out, measurements: dict | None = None,
-                        collapse=(0.5, 0.9)) -> str:
-    """The models on shared axes where they measure the same thing, from already-measured
-    surfaces (``{name: Surface}``, e.g. ``{"lattice": s1, "fem": s2}``, all of one scene;
-    nothing is solved here): the collapsed C·r/ε profile over ``collapse``·R with the
-    exact d-cone, the rim force per unit rim length with each model's measured take-off
-    peaks and the exact take-off, and σ_rr, |σ_θθ| on the lifted sector against r with
-    the measured fits (``measurements``: each model's :func:`~comparisons.opening_angle.measure`
-    dict, for its θ₀ and sector; else found as the measurement finds them) and 1/r, 1/r².
-
-    Writes ``overlay_<names>.png`` into ``out`` and returns its path."""
+def _one_scene(surfaces: dict):
+    """The scene all of ``surfaces`` share; a ValueError naming two that differ."""
     if len(surfaces) < 1:
         raise ValueError("plot_models_overlay needs at least one surface")
     names = list(surfaces)
@@ -342,16 +257,12 @@ def plot_models_overlay(surfaces: dict, out, measurements: dict | None = None,
         if (scenes[n] is None) != (first is None) or (first is not None and scenes[n].to_dict() != first.to_dict()):
             raise ValueError(f"the surfaces are of different scenes: {names[0]} {scene_label(first)}, "
                              f"{n} {scene_label(scenes[n])}")
-    measurements = measurements or {}
-    plt = _plt()
-    dc = exact_dcone()
-    fig, axes = plt.subplots(1, 3, figsize=(17, 5.2), layout="constrained")
-    styles = {n: (f"C{i}", ("-", "--", "-.", ":")[i % 4], ("o", "s", "^", "v")[i % 4]) for i, n in enumerate(names)}
-    # (a) collapsed curvature profile
-    ax = axes[0]
-    R = first.R
-    for n in names:
-        s = surfaces[n]
+    return first
+
+
+def _overlay_profiles(ax, surfaces, styles, measurements, collapse, R, dc) -> None:
+    """Panel (a): each model's collapsed C·r/ε profile over ``collapse``·R, the exact d-cone."""
+    for n, s in surfaces.items():
         col, ls, _ = styles[n]
         th0 = (measurements.get(n) or {}).get("theta0_rad")
         p = collapsed_profile(s, collapse[0] * R, collapse[1] * R, th0)
@@ -364,10 +275,12 @@ def plot_models_overlay(surfaces: dict, out, measurements: dict | None = None,
     ax.set_ylabel(f"C·r/ε  (dimensionless; r from {collapse[0]:g}R to {collapse[1]:g}R)")
     ax.set_title("(a) collapsed curvature profile", fontsize=9)
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2)
-    # (b) rim force per unit rim length
-    ax = axes[1]
-    for n in names:
-        s = surfaces[n]
+
+
+def _overlay_rim_force(ax, surfaces, styles, measurements, dc) -> None:
+    """Panel (b): each model's rim force per unit rim length with its take-off peaks, and
+    the exact take-off."""
+    for n, s in surfaces.items():
         col, ls, _ = styles[n]
         th0 = (measurements.get(n) or {}).get("theta0_rad")
         rf = rim_force_profile(s, th0)
@@ -387,17 +300,19 @@ def plot_models_overlay(surfaces: dict, out, measurements: dict | None = None,
     ax.set_ylabel(RIM_FORCE_YLABEL)
     ax.set_title("(b) rim force; vertical lines: take-off peaks", fontsize=9)
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=1)
-    # (c) stresses with the measured fits
-    ax = axes[2]
+
+
+def _overlay_stress_points(ax, surfaces, styles, measurements) -> tuple[list, dict]:
+    """σ_rr and |σ_θθ| on the lifted sector of each model with its measured fits; returns
+    the radii drawn and the fits (:func:`comparisons.measures.stress.stress_fits`)."""
     xs, fits = [], {}
-    for n in names:
-        s = surfaces[n]
+    for n, s in surfaces.items():
         col, ls, mk = styles[n]
         meas = measurements.get(n) or {}
         if meas.get("theta0_rad") is not None and meas.get("sigma_tt_sector_rad") is not None:
             th0, half = float(meas["theta0_rad"]), float(meas["sigma_tt_sector_rad"])
         else:
-            th0, half = _lifted_sector(s)
+            th0, half = lifted_sector(s)
         sf = stress_fits(s, th0, half)
         fits[n] = sf
         m = sf["mask"]
@@ -413,9 +328,16 @@ def plot_models_overlay(surfaces: dict, out, measurements: dict | None = None,
             else:
                 lab += " (no fit)"
             ax.plot([], [], marker=mk, ms=3.5, color=col, mfc=fill, ls=lsq, label=lab)
-    x_lo, x_hi = _finite_range(*xs)
+    return xs, fits
+
+
+def _overlay_stress(ax, surfaces, styles, measurements, R) -> None:
+    """Panel (c): the stresses with the measured fits, the 1/r and 1/r² laws through the
+    first model's fits, the fit range."""
+    xs, fits = _overlay_stress_points(ax, surfaces, styles, measurements)
+    x_lo, x_hi = finite_range(*xs)
     r_mid = math.sqrt(STRESS_FIT_RANGE[0] * STRESS_FIT_RANGE[1]) * R
-    ref = fits[names[0]]
+    ref = fits[next(iter(surfaces))]
     for fit, p, lsr, lab in ((ref["sigma_rr"], -1, "--", "∝ 1/r (type II σ_rr, theory)"),
                              (ref["sigma_tt"], -2, ":", "∝ 1/r² (type I σ_θθ, theory)")):
         if math.isfinite(fit["exponent"]) and math.isfinite(x_lo):
@@ -430,15 +352,39 @@ def plot_models_overlay(surfaces: dict, out, measurements: dict | None = None,
     ax.set_xlabel(f"r, distance from the tip [{LENGTH_UNIT}]")
     ax.set_ylabel(f"|stress| [{FORCE_PER_LENGTH_UNIT}]")
     ys = [np.abs(sf[k][q]) for sf in fits.values() for k, q in (("all", "srr"), ("lifted", "stt"))]
-    y_lo, y_hi = _finite_range(*ys)
+    y_lo, y_hi = finite_range(*ys)
     if math.isfinite(y_lo):
         ax.set_ylim(0.8 * y_lo, 1.25 * y_hi)
         log_ticks(ax.yaxis, 0.8 * y_lo, 1.25 * y_hi)
     ax.set_title("(c) stresses: σ_rr filled, solid; |σ_θθ| on the lifted sector hollow, dashed", fontsize=9)
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=1)
+
+
+def plot_models_overlay(surfaces: dict, out, measurements: dict | None = None,
+                        collapse=(0.5, 0.9)) -> str:
+    """The models on shared axes where they measure the same thing, from already-measured
+    surfaces (``{name: Surface}``, e.g. ``{"lattice": s1, "fem": s2}``, all of one scene;
+    nothing is solved here): the collapsed C·r/ε profile over ``collapse``·R with the
+    exact d-cone, the rim force per unit rim length with each model's measured take-off
+    peaks and the exact take-off, and σ_rr, |σ_θθ| on the lifted sector against r with
+    the measured fits (``measurements``: each model's
+    :func:`~comparisons.measures.measurement.measure` dict, for its θ₀ and sector; else
+    found as the measurement finds them) and 1/r, 1/r².
+
+    Writes ``overlay_<names>.png`` into ``out`` and returns its path."""
+    first = _one_scene(surfaces)
+    names = list(surfaces)
+    measurements = measurements or {}
+    plt = pyplot()
+    dc = exact_dcone()
+    fig, axes = plt.subplots(1, 3, figsize=(17, 5.2), layout="constrained")
+    styles = {n: (f"C{i}", ("-", "--", "-.", ":")[i % 4], ("o", "s", "^", "v")[i % 4]) for i, n in enumerate(names)}
+    _overlay_profiles(axes[0], surfaces, styles, measurements, collapse, first.R, dc)
+    _overlay_rim_force(axes[1], surfaces, styles, measurements, dc)
+    _overlay_stress(axes[2], surfaces, styles, measurements, first.R)
     fig.suptitle(" and ".join(model_label(n) for n in names) + f" on one scene: {scene_label(first)}",
                  fontsize=10)
-    return _save(fig, Path(out) / f"overlay_{'_'.join(names)}.png")
+    return save_figure(fig, Path(out) / f"overlay_{'_'.join(names)}.png")
 
 
 def render_3d(surface: Surface, out, name: str = "lattice", curvature=None) -> str:

@@ -1,5 +1,5 @@
-"""Figures of :mod:`comparisons.reproduce`: they read the store and the measurements,
-they never solve."""
+"""Figures of :mod:`comparisons.reproduce`: they draw the stored states and the
+measurements the job hands them, they never solve."""
 
 from __future__ import annotations
 
@@ -8,44 +8,40 @@ from pathlib import Path
 
 import numpy as np
 
-from .angles import rim_force_profile
-from .plots import _plt
-from .theory import exact_dcone
+from ..measures.angles import rim_force_profile
+from ..theory.dcone import exact_dcone
+from .style import pyplot
 
 __all__ = ["plot_all"]
 
 
-def _state(store, chain, i=0):
-    from .sweep import chain_keys
-    k = chain_keys(chain)[i]
-    return store.load(k) if store.has(k) else None
-
-
-def plot_rim_force(out: Path, store, one: dict, paper: dict) -> str | None:
-    """Vertical rim force per unit angle: certified lattice, FEM, the paper protocol's
-    states, with the paper's peak positions and the exact take-off azimuths."""
-    can = _state(store, one["eps"][0], 1)
-    if can is None:
-        return None
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(8, 4.4))
-    curves = [("lattice, certified", can, "k-", 1.4)]
-    if "fem" in one:
-        curves.append(("FEM (FvK), certified", _state(store, one["fem"][0]), "b-", 1.0))
+def _rim_curves(states: dict) -> list:
+    """(label, stored state, style, line width) of each rim-force curve."""
+    curves = [("lattice, certified", states["certified"], "k-", 1.4)]
+    if "fem" in states:
+        curves.append(("FEM (FvK), certified", states["fem"], "b-", 1.0))
     styles = {"loose": "r--"}
-    for ch in one.get("protocol", []):
-        n = ch.name.rsplit("-", 1)[-1]
-        st = _state(store, ch)
+    for n, st in states.get("protocol", []):
         if st is not None:
             curves.append((f"lattice, paper protocol ({n}; ε = {st.eps:.3f})", st, styles.get(n, "c--"), 0.9))
-    loose = next((c for c in one.get("protocol", []) if c.name.endswith("-loose")), None)
-    if loose is not None:
-        from .reproduce import RELAX_BUDGETS, relax_keys
-        k = relax_keys(loose)[RELAX_BUDGETS[-1]]
-        if store.has(k):
-            st = store.load(k)
-            curves.append((f"lattice, paper protocol + {RELAX_BUDGETS[-1]} CG its at its F (ε = {st.eps:.3f})",
-                           st, "m-", 0.9))
+    if states.get("relaxed") is not None:
+        budget, st = states["relaxed"]
+        curves.append((f"lattice, paper protocol + {budget} CG its at its F (ε = {st.eps:.3f})", st, "m-", 0.9))
+    return curves
+
+
+def plot_rim_force(out: Path, states: dict, paper: dict) -> str | None:
+    """Vertical rim force per unit angle: certified lattice, FEM, the paper protocol's
+    states, with the paper's peak positions and the exact take-off azimuths.
+
+    ``states``: the stored states to draw (:func:`comparisons.reproduce.rim_force_states`):
+    ``"certified"`` (the canonical scene; None: no figure), ``"fem"``, ``"protocol"``
+    [(name, state)] and ``"relaxed"`` (CG budget, state) or None."""
+    if states.get("certified") is None:
+        return None
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(8, 4.4))
+    curves = _rim_curves(states)
     for lab, st, sty, lw in curves:
         if st is None:
             continue
@@ -80,7 +76,7 @@ def plot_protocol(out: Path, meas: dict, extra: dict, paper: dict) -> str | None
     cert = next((d for d in rx if d["state"] == "certified at this F"), None)
     if not snaps:
         return None
-    plt = _plt()
+    plt = pyplot()
     x = [0.5 if d["state"] == "protocol stop" else float(d["state"]) for d in snaps]
     fig, axes = plt.subplots(1, 4, figsize=(15, 3.8))
     panels = [("opening angle (deg)", [("opening_force_deg", "ro-", "rim-force peaks"),
@@ -119,7 +115,7 @@ def plot_h_slope(out: Path, extra: dict, paper: dict) -> str | None:
     eps = [e for e in sorted(hs) if hs[e]]
     if not eps:
         return None
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     ax.errorbar(eps, [hs[e]["S2"] for e in eps], [hs[e]["S2_err"] for e in eps], fmt="ko-",
                 label="lattice, certified (ε from the rim plane)")
@@ -151,9 +147,10 @@ def plot_h_slope(out: Path, extra: dict, paper: dict) -> str | None:
     return str(path)
 
 
-def plot_all(out, store, one, two, meas, extra, paper) -> list:
+def plot_all(out, states: dict, meas, extra, paper) -> list:
+    """Every figure of the report into ``out``; returns the paths of those drawn."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    figs = [plot_rim_force(out, store, one, paper), plot_protocol(out, meas, extra, paper),
+    figs = [plot_rim_force(out, states, paper), plot_protocol(out, meas, extra, paper),
             plot_h_slope(out, extra, paper)]
     return [f for f in figs if f]

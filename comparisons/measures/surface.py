@@ -26,7 +26,7 @@ N from the membrane strain e = sym∇u + ½∇w⊗∇w, the lattice's second Pio
 resultant of its springs, :mod:`lattice.stress`), or ``fields["stress"]``, (T, 2, 2) in
 the reference frame or (T, 3, 3) in the deformed 3-D frame, tangent to the triangle.
 How reference-frame components act on the deformed sheet is the model's
-:attr:`Surface.kinematics` (:func:`comparisons.stress.triangle_stress`).  A surface
+:attr:`Surface.kinematics` (:func:`comparisons.measures.stress.triangle_stress`).  A surface
 without a stress of its own has none: the comparisons do not make one up.
 """
 
@@ -127,7 +127,7 @@ class Surface:
         resultant) or ``"fvk"`` (a Föppl–von Kármán plate), as the model registry
         declares it (:class:`comparisons.models.Model`); ``"fvk"`` for a model not
         registered (a synthetic surface)."""
-        from . import models
+        from .. import models
         return models.get(self.model).kinematics if self.model in models.names() else "fvk"
 
     # -- derived geometry ----------------------------------------------------------

@@ -32,14 +32,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .profiles import Profile, lifted_centre, ring_gap, wrap
+from .curvature import triangle_curvature
+from .profiles import Profile, azimuthal_profile, contact_height, lifted_centre, ring_gap, wrap
 from .surface import Surface
 
 log = logging.getLogger(__name__)
 
 __all__ = ["Takeoff", "RimForceProfile", "rim_force_profile", "takeoff_from_rim_force",
            "contact_mask", "contact_lookup", "lifted_arcs",
-           "takeoff_from_gap", "takeoff_from_curvature", "delta_ratio"]
+           "takeoff_from_gap", "takeoff_from_curvature", "delta_ratio", "rim_contact_height",
+           "rim_torque", "torque_ratio", "curvature_takeoffs", "definition_spread"]
 
 
 @dataclass(frozen=True)
@@ -372,3 +374,73 @@ def delta_ratio(prof: RimForceProfile, takeoff: Takeoff, margin: float = 0.4) ->
     return {"ratio": peaks / uniform, "uniform_level": fu, "peak_force": peaks,
             "uniform_force": uniform, "ratio_left": ex_l / uniform, "ratio_right": ex_r / uniform,
             "lifted_arcs": L}
+
+
+def rim_contact_height(surface: Surface) -> float:
+    """The height above the rim plane at which the sheet rides on the rim over the rim
+    force's contact arc (:func:`comparisons.measures.profiles.contact_height` on the arc of
+    :func:`contact_lookup`), as :func:`comparisons.measures.measurement.measure` reports it."""
+    th0 = lifted_centre(surface)
+    return contact_height(surface, th0, contact_lookup(rim_force_profile(surface, th0)))
+
+
+def rim_torque(surface: Surface) -> dict:
+    """The rim's torque about the tip, over F·R, and what torque balance implies for
+    the rim-force peaks.
+
+    At equilibrium the tip force passes through the tip, so the rim forces carry no net
+    torque about it: Σ rᵢ × fᵢ = 0.  For a rim force made of a uniform part f_u over the
+    contact arc |θ| > θ_p and two peaks P at ±θ_p, the torque about the axis normal to
+    the buckle is 2P cos θ_p − 2 f_u sin θ_p, so P/(uniform part) = tan θ_p/(2(π − θ_p))
+    (the exact solution's 0.693 at θ_p = θ_c).  ``torque_rel``: |Σ r × f|/(F R)."""
+    X, f = surface.positions, surface.rim_force
+    tip = X[surface.tip]
+    tau = np.cross(X - tip, f).sum(axis=0)
+    F = float(surface.tip_force)
+    return {"torque_rel": float(np.linalg.norm(tau[:2]) / (abs(F) * surface.scene.R))}
+
+
+def torque_ratio(theta_p: float) -> float:
+    """One peak over the uniform part that torque balance allows for peaks at ±θ_p."""
+    return math.tan(theta_p) / (2 * (math.pi - theta_p))
+
+
+def curvature_takeoffs(surface: Surface, radii, curv=None) -> dict:
+    """Take-off azimuths from the curvature profile C·r at each of ``radii`` (where the
+    sheet reaches them; e.g. the lattice study's r = 30, 40, 50 a)."""
+    curv = triangle_curvature(surface) if curv is None else curv
+    th0 = lifted_centre(surface)
+    rf = rim_force_profile(surface, th0)
+    inc = contact_lookup(rf)
+    out = {}
+    for r in radii:
+        try:
+            prof = azimuthal_profile(surface, r, th0, curv)
+        except ValueError:
+            continue
+        t = takeoff_from_curvature(prof, in_contact=inc)
+        out[f"{r:g}"] = {"takeoff_rad": [t.minus, t.plus], "opening_deg": t.opening_deg,
+                         "sigma_deg": t.sigma_deg}
+    return out
+
+
+def definition_spread(surface: Surface) -> dict:
+    """The rim-force peaks and the peak/uniform ratio under other bin widths and
+    smoothings (1–4 a of rim per bin, Gaussian smoothing 0–2 bins) and a wider or
+    narrower margin for the uniform level: how much the method alone moves them."""
+    th0 = lifted_centre(surface)
+    R = surface.scene.R
+    opens, ratios, peaks = [], [], []
+    for per_bin in (1.0, 2.0, 4.0):
+        nb = int(round(2 * math.pi * R / per_bin))
+        rf = rim_force_profile(surface, th0, nbins=nb)
+        for sm in (0.0, 1.0, 2.0):
+            t = takeoff_from_rim_force(rf, smooth_bins=sm)
+            for margin in (0.2, 0.4, 0.6):
+                r = delta_ratio(rf, t, margin=margin)
+                if math.isfinite(r["ratio"]):
+                    ratios.append(r["ratio"])
+            opens.append(t.opening_deg)
+            peaks.append(0.5 * (t.plus - t.minus))
+    return {"opening_deg": [min(opens), max(opens)], "ratio": [min(ratios), max(ratios)],
+            "peak_rad": [min(peaks), max(peaks)]}

@@ -19,7 +19,7 @@ and field arrays ParaView read, with their numbers of components and finite rang
 
 Debian's ParaView renders through X only: without a display, run it under
 ``xvfb-run -a`` (:func:`pvbatch_command` adds it when needed).  ``.ci/setup --paraview``
-installs both.  ``python -m comparisons.paraview DIR [--field F] [--screenshot PNG]``
+installs both.  ``python -m comparisons.plots.paraview DIR [--field F] [--screenshot PNG]``
 writes the state and, with ``--screenshot``, renders it.
 """
 
@@ -38,7 +38,7 @@ __all__ = ["FALLBACK", "STATE_NAME", "UNITS", "pvbatch_command", "state_files", 
 
 STATE_NAME = "dcone.py"
 
-#: unit of every cell field of the shared layout (:mod:`lattice.files`, :mod:`comparisons.vtk`),
+#: unit of every cell field of the shared layout (:mod:`lattice.files`, :mod:`comparisons.plots.vtk`),
 #: in lattice units (length a, spring constant k)
 UNITS = {
     "curvature": "1/a", "curvature_k1": "1/a", "curvature_k2": "1/a", "curvature_model": "1/a",
@@ -199,7 +199,7 @@ def pvbatch_command(state, *args, pvbatch: str = "pvbatch") -> list[str]:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m comparisons.paraview", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m comparisons.plots.paraview", description=__doc__.split("\n\n")[0])
     p.add_argument("vtk_dir", help="folder of the .vtu / .pvd files")
     p.add_argument("--field", default="curvature", choices=list(UNITS), help="cell field that colours the sheets")
     p.add_argument("--names", default=None, help="comma-separated models or file names (default: all)")
@@ -220,7 +220,7 @@ def _main(ns) -> int:
 
 
 # The state.  Plain paraview.simple: it runs in ParaView's Python, not this project's.
-_STATE = r'''# ParaView state of d-cone surfaces, written by comparisons.paraview.write_state (d-cone toolkit).
+_STATE = r'''# ParaView state of d-cone surfaces, written by comparisons.plots.paraview.write_state (d-cone toolkit).
 #
 #   ParaView:  File > Load State > this file
 #   batch:     pvbatch dcone.py [--screenshot shot.png] [--size 1600x900] [--describe]

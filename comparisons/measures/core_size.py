@@ -2,15 +2,15 @@ r"""Core size R_c of a d-cone from the two loci of most negative curvature (PHYS
 
 Far from the tip an ideal d-cone's curvature is C·r = f(θ): on each side of the lifted
 region it has a minimum at a fixed azimuth, ±θ_m (the exact cone: θ_m = π/n ≈ 0.83 rad,
-:mod:`comparisons.theory`).  Seen from above, the triangles of most negative curvature
+:mod:`comparisons.theory.dcone`).  Seen from above, the triangles of most negative curvature
 therefore lie on two straight lines.  Near the tip the lines bend round the core, and
 the pair of loci looks like one hyperbola whose vertex is the tip.
 
 Measurement.  At radii r (bands |r_t − r| < a/2 of the 3-D distance from the tip) take
-on each side of θ = 0 (the lifted centre, :func:`comparisons.profiles.lifted_centre`)
+on each side of θ = 0 (the lifted centre, :func:`comparisons.measures.profiles.lifted_centre`)
 the triangle of most negative total curvature, and project its centroid on the x–y
 plane, in a frame (s, t) centred on the tip with s along the buckle direction.  Fit on
-each side the line t = m s + c by least squares (:func:`comparisons.fits.line_fit`;
+each side the line t = m s + c by least squares (:func:`comparisons.measures.fits.line_fit`;
 outer radii only: these are the hyperbola's asymptotes).  The lines meet at O; their
 unit directions u± (pointing away from O, towards the points) make the half angle α
 with the bisector e.  The hyperbola with these asymptotes and its vertex at the tip P
@@ -49,7 +49,7 @@ from .surface import Surface
 log = logging.getLogger(__name__)
 
 __all__ = ["CoreSize", "CoreSizeError", "LineFit", "curvature_loci",
-           "asymptote_core_radius", "hyperbola_fit", "core_size", "theory_scale"]
+           "asymptote_core_radius", "hyperbola_fit", "core_size", "theory_scale", "core_radius"]
 
 
 class CoreSizeError(ValueError):
@@ -279,3 +279,9 @@ def core_size(surface: Surface, curvature: Curvature | None = None, theta0: floa
 def theory_scale(h: float, R: float) -> float:
     """The Cerda et al. scale h^{1/3} R^{2/3} (prefactor 1)."""
     return h ** (1.0 / 3.0) * R ** (2.0 / 3.0)
+
+
+def core_radius(scene) -> float:
+    """Scale of a scene's stretched core, R_c ≈ h^{1/3} R^{2/3} (:func:`theory_scale`;
+    Cerda & Mahadevan, the prefactor is O(1)), used only to keep measurements outside it."""
+    return theory_scale(scene.h, scene.R)

@@ -2,7 +2,7 @@ r"""The minor radius of the crescent: the section of the d-cone through the tip 
 buckle direction, scaled by R_c (PHYSICS.md §4).
 
 The vertical plane through the tip that contains the buckle direction e = (cos θ₀,
-sin θ₀) (θ₀ the lifted centre, :func:`comparisons.profiles.lifted_centre`) cuts every
+sin θ₀) (θ₀ the lifted centre, :func:`comparisons.measures.profiles.lifted_centre`) cuts every
 triangle that straddles it in a segment; the end points, as (s, z) with s = (x − x_tip)·e,
 trace the section exactly (piecewise linear between the lattice's nodes).  s > 0 runs up
 the lifted ridge, s < 0 down the contact side.  In this frame (z up) the tip is the
@@ -26,7 +26,7 @@ import numpy as np
 from .profiles import lifted_centre
 from .surface import Surface
 
-__all__ = ["section", "minor_radius", "plot_sections"]
+__all__ = ["section", "minor_radius"]
 
 
 def section(surface: Surface, theta0: float | None = None):
@@ -87,30 +87,3 @@ def minor_radius(surface: Surface, R_c: float, theta0: float | None = None,
     rad = 1.0 / abs(k)
     return {"radius": float(rad), "s_peak": float(s0), "radius_over_Rc": float(rad / R_c),
             "curvature": float(k), "window": float(w), "s": s, "z": z}
-
-
-def plot_sections(items, out, span: float = 6.0) -> str:
-    """Sections scaled by R_c for several scenes: ``items`` = [(label, surface, R_c), ...]."""
-    from .plots import _plt
-    plt = _plt()
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
-    for label, surf, Rc in items:
-        mr = minor_radius(surf, Rc)
-        s, z = mr["s"], mr["z"]
-        m = np.abs(s) <= span * Rc
-        ax.plot(s[m] / Rc, z[m] / Rc, ".-", ms=3, lw=1,
-                label=f"{label}: R_c={Rc:.2f}, minor r={mr['radius']:.2f} ({mr['radius_over_Rc']:.2f} R_c)")
-        m2 = np.abs(s) <= 2.5 * span * Rc
-        ax2.plot(s[m2], z[m2], lw=1, label=label)
-    ax.set_xlabel("s / R_c  (along the buckle direction; s > 0 lifted side)")
-    ax.set_ylabel("(z − z_tip) / R_c")
-    ax.set_title("section through the tip, scaled by R_c")
-    ax.legend(fontsize=7)
-    ax2.set_xlabel("s (lattice units)")
-    ax2.set_ylabel("z − z_tip")
-    ax2.set_title("unscaled")
-    ax2.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out, dpi=130)
-    plt.close(fig)
-    return str(out)

@@ -23,7 +23,8 @@ from .surface import Surface
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Profile", "lifted_centre", "ring_gap", "azimuthal_profile", "wrap", "effective_eps"]
+__all__ = ["Profile", "lifted_centre", "ring_gap", "azimuthal_profile", "wrap", "effective_eps",
+           "profile_rms"]
 
 
 def wrap(theta):
@@ -70,7 +71,7 @@ def contact_height(surface: Surface, theta0: float | None = None, in_contact=Non
     """The contact height h_c: the height above the rim plane at which the sheet rides
     on the rim potential, the median ring height (:func:`ring_gap`) over the contact arc.
     ``in_contact(θ)`` (θ from the lifted centre) gives the arc, e.g. the rim force's
-    (:func:`comparisons.angles.contact_lookup`, as the measurement uses); default
+    (:func:`comparisons.measures.angles.contact_lookup`, as the measurement uses); default
     |θ| > π/2, which needs no rim-force profile."""
     th0 = lifted_centre(surface) if theta0 is None else theta0
     th, h = ring_gap(surface)
@@ -166,3 +167,14 @@ def collapsed_profile(surface: Surface, r_lo: float, r_hi: float, theta0: float 
 
 
 __all__.append("collapsed_profile")
+
+
+def profile_rms(ref: np.ndarray, other: np.ndarray) -> float:
+    """RMS of ``other − ref`` over the bins where both are finite, relative to the peak
+    |ref| (the value at the centre of the lifted region).  NaN without common bins."""
+    ref, other = np.asarray(ref, float), np.asarray(other, float)
+    ok = np.isfinite(ref) & np.isfinite(other)
+    if ok.sum() < 3:
+        return math.nan
+    peak = float(np.nanmax(np.abs(ref)))
+    return float(np.sqrt(np.mean((other[ok] - ref[ok]) ** 2)) / peak) if peak > 0 else math.nan

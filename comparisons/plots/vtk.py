@@ -9,10 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .curvature import triangle_curvature
-from .profiles import lifted_centre, wrap
-from .stress import polar_stress
-from .surface import Surface
+from ..measures.curvature import triangle_curvature
+from ..measures.profiles import lifted_centre, wrap
+from ..measures.stress import polar_stress
+from ..measures.surface import Surface
 
 log = logging.getLogger(__name__)
 

@@ -3,9 +3,9 @@ r"""In-plane stress per triangle, its polar components, power laws and the force
 Every model writes its own membrane stress (:func:`triangle_stress` only reads it):
 ``fields["stress"]`` (T, 2, 2) in the reference x–y frame or (T, 3, 3) in the deformed
 frame, or the components ``stress_xx``, ``stress_yy``, ``stress_xy`` in the reference
-frame (:data:`lattice.files.CELL_FIELDS`, see :mod:`comparisons.surface`).  How those
+frame (:data:`lattice.files.CELL_FIELDS`, see :mod:`comparisons.measures.surface`).  How those
 components act on the deformed sheet is the model's kinematics
-(:attr:`comparisons.surface.Surface.kinematics`): the N of a Föppl–von Kármán plate
+(:attr:`comparisons.measures.surface.Surface.kinematics`): the N of a Föppl–von Kármán plate
 (the FEM) is read as it is, in the reference frame; the components of a geometrically
 exact model (the lattice: the second Piola–Kirchhoff resultant S of its springs,
 :mod:`lattice.stress`) as the Cauchy stress on each deformed triangle,
@@ -168,7 +168,7 @@ def radial_profile(ps: PolarStress, edges: np.ndarray, theta_mask=None, window: 
 
 
 def power_law_fit(r, y) -> dict:
-    """Fit |y| = A r^p by least squares in log–log (:func:`comparisons.fits.power_law`,
+    """Fit |y| = A r^p by least squares in log–log (:func:`comparisons.measures.fits.power_law`,
     unweighted, by SVD, at least 3 points with r > 0 and a finite non-zero y, else NaN); returns
     p (``exponent``), its standard error (``stderr``), A (``prefactor``), the sign of y
     (of the median point) and the number of points ``n``.  The record the opening-angle
@@ -181,7 +181,7 @@ def power_law_fit(r, y) -> dict:
 def stress_fits(surface: Surface, theta0: float, half_lift: float, ps: PolarStress | None = None,
                 fit_range=STRESS_FIT_RANGE, bin_range=STRESS_BIN_RANGE) -> dict:
     """The stress power laws of one surface, as the opening-angle measurement reports them
-    (:func:`comparisons.opening_angle.measure`: ``sigma_rr_exponent``,
+    (:func:`comparisons.measures.measurement.measure`: ``sigma_rr_exponent``,
     ``sigma_tt_exponent``, ``sigma_tt_exponent_rms_all``), with the profiles they fit.
 
     Radial bins of width a from ``bin_range[0]``·R to ``bin_range[1]``·R

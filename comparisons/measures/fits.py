@@ -6,7 +6,8 @@ points, χ² and its reduced value, the r.m.s. residual.  :func:`power_law` fits
 |y| = prefactor·x^exponent as the line ln|y| = exponent·ln x + ln prefactor and returns a
 :class:`PowerLaw`.  Both results are frozen dataclasses that also read as mappings
 (``fit.slope`` and ``fit["slope"]``, ``fit.to_dict()``), like
-:class:`comparisons.measurement.Measurement`.
+:class:`comparisons.measures.measurement.Measurement`.  :func:`richardson` extrapolates
+three values at three spacings (lattice spacings, mesh sizes) to the spacing → 0 limit.
 
 Errors.  With weights w = 1/σ² (``sigma`` given and every σ positive) the covariance is
 (XᵀWX)⁻¹, scaled by the reduced χ² when that exceeds 1 (a scatter larger than the error
@@ -18,8 +19,8 @@ Solve.  ``method="normal"`` (default) solves the normal equations XᵀWX p = X�
 (:func:`numpy.linalg.lstsq`), which stays accurate when |mean x| is many times the spread
 of x.  On the project's abscissae (logarithms of parameters and radii, lattice
 coordinates) the two agree to ~1e-13 relative.  Each caller uses the method its committed
-numbers were computed with: the asymptote fits of :mod:`comparisons.core_size` and the
-stress power laws of :mod:`comparisons.stress` ``"svd"``, the force equation, the report's
+numbers were computed with: the asymptote fits of :mod:`comparisons.measures.core_size` and the
+stress power laws of :mod:`comparisons.measures.stress` ``"svd"``, the force equation, the report's
 power laws and the reproduction ``"normal"``.  (One method for all would move R_c's
 finite-difference error bar by ~1e-10 and the direct hyperbola fit started from the
 asymptotes by ~1e-8, or the force equation's determinant by ~1e-9.)
@@ -34,7 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["LineFit", "PowerLaw", "line_fit", "power_law", "Record"]
+__all__ = ["LineFit", "PowerLaw", "line_fit", "power_law", "richardson", "Record"]
 
 
 class Record(Mapping):
@@ -199,3 +200,36 @@ def power_law(x, y, yerr=None, *, negative: str = "abs", min_points: int = 3,
     return PowerLaw(exponent=line.slope, exponent_err=line.slope_err, prefactor=math.exp(line.intercept),
                     sign=int(np.sign(np.median(y[ok]))), n=line.n, chi2_red=line.chi2_red,
                     weighted=line.weighted, line=line)
+
+
+def richardson(a, y) -> dict:
+    """The a → 0 limit of y(a) = y∞ + c·a^p from three spacings (any order).
+
+    p is solved from (y₁ − y₂)/(y₂ − y₃) = (a₁^p − a₂^p)/(a₂^p − a₃^p) on 0.25 ≤ p ≤ 8;
+    ``y_inf`` uses it, ``y_inf_p1`` and ``y_inf_p2`` assume p = 1 and 2 (a spread for
+    the uncertainty).  Non-monotone data (the differences change sign) give NaN for the
+    fitted p and its limit, and say so in ``note``."""
+    from scipy.optimize import brentq
+
+    a, y = np.asarray(a, float), np.asarray(y, float)
+    o = np.argsort(-a)
+    a, y = a[o], y[o]
+    if len(a) != 3 or len(set(a)) != 3 or not np.all(np.isfinite(y)):
+        raise ValueError(f"richardson needs three distinct spacings with finite values, got {a}, {y}")
+
+    def limit(p):
+        return float(y[2] - (y[1] - y[2]) * a[2] ** p / (a[1] ** p - a[2] ** p))
+    out = {"a": a.tolist(), "y": y.tolist(), "y_inf_p1": limit(1.0), "y_inf_p2": limit(2.0),
+           "p": math.nan, "y_inf": math.nan, "note": ""}
+    d1, d2 = y[0] - y[1], y[1] - y[2]
+    if d1 * d2 <= 0 or d2 == 0:
+        out["note"] = "not monotone in a: no convergence order"
+        return out
+    f = lambda p: (a[0] ** p - a[1] ** p) / (a[1] ** p - a[2] ** p) - d1 / d2  # noqa: E731
+    lo, hi = 0.25, 8.0
+    if f(lo) * f(hi) > 0:
+        out["note"] = f"convergence order outside [{lo}, {hi}]"
+        return out
+    p = brentq(f, lo, hi)
+    out.update(p=float(p), y_inf=limit(p))
+    return out
