@@ -58,7 +58,7 @@ from .scene import Scene
 log = logging.getLogger(__name__)
 
 __all__ = ["LoadPath", "PathState", "Assessment", "PathEnd", "follow_load", "seed_state", "LAM_END",
-           "tangent_step", "PREDICTORS"]
+           "tangent_step", "Linearisation", "PREDICTORS"]
 
 #: load-step predictors: the Euler step along the path's tangent from the last factor,
 #: or the secant through the last two equilibria
@@ -82,11 +82,22 @@ def seed_state(X: np.ndarray, scene: Scene, amplitude: float, width: float = 0.6
     return X
 
 
-def tangent_step(r: MinimizeResult, grad_at, lam: float, lam_new: float, h: float = 1e-6):
+@dataclass
+class Linearisation:
+    """An equilibrium's unknowns ``q`` and a factor of the Hessian there: what
+    :func:`tangent_step` needs (a converged :class:`lattice.minimize.MinimizeResult`
+    carries both; a restart from a stored state factors once to make one)."""
+
+    q: np.ndarray
+    factor: Any
+
+
+def tangent_step(r, grad_at, lam: float, lam_new: float, h: float = 1e-6):
     """The unknowns of the Euler predictor from the equilibrium ``r`` (at load fraction
-    ``lam``) to ``lam_new``: q + (dq/dλ)·Δλ with dq/dλ = −H⁻¹ ∂g/∂λ, solved with the
-    certificate's factor of H at q (no new factorisation); ∂g/∂λ by central differences
-    of ``grad_at(λ)``, the gradient at q under load λ.  None without a factor."""
+    ``lam``; a converged minimiser result or a :class:`Linearisation`) to ``lam_new``:
+    q + (dq/dλ)·Δλ with dq/dλ = −H⁻¹ ∂g/∂λ, solved with the factor of H at q (the
+    certificate's: no new factorisation); ∂g/∂λ by central differences of
+    ``grad_at(λ)``, the gradient at q under load λ.  None without a factor."""
     if r.factor is None:
         return None
     dg = (grad_at(lam + h) - grad_at(lam - h)) / (2.0 * h)

@@ -23,7 +23,8 @@ import numpy as np
 from .energy import LatticeEnergy, triangle_fields
 from .logs import tagged
 from .minimize import Criterion, Objective
-from .protocol import PREDICTORS, Assessment, LoadPath, PathState, follow_load, seed_state, tangent_step
+from .protocol import (PREDICTORS, Assessment, Linearisation, LoadPath, PathState, follow_load, seed_state,
+                       tangent_step)
 from .resources import check_size, lattice_nodes
 from .result import SolveResult
 from .rim import contact_pattern, pierced
@@ -167,6 +168,18 @@ class LatticePath(LoadPath):
         if np.any(pierced(X0, sc.R)):
             X0 = _cone_predictor(X, sc, (lam_new - lam) * (sc.d or 0.0), 0.0)
         return X0
+
+    def linearise_start(self, path: PathState, step_lam: float) -> None:
+        """Make the tangent predictor available from a restart: the Hessian at the
+        stored equilibrium ``path.X`` (load fraction ``path.lam``), factored once, on the
+        sheet of the first step (load fraction ``step_lam``).  A stored state where the
+        Hessian is not positive definite keeps the secant."""
+        from .linsolve import factor_spd
+        e = self.energy(path.lam, final=step_lam >= 1.0 - 1e-12)
+        q = e.reduce(path.X)
+        F = factor_spd(e.hessian(q, path.X), 1e-12)
+        if F is not None:
+            self.last = (e, Linearisation(q, F), path.X)
 
     def _tangent(self, lam: float, lam_new: float, energy: LatticeEnergy) -> np.ndarray | None:
         """The Euler predictor from the last equilibrium (:func:`lattice.protocol.tangent_step`);
@@ -329,6 +342,8 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
                                      and scene.control == "displacement" and scene.buckle_azimuth == 0.0))
     lp.set_steps(d_eps, d_eps_max)
     lp.step_max_time, lp.on_iteration = step_max_time, on_iteration
+    if predictor == "tangent" and start is not None and 0.0 < path.lam < 1.0:
+        lp.linearise_start(path, min(1.0, path.lam + lp.dlam))
     end = follow_load(lp, path, crit, step_crit, max_time, progress, on_state, t0)
     r, energy, Xn, a, cp = end.r, end.energy, end.a.state, end.a.extra, end.a.contact
     totals, warnings = end.totals, end.warnings
