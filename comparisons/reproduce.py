@@ -60,7 +60,8 @@ from .measures.curvature import triangle_curvature
 from .measures.fits import line_fit, power_law
 from .measures.measurement import measure
 from .measures.profiles import Profile, azimuthal_profile, collapsed_profile
-from .sweep import Chain, Store, chain_keys, continuation_chain, run_sweep, scene_key
+from .measures.surface import Surface
+from .sweep import Chain, Store, chain_keys, continuation_chain, run_sweep, scene_key, stored_record
 from .theory.dcone import extrapolate_eps0
 from .theory.force_equation import paper_definitions, paper_rp_prediction
 
@@ -142,7 +143,7 @@ def phase_two(store: Store, one: dict) -> dict:
                         ("h-R37-eps0.10", h_states[i102], H_SWEEP_R)):
         if st is None or not st.converged:
             continue
-        hc = rim_contact_height(st.surface())
+        hc = rim_contact_height(Surface.from_result(st))
         e_new = round(st.scene.eps - hc / R, 5)
         out["epsdef"].append(_one(f"reproduce-epsdef-{name}", st.scene.replace(eps=e_new)))
     for ch in one.get("protocol", []):
@@ -260,13 +261,13 @@ def all_chains(groups: dict) -> list:
 # ------------------------------------------------------------------ measurements
 def measure_state(st) -> dict:
     """Everything the rows read from one stored state."""
-    s = st.surface()
+    s = Surface.from_result(st)
     curv = triangle_curvature(s)
     m = measure(s, curv).to_dict()
     m["scene"] = st.scene.to_dict()
     m["lobes"] = int(st.lobes)
     m["stored_converged"] = bool(st.converged)
-    m["message"] = st.meta.get("message", "")
+    m["message"] = stored_record(st).get("message", "")
     m.update(rim_torque(s))
     m["curvature_at_radii"] = curvature_takeoffs(s, PAPER_RADII, curv)
     m["definitions"] = definition_spread(s)
@@ -275,10 +276,10 @@ def measure_state(st) -> dict:
         m["R_c_window_paper"] = core_size(s, curv, fit_range=(4.0, 0.95 * s.scene.R)).R_c
     except CoreSizeError as e:
         m["R_c"] = m["R_c_window_paper"] = math.nan
-        log.warning("core size of %s: %s", st.key, e)
-    en = st.meta.get("summary", {}).get("energy", {})
+        log.warning("core size of %s: %s", stored_record(st)["key"], e)
+    en = stored_record(st).get("summary", {}).get("energy", {})
     m["energy_terms"] = en if isinstance(en, dict) else {}
-    m["steps"] = st.meta.get("steps", [])
+    m["steps"] = stored_record(st).get("steps", [])
     return m
 
 
@@ -1037,7 +1038,7 @@ def run(ns, sweeps: list | None = None) -> tuple[list, dict]:
             meas[f"reproduce-relax-{b}"] = measure_state(store.load(k)) if store.has(k) else None
     eps_states = _stored(store, one["eps"][0])
     up = len(EPS_SERIES)     # the way up only: the way back is the hysteresis check
-    surfaces = {sc.eps: st.surface() for sc, st in zip(one["eps"][0].scenes[:up], eps_states[:up])
+    surfaces = {sc.eps: Surface.from_result(st) for sc, st in zip(one["eps"][0].scenes[:up], eps_states[:up])
                 if st is not None and st.converged}
     eps0 = eps0_curvature_opening(surfaces)
     hs = h_sweep_analysis(meas)

@@ -62,6 +62,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import hashlib
 import json
 import logging
@@ -78,14 +79,14 @@ import numpy as np
 from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_arguments, progress_bar,
                          run_main, setup_logging)
 from lattice.files import SaveError, arrays_digest, atomic_write
+from lattice.result import SolveResult
 from lattice.scene import OptionError, Scene, SceneError
 
 from . import models
-from .measures.surface import Surface
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Chain", "StoredResult", "Store", "LOCK_MAX_AGE_S", "scene_key", "chain_keys", "continuation_chain",
+__all__ = ["Chain", "stored_record", "Store", "LOCK_MAX_AGE_S", "scene_key", "chain_keys", "continuation_chain",
            "run_chain", "run_sweep", "chain_results", "SweepReport", "sweep_bar", "main"]
 
 
@@ -169,35 +170,14 @@ def continuation_chain(base: Scene, param: str, values, name: str | None = None,
 
 
 # ------------------------------------------------------------------------ store
-@dataclass(frozen=True, eq=False)
-class StoredResult:
-    """An equilibrium read back from the store.
+#: what the store's own record adds to a result's summary (the store's truth for these)
+_RECORD_KEYS = ("model", "converged", "message", "tip_force", "eps", "lobes", "time_s", "warnings", "steps")
 
-    It has the attributes :meth:`Surface.from_result` reads and those
-    ``lattice.solve.solve(start=...)`` needs (positions, eps, tip_force, lobes).
-    ``meta`` holds the solver's summary, the key, the start key, the chain and timing.
-    """
 
-    scene: Scene
-    model: str
-    positions: np.ndarray
-    reference: np.ndarray
-    triangles: np.ndarray
-    rim_force: np.ndarray
-    tip_force: float
-    converged: bool
-    eps: float | None
-    lobes: int
-    time_s: float
-    fields: dict
-    meta: dict
-
-    @property
-    def key(self) -> str:
-        return self.meta["key"]
-
-    def surface(self) -> Surface:
-        return Surface.from_result(self, model=self.model)
+def stored_record(result: SolveResult) -> dict:
+    """The store's record of a result read back from it (:meth:`Store.load`): its key,
+    start key, chain, worker and timing, and the solver's summary."""
+    return result.diagnostics["store"]
 
 
 def _summary(result) -> dict:
@@ -401,7 +381,9 @@ class Store:
         except Exception as e:  # noqa: BLE001 - any failure to read is a damaged file
             raise SaveError(f"stored result {self.path(key)} is damaged ({type(e).__name__}: {e})") from None
 
-    def load(self, key: str) -> StoredResult:
+    def load(self, key: str) -> SolveResult:
+        """The result stored under ``key`` (its store record in ``diagnostics['store']``,
+        :func:`stored_record`); a damaged file is a SaveError naming it."""
         path = self.path(key)
         try:
             with np.load(path) as z:
@@ -421,12 +403,9 @@ class Store:
         if meta["model"] in models.names():
             fields = models.get(meta["model"]).complete_fields(fields, arrays["positions"], arrays["reference"],
                                                                arrays["triangles"], scene)
-        return StoredResult(scene=scene, model=meta["model"],
-                            positions=arrays["positions"], reference=arrays["reference"],
-                            triangles=arrays["triangles"], rim_force=arrays["rim_force"],
-                            tip_force=meta["tip_force"], converged=meta["converged"],
-                            eps=meta["eps"], lobes=meta["lobes"], time_s=meta["time_s"],
-                            fields=fields, meta=meta)
+        summary = {**meta.get("summary", {}), **{k: meta[k] for k in _RECORD_KEYS if k in meta}}
+        res = SolveResult.from_record(summary, arrays, scene, stem=meta["model"])
+        return dataclasses.replace(res, fields=fields, diagnostics={**res.diagnostics, "store": meta})
 
     def delete(self, key: str) -> None:
         self.path(key).unlink(missing_ok=True)

@@ -144,6 +144,13 @@ class SolveResult:
         :class:`lattice.files.SaveError` naming the file)."""
         return _from_saved(load_result(out_dir, stem))
 
+    @classmethod
+    def from_record(cls, meta: dict, arrays: dict, scene: Scene, stem: str = "") -> "SolveResult":
+        """The result of a stored record: ``meta`` a :meth:`summary` (with ``steps``),
+        ``arrays`` the npz arrays of :meth:`save` (another store's files use the same
+        layout: :class:`comparisons.sweep.Store`)."""
+        return _from_saved({"meta": meta, "arrays": arrays, "scene": scene, "stem": stem})
+
 
 def _from_saved(d: dict) -> SolveResult:
     m, arr = d["meta"], d["arrays"]

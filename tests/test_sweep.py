@@ -15,6 +15,8 @@ import time
 import numpy as np
 import pytest
 
+from comparisons.measures.surface import Surface
+
 from comparisons import sweep as sw
 from comparisons.sweep import Chain, Store, chain_keys, continuation_chain, run_chain, run_sweep
 from lattice.scene import Scene
@@ -54,7 +56,8 @@ def test_store_round_trip_and_continuation_from_file(tmp_path):
     np.testing.assert_array_equal(back.triangles, r.triangles)
     assert back.tip_force == r.tip_force and back.converged and back.lobes == r.lobes
     assert set(back.fields) == set(r.fields)
-    surf = back.surface()
+    surf = Surface.from_result(back)
+    assert back.model == "lattice" and sw.stored_record(back)["key"] == "k0"
     assert surf.model == "lattice" and surf.tip_force == r.tip_force
     nxt = TINY.replace(h=0.145)
     a, b = solve(nxt, start=r), solve(nxt, start=back)
@@ -76,7 +79,7 @@ def test_a_store_file_from_before_the_lattice_wrote_its_stress_is_migrated_on_re
     back = store.load("old")
     for k in ("stress_xx", "stress_yy", "stress_xy"):
         np.testing.assert_allclose(back.fields[k], r.fields[k], rtol=1e-12, atol=1e-15)
-    assert np.isfinite(back.surface().fields["stress_xx"]).all()
+    assert np.isfinite(Surface.from_result(back).fields["stress_xx"]).all()
 
 
 def test_interrupted_chain_resumes_and_rerun_computes_nothing(tmp_path, monkeypatch):

@@ -21,7 +21,8 @@ from ..measures.curvature import triangle_curvature
 from ..measures.fits import richardson
 from ..measures.minor_radius import minor_radius
 from ..measures.profiles import lifted_centre, wrap
-from ..sweep import Store, chain_keys, scene_key
+from ..measures.surface import Surface
+from ..sweep import Store, chain_keys, scene_key, stored_record
 from ..theory.force_equation import ForceSweep, analyse, table_csv, table_markdown, table_rows
 from . import figures
 from .plans import (BEYOND_FEM_CHECKS, BEYOND_FEM_FINE_CHECKS, FEM_FINE, FEM_FINE_CHECKS, Plan, all_chains,
@@ -39,13 +40,13 @@ def measure_scene(store: Store, key: str) -> dict:
     sc = rec.scene
     row = {"key": key, "h": sc.h, "R": sc.R, "Rp": sc.Rp, "eps": sc.eps, "F": rec.tip_force,
            "converged": rec.converged, "lobes": rec.lobes,
-           "max_C_a_lattice": rec.meta.get("max_curvature_a", math.nan),
-           "solve_wall_s": rec.meta.get("solve_wall_s", math.nan),
-           "solve_cpu_s": rec.meta.get("solve_cpu_s", math.nan),
+           "max_C_a_lattice": stored_record(rec).get("max_curvature_a", math.nan),
+           "solve_wall_s": stored_record(rec).get("solve_wall_s", math.nan),
+           "solve_cpu_s": stored_record(rec).get("solve_cpu_s", math.nan),
            "R_c": math.nan, "R_c_err": math.nan, "R_c_hyperbola": math.nan, "R_c_whole": math.nan}
     if not rec.converged or rec.lobes != 1:
         return row
-    surf = rec.surface()
+    surf = Surface.from_result(rec)
     cv = triangle_curvature(surf)
     r, _ = surf.polar
     a = sc.a
@@ -303,7 +304,7 @@ def _minor_radii(rows: dict, store: Store, out: Path) -> list | None:
     if len(up) < 4:
         return None
     pick = [up[i] for i in np.unique(np.linspace(0, len(up) - 1, 4).round().astype(int))]
-    items = [(f"h={r['h']:.3g}", store.load(r["key"]).surface(), r["R_c"]) for r in pick]
+    items = [(f"h={r['h']:.3g}", Surface.from_result(store.load(r["key"])), r["R_c"]) for r in pick]
     try:
         figures.plot_sections(items, out / "minor_radius.png")
         return [{"h": r["h"], "R_c": r["R_c"],

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..measures.angles import rim_force_profile
+from ..measures.surface import Surface
 from ..theory.dcone import exact_dcone
 from .style import pyplot
 
@@ -45,7 +46,7 @@ def plot_rim_force(out: Path, states: dict, paper: dict) -> str | None:
     for lab, st, sty, lw in curves:
         if st is None:
             continue
-        s = st.surface()
+        s = Surface.from_result(st)
         rf = rim_force_profile(s, nbins=120)
         ax.plot(np.degrees(rf.theta), rf.vertical / s.tip_force, sty, lw=lw, label=lab)
     for v in (paper["numbers"]["peak_right_rad"]["value"], paper["numbers"]["peak_left_rad"]["value"]):
