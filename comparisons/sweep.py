@@ -466,6 +466,18 @@ def _solve_continued(model: str, scene: Scene, start, settings: dict, depth: int
     return r2, n1 + n2 + 1
 
 
+def _already_stored(store, key: str, retry_failed: bool) -> dict | None:
+    """The chain record of a scene the store holds (None when it must be solved: not
+    stored, or stored as failed and ``retry_failed``)."""
+    if not store.has(key):
+        return None
+    m = store.meta(key)
+    if not (m["converged"] or not retry_failed):
+        return None
+    return {"status": "stored", "converged": m["converged"], "time_s": m.get("solve_wall_s", m["time_s"]),
+            "cpu_s": m.get("solve_cpu_s", math.nan)}
+
+
 def run_chain(chain: Chain, store_dir, retry_failed: bool = False, on_solved=None) -> list[dict]:
     """Solve the scenes of ``chain`` that have no stored file, in order, each from the
     previous equilibrium, storing each as it is found.
@@ -489,15 +501,11 @@ def run_chain(chain: Chain, store_dir, retry_failed: bool = False, on_solved=Non
             if failed:
                 out.append({**rec, "status": "skipped", "converged": False})
                 continue
-            if store.has(key):
-                m = store.meta(key)
-                if m["converged"] or not retry_failed:
-                    out.append({**rec, "status": "stored", "converged": m["converged"],
-                                "time_s": m.get("solve_wall_s", m["time_s"]),
-                                "cpu_s": m.get("solve_cpu_s", math.nan)})
-                    prev = None
-                    failed = not m["converged"]
-                    continue
+            done = _already_stored(store, key, retry_failed)
+            if done is not None:
+                out.append({**rec, **done})
+                prev, failed = None, not done["converged"]
+                continue
             token, holder = store.try_lock(key)
             if token is None:
                 # another worker solves this scene now: not twice; the rest of the chain
@@ -509,15 +517,11 @@ def run_chain(chain: Chain, store_dir, retry_failed: bool = False, on_solved=Non
                 failed = True
                 continue
             try:
-                if store.has(key):       # stored by another worker since it was looked for
-                    m = store.meta(key)
-                    if m["converged"] or not retry_failed:
-                        out.append({**rec, "status": "stored", "converged": m["converged"],
-                                    "time_s": m.get("solve_wall_s", m["time_s"]),
-                                    "cpu_s": m.get("solve_cpu_s", math.nan)})
-                        prev = None
-                        failed = not m["converged"]
-                        continue
+                done = _already_stored(store, key, retry_failed)   # by another worker meanwhile
+                if done is not None:
+                    out.append({**rec, **done})
+                    prev, failed = None, not done["converged"]
+                    continue
                 if i > 0 and prev is None:
                     prev = store.load(keys[i - 1])
                 t0, c0 = time.perf_counter(), time.process_time()
