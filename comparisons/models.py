@@ -51,6 +51,8 @@ class Model:
     #: ``"module:function"`` computing, from ``(positions, reference, triangles, scene)``,
     #: the fields a file written by an older version of the model lacks (None: nothing)
     restore_fields: str | None = None
+    #: solved by the main job when no ``--models`` is given
+    in_default: bool = True
 
     def complete_fields(self, fields: dict, positions, reference, triangles, scene) -> dict:
         """``fields`` with what :attr:`restore_fields` computes added where missing (a
@@ -149,3 +151,6 @@ register(Model("lattice", "lattice.solve:solve", "spring lattice", continue_from
                restore_fields="lattice.stress:stress_fields",
                kinematics="exact"))
 register(Model("fem", "dcone_fem.solve:solve", "FEM (FvK plate)", half=True))
+# the shell is asked for by name (--models shell) until the main job chooses a model per scene
+register(Model("shell", "dcone_fem.shell_solve:solve", "FEM (Koiter shell)", half=True, kinematics="exact",
+               in_default=False))

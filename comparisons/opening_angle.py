@@ -43,8 +43,9 @@ EPS_SERIES = (0.10, 0.15, 0.20)
 
 # ------------------------------------------------------------------ models
 def available_models() -> list[str]:
-    """The registered models (:mod:`comparisons.models`)."""
-    return registry.names()
+    """The registered models the main job solves by default (:mod:`comparisons.models`;
+    any registered one by ``--models``)."""
+    return [n for n in registry.names() if registry.get(n).in_default]
 
 
 def solve_model(scene: Scene, model: str = "lattice", **kw):
@@ -188,7 +189,7 @@ def build_parser() -> argparse.ArgumentParser:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     add_scene_arguments(p)
     p.add_argument("--models", type=str, default=None,
-                   help=f"comma-separated models (default: all available = {','.join(available_models())})")
+                   help=f"comma-separated models of {','.join(registry.names())} (default: {','.join(available_models())})")
     p.add_argument("--plot", type=str, default=None, metavar="DIR",
                    help="write PNG figures of the solved scene into DIR (solves nothing more)")
     p.add_argument("--plot-eps-series", action="store_true",

@@ -1,11 +1,13 @@
-"""``python -m dcone_fem``: solve one d-cone scene with the FvK plate FEM.
+"""``python -m dcone_fem``: solve one d-cone scene with the FEM: the FvK plate, or the Koiter shell.
 
 Scene options are those of ``python -m lattice`` (every Scene field, ``--h``,
-``--scene FILE.toml``, ``--preset``); plus ``--mesh-size``, ``--element`` and ``--half``/``--full``
+``--scene FILE.toml``, ``--preset``); plus ``--theory`` (``fvk``, the default, or ``shell``:
+the geometrically exact Koiter shell of :mod:`dcone_fem.shell_solve`), ``--mesh-size``,
+``--element`` and ``--half``/``--full``
 (the mirror half-sheet, the default when the buckle azimuth is on the mirror line, or the
 whole hexagon).  ``--json``
 prints the result summary (keys as in the lattice CLI where they apply); ``--out DIR``
-writes fem.npz / fem.json / fem.vtu.  A progress bar over the load fraction goes to
+writes fem.npz / fem.json / fem.vtu (shell.* with ``--theory shell``).  A progress bar over the load fraction goes to
 stderr (``-q``: none); ``-v`` logs every continuation step, ``-vv`` the solver's debug
 lines.  Exit status 0 when converged and certified, 1 when not, 2 on bad input.
 """
@@ -19,6 +21,7 @@ from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, ContinuationBar, ad
                          add_solve_arguments, report_result,
                          add_scene_arguments, run_main, scene_from_args, setup_logging)
 from lattice.files import SaveError, StepWriter
+from lattice.scene import OptionError
 
 from .mesh import MeshError
 from .solve import DEFAULT_MESH_SIZE, solve
@@ -28,9 +31,13 @@ from .space import ELEMENTS
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m dcone_fem", description=__doc__.splitlines()[0])
     add_scene_arguments(p)
-    p.add_argument("--mesh-size", type=float, default=DEFAULT_MESH_SIZE,
+    p.add_argument("--theory", choices=("fvk", "shell"), default="fvk",
+                   help="fvk: the Foppl-von Karman plate (Morley w, P2 u); shell: the geometrically "
+                        "exact Koiter shell (Argyris C1 quintics for u and w; results in shell.*)")
+    p.add_argument("--mesh-size", type=float, default=None,
                    help="size s of the graded mesh family: s on the rim band, s/4 at the tip, "
-                        "at most 3s in the bulk (lattice units)")
+                        f"at most 3s in the bulk (lattice units; default {DEFAULT_MESH_SIZE:g} for fvk, "
+                        "2 for shell)")
     p.add_argument("--tip-size", type=float, default=None,
                    help="element size at the tip (default s/4): a finer core for thin sheets")
     p.add_argument("--rim-size", type=float, default=None,
@@ -77,17 +84,36 @@ def _restart(where, scene, force: bool):
     return prev
 
 
+def _solve_shell(args, scene):
+    """``--theory shell``: the Koiter shell (:func:`dcone_fem.shell_solve.solve`), its
+    result and step writer."""
+    from .shell_solve import DEFAULT_MESH_SIZE as SHELL_MESH_SIZE
+    from .shell_solve import solve as shell_solve
+    if args.from_dir:
+        raise OptionError("--from restarts from an FvK plate save; it is not available with --theory shell")
+    steps = StepWriter(args.steps, scene, "shell") if args.steps else None
+    with ContinuationBar(args, "shell") as bar:
+        res = shell_solve(scene, mesh_size=args.mesh_size or SHELL_MESH_SIZE, max_time=args.max_time,
+                          start=args.start, tip_size=args.tip_size, rim_size=args.rim_size,
+                          progress=bar.progress, on_state=steps, allow_large=args.allow_large, half=args.half)
+    return res, steps
+
+
 def _main(args) -> int:
     scene = scene_from_args(args)
-    initial = None
-    if args.from_dir:
-        initial = _restart(args.from_dir, scene, args.force)
-    steps = StepWriter(args.steps, scene, "fem") if args.steps else None
-    with ContinuationBar(args, "fem") as bar:
-        res = solve(scene, mesh_size=args.mesh_size, element=args.element, max_time=args.max_time,
-                    start=args.start, initial=initial, tip_size=args.tip_size,
-                    rim_size=args.rim_size, progress=bar.progress, on_state=steps, allow_large=args.allow_large,
-                    half=args.half if args.half is not None or initial is None else initial.half)
+    if args.theory == "shell":
+        res, steps = _solve_shell(args, scene)
+    else:
+        initial = None
+        if args.from_dir:
+            initial = _restart(args.from_dir, scene, args.force)
+        steps = StepWriter(args.steps, scene, "fem") if args.steps else None
+        with ContinuationBar(args, "fem") as bar:
+            res = solve(scene, mesh_size=args.mesh_size or DEFAULT_MESH_SIZE, element=args.element,
+                        max_time=args.max_time, start=args.start, initial=initial, tip_size=args.tip_size,
+                        rim_size=args.rim_size, progress=bar.progress, on_state=steps,
+                        allow_large=args.allow_large,
+                        half=args.half if args.half is not None or initial is None else initial.half)
     s = report_result(res, args, steps)
     if not args.json:
         print(f"{'converged' if res.converged else 'NOT converged'}: {res.message}")

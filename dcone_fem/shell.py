@@ -17,8 +17,10 @@ densities reduce to the FvK plate's term by term, with relative corrections O(δ
 (the test suite measures them).  Loads here: a point force F on the tip (+F·w(tip),
 F downward, as :class:`dcone_fem.forms.PlateEnergy`), a dead pressure q (−q∫w dA), and
 edge couples (:class:`EdgeCouple`, the work of a moment per unit length on a straight
-edge).  Not yet here: the rim, continuation and registry (later, through
-:mod:`lattice.protocol`).
+edge); the rim contact, the plate's :class:`dcone_fem.forms.RimLaw` on the deformed
+position φ (``ShellEnergy(rim=...)``, on the space's rim-band rule as the plate's).
+The solver model (tip, half sheet, continuation, certificate, result) is
+:mod:`dcone_fem.shell_solve`.
 
 Discretisation: Argyris (C¹ quintic) for all three components of φ
 ----------------------------------------------------------------------
@@ -85,8 +87,16 @@ Boundary conditions by dof name (essential ones only; the rest is natural):
 
 Cost on the canonical half mesh (``hexagon_mesh(spec_for_scene(Scene(), 1.4),
 half=True)``: 3032 triangles): 42 315 dofs (FvK: 18 585), 5.55 M Hessian nonzeros
-(FvK: 0.62 M); energy + gradient ≈ 0.15 s, element Hessians + assembly ≈ 1 s in numpy
-(FvK: 0.01 s and 0.05 s with its compiled kernel), a sparse Cholesky ≈ 1.5 s (FvK: 0.2 s).
+(FvK: 0.62 M); energy + gradient ≈ 0.14 s (batched products), element Hessians ≈ 0.8 s
+in numpy (:func:`_contract` of :meth:`ShellEnergy.point_hessians`, kept as the tested
+reference) and ≈ 0.3–0.4 s compiled (``_element_hessians_nb``: the point Hessian of
+:func:`dcone_fem.shell_density.point_hessian` contracted per element, parallel over
+elements), the scaled assembly through the pattern's slots ≈ 0.05 s compiled
+(numpy's bincount: 0.13 s), a sparse Cholesky ≈ 0.7–1.1 s (FvK: 0.2 s).  The Hessian
+pattern (:class:`ShellPattern`) is built from the sparse product of the element–dof
+incidence in 0.5 s instead of the shared sort's 1.4 s (small preset) to 3.3 s (this
+mesh), with the same arrays.  (Wall times on the 2-core machine with other jobs
+running.)
 """
 
 from __future__ import annotations
@@ -96,14 +106,22 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit, prange
 
+from lattice.rim import rim_energy, rim_gradient, rim_hessian
 from lattice.sparse import ElementPattern
 
-from .shell_density import NZ, bending_density, membrane_density
+from .shell_density import (
+    NZ,
+    bending_density,
+    bending_matrix,
+    membrane_density,
+    membrane_matrix,
+    point_hessian,
+)
 
-__all__ = ["ShellSpace", "ShellEnergy", "EdgeCouple", "ShellPattern", "VERTEX_DOFS", "clamp_dofs",
-           "boundary_facets_where",
-           "mirror_fixed_dofs", "scalar_tables"]
+__all__ = ["VERTEX_DOFS", "EdgeCouple", "RimRule", "ShellEnergy", "ShellPattern", "ShellSpace",
+           "boundary_facets_where", "clamp_dofs", "mirror_fixed_dofs", "scalar_tables"]
 
 #: names of the six vertex dofs of each component (scikit-fem's Argyris names)
 VERTEX_DOFS = ("u", "u_x", "u_y", "u_xx", "u_xy", "u_yy")
@@ -120,8 +138,11 @@ def _monomials(xi, eta):
     i, j = _POW[:, 0], _POW[:, 1]
     xi, eta = xi[..., None], eta[..., None]
 
+    px = np.concatenate([np.zeros(xi.shape), xi ** np.arange(DEGREE + 1)], -1)     # index k + 1: ξᵏ, 0: 0
+    py = np.concatenate([np.zeros(eta.shape), eta ** np.arange(DEGREE + 1)], -1)
+
     def pw(x, k):
-        return np.where(k >= 0, x ** np.maximum(k, 0), 0.0)
+        return (px if x is xi else py)[..., np.maximum(k, -1) + 1]
 
     out = np.stack([pw(xi, i) * pw(eta, j),
                     i * pw(xi, i - 1) * pw(eta, j),
@@ -164,9 +185,15 @@ class ShellSpace:
     intorder : int
         Degree of the triangle quadrature (scikit-fem's rules): 8 (16 points) by
         default, see the module docstring.
+    rim_band : (R, halfwidth), optional
+        As :class:`dcone_fem.space.PlateSpace`: the elements with a vertex within
+        ``halfwidth`` of the circle ρ = R (or straddling it) integrate the rim term on a
+        second rule of degree ``rim_intorder`` (the rim law is a ring of width ξ,
+        comparable to the elements); every other element integrates it on the standard
+        rule.  Both rules are kept as :attr:`rim_rules`.
     """
 
-    def __init__(self, mesh, intorder: int = 8):
+    def __init__(self, mesh, intorder: int = 8, rim_band=None, rim_intorder: int = 12):
         from skfem.quadrature import get_quadrature
         from skfem.refdom import RefTri
         m, sheet = _skmesh(mesh)
@@ -216,6 +243,31 @@ class ShellSpace:
         self.dx = det[:, None] * Wr[None, :]                         # (E, Q)
         self.area_t = 0.5 * det
         self.T = scalar_tables(self.coef, centre, scale, self.Xq)    # (E, Q, 6, 21)
+        #: P1 hat functions (barycentric coordinates) of the local vertices at the points
+        self.P1 = np.stack([1.0 - Xr[0] - Xr[1], Xr[0], Xr[1]], -1)  # (Q, 3)
+        # -- the rim term's rules ------------------------------------------------------
+        self.rim_std = np.ones(E, dtype=bool)
+        self.rim_elems = np.zeros(0, dtype=np.int64)
+        if rim_band is not None:
+            R, hw = rim_band
+            rho = np.hypot(p[:, 0], p[:, 1])[t]
+            band = np.flatnonzero(np.any(np.abs(rho - R) < hw, axis=1)
+                                  | ((rho.min(1) < R) & (rho.max(1) > R)))
+            self.rim_elems = band
+            self.rim_std[band] = False
+        self.rim_intorder = int(rim_intorder)
+        std = np.flatnonzero(self.rim_std)
+        self.rim_rules = [RimRule(std, np.ascontiguousarray(self.T[std, :, 0, :]), self.dx[std],
+                                  self.Xq[std], self.P1)]
+        if len(self.rim_elems):
+            b = self.rim_elems
+            Xb, Wb = get_quadrature(RefTri, self.rim_intorder)
+            Pb = P[b]
+            Xqb = (Pb[:, None, 0] + Xb[0][None, :, None] * (Pb[:, None, 1] - Pb[:, None, 0])
+                   + Xb[1][None, :, None] * (Pb[:, None, 2] - Pb[:, None, 0]))
+            Tb = scalar_tables(self.coef[b], centre[b], scale[b], Xqb)[:, :, 0, :]
+            self.rim_rules.append(RimRule(b, np.ascontiguousarray(Tb), det[b, None] * Wb[None, :], Xqb,
+                                          np.stack([1.0 - Xb[0] - Xb[1], Xb[0], Xb[1]], -1)))
 
     # -- dofs ----------------------------------------------------------------------------
     def _facet_normals(self) -> np.ndarray:
@@ -270,7 +322,9 @@ class ShellSpace:
     def derivatives(self, U: np.ndarray) -> np.ndarray:
         """(u, ∂ₓu, ∂ᵧu, ∂ₓₓu, ∂ₓᵧu, ∂ᵧᵧu) of each component at every quadrature
         point: (E, Q, 6, 3)."""
-        return np.einsum("eqri,eci->eqrc", self.T, self.local(U))
+        ne, nq = self.dx.shape
+        loc = np.swapaxes(self.local(U), 1, 2)                         # (E, 21, 3)
+        return np.matmul(self.T.reshape(ne, nq * 6, NLOC), loc).reshape(ne, nq, 6, 3)
 
     def quantities(self, U: np.ndarray) -> np.ndarray:
         """The densities' z = (g₁, g₂, h₁₁, h₁₂, h₂₂) at every quadrature point (E, Q, 15)."""
@@ -285,6 +339,49 @@ class ShellSpace:
     def per_triangle(self, dq: np.ndarray) -> np.ndarray:
         """Triangle averages of a density given at the quadrature points (E, Q)."""
         return (dq * self.dx).sum(1) / self.area_t
+
+    def dof_scales(self) -> np.ndarray:
+        """h^−k for every dof (n,): k the order of its derivative (0 for the values, 1
+        for the gradients and the edge normal derivatives, 2 for the second
+        derivatives), h the mean length of the edges at the vertex, or the edge's
+        length; as :class:`ShellEnergy` ``dof_scale`` it makes the unknown of a
+        derivative dof ∂^k u the length h^k ∂^k u."""
+        m = self.skmesh
+        ln = np.linalg.norm(m.p[:, m.facets[0]] - m.p[:, m.facets[1]], axis=0)
+        hv = (np.bincount(m.facets[0], ln, self.nv) + np.bincount(m.facets[1], ln, self.nv)) \
+            / (np.bincount(m.facets[0], None, self.nv) + np.bincount(m.facets[1], None, self.nv))
+        order = np.array([0, 1, 1, 2, 2, 2])
+        one = np.concatenate([(hv[:, None] ** -order[None, :]).ravel(), 1.0 / ln])
+        return np.tile(one, 3)
+
+    def rim_positions(self, U: np.ndarray, rule: RimRule) -> np.ndarray:
+        """Deformed positions φ = X + u at the points of one rim rule (E_r, Q_r, 3)."""
+        loc = self.local(U)[rule.elems]                               # (E_r, 3, 21)
+        x = np.matmul(rule.T0, np.swapaxes(loc, 1, 2))
+        x[..., :2] += rule.Xq
+        return x
+
+    def lump(self, rule: RimRule, fq: np.ndarray, out: np.ndarray) -> None:
+        """Add to ``out`` (N, c) the integrals of per-point densities ``fq`` (E_r, Q_r, c)
+        of one rule against the P1 hat functions of the vertices (their sum is the
+        integral: the hat functions are a partition of unity)."""
+        loc = np.einsum("eqc,qa,eq->eac", fq, rule.P1, rule.dx)
+        t = self.t[rule.elems]
+        for a in range(3):
+            np.add.at(out, t[:, a], loc[:, a])
+
+
+@dataclass(frozen=True, eq=False)
+class RimRule:
+    """One quadrature rule of the rim term: its elements, the Argyris values there
+    ``T0`` (E_r, Q_r, 21), the weights ``dx`` (E_r, Q_r), the reference points ``Xq``
+    (E_r, Q_r, 2) and the P1 hat functions of the elements' vertices ``P1`` (Q_r, 3)."""
+
+    elems: np.ndarray
+    T0: np.ndarray
+    dx: np.ndarray
+    Xq: np.ndarray
+    P1: np.ndarray
 
 
 def _z_of(Z: np.ndarray) -> np.ndarray:
@@ -446,7 +543,29 @@ class ShellPattern(ElementPattern):
     :class:`lattice.sparse.ElementPattern` on the (E, 63) element dofs)."""
 
     def __init__(self, space: ShellSpace, free: np.ndarray):
-        super().__init__([space.edofs], free)
+        # the attributes of ElementPattern (one block), built without its sort of all
+        # E·63² entries: the CSR structure from the sparse product AᵀA of the
+        # element–dof incidence, the slots by a compiled search in each row
+        self.free = np.asarray(free, bool).copy()
+        self.n_full = len(self.free)
+        red = -np.ones(self.n_full, dtype=np.int64)
+        red[self.free] = np.arange(int(self.free.sum()))
+        self.n = n = int(self.free.sum())
+        ed = red[space.edofs]                                       # (E, 63), −1 where fixed
+        E, m = ed.shape
+        rows = np.repeat(np.arange(E), m)
+        ok = ed.ravel() >= 0
+        A = sp.csr_matrix((np.ones(int(ok.sum())), (rows[ok], ed.ravel()[ok])), shape=(E, n))
+        P = (A.T @ A).tocsr()
+        P.sort_indices()
+        self.indices = P.indices.astype(np.int32)
+        self.indptr = P.indptr.astype(np.int32)
+        self.nnz = int(P.nnz)
+        slots = _slots_nb(ed, P.indptr.astype(np.int64), P.indices.astype(np.int64))
+        self.slots = [slots]
+        flat = slots.ravel()
+        self.keep = np.flatnonzero(flat >= 0)
+        self.slot = flat[self.keep]
 
     def assemble(self, K: np.ndarray) -> sp.csr_matrix:
         return super().assemble([K])
@@ -457,26 +576,40 @@ class ShellEnergy:
     free dofs, with the interface of :class:`dcone_fem.forms.PlateEnergy`:
     ``fun_grad(q)``, ``hessian(q, convex=False)`` (CSR on the free dofs), ``full``,
     ``reduce``, ``terms_full`` (keys stretch, bend, rim, load, total), ``reaction``,
-    ``fields``; fixed dofs as a dict {index: value}.
+    ``rim_forces``, ``fields``; fixed dofs as a dict {index: value}.
 
     Parameters
     ----------
     space : ShellSpace
     material : Material
         κ, κ_G, Yh, ν (:mod:`dcone_fem.material`).
+    rim : dcone_fem.forms.RimLaw, optional
+        The rim contact, the plate's law applied to the deformed position φ = X + u:
+        E_r = ∫ U_rim(φ(X)) / A₀ dA on the space's :attr:`ShellSpace.rim_rules` (the
+        rim band's high-degree rule, the standard rule elsewhere), exactly as
+        :class:`dcone_fem.forms.PlateEnergy` integrates it on (X + u, w).  None: no rim.
     fixed : dict {dof index: value}
     tip_force : float
         Downward point force on the tip (potential +F·w(tip)).
     pressure : float
         Dead uniform pressure along +z (potential −q ∫ w dA).
     couples : sequence of EdgeCouple
+    dof_scale : array (space.n,), optional
+        The free unknowns q are the dofs divided by these, U = dof_scale · q (the
+        objective's coordinates: ``full``, ``reduce``, ``fun_grad`` and ``hessian`` are
+        in them; everything on full dof vectors is not).  :meth:`ShellSpace.dof_scales`
+        makes the unknown of a derivative dof of order k a length, h^k ∂^k u (h the
+        local mesh size), so that a Newton step cap and a force tolerance mean the same
+        for every dof and the Hessian's diagonal spans decades less.
     """
 
-    rim = None
+    #: element Hessians by the compiled kernel (False: the numpy reference, for the tests)
+    compiled = True
 
     def __init__(self, space: ShellSpace, material, fixed: dict | None = None, tip_force: float = 0.0,
-                 pressure: float = 0.0, couples=(), pattern: ShellPattern | None = None):
-        self.space, self.material = space, material
+                 pressure: float = 0.0, couples=(), pattern: ShellPattern | None = None, rim=None,
+                 dof_scale=None):
+        self.space, self.material, self.rim = space, material, rim
         self.tip_force_load, self.pressure = float(tip_force), float(pressure)
         self.couples = list(couples)
         fixed = dict(fixed or {})
@@ -491,16 +624,97 @@ class ShellEnergy:
         self.n_free = int(free.sum())
         self.tip_w = space.tip_w
         self.n_fev = self.n_hev = 0
+        self.dof_scale = None if dof_scale is None else np.asarray(dof_scale, float)
+        self._sq = None if dof_scale is None else self.dof_scale[free]
 
     # -- dof vectors ---------------------------------------------------------------------
     def full(self, q: np.ndarray) -> np.ndarray:
         U = np.empty(self.space.n)
-        U[self.free] = q
+        U[self.free] = q if self._sq is None else q * self._sq
         U[self.fixed_idx] = self.fixed_val
         return U
 
     def reduce(self, U: np.ndarray) -> np.ndarray:
-        return U[self.free].copy()
+        return U[self.free].copy() if self._sq is None else U[self.free] / self._sq
+
+    # -- the rim ---------------------------------------------------------------------------
+    def _rim(self, U: np.ndarray, order: int, convex: bool = False):
+        """The rim term on every rim rule: order 0 the energy; 1 (energy, [(elems, local
+        gradients (E_r, 63))]); 2 [(elems, local Hessians (E_r, 63, 63))] on the elements
+        with an active point (z > 0; the law is zero below the rim plane), ``convex``:
+        each point's 3×3 Hessian by its positive semidefinite part (the concave top
+        of the ring), as the plate does."""
+        rim = self.rim
+        s = 1.0 / rim.area_per_node
+        E, out = 0.0, []
+        for rule in self.space.rim_rules:
+            if not len(rule.elems):
+                continue
+            x = self.space.rim_positions(U, rule)
+            shp = x.shape[:2]
+            flat = x.reshape(-1, 3)
+            if order == 0:
+                E += s * float(np.sum(rim_energy(flat, rim.R, rim.Cp, rim.xi).reshape(shp) * rule.dx))
+                continue
+            if order == 1:
+                Uq, dU = rim_gradient(flat, rim.R, rim.Cp, rim.xi)
+                E += s * float(np.sum(Uq.reshape(shp) * rule.dx))
+                G = s * dU.reshape(shp + (3,)) * rule.dx[..., None]
+                gl = np.matmul(np.swapaxes(rule.T0, 1, 2), G)                  # (E_r, 21, 3)
+                out.append((rule.elems, np.swapaxes(gl, 1, 2).reshape(-1, 3 * NLOC)))
+                continue
+            act_e = np.flatnonzero(np.any(x[..., 2] > 0, axis=1))
+            if not len(act_e):
+                continue
+            xa = x[act_e].reshape(-1, 3)
+            Hr = np.zeros((len(xa), 3, 3))
+            act = np.flatnonzero(xa[:, 2] > 0)
+            Hr[act] = rim_hessian(xa[act], rim.R, rim.Cp, rim.xi)
+            if convex and len(act):
+                lam, V = np.linalg.eigh(Hr[act])
+                Hr[act] = np.einsum("mij,mj,mkj->mik", V, np.maximum(lam, 0.0), V)
+            Hr = s * Hr.reshape((len(act_e), shp[1], 3, 3)) * rule.dx[act_e, :, None, None]
+            T0 = rule.T0[act_e]                                              # (A, Q, 21)
+            Tt = np.ascontiguousarray(np.swapaxes(T0, 1, 2))                 # (A, 21, Q)
+            K = np.empty((len(act_e), 3, NLOC, 3, NLOC))
+            for c in range(3):
+                for d in range(c, 3):
+                    Kcd = np.matmul(Tt, Hr[..., c, d, None] * T0)
+                    K[:, c, :, d, :] = Kcd
+                    if d != c:
+                        K[:, d, :, c, :] = np.swapaxes(Kcd, 1, 2)
+            out.append((rule.elems[act_e], K.reshape(-1, 3 * NLOC, 3 * NLOC)))
+        return E if order == 0 else (E, out) if order == 1 else out
+
+    def rim_forces(self, U: np.ndarray) -> np.ndarray:
+        """Force of the rim on the sheet lumped to vertices (N, 3): −∂U_rim/∂φ per area
+        A₀, integrated against the P1 hat functions on each rim rule (as
+        :meth:`dcone_fem.forms.PlateEnergy.rim_forces`); their sum is the total rim force."""
+        sp_, rim = self.space, self.rim
+        out = np.zeros((sp_.nv, 3))
+        if rim is None:
+            return out
+        for rule in sp_.rim_rules:
+            if not len(rule.elems):
+                continue
+            x = sp_.rim_positions(U, rule)
+            _, dU = rim_gradient(x.reshape(-1, 3), rim.R, rim.Cp, rim.xi)
+            sp_.lump(rule, -dU.reshape(x.shape) / rim.area_per_node, out)
+        return out
+
+    def rim_density(self, U: np.ndarray) -> np.ndarray:
+        """Rim energy per reference area, per triangle (T,)."""
+        sp_, rim = self.space, self.rim
+        out = np.zeros(len(sp_.t))
+        if rim is None:
+            return out
+        for rule in sp_.rim_rules:
+            if not len(rule.elems):
+                continue
+            x = sp_.rim_positions(U, rule)
+            u = rim_energy(x.reshape(-1, 3), rim.R, rim.Cp, rim.xi).reshape(x.shape[:2])
+            out[rule.elems] = (u * rule.dx).sum(1) / sp_.area_t[rule.elems] / rim.area_per_node
+        return out
 
     # -- energy --------------------------------------------------------------------------
     def terms_full(self, U: np.ndarray) -> dict:
@@ -510,13 +724,14 @@ class ShellEnergy:
         z = _z_of(Z)
         Wm = membrane_density(z, self.material, 0)[0]
         Wb = bending_density(z, self.material, 0)[0]
-        e = {"stretch": float(np.sum(Wm * sp_.dx)), "bend": float(np.sum(Wb * sp_.dx)), "rim": 0.0}
+        e = {"stretch": float(np.sum(Wm * sp_.dx)), "bend": float(np.sum(Wb * sp_.dx)),
+             "rim": self._rim(U, 0) if self.rim is not None else 0.0}
         load = self.tip_force_load * U[self.tip_w]
         if self.pressure:
             load -= self.pressure * float(np.sum(Z[..., 0, 2] * sp_.dx))
         load += sum(c.energy(U) for c in self.couples)
         e["load"] = load
-        e["total"] = e["stretch"] + e["bend"] + load
+        e["total"] = e["stretch"] + e["bend"] + e["rim"] + load
         return e
 
     def fun_grad_full(self, U: np.ndarray):
@@ -534,11 +749,18 @@ class ShellEnergy:
         if self.pressure:
             E -= self.pressure * float(np.sum(Z[..., 0, 2] * dx))
             G[..., 0, 2] -= self.pressure * dx
-        loc = np.einsum("eqri,eqrc->eci", sp_.T, G).reshape(-1, 3 * NLOC)
+        ne, nq = dx.shape
+        loc = np.matmul(np.swapaxes(sp_.T.reshape(ne, nq * 6, NLOC), 1, 2), G.reshape(ne, nq * 6, 3))
+        loc = np.swapaxes(loc, 1, 2).reshape(-1, 3 * NLOC)
         for c in self.couples:
             Ec, gc = c.energy(U, 1)
             E += Ec
             np.add.at(loc, c.elems, gc)
+        if self.rim is not None:
+            Er, parts = self._rim(U, 1)
+            E += Er
+            for elems, gl in parts:
+                loc[elems] += gl                                  # each rule's elements are distinct
         g = np.bincount(sp_.edofs.ravel(), loc.ravel(), minlength=sp_.n)
         E += self.tip_force_load * U[self.tip_w]
         g[self.tip_w] += self.tip_force_load
@@ -559,34 +781,31 @@ class ShellEnergy:
 
         ``convex=True``: the modified Hessian for Newton steps far from a minimum — the
         membrane's geometric stiffness by the positive part of N, the bending part by its
-        Gauss–Newton term (:mod:`dcone_fem.shell_density`); PSD when K is."""
+        Gauss–Newton term (:mod:`dcone_fem.shell_density`), the rim law's 3×3 Hessian
+        by its positive part; PSD when K is."""
         sp_ = self.space
-        Hp = self.point_hessians(U, convex)                       # (E, Q, 15, 15)
-        ne, nq = sp_.dx.shape
-        T5 = sp_.T[:, :, 1:6, :]                                  # (E, Q, 5, 21)
-        Tt = np.ascontiguousarray(np.swapaxes(T5.reshape(ne, nq * 5, NLOC), 1, 2))   # (E, 21, Q·5)
-        # z index = 3 r + c (r: derivative, c: component)  →  H[e, q, r, c, s, d]
-        H6 = Hp.reshape(ne, nq, 5, 3, 5, 3)
-        K = np.empty((ne, 3, NLOC, 3, NLOC))
-        for c in range(3):
-            for d in range(c, 3):
-                Y = np.matmul(np.ascontiguousarray(H6[:, :, :, c, :, d]), T5)   # (E, Q, 5, 21)
-                Kcd = np.matmul(Tt, Y.reshape(ne, nq * 5, NLOC))                # (E, 21, 21)
-                K[:, c, :, d, :] = Kcd
-                if d != c:
-                    K[:, d, :, c, :] = np.swapaxes(Kcd, 1, 2)
-        K = K.reshape(ne, 3 * NLOC, 3 * NLOC)
+        if self.compiled:
+            K = _element_hessians_nb(sp_.T, np.ascontiguousarray(sp_.quantities(U)), sp_.dx,
+                                     membrane_matrix(self.material), bending_matrix(self.material), bool(convex))
+        else:
+            K = _contract(sp_.T, self.point_hessians(U, convex))   # the numpy reference
         for c in self.couples:
             K[c.elems] += c.energy(U, 2)[2]
+        if self.rim is not None:
+            for elems, Kr in self._rim(U, 2, convex):
+                K[elems] += Kr
         return K
 
     # -- objective on free dofs ------------------------------------------------------------
     def fun_grad(self, q: np.ndarray):
         E, g = self.fun_grad_full(self.full(q))
-        return E, g[self.free]
+        return E, (g[self.free] if self._sq is None else g[self.free] * self._sq)
 
     def hessian(self, q: np.ndarray, convex: bool = False):
-        H = self.pattern.assemble(self.element_hessians(self.full(q), convex))
+        K = self.element_hessians(self.full(q), convex)
+        se = (self.dof_scale[self.space.edofs] if self.dof_scale is not None
+              else np.ones(self.space.edofs.shape))
+        H = self.pattern.matrix(_assemble_nb(K, self.pattern.slots[0], se, self.pattern.nnz))
         self.n_hev += 1
         return H
 
@@ -598,17 +817,121 @@ class ShellEnergy:
         return float(g[dof] - (self.tip_force_load if dof == self.tip_w else 0.0))
 
     def fields(self, U: np.ndarray) -> dict:
-        """Per-triangle fields with the FvK plate's names: ``stretch_density``,
-        ``bend_density``, ``stress_xx/yy/xy`` (second Piola–Kirchhoff resultant N),
+        """Per-triangle fields with the FvK plate's names (:data:`lattice.files.CELL_FIELDS`):
+        ``stretch_density``, ``bend_density``, ``rim_density`` (energy per reference
+        area), ``stress_xx/yy/xy`` (second Piola–Kirchhoff resultant N),
         ``curvature_model`` = −tr b, ``gauss_model`` = det b (in the reference metric;
         the Gaussian curvature is det b / det(∇φᵀ∇φ))."""
         sp_ = self.space
         z = sp_.quantities(U)
         Wm, _, _, N = membrane_density(z, self.material, 0)
         Wb, _, _, b, _ = bending_density(z, self.material, 0)
-        out = {"stretch_density": sp_.per_triangle(Wm), "bend_density": sp_.per_triangle(Wb)}
+        out = {"stretch_density": sp_.per_triangle(Wm), "bend_density": sp_.per_triangle(Wb),
+               "rim_density": self.rim_density(U)}
         for i, k in enumerate(("stress_xx", "stress_yy", "stress_xy")):
             out[k] = sp_.per_triangle(N[..., i])
         out["curvature_model"] = -sp_.per_triangle(b[..., 0] + b[..., 1])
         out["gauss_model"] = sp_.per_triangle(b[..., 0] * b[..., 1] - b[..., 2] ** 2)
         return out
+
+
+def _contract(T: np.ndarray, Hp: np.ndarray) -> np.ndarray:
+    """K (E, 63, 63) = Σ_q Bᵀ H_q B, B the map from an element's dofs to z at point q
+    (rows 1–5 of the tables T for each component), H_q the (15, 15) point Hessians
+    (weights included); numpy batched products."""
+    ne, nq = Hp.shape[:2]
+    T5 = T[:, :, 1:6, :]                                      # (E, Q, 5, 21)
+    Tt = np.ascontiguousarray(np.swapaxes(T5.reshape(ne, nq * 5, NLOC), 1, 2))   # (E, 21, Q·5)
+    # z index = 3 r + c (r: derivative, c: component)  →  H[e, q, r, c, s, d]
+    H6 = Hp.reshape(ne, nq, 5, 3, 5, 3)
+    K = np.empty((ne, 3, NLOC, 3, NLOC))
+    for c in range(3):
+        for d in range(c, 3):
+            Y = np.matmul(np.ascontiguousarray(H6[:, :, :, c, :, d]), T5)   # (E, Q, 5, 21)
+            Kcd = np.matmul(Tt, Y.reshape(ne, nq * 5, NLOC))                # (E, 21, 21)
+            K[:, c, :, d, :] = Kcd
+            if d != c:
+                K[:, d, :, c, :] = np.swapaxes(Kcd, 1, 2)
+    return K.reshape(ne, 3 * NLOC, 3 * NLOC)
+
+
+@njit(cache=True, parallel=True)
+def _element_hessians_nb(T, z, dx, Dm, Kb, convex):
+    """The compiled :meth:`ShellEnergy.element_hessians` (no couples, no rim): per
+    element, the point Hessians of :func:`dcone_fem.shell_density.point_hessian`
+    contracted with the tables, K = Σ_q Bᵀ H_q B (upper triangle, then mirrored)."""
+    ne, nq = dx.shape
+    K = np.zeros((ne, 3 * NLOC, 3 * NLOC))
+    for e in prange(ne):
+        H = np.empty((NZ, NZ))
+        Y = np.empty((NZ, 3, NLOC))
+        Ke = K[e]
+        for q in range(nq):
+            point_hessian(z[e, q], Dm, Kb, convex, dx[e, q], H)
+            # Y[a, d, j] = Σ_s H[a, 3s + d] T[1 + s, j]
+            for a in range(NZ):
+                for d in range(3):
+                    for j in range(NLOC):
+                        acc = 0.0
+                        for s_ in range(5):
+                            acc += H[a, 3 * s_ + d] * T[e, q, 1 + s_, j]
+                        Y[a, d, j] = acc
+            # K[(c, i), (d, j)] += Σ_r T[1 + r, i] Y[3r + c, d, j]  (upper triangle)
+            for c in range(3):
+                for i in range(NLOC):
+                    row = c * NLOC + i
+                    t0, t1, t2, t3, t4 = (T[e, q, 1, i], T[e, q, 2, i], T[e, q, 3, i],
+                                          T[e, q, 4, i], T[e, q, 5, i])
+                    for d in range(c, 3):
+                        j0 = i if d == c else 0
+                        for j in range(j0, NLOC):
+                            Ke[row, d * NLOC + j] += (t0 * Y[c, d, j] + t1 * Y[3 + c, d, j]
+                                                      + t2 * Y[6 + c, d, j] + t3 * Y[9 + c, d, j]
+                                                      + t4 * Y[12 + c, d, j])
+        for i in range(3 * NLOC):
+            for j in range(i):
+                Ke[i, j] = Ke[j, i]
+    return K
+
+
+@njit(cache=True)
+def _assemble_nb(K, slots, scale_e, nnz):
+    """CSR data of Σ_e (s_e s_eᵀ) ∘ K_e through the pattern's slot map (−1: fixed)."""
+    data = np.zeros(nnz)
+    ne, m = scale_e.shape
+    for e in range(ne):
+        for i in range(m):
+            si = scale_e[e, i]
+            for j in range(m):
+                k = slots[e, i * m + j]
+                if k >= 0:
+                    data[k] += K[e, i, j] * si * scale_e[e, j]
+    return data
+
+
+@njit(cache=True)
+def _slots_nb(ed, indptr, indices):
+    """The CSR data slot of every local entry (E, m²) of element dofs ``ed`` (reduced
+    numbering, −1 fixed) in the pattern (indptr, indices sorted per row); −1 where a
+    row or column is fixed."""
+    E, m = ed.shape
+    out = -np.ones((E, m * m), dtype=np.int64)
+    for e in range(E):
+        for i in range(m):
+            r = ed[e, i]
+            if r < 0:
+                continue
+            lo0, hi0 = indptr[r], indptr[r + 1]
+            for j in range(m):
+                c = ed[e, j]
+                if c < 0:
+                    continue
+                lo, hi = lo0, hi0
+                while lo < hi:
+                    mid = (lo + hi) // 2
+                    if indices[mid] < c:
+                        lo = mid + 1
+                    else:
+                        hi = mid
+                out[e, i * m + j] = lo
+    return out

@@ -45,10 +45,13 @@ constants), used for the convexified Newton Hessian.
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
-__all__ = ["NZ", "G1", "G2", "H11", "H12", "H22", "membrane_density", "bending_density",
-           "skew", "psd_part_2x2", "bending_matrix", "membrane_matrix"]
+import numpy as np
+from numba import njit
+
+__all__ = ["G1", "G2", "H11", "H12", "H22", "NZ", "bending_density", "bending_matrix",
+           "membrane_density", "membrane_matrix", "point_hessian", "psd_part_2x2", "skew"]
 
 #: number of pointwise quantities and their slices in z
 NZ = 15
@@ -197,3 +200,161 @@ def bending_density(z: np.ndarray, mat, order: int = 2, convex: bool = False):
         H[..., 0:6, sl] += blk
         H[..., sl, 0:6] += np.swapaxes(blk, -1, -2)
     return W, g, H, b, M
+
+
+# -- compiled point Hessian (numba) -------------------------------------------------------
+# The same formulas as membrane_density + bending_density (order 2), one point at a time,
+# for the compiled element kernel of dcone_fem.shell (its tests compare the two).
+
+
+@njit(cache=True, inline="always")
+def _psd2(a, b, c):
+    m, r = 0.5 * (a + c), math.hypot(0.5 * (a - c), b)
+    l1, l2 = m + r, m - r
+    if r > 0:
+        P11, P12, P22 = (a - l2) / (2 * r), b / (2 * r), (c - l2) / (2 * r)
+    else:
+        P11, P12, P22 = 1.0, 0.0, 0.0
+    l1p, l2p = max(l1, 0.0), max(l2, 0.0)
+    return l1p * P11 + l2p * (1 - P11), (l1p - l2p) * P12, l1p * P22 + l2p * (1 - P22)
+
+
+@njit(cache=True)
+def point_hessian(z, Dm, Kb, convex, w, H):
+    """H (15, 15) ← w · ∂²(W_m + W_b)/∂z² at one point (``convex``: the convexified
+    Hessian of :func:`membrane_density` and :func:`bending_density`); Dm, Kb the
+    membrane and bending Voigt matrices (:func:`membrane_matrix`, :func:`bending_matrix`)."""
+    for i in range(15):
+        for j in range(15):
+            H[i, j] = 0.0
+    g1 = z[0:3]
+    g2 = z[3:6]
+    # -- membrane --------------------------------------------------------------------
+    e0 = 0.5 * (g1[0] * g1[0] + g1[1] * g1[1] + g1[2] * g1[2] - 1.0)
+    e1 = 0.5 * (g2[0] * g2[0] + g2[1] * g2[1] + g2[2] * g2[2] - 1.0)
+    e2 = 0.5 * (g1[0] * g2[0] + g1[1] * g2[1] + g1[2] * g2[2])
+    S0 = e0 * Dm[0, 0] + e1 * Dm[1, 0] + e2 * Dm[2, 0]
+    S1 = e0 * Dm[0, 1] + e1 * Dm[1, 1] + e2 * Dm[2, 1]
+    S2 = e0 * Dm[0, 2] + e1 * Dm[1, 2] + e2 * Dm[2, 2]
+    J = np.zeros((3, 6))
+    for k in range(3):
+        J[0, k] = g1[k]
+        J[1, 3 + k] = g2[k]
+        J[2, k] = 0.5 * g2[k]
+        J[2, 3 + k] = 0.5 * g1[k]
+    DJ = np.zeros((3, 6))
+    for a in range(3):
+        for k in range(6):
+            s = 0.0
+            for b in range(3):
+                s += Dm[a, b] * J[b, k]
+            DJ[a, k] = s
+    for i in range(6):
+        for j in range(6):
+            s = 0.0
+            for a in range(3):
+                s += J[a, i] * DJ[a, j]
+            H[i, j] = s
+    n11, n22, n12 = S0, S1, 0.5 * S2
+    if convex:
+        n11, n12, n22 = _psd2(n11, n12, n22)
+    for k in range(3):
+        H[k, k] += n11
+        H[3 + k, 3 + k] += n22
+        H[k, 3 + k] += n12
+        H[3 + k, k] += n12
+    # -- bending -----------------------------------------------------------------------
+    m = np.empty(3)
+    m[0] = g1[1] * g2[2] - g1[2] * g2[1]
+    m[1] = g1[2] * g2[0] - g1[0] * g2[2]
+    m[2] = g1[0] * g2[1] - g1[1] * g2[0]
+    sn = math.sqrt(m[0] * m[0] + m[1] * m[1] + m[2] * m[2])
+    n = m / sn
+    off = (6, 12, 9)                                  # h in the Voigt order (11, 22, 12)
+    b = np.empty(3)
+    for a in range(3):
+        o = off[a]
+        b[a] = z[o] * n[0] + z[o + 1] * n[1] + z[o + 2] * n[2]
+    # Jm = [−[g2]× | [g1]×]  (3, 6)
+    Jm = np.zeros((3, 6))
+    Jm[0, 1], Jm[0, 2] = g2[2], -g2[1]
+    Jm[1, 0], Jm[1, 2] = -g2[2], g2[0]
+    Jm[2, 0], Jm[2, 1] = g2[1], -g2[0]
+    Jm[0, 4], Jm[0, 5] = -g1[2], g1[1]
+    Jm[1, 3], Jm[1, 5] = g1[2], -g1[0]
+    Jm[2, 3], Jm[2, 4] = -g1[1], g1[0]
+    Db = np.zeros((3, 15))
+    for a in range(3):
+        o = off[a]
+        for k in range(6):
+            s = 0.0
+            for i in range(3):
+                s += (z[o + i] - b[a] * n[i]) / sn * Jm[i, k]
+            Db[a, k] = s
+        for i in range(3):
+            Db[a, o + i] = n[i]
+    KDb = np.zeros((3, 15))
+    for a in range(3):
+        for k in range(15):
+            s = 0.0
+            for c in range(3):
+                s += Kb[a, c] * Db[c, k]
+            KDb[a, k] = s
+    for i in range(15):
+        for j in range(15):
+            s = 0.0
+            for a in range(3):
+                s += Db[a, i] * KDb[a, j]
+            H[i, j] += s
+    if not convex:
+        M = np.empty(3)
+        for a in range(3):
+            M[a] = Kb[a, 0] * b[0] + Kb[a, 1] * b[1] + Kb[a, 2] * b[2]
+        Ht = np.zeros(3)
+        for a in range(3):
+            o = off[a]
+            for i in range(3):
+                Ht[i] += M[a] * z[o + i]
+        beta = Ht[0] * n[0] + Ht[1] * n[1] + Ht[2] * n[2]
+        vt = (Ht - beta * n) / sn
+        F = np.empty((3, 3))
+        for i in range(3):
+            for j in range(3):
+                F[i, j] = (-(Ht[i] * n[j] + n[i] * Ht[j]) + 3.0 * beta * n[i] * n[j]) / (sn * sn)
+            F[i, i] -= beta / (sn * sn)
+        FJ = np.zeros((3, 6))
+        for i in range(3):
+            for k in range(6):
+                s = 0.0
+                for j in range(3):
+                    s += F[i, j] * Jm[j, k]
+                FJ[i, k] = s
+        for k in range(6):
+            for l in range(6):
+                s = 0.0
+                for i in range(3):
+                    s += Jm[i, k] * FJ[i, l]
+                H[k, l] += s
+        # ± [ṽ]× in the (g₁, g₂) and (g₂, g₁) blocks
+        L = np.zeros((3, 3))
+        L[0, 1], L[0, 2] = -vt[2], vt[1]
+        L[1, 0], L[1, 2] = vt[2], -vt[0]
+        L[2, 0], L[2, 1] = -vt[1], vt[0]
+        for i in range(3):
+            for j in range(3):
+                H[i, 3 + j] -= L[i, j]
+                H[3 + i, j] += L[i, j]
+        # P = (I − n nᵀ)/s; JP = Jmᵀ P (6, 3); the (g, h_a) blocks M_a JP
+        for k in range(6):
+            for j in range(3):
+                s = 0.0
+                for i in range(3):
+                    pij = ((1.0 if i == j else 0.0) - n[i] * n[j]) / sn
+                    s += Jm[i, k] * pij
+                for a in range(3):
+                    o = off[a]
+                    H[k, o + j] += M[a] * s
+                    H[o + j, k] += M[a] * s
+    for i in range(15):
+        for j in range(15):
+            H[i, j] *= w

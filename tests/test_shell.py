@@ -424,3 +424,84 @@ def test_strip_under_end_moment_rolls_into_a_ring():
     gap = np.hypot(X[end, 0], X[end, 2])
     assert gap.max() < 1e-3 * L                              # measured 6.6e-3 = 6.6e-4 L
     assert np.abs(X[end, 1] - sp_.p[end, 1]).max() < 1e-6
+
+
+# -- the rim term, the compiled Hessian, the pattern -------------------------------------------
+
+def _rim_patch():
+    """A patch of sheet across the ring ρ = R = 3 (an annular sector), lifted and
+    curved so that its points sit on the rim law's shoulder and slope."""
+    from dcone_fem.forms import RimLaw
+    m = rect(1.0, 5.0, 8, -0.6, 0.6, 2)
+    sp_ = ShellSpace(m, rim_band=(3.0, 0.6))
+    rim = RimLaw(R=3.0, Cp=1e-3, xi=0.5, area_per_node=0.8)
+
+    def w(x, y):
+        return (0.3 + 0.05 * (x - 3) ** 2 + 0.02 * y * y, 0.1 * (x - 3), 0.04 * y, 0.1 + 0 * x, 0 * x, 0.04 + 0 * x)
+
+    rng = np.random.default_rng(5)
+    U = sp_.interpolate_map(zero6, zero6, w) + 1e-3 * rng.normal(size=sp_.n)
+    return sp_, rim, U
+
+
+def test_rim_term_derivatives_match_finite_differences():
+    sp_, rim, U = _rim_patch()
+    assert len(sp_.rim_elems) and sp_.rim_std.any()           # both rules in use
+    en = ShellEnergy(sp_, MAT, rim=rim, fixed={sp_.tip_w: float(U[sp_.tip_w])})
+    bare = ShellEnergy(sp_, MAT, fixed={sp_.tip_w: float(U[sp_.tip_w])})
+    q = en.reduce(U)
+    t = en.terms_full(U)
+    assert t["rim"] > 1e-2 * (t["stretch"] + t["bend"])        # the rim term matters here
+    assert t["rim"] == pytest.approx(en.fun_grad(q)[0] - bare.fun_grad(q)[0], rel=1e-12)
+    rng = np.random.default_rng(2)
+    v = rng.normal(size=q.size)
+    h = 1e-6
+    g = en.fun_grad(q)[1]
+    (Ep, gp), (Em, gm) = en.fun_grad(q + h * v), en.fun_grad(q - h * v)
+    assert abs((Ep - Em) / (2 * h) - g @ v) <= 1e-7 * abs(g @ v)
+    H = en.hessian(q)
+    assert np.abs((gp - gm) / (2 * h) - H @ v).max() <= 1e-6 * np.abs(H @ v).max()
+    # the rim forces lumped to the vertices sum to the total rim force −∂E_r/∂(translation)
+    f = en.rim_forces(U)
+    for c in range(3):
+        T = np.zeros(sp_.n)
+        T[sp_.vertex_dof(c, "u", np.arange(sp_.nv))] = 1.0
+        dE = (en.terms_full(U + h * T)["rim"] - en.terms_full(U - h * T)["rim"]) / (2 * h)
+        assert f[:, c].sum() == pytest.approx(-dE, rel=1e-6, abs=1e-12)
+    # the convexified Hessian is positive semidefinite, the rim's concave part clipped
+    Hc = en.hessian(q, convex=True).toarray()
+    assert np.linalg.eigvalsh(Hc).min() > -1e-10 * np.abs(Hc).max()
+
+
+def test_compiled_element_hessians_match_numpy():
+    sp_, rim, U = _rim_patch()
+    U = U + 0.05 * np.random.default_rng(9).normal(size=sp_.n)      # compressed and sheared too
+    en = ShellEnergy(sp_, MAT, rim=rim)
+    for convex in (False, True):
+        K1 = en.element_hessians(U, convex)
+        try:
+            ShellEnergy.compiled = False
+            K2 = en.element_hessians(U, convex)
+        finally:
+            ShellEnergy.compiled = True
+        assert np.abs(K1 - K2).max() <= 1e-12 * np.abs(K2).max(), convex
+
+
+def test_fast_pattern_is_the_shared_element_pattern():
+    from dcone_fem.shell import ShellPattern
+    from lattice.sparse import ElementPattern
+    sp_ = ShellSpace(rect(0.0, 2.0, 3, 0.0, 1.0, 2))
+    free = np.ones(sp_.n, dtype=bool)
+    free[list(mirror_fixed_dofs(sp_))] = False
+    a, b = ShellPattern(sp_, free), ElementPattern([sp_.edofs], free)
+    for k in ("indices", "indptr", "keep", "slot"):
+        np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
+    np.testing.assert_array_equal(a.slots[0], b.slots[0])
+    # the scaled compiled assembly is the assembly of the scaled element matrices
+    en = ShellEnergy(sp_, MAT, fixed=mirror_fixed_dofs(sp_), dof_scale=sp_.dof_scales())
+    U = 0.1 * np.random.default_rng(4).normal(size=sp_.n)
+    U[en.fixed_idx] = en.fixed_val
+    se = en.dof_scale[sp_.edofs]
+    K = en.element_hessians(U) * se[:, :, None] * se[:, None, :]
+    H1, H2 = en.hessian(en.reduce(U)), b.assemble([K])
+    assert abs(H1 - H2).max() <= 1e-14 * abs(H2).max()
