@@ -89,19 +89,18 @@ from types import SimpleNamespace
 import numpy as np
 
 from lattice.logs import tagged
-from lattice.minimize import Criterion, Objective
-from lattice.protocol import Assessment, LoadPath, PathState, follow_load, seed_state, tangent_step
+from lattice.minimize import Criterion
+from lattice.protocol import Assessment, PathState, follow_load, seed_state, tangent_step
 from lattice.resources import check_size, fem_vertices
 from lattice.result import SolveResult
-from lattice.rim import contact_pattern, pierced, rim_energy, rim_gradient
+from lattice.rim import pierced, rim_energy, rim_gradient
 from lattice.scene import OptionError, Scene
 
 from .forms import RimLaw
 from .material import Material, material_for_scene
 from .mesh import hexagon_mesh, spec_for_scene
-from .newton import UNBOUNDED, ConvexDiagonalShift
 from .shell import NLOC, VERTEX_DOFS, ShellEnergy, ShellSpace, mirror_fixed_dofs
-from .solve import FINAL_CRITERION, STEP_CRITERION, _check_options
+from .solve import FINAL_CRITERION, STEP_CRITERION, PlatePath, _check_options
 from .symmetry import Mirror, check_buckle_azimuth, on_mirror_line
 
 log = logging.getLogger(__name__)
@@ -563,21 +562,19 @@ def mirror_state(U: np.ndarray, half: ShellSpace, full: ShellSpace) -> np.ndarra
     return out
 
 
-class ShellPath(LoadPath):
-    """The shell's loading path (:mod:`lattice.protocol`): its energy per load step,
-    its predictors (the exact developable cone first, then the Euler tangent, the
-    rescaled cone or the secant; a cone-shaped push with the one-lobe seed from the flat
-    sheet), Newton with the convexified shift, and its assessment of a step."""
+class ShellPath(PlatePath):
+    """The shell's loading path (:mod:`lattice.protocol`): the plate's
+    (:class:`dcone_fem.solve.PlatePath`: energy per load step, objective, Newton with the
+    convexified shift, assessment) with the shell's predictors (the exact developable
+    cone first, then the Euler tangent, the rescaled cone or the secant; a cone-shaped
+    push with the one-lobe seed from the flat sheet) and its whole-sheet surface."""
 
     grow_below = 8
 
     def __init__(self, pb: ShellProblem, seed: float, developable: bool, predictor: str = "tangent"):
         self.pb, self.scene, self.seed = pb, pb.scene, seed
-        self.developable, self.predictor = developable, predictor
+        self.developable, self.predictor, self.U_init = developable, predictor, None
         self.last = None          # (energy, minimiser result) of the last equilibrium
-
-    def energy(self, lam: float, final: bool):
-        return self.pb.energy(lam)
 
     def predict(self, path: PathState, lam_new: float, energy) -> np.ndarray:
         pb, sc, U, lam = self.pb, self.scene, path.X, path.lam
@@ -605,32 +602,6 @@ class ShellPath(LoadPath):
             U0 = pb.cone_push(U, (lam_new - lam) * (sc.d or 0.0), 0.0)
             U0[energy.fixed_idx] = energy.fixed_val
         return U0
-
-    def objective(self, energy, U0: np.ndarray):
-        pb, R = self.pb, self.scene.R
-
-        def feasible(q):
-            return not np.any(pierced(pb.vertices(energy.full(q)), R))
-
-        return (Objective(energy.fun_grad, energy.hessian, feasible, max_step=0.5 * self.scene.a),
-                energy.reduce(U0), None)
-
-    def minimiser_options(self, energy) -> dict:
-        return {"shift": ConvexDiagonalShift(lambda q: energy.hessian(q, True)), "max_iter": 400}
-
-    def assess(self, energy, r, context, lam: float) -> Assessment:
-        pb, sc = self.pb, self.scene
-        Un = energy.full(r.q)
-        X = pb.full_vertices(Un)
-        gave_way = not r.converged and r.message.startswith(UNBOUNDED)
-        is_pierced = gave_way or bool(np.any(pierced(X, sc.R)))
-        F_tip = (-pb.copies * energy.reaction(Un, pb.tip_w) if sc.control == "displacement"
-                 else lam * sc.F)
-        if r.converged and not is_pierced:
-            self.last = (energy, r)
-        return Assessment(Un, F_tip, pb.copies * r.energy, contact_pattern(X, sc.R, sc.a), is_pierced,
-                          gave_way=gave_way, half_sheet=pb.half,
-                          reason="the energy is unbounded below there; the rim potential cannot hold this load")
 
     def surface(self, energy, a: Assessment) -> dict:
         return self.pb.whole_sheet(energy, a.state)
