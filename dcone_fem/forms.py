@@ -44,6 +44,19 @@ __all__ = ["membrane_density", "bending_density", "rim_density", "RimLaw", "Plat
 U1, U1X, U1Y, U2, U2X, U2Y, W, WX, WY, WXX, WXY, WYY = range(12)
 
 
+def psd_part_2x2(a, b, c):
+    """The positive semidefinite part of the symmetric 2×2 [[a, b], [b, c]] (eigenvalues
+    clipped at 0): returns its (11, 12, 22) entries."""
+    m, r = 0.5 * (a + c), np.hypot(0.5 * (a - c), b)
+    l1, l2 = m + r, m - r
+    with np.errstate(invalid="ignore", divide="ignore"):
+        P11 = np.where(r > 0, (a - l2) / (2 * r), 1.0)
+        P12 = np.where(r > 0, b / (2 * r), 0.0)
+        P22 = np.where(r > 0, (c - l2) / (2 * r), 0.0)
+    l1p, l2p = np.maximum(l1, 0), np.maximum(l2, 0)
+    return l1p * P11 + l2p * (1 - P11), (l1p - l2p) * P12, l1p * P22 + l2p * (1 - P22)
+
+
 def membrane_density(Q: np.ndarray, mat: Material, order: int = 2):
     """FvK stretching energy per area and its derivatives in Q (shape (..., 12)).
 
@@ -278,17 +291,7 @@ class PlateEnergy:
         if convex:
             # remove the geometric term N and put back its PSD part (2×2 eigen-clip)
             a, b, c = N[..., 0], N[..., 2], N[..., 1]
-            m, r = 0.5 * (a + c), np.hypot(0.5 * (a - c), b)
-            l1, l2 = m + r, m - r
-            # projector onto the first eigenvector: (N − l2 I)/(l1 − l2)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                P11 = np.where(r > 0, (a - l2) / (2 * r), 1.0)
-                P12 = np.where(r > 0, b / (2 * r), 0.0)
-                P22 = np.where(r > 0, (c - l2) / (2 * r), 0.0)
-            l1p, l2p = np.maximum(l1, 0), np.maximum(l2, 0)
-            N11 = l1p * P11 + l2p * (1 - P11)
-            N12 = (l1p - l2p) * P12
-            N22 = l1p * P22 + l2p * (1 - P22)
+            N11, N12, N22 = psd_part_2x2(a, b, c)
             Hm[..., WX, WX] += N11 - a
             Hm[..., WY, WY] += N22 - c
             Hm[..., WX, WY] += N12 - b

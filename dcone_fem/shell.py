@@ -111,6 +111,7 @@ from numba import njit, prange
 from lattice.rim import rim_energy, rim_gradient, rim_hessian
 from lattice.sparse import ElementPattern
 
+from .space import facet_normals
 from .shell_density import (
     NZ,
     bending_density,
@@ -217,7 +218,7 @@ class ShellSpace:
         self.ldofs = ldofs.astype(np.int64)         # (E, 21)
         self.edofs = np.hstack([self.ldofs + o for o in self.offsets])   # (E, 63)
         # -- facet normals (Morley convention) -------------------------------------------
-        self.normals = self._facet_normals()
+        self.normals = facet_normals(self.skmesh)
         # -- element bases in centred, scaled coordinates ------------------------------
         P = p[t]                                    # (E, 3, 2)
         centre = P.mean(1)
@@ -270,18 +271,6 @@ class ShellSpace:
                                           np.stack([1.0 - Xb[0] - Xb[1], Xb[0], Xb[1]], -1)))
 
     # -- dofs ----------------------------------------------------------------------------
-    def _facet_normals(self) -> np.ndarray:
-        m = self.skmesh
-        lo, hi = m.p[:, m.facets[0]], m.p[:, m.facets[1]]
-        d = lo - hi
-        n = np.vstack([d[1], -d[0]]) / np.linalg.norm(d, axis=0)
-        bf = m.boundary_facets()
-        mid = 0.5 * (lo[:, bf] + hi[:, bf])
-        cen = m.p[:, m.t[:, m.f2t[0, bf]]].mean(axis=1)
-        flip = np.sum(n[:, bf] * (mid - cen), 0) < 0
-        n[:, bf[flip]] *= -1
-        return n
-
     def vertex_dof(self, component: int, name: str, vertices) -> np.ndarray:
         """Global index of the vertex dof ``name`` (:data:`VERTEX_DOFS`) of ``component``
         (0: u₁, 1: u₂, 2: w) at ``vertices``."""

@@ -50,6 +50,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .forms import psd_part_2x2
+
 __all__ = ["G1", "G2", "H11", "H12", "H22", "NZ", "bending_density", "bending_matrix",
            "membrane_density", "membrane_matrix", "point_hessian", "psd_part_2x2", "skew"]
 
@@ -79,19 +81,6 @@ def bending_matrix(mat) -> np.ndarray:
     """K of W_b = ½ bᵀ K b, b = (b₁₁, b₂₂, b₁₂): (κ/2)(tr b)² + κ_G det b."""
     k, kg = mat.kappa, mat.kappa_G
     return np.array([[k, k + kg, 0.0], [k + kg, k, 0.0], [0.0, 0.0, -2.0 * kg]])
-
-
-def psd_part_2x2(a, b, c):
-    """The positive semidefinite part of the symmetric 2×2 [[a, b], [b, c]] (eigenvalues
-    clipped at 0): returns its (11, 12, 22) entries."""
-    m, r = 0.5 * (a + c), np.hypot(0.5 * (a - c), b)
-    l1, l2 = m + r, m - r
-    with np.errstate(invalid="ignore", divide="ignore"):
-        P11 = np.where(r > 0, (a - l2) / (2 * r), 1.0)
-        P12 = np.where(r > 0, b / (2 * r), 0.0)
-        P22 = np.where(r > 0, (c - l2) / (2 * r), 0.0)
-    l1p, l2p = np.maximum(l1, 0), np.maximum(l2, 0)
-    return l1p * P11 + l2p * (1 - P11), (l1p - l2p) * P12, l1p * P22 + l2p * (1 - P22)
 
 
 def membrane_density(z: np.ndarray, mat, order: int = 2, convex: bool = False, full: bool = True):

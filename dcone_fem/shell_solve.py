@@ -100,7 +100,7 @@ from .forms import RimLaw
 from .material import Material, material_for_scene
 from .mesh import hexagon_mesh, spec_for_scene
 from .shell import NLOC, VERTEX_DOFS, ShellEnergy, ShellSpace, mirror_fixed_dofs
-from .solve import FINAL_CRITERION, STEP_CRITERION, PlatePath, _check_options
+from .solve import FINAL_CRITERION, STEP_CRITERION, PlatePath, _check_options, held_load
 from .symmetry import Mirror, check_buckle_azimuth, on_mirror_line
 
 log = logging.getLogger(__name__)
@@ -193,12 +193,7 @@ class ShellProblem:
     def energy(self, lam: float) -> ShellEnergy:
         """The energy at load fraction ``lam`` (tip held at −λd, or force λF)."""
         sc = self.scene
-        fixed = dict(self.fixed_base)
-        force = 0.0
-        if sc.control == "displacement":
-            fixed[self.tip_w] = -lam * sc.d
-        else:
-            force = lam * sc.F / self.copies      # the half sheet carries half the tip load
+        fixed, force = held_load(self, lam)
         e = ShellEnergy(self.space, self.material, fixed=fixed, tip_force=force, rim=self.rim,
                         pattern=self._pattern.get(sc.control), dof_scale=self.dof_scale)
         self._pattern[sc.control] = e.pattern

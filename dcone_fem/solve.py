@@ -63,6 +63,19 @@ SLOPE_WARN = 0.3
 DEFAULT_MESH_SIZE = 1.4
 
 
+def held_load(pb, lam: float) -> tuple[dict, float]:
+    """The held dofs and the tip force of the problem ``pb`` (its ``scene``,
+    ``fixed_base``, ``tip_w``, ``copies``) at load fraction ``lam``: under displacement
+    control the tip's w held at −λd and no force; under force control the force λF (the
+    half sheet carries half of it)."""
+    sc = pb.scene
+    fixed = dict(pb.fixed_base)
+    if sc.control == "displacement":
+        fixed[pb.tip_w] = -lam * sc.d
+        return fixed, 0.0
+    return fixed, lam * sc.F / pb.copies
+
+
 class DconeProblem:
     """The d-cone on one mesh: space, material, rim, constraints, initial states."""
 
@@ -100,14 +113,8 @@ class DconeProblem:
 
     def energy(self, lam: float) -> PlateEnergy:
         """The energy at load fraction ``lam`` (tip held at −λd, or force λF)."""
-        sc = self.scene
-        fixed = dict(self.fixed_base)
-        force = 0.0
-        if sc.control == "displacement":
-            fixed[self.tip_w] = -lam * sc.d
-        else:
-            force = lam * sc.F / self.copies      # the half sheet carries half the tip load
-        key = sc.control
+        fixed, force = held_load(self, lam)
+        key = self.scene.control
         e = PlateEnergy(self.space, self.material, rim=self.rim, fixed=fixed, tip_force=force,
                         pattern=self._pattern.get(key))
         self._pattern[key] = e.pattern

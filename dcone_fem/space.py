@@ -47,6 +47,22 @@ ELEMENTS = ("morley", "morley-full")
 INTORDER = {"morley": 2, "morley-full": 4}
 
 
+def facet_normals(m) -> np.ndarray:
+    """Unit normal (2, F) of every edge of the scikit-fem mesh ``m``: (d_y, −d_x) of the
+    edge vector d, turned outward on the border (away from the opposite vertex).  The
+    orientation of the normal-derivative dofs of every element built on it (Morley,
+    Argyris)."""
+    lo, hi = m.p[:, m.facets[0]], m.p[:, m.facets[1]]
+    d = lo - hi
+    n = np.vstack([d[1], -d[0]]) / np.linalg.norm(d, axis=0)
+    bf = m.boundary_facets()
+    mid = 0.5 * (lo[:, bf] + hi[:, bf])
+    cen = m.p[:, m.t[:, m.f2t[0, bf]]].mean(axis=1)
+    flip = np.sum(n[:, bf] * (mid - cen), 0) < 0
+    n[:, bf[flip]] *= -1
+    return n
+
+
 class PlateSpace:
     """Bases, DOF maps and quadrature tables of one mesh.
 
@@ -150,18 +166,7 @@ class PlateSpace:
     def facet_normals(self) -> np.ndarray:
         """Unit normal (2, F) of every edge in the Morley dof convention."""
         if self._normals is None:
-            m = self.skmesh
-            lo, hi = m.p[:, m.facets[0]], m.p[:, m.facets[1]]
-            d = lo - hi
-            n = np.vstack([d[1], -d[0]]) / np.linalg.norm(d, axis=0)
-            bf = m.boundary_facets()
-            mid = 0.5 * (lo[:, bf] + hi[:, bf])
-            # outward on the border: compare with the direction away from the opposite vertex
-            t = m.f2t[0, bf]
-            cen = m.p[:, m.t[:, t]].mean(axis=1)
-            flip = np.sum(n[:, bf] * (mid - cen), 0) < 0
-            n[:, bf[flip]] *= -1
-            self._normals = n
+            self._normals = facet_normals(self.skmesh)
         return self._normals
 
     def interpolate_w(self, f, grad_f) -> np.ndarray:
