@@ -264,22 +264,25 @@ class _MirrorMap:
         self.col = red[3 * src + comp]                       # −1: y on the line
         self.sign = np.where(lower[node] & (comp == 1), -1.0, 1.0)
         self.gkeep = np.flatnonzero(self.col >= 0)
-        rows = np.repeat(np.arange(pattern.n), np.diff(pattern.indptr))
-        cols = pattern.indices.astype(np.int64)
-        cr, cc = self.col[rows], self.col[cols]
-        self.hkeep = np.flatnonzero((cr >= 0) & (cc >= 0))
-        key = cr[self.hkeep] * self.n + cc[self.hkeep]
-        ukey, self.hslot = np.unique(key, return_inverse=True)
+        # the whole sheet's CSR row r is a segment of row col[r] of PᵀHP, its columns
+        # col[indices]; hkeep: the whole sheet's entries kept, hslot: where they land
+        from .sparse import segment_pattern
+        ip, live = pattern.indptr.astype(np.int64), np.flatnonzero(self.col >= 0)
+        hindptr, hindices, _, self.hkeep, self.hslot = segment_pattern(
+            self.col[pattern.indices], self.col[live], ip[live], np.diff(ip)[live], ip[live],
+            self.n, pattern.nnz, compiled=pattern.compiled)
         # scale q by sqrt(multiplicity) (2 off the line, 1 on it) so that PᵀP = I: then
         # |q| measures the whole sheet's displacement and a shift μI of the reduced
         # Hessian is the whole sheet's μI, so shifted Newton takes the whole sheet's steps
         mult = np.bincount(self.col[self.gkeep], minlength=self.n).astype(float)
         self.sqrtw = np.sqrt(mult)
         self.gscale = self.sign / np.where(self.col >= 0, self.sqrtw[self.col], 1.0)
-        self.hweight = (self.sign[rows] * self.sign[cols])[self.hkeep] / (
-            self.sqrtw[cr[self.hkeep]] * self.sqrtw[cc[self.hkeep]])
-        self.hindices = (ukey % self.n).astype(np.int32)
-        self.hindptr = np.searchsorted(ukey // self.n, np.arange(self.n + 1)).astype(np.int32)
+        rows = np.repeat(np.arange(pattern.n), np.diff(ip))[self.hkeep]
+        cols = pattern.indices[self.hkeep]
+        self.hweight = (self.sign[rows] * self.sign[cols]) / (
+            self.sqrtw[self.col[rows]] * self.sqrtw[self.col[cols]])
+        self.hindices = hindices.astype(np.int32)
+        self.hindptr = hindptr.astype(np.int32)
 
 
 class LatticeEnergy:
