@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lattice.rim import rim_energy, rim_gradient, rim_hessian
+from lattice.rim import rim_energy, rim_gradient, rim_hessian, rim_step
 
 from . import _kernels
 from ._kernels import plate_element_hessians, rim_band_hessians
@@ -128,6 +128,11 @@ class RimLaw:
     def from_scene(cls, scene) -> "RimLaw":
         return cls(scene.R, scene.Cp, scene.xi, math.sqrt(3.0) / 2.0 * scene.a ** 2)
 
+    @property
+    def spacing(self) -> float:
+        """The lattice spacing a whose area per node is A₀ = (√3/2) a²."""
+        return math.sqrt(2.0 * self.area_per_node / math.sqrt(3.0))
+
 
 def _deformed(Q, Xq):
     return np.stack([Xq[..., 0] + Q[..., U1], Xq[..., 1] + Q[..., U2], Q[..., W]], -1)
@@ -179,6 +184,59 @@ class HeldDofsEnergy:
         force the constraint exerts along it."""
         _, g = self.fun_grad_full(U)
         return float(g[dof] - (self.tip_force_load if dof == self.tip_w else 0.0))
+
+    def walls(self, q: np.ndarray, d: np.ndarray, band: float = 1e-6) -> np.ndarray:
+        """Free dofs at the rim law's step (see :mod:`lattice.minimize`), by the
+        lattice's rule (:meth:`lattice.energy.LatticeEnergy.walls`) on the rim's
+        quadrature points: a point within ``band``·a below the rim plane that a move
+        along d would lift through it, where the step Cp/((ρ−R)⁸ + ξ⁸) is not lost in
+        round-off (above 1e-12 of the barrier's height), is held by the dofs that lift
+        it, those whose part of its rise along d is upward.  Its height is linear in
+        the dofs, z = Σ_j T_j U_j over its element's dofs j (``_rim_heights``).
+        Returns a bool mask over q."""
+        rim = self.rim
+        if rim is None:
+            return np.zeros(len(q), dtype=bool)
+        U = self.full(q)
+        D = self.full(d) - self.full(np.zeros_like(d))     # the change of every dof; held: 0
+        out = np.zeros(len(U), dtype=bool)
+        for x, dofs, T in self._rim_heights(U):
+            z = x[:, 2]
+            near = np.flatnonzero((z <= 0.0) & (z > -band * rim.spacing))
+            if not len(near):
+                continue
+            rise = T[near] * D[dofs[near]]                  # each dof's part of dz
+            at = ((z[near] + rise.sum(1) > 0.0)
+                  & (rim_step(x[near], rim.R, rim.Cp, rim.xi) > 1e-12 * rim.Cp / rim.xi ** 8))
+            out[dofs[near][at][rise[at] > 0.0]] = True
+        return out[self.free]
+
+    def _rim_heights(self, U: np.ndarray):
+        """Per set of rim quadrature points: their deformed positions (M, 3), the dofs
+        their height depends on (M, k) and its coefficients T (M, k), z = Σ_j T_j U_j."""
+        raise NotImplementedError
+
+    def wall_reactions(self, U: np.ndarray, held: np.ndarray | None) -> np.ndarray:
+        """The z force on each vertex (N,) of the rim law's step on the dofs it holds
+        (``held``, a mask over the free dofs as :meth:`walls` gives): as a wall, it
+        balances the rest of the force along them, its reaction ∂E/∂U_j.  A held height
+        of a vertex (the value of w there) carries that to the vertex; the slopes and
+        higher derivatives, which a rigid vertical shift leaves alone, carry no net z
+        force.  Added to the rim's force it restores the sheet's vertical balance."""
+        heights = self._vertex_heights()
+        f = np.zeros(len(heights))
+        if held is None or not np.any(held):
+            return f
+        dofs = np.flatnonzero(self.free)[held]
+        vertex = -np.ones(len(U), dtype=np.int64)
+        vertex[heights] = np.arange(len(heights))
+        dofs = dofs[vertex[dofs] >= 0]
+        np.add.at(f, vertex[dofs], self.fun_grad_full(U)[1][dofs])
+        return f
+
+    def _vertex_heights(self) -> np.ndarray:
+        """The dof of each vertex's height (N,)."""
+        raise NotImplementedError
 
 
 class PlateEnergy(HeldDofsEnergy):
@@ -391,6 +449,25 @@ class PlateEnergy(HeldDofsEnergy):
             for b in range(3):
                 K[:, 6 * a:6 * a + 6, 6 * b:6 * b + 6] = np.einsum("eqi,eq,eqj->eij", B[a], Hr[..., a, b], B[b])
         return K
+
+    def _vertex_heights(self) -> np.ndarray:
+        return self.space.vw
+
+    def _rim_heights(self, U: np.ndarray):
+        """The rim's two sets of points (:meth:`HeldDofsEnergy._rim_heights`): the basic
+        rule's off the rim band and the band's high-degree rule; the height is the
+        Morley w there, on the element's six w dofs."""
+        sp_ = self.space
+        std = np.flatnonzero(sp_.rim_std)
+        if len(std):
+            Q = sp_.quantities(U)[std]
+            T = sp_.Bw[std, :, 0, :]
+            dofs = np.broadcast_to(sp_.edofs[std, None, 12:18], T.shape)
+            yield _deformed(Q, sp_.Xq[std]).reshape(-1, 3), dofs.reshape(-1, 6), T.reshape(-1, 6)
+        if len(sp_.rim_elems):
+            T = sp_.Rw
+            dofs = np.broadcast_to(sp_.edofs[sp_.rim_elems, None, 12:18], T.shape)
+            yield sp_.rim_positions(U).reshape(-1, 3), dofs.reshape(-1, 6), T.reshape(-1, 6)
 
     # -- objective on free dofs -------------------------------------------------------
     def fun_grad(self, q: np.ndarray):

@@ -812,6 +812,20 @@ class ShellEnergy(HeldDofsEnergy):
                 out.append((rule.elems, np.swapaxes(gl, 1, 2).reshape(-1, 3 * NLOC)))
         return E if order == 0 else (E, out)
 
+    def _vertex_heights(self) -> np.ndarray:
+        return self.space.vertex_dof(2, "u", np.arange(self.space.nv))
+
+    def _rim_heights(self, U: np.ndarray):
+        """The points of every rim rule (:meth:`HeldDofsEnergy._rim_heights`): the
+        height φ₃ there is the Argyris interpolant of the element's 21 dofs of u₃."""
+        for rule in self.space.rim_rules:
+            if not len(rule.elems):
+                continue
+            T = rule.T0
+            dofs = self.space.edofs[rule.elems].reshape(-1, 3, NLOC)[:, 2]
+            dofs = np.broadcast_to(dofs[:, None, :], T.shape)
+            yield self.space.rim_positions(U, rule).reshape(-1, 3), dofs.reshape(-1, NLOC), T.reshape(-1, NLOC)
+
     def _rim_element_hessians(self, U: np.ndarray, convex: bool) -> list:
         """[(elements, K (A, 63, 63))]: the rim term's element Hessians by numpy, from
         :meth:`_rim_point_hessians` (``convex``: each point's by its positive

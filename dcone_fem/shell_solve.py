@@ -321,12 +321,14 @@ class ShellProblem(MeshProblem):
         X = self.vertices(U)
         return self.surface_mirror.points(X) if self.half else X
 
-    def whole_sheet(self, energy: ShellEnergy, U) -> dict:
+    def whole_sheet(self, energy: ShellEnergy, U, held=None) -> dict:
         """The whole sheet's sampled surface at dofs ``U``: positions, reference,
-        triangles, rim force, fields (the half's mirror image added, as the plate's
-        :func:`dcone_fem.solve._whole_sheet`)."""
+        triangles, rim force (with its step's reaction on the dofs ``held`` there, at
+        the vertices, the first points), fields (the half's mirror image added, as the
+        plate's :func:`dcone_fem.solve._whole_sheet`)."""
         s = self.sampler
         X, rim_f, fields = s.positions(U), s.rim_forces(energy, U), s.fields(energy, U)
+        rim_f[:self.space.nv, 2] += energy.wall_reactions(U, held)
         ref = np.column_stack([s.reference, np.zeros(len(s.reference))])
         tri = s.triangles.copy()
         if self.half:
@@ -580,7 +582,7 @@ class ShellPath(PlatePath):
     developable start is the exact isometric cone, and the shell's whole-sheet surface."""
 
     def surface(self, energy, a: Assessment) -> dict:
-        return self.pb.whole_sheet(energy, a.state)
+        return self.pb.whole_sheet(energy, a.state, a.extra.get("held"))
 
 
 @tagged("shell")
@@ -628,7 +630,7 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE,
     criterion = crit.describe() + f", force balance <= {balance_rtol:g}"
     if pb.half:
         criterion += " (mirror-symmetric states: the certificate covers symmetric perturbations)"
-    return fem_result("shell", pb, end, pb.whole_sheet(end.energy, Un), t0, criterion, balance_rtol, "exact", {
+    return fem_result("shell", pb, end, lp.surface(end.energy, end.a), t0, criterion, balance_rtol, "exact", {
         "theory": "shell", "element": pb.element, "mesh_size": float(pb.mesh_size),
         "n_dofs": int(end.energy.n_free), "tip_dofs": pb.tip_dofs, "surface_refine": pb.surface_refine,
         **_mesh_sizes(pb), "max_slope": pb.max_slope(Un), "max_tilt_deg": pb.max_tilt_deg(Un),

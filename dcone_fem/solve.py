@@ -232,10 +232,13 @@ class DconeProblem(MeshProblem):
         return float(np.sqrt(Q[..., 7] ** 2 + Q[..., 8] ** 2).max())
 
 
-def _whole_sheet(pb, energy, U) -> dict:
-    """The surface of the whole sheet at dofs ``U`` (the half's mirror image added)."""
+def _whole_sheet(pb, energy, U, held=None) -> dict:
+    """The surface of the whole sheet at dofs ``U`` (the half's mirror image added); the
+    rim's force includes its step's reaction on the dofs ``held`` there
+    (:meth:`dcone_fem.forms.HeldDofsEnergy.wall_reactions`)."""
     X = pb.full_vertices(U)
     rim_f = energy.rim_forces(U)
+    rim_f[:, 2] += energy.wall_reactions(U, held)
     fields = energy.fields(U)
     ref = np.column_stack([pb.mesh.p, np.zeros(len(pb.mesh.p))])
     tri = pb.mesh.t.copy()
@@ -311,7 +314,8 @@ class PlatePath(LoadPath):
         def feasible(q):
             return not np.any(pierced(pb.vertices(energy.full(q)), R))
 
-        return Objective(energy.fun_grad, energy.hessian, feasible, max_step=0.5 * self.scene.a), energy.reduce(U0), None
+        return (Objective(energy.fun_grad, energy.hessian, feasible, max_step=0.5 * self.scene.a,
+                          walls=energy.walls), energy.reduce(U0), None)
 
     def minimiser_options(self, energy) -> dict:
         return {"shift": ConvexDiagonalShift(lambda q: energy.hessian(q, True)), "max_iter": 400}
@@ -330,10 +334,11 @@ class PlatePath(LoadPath):
             self.last = (energy, r)
         return Assessment(Un, F_tip, pb.copies * r.energy, contact_pattern(X, sc.R, sc.a), is_pierced,
                           gave_way=gave_way, half_sheet=pb.half,
-                          reason="the energy is unbounded below there; the rim potential cannot hold this load")
+                          reason="the energy is unbounded below there; the rim potential cannot hold this load",
+                          extra={"held": r.held})
 
     def surface(self, energy, a: Assessment) -> dict:
-        return _whole_sheet(self.pb, energy, a.state)
+        return _whole_sheet(self.pb, energy, a.state, a.extra.get("held"))
 
 
 def _check_options(seed, max_time, tip_size, rim_size, start, predictor, **positive) -> None:
@@ -431,7 +436,7 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
     if slope > SLOPE_WARN:
         extra.append(f"max |grad w| = {slope:.3g} > {SLOPE_WARN}: FvK (small-slope) is outside "
                      "its range; expect it to depart from the lattice")
-    return fem_result("fem", pb, end, _whole_sheet(pb, end.energy, end.a.state), t0,
+    return fem_result("fem", pb, end, lp.surface(end.energy, end.a), t0,
                       crit.describe() + f", force balance <= {balance_rtol:g}", balance_rtol, "fvk",
                       {"theory": "fvk", "element": element, "mesh_size": float(pb.mesh_size),
                        "n_dofs": int(end.energy.n_free), **_mesh_sizes(pb), "max_slope": float(slope),
