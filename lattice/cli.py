@@ -240,8 +240,9 @@ def run_main(body, args, bad_input: tuple = ()) -> int:
 def command(build_parser, body, argv=None, bad_input: tuple = ()) -> int:
     """A command's ``main``: parse ``argv`` with ``build_parser()``, set up logging from
     its ``-q``/``-v`` options, and :func:`run_main` ``body`` on the parsed options, with
-    every BLAS loaded on :data:`lattice.linsolve.BLAS_THREADS` threads when that is set
-    (``DCONE_BLAS_THREADS=1``: measured faster on the 2-core machine, not the default)."""
+    every BLAS loaded on :data:`lattice.linsolve.BLAS_THREADS` threads (one by default,
+    measured fastest on the 2-core machine; ``DCONE_BLAS_THREADS=0`` leaves the
+    libraries' own counts)."""
     from threadpoolctl import threadpool_limits
     from .linsolve import BLAS_THREADS
     args = build_parser().parse_args(argv)

@@ -25,36 +25,33 @@ except Exception:  # ImportError, or a broken shared library
 
 __all__ = ["SPDFactor", "factor_spd", "HAVE_CHOLMOD", "backend", "BLAS_THREADS", "limit_cholmod_blas"]
 
-#: threads of the BLAS that CHOLMOD's supernodes run on (the system OpenBLAS; numpy's
-#: own BLAS is left alone by the library, and limited too by the project's commands,
-#: :func:`lattice.cli.command`); 0, the default, leaves the libraries' own counts.  One
-#: thread is faster on the 2-core machine (OpenBLAS's threads wait on each other for
-#: supernodes this small): the canonical lattice solve, idle machine, 13.7-14.9 s with the
-#: default two threads, 11.4-11.7 s with CHOLMOD's BLAS on one, 10.4-10.8 s with every
-#: BLAS on one (the same 42 iterations, tip force to 1e-13); the shell's canonical solve
-#: 20.4 s and 16.7 s.  It is not the default because the other rounding moves a state
-#: on a soft mode: the FvK plate's whole sheet on the small preset (its lobe-rotation
-#: mode) certifies in 138 iterations with two threads and stops at the iteration limit
-#: (529) with one.  ``DCONE_BLAS_THREADS=1`` asks for it.
-BLAS_THREADS = int(os.environ.get("DCONE_BLAS_THREADS", "0"))
+#: threads CHOLMOD's factorisations run on: its OpenMP loops and the BLAS of its
+#: supernodes (the system OpenBLAS; numpy's own BLAS is left alone by the library and
+#: limited too by the project's commands, :func:`lattice.cli.command`); set at the first
+#: factorisation; 0 leaves the libraries' own counts (``DCONE_BLAS_THREADS``).  One thread
+#: is the default because it is the fastest on the 2-core machine: OpenMP and OpenBLAS
+#: threads wait on each other for supernodes this small (half the run's CPU time was
+#: spent spinning).  The canonical lattice solve, idle machine: 13.7-14.9 s with the
+#: libraries' two threads, 9.6 s with one (the same 42 iterations, tip force to 1e-13).
+BLAS_THREADS = int(os.environ.get("DCONE_BLAS_THREADS", "1"))
 _limited = False
 
 
 def limit_cholmod_blas(threads: int | None = None) -> list[str]:
-    """Set the thread count of the BLAS libraries loaded by CHOLMOD (every BLAS in the
-    process but the copies numpy and scipy ship) to ``threads`` (default
-    :data:`BLAS_THREADS`); returns the libraries set.  Done once, on the first
-    factorisation."""
+    """Set the thread count of CHOLMOD's OpenMP runtime and of the BLAS libraries it
+    loads (every BLAS in the process but the copies numpy and scipy ship) to
+    ``threads`` (default :data:`BLAS_THREADS`); returns the libraries set.  Done once, on
+    the first factorisation."""
     from threadpoolctl import ThreadpoolController
     n = BLAS_THREADS if threads is None else int(threads)
     done = []
-    for lib in ThreadpoolController().select(user_api="blas").lib_controllers:
+    for lib in ThreadpoolController().lib_controllers:
         path = lib.filepath or ""
-        if "numpy" in path or "scipy" in path:
+        if lib.user_api not in ("blas", "openmp") or "numpy" in path or "scipy" in path:
             continue
         lib.set_num_threads(n)
         done.append(path)
-    log.debug("CHOLMOD's BLAS limited to %d thread(s): %s", n, ", ".join(done) or "none found")
+    log.debug("CHOLMOD's OpenMP and BLAS limited to %d thread(s): %s", n, ", ".join(done) or "none found")
     return done
 
 

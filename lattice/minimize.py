@@ -139,6 +139,16 @@ class MinimizeResult:
     def n_held(self) -> int:
         return int(self.held.sum()) if self.held is not None else 0
 
+    def after(self, earlier: "MinimizeResult") -> "MinimizeResult":
+        """This result continued from ``earlier`` (the same step, started where it
+        stopped): this one's state and certificate, both runs' counts, times and
+        histories."""
+        from dataclasses import replace
+        return replace(self, iterations=earlier.iterations + self.iterations,
+                       n_fev=earlier.n_fev + self.n_fev, n_hev=earlier.n_hev + self.n_hev,
+                       n_factor=earlier.n_factor + self.n_factor, time_s=earlier.time_s + self.time_s,
+                       history=list(earlier.history) + list(self.history))
+
 
 def _lanczos_start(n: int) -> np.ndarray:
     """A fixed start vector for the Lanczos iteration, so that the eigenvector a saddle

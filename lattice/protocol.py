@@ -16,6 +16,10 @@ What a model provides, as a subclass of :class:`LoadPath` (the protocol):
 - ``objective(energy, start)``: energy, gradient and Hessian on its unknowns as a
   :class:`lattice.minimize.Objective`, the unknowns' start, and a context for ``assess``;
 - ``minimiser_options(energy)``: keywords for the minimiser (e.g. the Newton shift policy);
+- ``criterion(crit, final, energy)`` and ``finish(energy, r, context, lam, crit, max_time)``
+  (optional): a final step solved on a reduced space is completed and certified on the
+  whole one (the lattice's symmetric path: the half sheet, then one certificate of the
+  whole sheet);
 - ``assess(energy, r, context, lam)``: the whole state after the step, its tip force,
   energy, contact pattern and whether the rim held (:class:`Assessment`);
 - ``surface(energy, assessment)``: the whole sheet's surface (positions, reference,
@@ -187,6 +191,20 @@ class LoadPath:
     def minimiser_options(self, energy) -> dict:
         return {}
 
+    def criterion(self, crit: Criterion, final: bool, energy) -> Criterion:
+        """The criterion the step at ``energy`` is minimised to (``crit``, the final or
+        the step criterion); a model whose :meth:`finish` certifies the final state
+        again on the whole space may drop the minimum test here."""
+        return crit
+
+    def finish(self, energy, r: MinimizeResult, context, lam: float, crit: Criterion, max_time: float):
+        """After the final step converged: a model that solved it on a reduced space
+        (the mirror half sheet of a symmetric path) continues on the whole space from
+        the same state, to ``crit``; where the state is already an equilibrium there,
+        that is one certificate.  Returns ``(energy, r, context)`` with ``r``'s counts
+        and history covering both; by default nothing changes."""
+        return energy, r, context
+
     def assess(self, energy, r: MinimizeResult, context, lam: float) -> Assessment:
         raise NotImplementedError
 
@@ -259,9 +277,12 @@ def follow_load(lp: LoadPath, path: PathState, crit: Criterion, step_crit: Crite
         energy = lp.energy(lam, final)
         obj, q0, context = lp.objective(energy, lp.predict(path, lam, energy))
         remaining = max_time - (time.perf_counter() - t0)
-        r = minimize(obj, q0, lp.method, crit if final else step_crit,
+        r = minimize(obj, q0, lp.method, lp.criterion(crit if final else step_crit, final, energy),
                      max_time=min(lp.step_max_time, remaining), callback=lp.on_iteration,
                      **lp.minimiser_options(energy))
+        if final and r.converged:
+            energy, r, context = lp.finish(energy, r, context, lam, crit,
+                                           min(lp.step_max_time, max_time - (time.perf_counter() - t0)))
         for k, n in (("it", r.iterations), ("fev", r.n_fev), ("hev", r.n_hev), ("fac", r.n_factor)):
             totals[k] += n
         a = lp.assess(energy, r, context, lam)

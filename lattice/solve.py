@@ -16,12 +16,13 @@ from __future__ import annotations
 import logging
 import math
 import time
+from dataclasses import replace
 
 import numpy as np
 
 from .energy import LatticeEnergy, triangle_fields
 from .logs import tagged
-from .minimize import Criterion, Objective
+from .minimize import Criterion, Objective, minimize
 from .protocol import (PREDICTORS, Assessment, Linearisation, LoadPath, PathState, follow_load, seed_state,
                        tangent_step)
 from .resources import check_size, lattice_nodes
@@ -43,8 +44,18 @@ def flat_state(sheet: Sheet) -> np.ndarray:
     return sheet.ref.copy()
 
 
+#: half-width (rad) of the lifted arc of the lattice's developable start.  A solver
+#: choice, not physics (the final states agree to 1e-12 in energy): the Newton
+#: iterations of the first load step (ε = 0.05, half sheet) measured for 0.9 / 1.0 /
+#: 1.1 / 1.2 rad on the canonical scene 21/17/22/27, the small preset 13/13/13/15,
+#: J = 0.003 15/14/19/24, J = 0.0005 60/60/54/55, R = 30 23/16/21/27, R = 45 35/34/39/40,
+#: Rp = 40, R = 25 17/16/17/22: 1.0 has the fewest in total (170 against 184, 185 and
+#: 210 at 1.2, the small-slope theory's θ_c) and in every scene but the thinnest.
+DEVELOPABLE_HALF_WIDTH = 1.0
+
+
 def developable_state(sheet: Sheet, scene: Scene, eps: float, gap: float | None = None,
-                      half_width: float = 1.2) -> np.ndarray:
+                      half_width: float = DEVELOPABLE_HALF_WIDTH) -> np.ndarray:
     """The flat sheet mapped isometrically onto a one-lobe cone with apex at the tip.
 
     The cone's generators make the angle ψ(θ) with the horizontal: ψ = ψ_c over the
@@ -140,13 +151,37 @@ class LatticePath(LoadPath):
         self.pattern = None
         self.last = None          # (energy, minimiser result, template) of the last equilibrium
 
-    def energy(self, lam: float, final: bool) -> LatticeEnergy:
+    def energy(self, lam: float, final: bool, whole: bool = False) -> LatticeEnergy:
+        """The energy at load fraction λ: on the mirror half sheet with ``half``, and
+        on a symmetric path unless ``whole`` (its final step too with Newton, which
+        :meth:`finish` certifies on the whole sheet; a first-order method's final
+        step is solved on the whole sheet)."""
         sc = self.scene
-        mirror = self.half or (self.symmetric_path and not final)
+        mirror = self.half or (self.symmetric_path and not whole and (not final or self.method == "newton"))
         load = {"tip_z": -lam * sc.d} if sc.control == "displacement" else {"force": lam * sc.F}
         energy = LatticeEnergy(self.sheet, sc, pattern=self.pattern, mirror=mirror, **load)
         self.pattern = energy.pattern
         return energy
+
+    def criterion(self, crit: Criterion, final: bool, energy: LatticeEnergy) -> Criterion:
+        """A symmetric path's final step on the half sheet needs no minimum test there:
+        :meth:`finish` certifies the whole sheet."""
+        if final and energy.mirror and not self.half:
+            return replace(crit, require_minimum=False)
+        return crit
+
+    def finish(self, energy: LatticeEnergy, r, context, lam: float, crit: Criterion, max_time: float):
+        """A symmetric path's final state, reached on the half sheet, is an equilibrium
+        of the whole sheet too (its gradient is the mirror image of the half's): Newton
+        on the whole sheet from there certifies it in one factorisation and Lanczos
+        solve, or finds an asymmetric mode that lowers the energy and follows it."""
+        if not energy.mirror or self.half:
+            return energy, r, context
+        whole = self.energy(lam, final=True, whole=True)
+        obj, q0, ctx = self.objective(whole, energy.full(r.q, context[0]))
+        r2 = minimize(obj, q0, self.method, crit, max_time=max_time, callback=self.on_iteration,
+                      **self.minimiser_options(whole))
+        return whole, r2.after(r), ctx
 
     def predict(self, path: PathState, lam_new: float, energy: LatticeEnergy) -> np.ndarray:
         """The secant through the last two equilibria; on the first step from the flat
@@ -312,13 +347,14 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
     on_iteration : callable, optional
         Passed to the minimiser: called with a dict (iteration, energy, largest force).
     symmetric_path : bool
-        Solve the intermediate load steps of a mirror-symmetric loading (displacement
-        control, buckle on +x, from the flat sheet) on the half sheet, and only the
-        final step on the whole sheet.  The seed and the predictors are symmetric and
+        Solve the load steps of a mirror-symmetric loading (displacement control,
+        buckle on +x, from the flat sheet) on the half sheet, and then continue the
+        final state on the whole sheet.  The seed and the predictors are symmetric and
         intermediate steps accept any equilibrium, so this is the path the whole sheet
         follows too (the same states to round-off on the canonical scene), at half the
-        linear algebra; the final state is certified on the whole sheet, where an
-        asymmetric minimum, if there is one, is found from it.
+        linear algebra; the final state is certified on the whole sheet (one
+        factorisation where it is a minimum there), and where an asymmetric mode
+        lowers the energy, Newton follows it on the whole sheet.
     """
     t0 = time.perf_counter()
     check_solver_options(method=method, d_eps=d_eps, d_eps_max=d_eps_max, seed=seed, max_time=max_time,

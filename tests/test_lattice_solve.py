@@ -85,6 +85,29 @@ def test_symmetric_path_reaches_the_same_minimum_as_the_whole_sheet_path(small):
     assert abs(small.buckle_azimuth) == pytest.approx(abs(w.buckle_azimuth), abs=1e-6)
 
 
+def test_symmetric_final_state_is_certified_on_the_whole_sheet_in_one_factorisation(monkeypatch):
+    """Where the whole sheet's minimum is mirror-symmetric, the symmetric path solves
+    every step on the half sheet and certifies the final state on the whole sheet with
+    a single factorisation of the whole sheet's Hessian: the same certified minimum as
+    the path on the whole sheet."""
+    import lattice.minimize as minimize_module
+    sizes, factor = [], minimize_module.factor_spd
+
+    def counted(H, shift=0.0):
+        sizes.append(H.shape[0])
+        return factor(H, shift)
+
+    monkeypatch.setattr(minimize_module, "factor_spd", counted)
+    r = solve(TINY)
+    n_whole = 3 * hexagon_sheet(TINY.Rp).n_nodes - 4          # tip x, y, z and the pin's y held
+    assert r.converged and r.hessian_pd and r.lobes == 1, r.message
+    assert sizes.count(n_whole) == 1 and sizes[-1] == n_whole and len(sizes) > 10
+    assert [s["half_sheet"] for s in r.steps][-1] is False
+    w = solve(TINY, symmetric_path=False)
+    assert r.energy["total"] == pytest.approx(w.energy["total"], rel=1e-12)
+    assert r.tip_force == pytest.approx(w.tip_force, rel=1e-9)
+
+
 def test_a_solve_is_reproducible_to_the_bit(small):
     """Every step is deterministic, the Lanczos start of the saddle test included: the
     same scene gives the same positions on the same machine and BLAS thread count, so
@@ -218,20 +241,21 @@ def test_certificate_tells_a_flat_mode_from_a_saddle():
 
 
 def test_cholmod_s_blas_can_be_limited_without_touching_numpy_s():
-    """lattice.linsolve.limit_cholmod_blas (DCONE_BLAS_THREADS=1) sets the BLAS that
-    CHOLMOD runs on and leaves numpy's own."""
+    """lattice.linsolve.limit_cholmod_blas (DCONE_BLAS_THREADS, default 1) sets the
+    OpenMP runtime and the BLAS that CHOLMOD runs on and leaves numpy's own BLAS."""
     from threadpoolctl import threadpool_info
     from lattice import linsolve
     if not linsolve.HAVE_CHOLMOD:
         pytest.skip("CHOLMOD not installed: SuperLU runs no BLAS threads of its own")
 
     def counts():
-        return {i["filepath"]: i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}
+        return {i["filepath"]: i["num_threads"] for i in threadpool_info() if i["user_api"] in ("blas", "openmp")}
     before = counts()
     try:
         done = linsolve.limit_cholmod_blas(1)
         after = counts()
         assert done and all(after[p] == 1 for p in done)
+        assert any("gomp" in p or "omp" in p for p in done)                      # CHOLMOD's OpenMP
         assert all(after[p] == n for p, n in before.items() if p not in done)      # numpy's untouched
         assert not any("numpy" in p or "scipy" in p for p in done)
     finally:
