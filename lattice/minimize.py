@@ -23,8 +23,20 @@ the lifted lobe the Hessian eigenvalue is tiny, so a force of 1e-7 can still hid
 energy gap of percent size.  All three are checked with one sparse Cholesky
 factorisation, the same for every method; CG and L-BFGS keep going while it fails.
 
+Curved steps.  A thin sheet's Newton step is good for a displacement of about its
+thickness: beyond it, the step's straight line leaves the curved valley of near-isometric
+states (a flap turning about a line, a lobe widening), and the stretching it costs stops
+the line search short.  Where the Hessian is positive definite, ``newton`` therefore
+searches along the second-order curve q + αp + α²s through the Newton step p, with
+s = −½ H⁻¹ ∂³E[p, p] (the same factor; the third derivative along p by central
+differences of the gradient, two gradients) — the "geodesic acceleration" of
+Levenberg–Marquardt, Halley's and Chebyshev's correction for minimisation: the quadratic
+model's error along p corrected to second order.  The curve is used when |s| ≤
+:data:`ACCEL_RATIO` |p| (beyond, the expansion is not to be trusted) and the straight
+step is tried when the curve's search fails; the energy test is the same.
+
 Methods: ``newton`` (shifted Newton with a sparse Cholesky and a backtracking line
-search; the default), ``lbfgs`` (SciPy's L-BFGS-B, restarted while the certificate
+search along the curved step; the default), ``lbfgs`` (SciPy's L-BFGS-B, restarted while the certificate
 fails) and ``cg`` (Polak–Ribière+ nonlinear conjugate gradient with a strong-Wolfe
 line search: the literature's method, the reference).
 """
@@ -297,17 +309,18 @@ class IdentityShift:
         return max(4.0 * mu, self.mu_min)
 
 
-def _search(obj: Objective, q, E, g, p, fmax, kind, mu, alpha_floor, count):
-    """Armijo backtracking along p from q, feasibility checked; near round-off, where the
-    energy cannot decide, a full exact step that lowers the largest force is accepted.
+def _search(obj: Objective, q, E, g, p, fmax, kind, mu, alpha_floor, count, s=None):
+    """Armijo backtracking along p from q (along the curve q + αp + α²s with ``s``),
+    feasibility checked; near round-off, where the energy cannot decide, a full exact
+    step that lowers the largest force is accepted.
     Returns (accepted, alpha, alpha0, qn, En, gn, dec, pmax)."""
     dec = -float(g @ p)
-    pmax = float(np.max(np.abs(p)))
+    pmax = float(np.max(np.abs(p if s is None else p + s)))
     # the step cap is a trust bound, not a failed line search
     alpha0 = min(1.0, obj.max_step / pmax) if pmax > 0 else 1.0
     alpha, qn, En, gn = alpha0, q, E, g
     while alpha > alpha_floor * alpha0:
-        qn = q + alpha * p
+        qn = q + alpha * p if s is None else q + alpha * p + alpha ** 2 * s
         if obj.feasible(qn):
             En, gn = obj.fun_grad(qn)
             count[0] += 1
@@ -327,11 +340,52 @@ def _step(obj, shift, q, g, held, mu, counts):
     if keep is not None:
         H = H[keep][:, keep]
     F, mu, kind = shift.factor(H, q, keep, mu, counts["fac"])
+    return _solve_free(F, g, keep), mu, kind, F
+
+
+def _solve_free(F, b, keep):
+    """F(b) on the coordinates ``keep`` (None: all), zero on the held ones, negated."""
     if keep is None:
-        return -F(g), mu, kind
-    p = np.zeros_like(g)
-    p[keep] = -F(g[keep])
-    return p, mu, kind
+        return -F(b)
+    p = np.zeros_like(b)
+    p[keep] = -F(b[keep])
+    return p
+
+
+#: the curved step is used while its second-order term s is at most this fraction of
+#: the Newton step p (Transtrum and Sethna's bound on the geodesic acceleration, 0.75)
+ACCEL_RATIO = 0.75
+
+
+def acceleration(obj: Objective, q, g, p, F, held, count) -> np.ndarray | None:
+    """The second-order term s = −½ H⁻¹ ∂³E[p, p] of the curved step (module
+    docstring), or None where it exceeds :data:`ACCEL_RATIO` |p|.  ∂³E[p, p] =
+    (g(q + hp) + g(q − hp) − 2g(q))/h², with the largest coordinate change hp of 1e-3
+    (the round-off of a difference of gradients stays far below the term)."""
+    pmax = float(np.max(np.abs(p)))
+    if not pmax > 0.0:
+        return None
+    h = 1e-3 / pmax
+    T = (obj.fun_grad(q + h * p)[1] + obj.fun_grad(q - h * p)[1] - 2.0 * g) / h ** 2
+    count[0] += 2
+    s = 0.5 * _solve_free(F, T, None if held is None else ~held)
+    if held is not None:
+        s[held] = 0.0
+    ok = np.all(np.isfinite(s)) and np.linalg.norm(s) <= ACCEL_RATIO * np.linalg.norm(p)
+    return s if ok else None
+
+
+def _curved_search(obj, q, E, g, p, F, held, fmax, kind, mu, alpha_floor, count, accelerate):
+    """The line search of one Newton step: along the curved step where the Hessian is
+    positive definite (``kind`` exact) and its term is small (:func:`acceleration`),
+    else, or where that fails, along the straight one.  Returns :func:`_search`'s tuple
+    and whether the curve was taken."""
+    s = acceleration(obj, q, g, p, F, held, count) if accelerate and kind == "exact" else None
+    if s is not None:
+        out = _search(obj, q, E, g, p, fmax, kind, mu, alpha_floor, count, s)
+        if out[0]:
+            return (*out, True)
+    return (*_search(obj, q, E, g, p, fmax, kind, mu, alpha_floor, count), False)
 
 
 def _forces(g, held):
@@ -339,7 +393,8 @@ def _forces(g, held):
 
 
 def newton(obj: Objective, q0, crit: Criterion, max_iter=300, max_time=math.inf,
-           callback=None, max_escapes=3, shift: IdentityShift | None = None) -> MinimizeResult:
+           callback=None, max_escapes=3, shift: IdentityShift | None = None,
+           accelerate: bool = True) -> MinimizeResult:
     """Regularised Newton, the one Newton of every model: solve (H + shift) p = −g with a
     sparse Cholesky (the shift is 0 whenever H is positive definite, then the step is the
     exact Newton step; ``shift`` says how it is raised, :class:`IdentityShift` by
@@ -348,7 +403,9 @@ def newton(obj: Objective, q0, crit: Criterion, max_iter=300, max_time=math.inf,
     direction (at most ``max_escapes`` times).  Coordinates at an energy step
     (``obj.walls``) that a rejected step would carry across are held from then on,
     while their force pushes across (module docstring).  A Hessian that no shift makes
-    positive definite ends the run with a message starting :data:`UNBOUNDED`."""
+    positive definite ends the run with a message starting :data:`UNBOUNDED`.
+    ``accelerate``: search along the curved step (module docstring) where H is positive
+    definite."""
     shift = IdentityShift() if shift is None else shift
     t0 = time.perf_counter()
     q = np.array(q0, dtype=float)
@@ -378,18 +435,18 @@ def newton(obj: Objective, q0, crit: Criterion, max_iter=300, max_time=math.inf,
                 break
         mu = shift.before(mu, rejected)
         try:
-            p, mu, kind = _step(obj, shift, q, g, held, mu, counts)
+            p, mu, kind, F = _step(obj, shift, q, g, held, mu, counts)
         except FloatingPointError as e:
             msg = f"{e} at iteration {it}"
             break
         if not np.all(np.isfinite(p)):
             msg = "non-finite Newton step"
             break
-        accepted, alpha, alpha0, qn, En, gn, dec, pmax = _search(
-            obj, q, E, g, p, fmax, kind, mu, shift.alpha_floor, counts["fev"])
+        accepted, alpha, alpha0, qn, En, gn, dec, pmax, curved = _curved_search(
+            obj, q, E, g, p, F, held, fmax, kind, mu, shift.alpha_floor, counts["fev"], accelerate)
         rec = {"it": it, "E": E, "max_force": fmax, "gap": 0.5 * dec, "mu": mu, "hessian": kind,
                "alpha": alpha if accepted else 0.0, "alpha0": alpha0, "step_max": pmax,
-               "dE": (En - E) if accepted else 0.0, "t": time.perf_counter() - t0}
+               "curved": curved, "dE": (En - E) if accepted else 0.0, "t": time.perf_counter() - t0}
         hist.append(rec)
         if callback is not None:
             callback(rec)
