@@ -8,7 +8,8 @@ lattice,auto``, the default: the lattice and the FEM the scene needs, the FvK pl
 at small ε and the Koiter shell beyond, :func:`comparisons.models.choose_fem`; or any
 registered model by name), print JSON (``--json``), write pictures of the solved scene (``--plot
 DIR``; ``--plot-eps-series`` also solves the scene at ε = 0.10, 0.15, 0.20 for the ε → 0
-figure, and says so first) and ParaView files (``--vtk DIR``).  Exit status 0 when every
+figure, and says so first) and ParaView files (``--vtk DIR``); the models are solved at
+once in separate processes (``--jobs``, default 2).  Exit status 0 when every
 model converged, 1 when one did not, 2 on bad input.
 
 The CLI is a thin layer over :func:`comparisons.measures.measurement.measure` (one surface
@@ -22,13 +23,14 @@ import argparse
 import json
 import logging
 import math
+import os
 import sys
 import time
 from pathlib import Path
 
 from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_arguments, add_scene_arguments,
                          command, scene_from_args)
-from lattice.scene import OptionError, Scene
+from lattice.scene import OptionError, Scene, check_option
 
 from . import models as registry
 from .measures.measurement import measure
@@ -38,6 +40,10 @@ from .theory.dcone import EXPERIMENT_OPENING_DEG, exact_dcone
 log = logging.getLogger(__name__)
 
 __all__ = ["solve_model", "available_models", "resolve_models", "eps_series", "run", "format_table", "main", "EPS_SERIES"]
+
+#: models the CLI solves at once (``--jobs``): the machine's cores, at most 2 (the
+#: default models)
+DEFAULT_JOBS = max(1, min(2, os.cpu_count() or 1))
 
 #: the ε of the ε → 0 figure (``--plot-eps-series``)
 EPS_SERIES = (0.10, 0.15, 0.20)
@@ -92,31 +98,59 @@ def theory_summary() -> dict:
             "delta_ratio": d.delta_ratio, "experiment_opening_angle_deg": EXPERIMENT_OPENING_DEG}
 
 
-def run(scene: Scene, models=("lattice",), keep=False) -> dict:
+def _solve_one(scene: Scene, name: str):
+    """(result, surface, error, seconds) of one model; a failure is reported, not raised."""
+    t0 = time.perf_counter()
+    try:
+        res, surf = solve_model(scene, name)
+    except Exception as e:  # noqa: BLE001 - a failed model is reported, not fatal
+        log.exception("model %s failed", name)
+        return None, None, f"{type(e).__name__}: {e}", time.perf_counter() - t0
+    return res, surf, None, time.perf_counter() - t0
+
+
+def _solve_all(scene: Scene, names: list, jobs: int) -> list:
+    """:func:`_solve_one` of every model, in ``jobs`` processes at once (each solver runs
+    on one thread, so two models on the 2-core machine take the longer one's time, not
+    the sum).  The processes are started fresh ("spawn": a fork of a process whose
+    OpenMP or BLAS threads have run can deadlock), so they know the registered models
+    of :mod:`comparisons.models` only, not ones registered at run time."""
+    if jobs <= 1 or len(names) <= 1:
+        return [_solve_one(scene, n) for n in names]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    with ProcessPoolExecutor(max_workers=min(jobs, len(names)),
+                             mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = [pool.submit(_solve_one, scene, n) for n in names]
+        return [f.result() for f in futures]
+
+
+def run(scene: Scene, models=("lattice",), keep=False, jobs: int = 1) -> dict:
     """Solve ``scene`` with each model (registered names or ``auto``,
-    :func:`resolve_models`) and measure it.
+    :func:`resolve_models`), ``jobs`` of them at once in separate processes, and measure
+    it.
 
     Returns the JSON report ``{"scene", "theory", "models": {name: measure(...)}}``, each
     entry with the model's ``theory`` where it has one (the FEM's ``"fvk"`` or
     ``"shell"``) and ``chosen_by`` where a rule chose it; with ``keep`` also
     ``"_surfaces"`` and ``"_results"`` (not JSON) for plots and files.
     """
+    if check_option("jobs", jobs, low=1, inclusive=True) != int(jobs):
+        raise OptionError(f"jobs must be a whole number, got {jobs!r}")
     report = {"scene": scene.to_dict(), "theory": theory_summary(), "models": {}}
     surfaces, results = {}, {}
-    for name, why in resolve_models(models, scene):
+    chosen = resolve_models(models, scene)
+    for name, why in chosen:
         if why is not None:
             log.info("%s: %s", registry.get(name).label, why)
-        t0 = time.perf_counter()
-        try:
-            res, surf = solve_model(scene, name)
-        except Exception as e:  # noqa: BLE001 - a failed model is reported, not fatal
-            log.exception("model %s failed", name)
-            report["models"][name] = {"error": f"{type(e).__name__}: {e}", "converged": False,
-                                      "time_s": time.perf_counter() - t0}
+    solved = _solve_all(scene, [name for name, _ in chosen], int(jobs))
+    for (name, why), (res, surf, error, seconds) in zip(chosen, solved):
+        if error is not None:
+            report["models"][name] = {"error": error, "converged": False, "time_s": seconds}
             continue
         m = measure(surf).to_dict()
         if m["time_s"] is None:
-            m["time_s"] = time.perf_counter() - t0
+            m["time_s"] = seconds
         m["warnings"] = list(getattr(res, "warnings", []))
         if "theory" in res.diagnostics:
             m["theory"] = res.diagnostics["theory"]
@@ -215,6 +249,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"with --plot: also the ε → 0 figure, which solves the scene at the other "
                         f"ε of {', '.join(f'{e:g}' for e in EPS_SERIES)} with each model")
     p.add_argument("--vtk", type=str, default=None, metavar="DIR", help="write .vtu surfaces into DIR")
+    p.add_argument("--jobs", type=int, default=DEFAULT_JOBS,
+                   help="models solved at once, each in its own process (default: %(default)s, the "
+                        "machine's cores up to 2)")
     add_output_arguments(p, json_help="print one JSON object instead of the table",
                          exit_status="exit status: 0 every model converged, 1 a model did not "
                                      "converge, 2 bad input")
@@ -229,7 +266,7 @@ def _main(ns) -> int:
     if ns.plot_eps_series and scene.eps is None:
         raise OptionError("--plot-eps-series needs a scene under displacement control (--eps), not --F")
     resolve_models(models, scene)     # refuse an unknown name (or auto under force control) before solving
-    report = run(scene, models, keep=bool(ns.plot or ns.vtk))
+    report = run(scene, models, keep=bool(ns.plot or ns.vtk), jobs=ns.jobs)
     surfaces = report.pop("_surfaces", {})
     results = report.pop("_results", {})
     if ns.vtk:

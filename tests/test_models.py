@@ -91,3 +91,28 @@ def test_the_auto_threshold_is_the_stability_map_s_measured_crossing():
     assert math.floor(100 * crossing) / 100 == pytest.approx(models.FVK_MAX_EPS)
     below = [r for r in rep["rows"] if r.get("shell_same_state") and r["eps"] <= models.FVK_MAX_EPS]
     assert below and all(abs(r["fvk_vs_shell_F"]) <= 0.02 for r in below)
+
+
+def _failing_solve(scene, **kw):
+    raise RuntimeError("a model that fails on purpose")
+
+
+def test_models_solved_at_once_give_the_same_report_and_a_failure_is_reported():
+    """The main job's ``jobs``: the models in separate processes give the report of one
+    after the other, number for number (processes started after this one has solved:
+    no deadlock); a model that raises is reported in its entry, the others still
+    measured."""
+    models.register(models.Model("broken", _failing_solve, "a model that raises"))
+    try:
+        one = run(SMALL, ["lattice", "fem", "broken"], jobs=1)["models"]
+    finally:
+        models.unregister("broken")
+    two = run(SMALL, ["lattice", "fem"], jobs=2)["models"]
+    for name in ("lattice", "fem"):
+        assert one[name]["converged"] and two[name]["converged"]
+        assert two[name]["tip_force"] == one[name]["tip_force"]
+        assert two[name]["opening_angle_deg"] == one[name]["opening_angle_deg"]
+    assert one["broken"]["error"] == "RuntimeError: a model that fails on purpose"
+    assert not one["broken"]["converged"]
+    with pytest.raises(ValueError, match="jobs must be >= 1, got 0"):
+        run(SMALL, ["lattice"], jobs=0)
