@@ -368,9 +368,7 @@ def acceleration(obj: Objective, q, g, p, F, held, count) -> np.ndarray | None:
     h = 1e-3 / pmax
     T = (obj.fun_grad(q + h * p)[1] + obj.fun_grad(q - h * p)[1] - 2.0 * g) / h ** 2
     count[0] += 2
-    s = 0.5 * _solve_free(F, T, None if held is None else ~held)
-    if held is not None:
-        s[held] = 0.0
+    s = 0.5 * _solve_free(F, T, None if held is None else ~held)     # zero on the held ones
     ok = np.all(np.isfinite(s)) and np.linalg.norm(s) <= ACCEL_RATIO * np.linalg.norm(p)
     return s if ok else None
 
