@@ -30,6 +30,7 @@ from pathlib import Path
 
 from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_arguments, add_scene_arguments,
                          command, scene_from_args)
+from lattice.resources import map_processes
 from lattice.scene import OptionError, Scene, check_option
 
 from . import models as registry
@@ -109,22 +110,6 @@ def _solve_one(scene: Scene, name: str):
     return res, surf, None, time.perf_counter() - t0
 
 
-def _solve_all(scene: Scene, names: list, jobs: int) -> list:
-    """:func:`_solve_one` of every model, in ``jobs`` processes at once (each solver runs
-    on one thread, so two models on the 2-core machine take the longer one's time, not
-    the sum).  The processes are started fresh ("spawn": a fork of a process whose
-    OpenMP or BLAS threads have run can deadlock), so they know the registered models
-    of :mod:`comparisons.models` only, not ones registered at run time."""
-    if jobs <= 1 or len(names) <= 1:
-        return [_solve_one(scene, n) for n in names]
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-    with ProcessPoolExecutor(max_workers=min(jobs, len(names)),
-                             mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = [pool.submit(_solve_one, scene, n) for n in names]
-        return [f.result() for f in futures]
-
-
 def run(scene: Scene, models=("lattice",), keep=False, jobs: int = 1) -> dict:
     """Solve ``scene`` with each model (registered names or ``auto``,
     :func:`resolve_models`), ``jobs`` of them at once in separate processes, and measure
@@ -143,7 +128,9 @@ def run(scene: Scene, models=("lattice",), keep=False, jobs: int = 1) -> dict:
     for name, why in chosen:
         if why is not None:
             log.info("%s: %s", registry.get(name).label, why)
-    solved = _solve_all(scene, [name for name, _ in chosen], int(jobs))
+    # at once in fresh one-threaded processes: two models on the 2-core machine take the
+    # longer one's time (they know the registry's models, not ones registered at run time)
+    solved = map_processes(_solve_one, [(scene, name) for name, _ in chosen], int(jobs))
     for (name, why), (res, surf, error, seconds) in zip(chosen, solved):
         if error is not None:
             report["models"][name] = {"error": error, "converged": False, "time_s": seconds}

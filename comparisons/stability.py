@@ -37,6 +37,7 @@ import numpy as np
 
 from lattice.cli import (EXIT_CERTIFIED, add_output_arguments, add_scene_arguments, progress_bar,
                          run_main, scene_from_args, setup_logging)
+from lattice.resources import map_processes
 from lattice.scene import OptionError, Scene
 
 from .measures.checks import CORE_LIMIT, core_curvature_check, first_crossing, rim_resolution, slope_check
@@ -420,17 +421,12 @@ def format_regime(rep: dict) -> str:
     return "\n".join(out)
 
 
-def _probe(name: str, scene: dict, quick: bool, one_thread: bool = False) -> dict:
-    """One regime, timed (wall and this process's CPU); in a worker process with
-    ``one_thread`` (single-threaded BLAS, so two workers share two cores)."""
-    from contextlib import nullcontext
-
-    from threadpoolctl import threadpool_limits
-    with threadpool_limits(1) if one_thread else nullcontext():
-        t0, c0 = time.perf_counter(), time.process_time()
-        rep = REGIMES[name](Scene.from_dict(scene), quick=quick)
-        rep["time_s"] = time.perf_counter() - t0
-        rep["cpu_s"] = time.process_time() - c0
+def _probe(name: str, scene: dict, quick: bool) -> dict:
+    """One regime, timed (wall and this process's CPU)."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    rep = REGIMES[name](Scene.from_dict(scene), quick=quick)
+    rep["time_s"] = time.perf_counter() - t0
+    rep["cpu_s"] = time.process_time() - c0
     return rep
 
 
@@ -453,17 +449,9 @@ def run(scene: Scene, regimes=None, quick: bool = False, out_dir=None, progress=
         out[n] = rep
         if progress:
             progress(rep)
-    if jobs <= 1 or len(names) == 1:
-        for n in names:
-            done(n, _probe(n, scene.to_dict(), quick))
-    else:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as ex:
-            futs = {ex.submit(_probe, n, scene.to_dict(), quick, True): n for n in names}
-            for f in as_completed(futs):
-                done(futs[f], f.result())
-        out = {n: out[n] for n in names}
+    map_processes(_probe, [(n, scene.to_dict(), quick) for n in names], jobs,
+                  on_done=lambda i, rep: done(names[i], rep))
+    out = {n: out[n] for n in names}
     if out_dir is not None:
         (Path(out_dir) / "stability.json").write_text(json.dumps(out, indent=1, default=_json))
     return out

@@ -1,4 +1,5 @@
-"""How much memory a scene will need, checked before anything is built.
+"""How much memory a scene will need, checked before anything is built; and the one way
+jobs share the machine's cores (:func:`map_processes`).
 
 Measured peak resident memory of one solve on this kind of machine (Python, numpy,
 scipy, CHOLMOD loaded): the lattice 229 MB at 1,261 nodes and 384 MB at 4,921
@@ -15,7 +16,8 @@ import os
 
 from .scene import OptionError
 
-__all__ = ["estimate_bytes", "available_bytes", "check_size", "lattice_nodes", "BASE_BYTES", "BYTES_PER_NODE"]
+__all__ = ["estimate_bytes", "available_bytes", "check_size", "lattice_nodes", "BASE_BYTES", "BYTES_PER_NODE",
+           "map_processes"]
 
 BASE_BYTES = 250e6
 BYTES_PER_NODE = 50e3
@@ -59,3 +61,37 @@ def fem_vertices(scene, mesh_size: float) -> int:
     measured density: 1.8 vertices per s² of sheet area (969 at Rp = 20, s = 1.4)."""
     area = 1.5 * math.sqrt(3.0) * scene.Rp ** 2
     return int(1.8 * area / mesh_size ** 2)
+
+
+def _one_thread_call(fn, args):
+    """``fn(*args)`` with every BLAS and OpenMP pool of this process on one thread."""
+    from threadpoolctl import threadpool_limits
+    with threadpool_limits(1):
+        return fn(*args)
+
+
+def map_processes(fn, calls, jobs: int, on_done=None) -> list:
+    """``[fn(*args) for args in calls]``, ``jobs`` of them at once, each in a fresh
+    process on one thread (so two jobs share the 2-core machine's cores); in order,
+    with ``on_done(i, result)`` called as each finishes.  ``fn`` must be importable.
+    The processes are spawned, not forked: a fork of a process whose OpenMP or BLAS
+    threads have run can deadlock.  One job, or one call, runs here."""
+    calls = list(calls)
+    out = [None] * len(calls)
+    if jobs <= 1 or len(calls) <= 1:
+        for i, args in enumerate(calls):
+            out[i] = fn(*args)
+            if on_done is not None:
+                on_done(i, out[i])
+        return out
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    with ProcessPoolExecutor(max_workers=min(jobs, len(calls)),
+                             mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = {pool.submit(_one_thread_call, fn, args): i for i, args in enumerate(calls)}
+        for f in as_completed(futures):
+            i = futures[f]
+            out[i] = f.result()
+            if on_done is not None:
+                on_done(i, out[i])
+    return out
