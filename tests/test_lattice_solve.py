@@ -255,7 +255,8 @@ def test_cholmod_s_blas_can_be_limited_without_touching_numpy_s():
         done = linsolve.limit_cholmod_blas(1)
         after = counts()
         assert done and all(after[p] == 1 for p in done)
-        assert any("gomp" in p or "omp" in p for p in done)                      # CHOLMOD's OpenMP
+        openmp = [i["filepath"] for i in threadpool_info() if i["user_api"] == "openmp"]
+        assert all(p in done for p in openmp)                                    # CHOLMOD's OpenMP
         assert all(after[p] == n for p, n in before.items() if p not in done)      # numpy's untouched
         assert not any("numpy" in p or "scipy" in p for p in done)
     finally:
