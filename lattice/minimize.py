@@ -33,7 +33,10 @@ differences of the gradient, two gradients) — the "geodesic acceleration" of
 Levenberg–Marquardt, Halley's and Chebyshev's correction for minimisation: the quadratic
 model's error along p corrected to second order.  The curve is used when |s| ≤
 :data:`ACCEL_RATIO` |p| (beyond, the expansion is not to be trusted) and the straight
-step is tried when the curve's search fails; the energy test is the same.
+step is tried when the curve's search fails; the energy test is the same.  Where the
+Hessian was regularised (shifted, or convexified by a model's shift policy), a full step
+accepted whole is doubled while the energy keeps falling (:func:`_expand`): along a
+direction the regularisation stiffened, the step it gives is too short.
 
 Methods: ``newton`` (shifted Newton with a sparse Cholesky and a backtracking line
 search along the curved step; the default), ``lbfgs`` (SciPy's L-BFGS-B, restarted while the certificate
@@ -383,7 +386,36 @@ def _curved_search(obj, q, E, g, p, F, held, fmax, kind, mu, alpha_floor, count,
         out = _search(obj, q, E, g, p, fmax, kind, mu, alpha_floor, count, s)
         if out[0]:
             return (*out, True)
-    return (*_search(obj, q, E, g, p, fmax, kind, mu, alpha_floor, count), False)
+    out = _search(obj, q, E, g, p, fmax, kind, mu, alpha_floor, count)
+    if accelerate and kind != "exact" and out[0] and out[1] == 1.0:
+        out = _expand(obj, q, p, out, count)
+    return (*out, False)
+
+
+#: doublings of a full regularised step tried while the energy keeps falling
+MAX_EXPANSIONS = 6
+
+
+def _expand(obj, q, p, out, count):
+    """A full step taken with a regularised Hessian (shifted or convexified: where the
+    energy is not convex, along a direction the model makes stiffer than it is) that
+    was accepted whole: double it while the energy keeps falling, the step cap and the
+    feasibility allowing (at most :data:`MAX_EXPANSIONS` times).  Returns
+    :func:`_search`'s tuple for the longest such step."""
+    accepted, alpha, alpha0, qn, En, gn, dec, pmax = out
+    for _ in range(MAX_EXPANSIONS):
+        t = 2.0 * alpha
+        if t * pmax > obj.max_step:
+            break
+        q2 = q + t * p
+        if not obj.feasible(q2):
+            break
+        E2, g2 = obj.fun_grad(q2)
+        count[0] += 1
+        if not E2 < En:
+            break
+        alpha, qn, En, gn = t, q2, E2, g2
+    return accepted, alpha, alpha0, qn, En, gn, dec, pmax
 
 
 def _forces(g, held):
@@ -464,7 +496,7 @@ def newton(obj: Objective, q0, crit: Criterion, max_iter=300, max_time=math.inf,
             # release those whose force no longer pushes across their step
             held &= obj.walls(q, -g)
             held = held if held.any() else None
-        mu = shift.accepted(mu, alpha == alpha0)
+        mu = shift.accepted(mu, alpha >= alpha0)
         if time.perf_counter() - t0 > max_time:
             msg = f"time limit {max_time:g} s"
             break

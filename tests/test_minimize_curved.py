@@ -57,3 +57,4 @@ def test_the_curved_step_follows_a_curved_valley_in_fewer_iterations():
     assert curved.q == pytest.approx(straight.q, abs=1e-8)
     assert any(h["curved"] for h in curved.history) and not any(h["curved"] for h in straight.history)
     assert curved.iterations < straight.iterations
+
