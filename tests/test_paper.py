@@ -141,3 +141,19 @@ def test_mesh_limit_extrapolates_the_bulk_size_family_only():
     assert lim[0]["F"]["y_inf"] == pytest.approx(3.6e-4, rel=1e-9)
     # two sizes only: no limit is claimed
     assert analysis.mesh_limit(plan, [row(0.7)], checks[:1]) == []
+
+
+def test_mesh_checks_give_the_two_point_exponent_and_its_shift():
+    # R_c ∝ h^(1/3) on the plan's mesh and ∝ h^(1/2) on the check's, 5 % errors
+    def check(h, eps):
+        rc_plan, rc = 2.0 * h ** (1 / 3), 3.0 * h ** 0.5
+        return {"h": h, "eps": eps, "R_c": rc, "R_c_err": 0.05 * rc, "R_c_plan": rc_plan, "R_c_err_plan": 0.05 * rc_plan}
+    shifts = analysis.exponent_shift([check(0.07, 0.10), check(0.14, 0.10), check(0.07, 0.15)])
+    assert len(shifts) == 1                          # ε = 0.15 has one thickness only
+    s = shifts[0]
+    assert s["p_plan_two_point"] == pytest.approx(1 / 3) and s["p_check_two_point"] == pytest.approx(0.5)
+    assert s["shift"] == pytest.approx(1 / 6)
+    assert s["p_check_err"] == pytest.approx(math.hypot(0.05, 0.05) / math.log(2.0))
+    # the shell's checks are its plan's thickest and thinnest sheets at the hysteresis ε, on mesh 1.0
+    assert {c.scenes[0].h for c, _ in plans.SHELL_CHECKS} == {min(plans.SHELL.h_values), max(plans.SHELL.h_values)}
+    assert all(c.model == "shell" and c.settings["mesh_size"] == 1.0 for c, _ in plans.SHELL_CHECKS)

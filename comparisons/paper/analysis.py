@@ -33,7 +33,7 @@ log = logging.getLogger(__name__)
 
 __all__ = ["measure_scene", "rim_curvature", "stored_cost", "measure_chains", "mesh_change", "combine",
            "field_power_law", "power_law", "rim_table", "rp_series", "force_analyses", "analyse_plan",
-           "analyse_beyond", "mesh_limit", "size_extrapolation", "fine_checks"]
+           "analyse_beyond", "mesh_limit", "size_extrapolation", "fine_checks", "exponent_shift"]
 
 def measure_scene(store: Store, key: str) -> dict:
     """F, R_c (±), max |C|·a of one stored equilibrium."""
@@ -453,13 +453,37 @@ def size_extrapolation(small: dict, large: dict) -> dict:
     return res
 
 
-def fine_checks(store: Store) -> list[dict]:
-    """The stored mesh checks of FEM_FINE, each beside the same scene on the plan's mesh."""
+def fine_checks(store: Store, checks=FEM_FINE_CHECKS, plan: Plan = FEM_FINE) -> list[dict]:
+    """The stored mesh checks of a mesh model's ``plan`` (default FEM_FINE's), each beside
+    the same scene on the plan's mesh."""
     out = []
-    for c, label in FEM_FINE_CHECKS:
+    for c, label in checks:
         sc = c.scenes[0]
-        k, k_plan = chain_keys(c)[0], scene_key(sc, "fem", FEM_FINE.settings)
+        k, k_plan = chain_keys(c)[0], scene_key(sc, plan.model, plan.settings)
         if store.has(k) and store.has(k_plan):
             r, rp = measure_scene(store, k), measure_scene(store, k_plan)
             out.append({**r, "check": label, "F_plan": rp["F"], "R_c_plan": rp["R_c"], "R_c_err_plan": rp["R_c_err"]})
+    return out
+
+
+def exponent_shift(checks: list[dict]) -> list[dict]:
+    """What the mesh checks (:func:`fine_checks`) at the two ends of the h ladder say of
+    the plan's h exponent: at each ε with a check at two thicknesses h₁ < h₂, the
+    two-point exponent ln(R_c(h₂)/R_c(h₁))/ln(h₂/h₁) on the plan's mesh and on the check's,
+    and their difference (the plan mesh's bias of p, to first order)."""
+    out = []
+    for eps in sorted({round(c["eps"], 6) for c in checks}):
+        at = sorted([c for c in checks if round(c["eps"], 6) == eps and c["R_c"] and c["R_c_plan"]
+                     and math.isfinite(c["R_c"]) and math.isfinite(c["R_c_plan"])], key=lambda c: c["h"])
+        if len(at) < 2:
+            continue
+        lo, hi = at[0], at[-1]
+        dl = math.log(hi["h"] / lo["h"])
+        p_plan = math.log(hi["R_c_plan"] / lo["R_c_plan"]) / dl
+        p_check = math.log(hi["R_c"] / lo["R_c"]) / dl
+        # each two-point exponent's error from its two R_c's relative errors
+        e_plan = math.hypot(lo["R_c_err_plan"] / lo["R_c_plan"], hi["R_c_err_plan"] / hi["R_c_plan"]) / dl
+        e_check = math.hypot(lo["R_c_err"] / lo["R_c"], hi["R_c_err"] / hi["R_c"]) / dl
+        out.append({"eps": eps, "h": [lo["h"], hi["h"]], "p_plan_two_point": p_plan, "p_plan_err": e_plan,
+                    "p_check_two_point": p_check, "p_check_err": e_check, "shift": p_check - p_plan})
     return out

@@ -19,9 +19,11 @@ from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_argument
 from lattice.scene import OptionError
 
 from ..sweep import Store, run_sweep
-from .analysis import analyse_beyond, analyse_plan, fine_checks, mesh_change, size_extrapolation, stored_cost
+from .analysis import (analyse_beyond, analyse_plan, exponent_shift, fine_checks, mesh_change, size_extrapolation,
+                       stored_cost)
 from .plans import (BEYOND, BEYOND_FEM, BEYOND_FEM_CHECKS, BEYOND_FEM_FINE, BEYOND_FEM_FINE_CHECKS,
-                    BEYOND_LARGE, FEM_FINE, FEM_FINE_CHECKS, FEM_FULL, FEM_QUICK, FULL, QUICK, SHELL, all_chains,
+                    BEYOND_LARGE, FEM_FINE, FEM_FINE_CHECKS, FEM_FULL, FEM_QUICK, FULL, QUICK, SHELL, SHELL_CHECKS,
+                    all_chains,
                     beyond_chains, plan_chains, unique_keys)
 from .report import write_report
 
@@ -97,7 +99,9 @@ def _parts(ns) -> dict:
              "shell": (SHELL, plan_chains(SHELL) if ns.shell and plan is not SHELL else None, 3100),
              "fem_fine": (FEM_FINE, plan_chains(FEM_FINE) if ns.fem_fine else None, 2900),
              "fem_fine_checks": (None, {"h": {"check": tuple(c for c, _ in FEM_FINE_CHECKS)}} if ns.fem_fine
-                                 else None, 2800)}
+                                 else None, 2800),
+             "shell_checks": (None, {"h": {"check": tuple(c for c, _ in SHELL_CHECKS)}}
+                              if ns.shell or plan is SHELL else None, 3050)}
     if ns.beyond:
         extra_fem, extra_fine = plan_chains(BEYOND_FEM), plan_chains(BEYOND_FEM_FINE)
         extra_fem["h"]["check"] = tuple(c for c, _ in BEYOND_FEM_CHECKS)
@@ -151,6 +155,11 @@ def _analyse(parts: dict, store: Store, out: Path) -> dict:
         report["fem"] = analyse_plan(fem_plan, fem_chains, store, out / "fem")
     if "shell" in parts:
         report["shell"] = analyse_plan(SHELL, parts["shell"][1], store, out / "shell")
+    if "shell_checks" in parts:
+        # the shell's mesh checks, in the shell's section (the main one under --plan shell)
+        shell = report if plan is SHELL else report["shell"]
+        shell["checks"] = checks = fine_checks(store, SHELL_CHECKS, SHELL)
+        shell["exponent_shift"] = exponent_shift(checks)
     if "fem_fine" in parts:
         report["fem_fine"] = analyse_plan(FEM_FINE, parts["fem_fine"][1], store, out / "fem-fine")
         report["fem_fine"]["checks"] = fine_checks(store)

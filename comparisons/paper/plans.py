@@ -28,7 +28,7 @@ from lattice.scene import Scene
 
 from ..sweep import Chain, chain_keys, continuation_chain
 
-__all__ = ["Plan", "FULL", "QUICK", "FEM_FULL", "FEM_QUICK", "FEM_FINE", "SHELL", "FEM_FINE_CHECKS", "BEYOND",
+__all__ = ["Plan", "FULL", "QUICK", "FEM_FULL", "FEM_QUICK", "FEM_FINE", "SHELL", "SHELL_CHECKS", "FEM_FINE_CHECKS", "BEYOND",
            "BEYOND_LARGE", "BEYOND_FEM", "BEYOND_FEM_CHECK", "BEYOND_FEM_CHECKS", "BEYOND_FEM_FINE",
            "BEYOND_FEM_FINE_CHECKS", "EPS_FORCE", "EPS_HYSTERESIS", "fem_settings", "plan_chains",
            "beyond_chains", "chain_list", "all_chains", "unique_keys"]
@@ -116,6 +116,14 @@ FEM_FINE = Plan("fem-fine", FULL.base, h_values=FULL.h_values, R_values=FULL.R_v
 #: 0.1°).  About 30 s a scene
 SHELL = Plan("shell", FULL.base, h_values=FULL.h_values[::3], R_values=FULL.R_values[::2],
              Rp_values=FULL.Rp_values, eps_force=EPS_FORCE, model="shell", settings={"mesh_size": 2.0})
+
+
+#: the shell's mesh checks: the plan's thickest and thinnest sheets at the hysteresis ε
+#: (0.10, 0.15) on mesh 1.0 (tip 0.25), half the plan's element sizes everywhere; the
+#: change of R_c between the two ends measures the mesh's bias of the h exponent
+SHELL_CHECKS = tuple((Chain(f"shell-mesh1-check-h{h:g}-eps{e:.2f}", (SHELL.base.replace(h=h, eps=e),), model="shell",
+                            settings={"mesh_size": 1.0}), "mesh 1.0, tip 0.25")
+                     for e in (0.10, 0.15) for h in (SHELL.h_values[0], SHELL.h_values[-1]))
 
 
 #: its mesh check: the plan's thinnest sheet at ε = 0.15 (R/h = 543, the finest core)

@@ -40,6 +40,23 @@ def _fmt(v, e=None, nd=3):
     return f"{v:.{nd}f}" + (f" ± {e:.{nd}f}" if e is not None and math.isfinite(e) else "")
 
 
+def _checks_section(f: dict) -> list[str]:
+    """A mesh model's mesh checks (:func:`comparisons.paper.analysis.fine_checks`) and what
+    they say of its h exponent (:func:`comparisons.paper.analysis.exponent_shift`)."""
+    L = []
+    for c in f.get("checks", []):
+        L.append(f"Mesh check ({c['check']}) at h = {c['h']:.4g}, R/h = {c['R'] / c['h']:.0f}, ε = {c['eps']:.2f}: "
+                 f"F = {c['F']:.5g}, R_c = {_fmt(c['R_c'])} ± {_fmt(c['R_c_err'])}; on this plan's mesh "
+                 f"F = {c['F_plan']:.5g}, R_c = {_fmt(c['R_c_plan'])} ± {_fmt(c['R_c_err_plan'])}.")
+        L.append("")
+    for x in f.get("exponent_shift", []):
+        L += [f"R_c ∼ h^p between h = {x['h'][0]:.4g} and {x['h'][1]:.4g} at ε = {x['eps']:.2f} (two points): "
+              f"p = {_fmt(x['p_plan_two_point'], x['p_plan_err'])} on this plan's mesh, "
+              f"{_fmt(x['p_check_two_point'], x['p_check_err'])} on the check's: "
+              f"the plan's h exponent shifts by {x['shift']:+.3f} on the finer mesh.", ""]
+    return L
+
+
 def _exponent_table(exps: dict) -> list[str]:
     L = ["| fit | exponent (asymptotes) | (asymptotes, whole triangles) | (direct hyperbola) | theory | points |",
          "|---|---|---|---|---|---|"]
@@ -106,6 +123,8 @@ def write_report(report: dict, timing: dict, out: Path) -> None:
           "(1−λ)/p is this project's B/p with B ≡ 1 − λ, not the published study's B/p (its B is a normalisation, "
           "h²/(2G₁κε); `python -m comparisons.reproduce` gives that column).  Under λ = 0: p and q as listed.  "
           "Cerda et al. with λ = 0: q/p = 2, (1−λ)/p = 3.", ""]
+    if report.get("checks"):
+        L += ["## Mesh checks", ""] + _checks_section(report)
     if "minor_radius" in report:
         L += ["## Minor radius (ε = 0.15)", "", "| h | R_c | minor radius | / R_c |", "|---|---|---|---|"]
         for m in report["minor_radius"]:
@@ -126,11 +145,7 @@ def write_report(report: dict, timing: dict, out: Path) -> None:
               f"continuation), error bars are the fits' own.  Figures in {folder}/.", ""]
         L += _exponent_table(f["exponents"])
         L += ["", (out / folder / "force_table.md").read_text(), ""]
-        for c in f.get("checks", []):
-            L.append(f"Mesh check ({c['check']}) at h = {c['h']:.4g}, R/h = {c['R'] / c['h']:.0f}, ε = {c['eps']:.2f}: "
-                     f"F = {c['F']:.5g}, R_c = {_fmt(c['R_c'])} ± {_fmt(c['R_c_err'])}; on this plan's mesh "
-                     f"F = {c['F_plan']:.5g}, R_c = {_fmt(c['R_c_plan'])} ± {_fmt(c['R_c_err_plan'])}.")
-            L.append("")
+        L += _checks_section(f)
         if "mesh_change" in f:
             L += ["Change from the default mesh, over the scenes both hold (fine/default − 1):", "",
                   "| quantity | median | min | max | scenes |", "|---|---|---|---|---|"]
