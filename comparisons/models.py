@@ -136,12 +136,18 @@ def choose_fem(scene: Scene) -> tuple[str, str]:
     solving: the d-cone's shape, and so its slopes, is set by ε alone —, else
     ``("shell", reason)`` (the geometrically exact Koiter shell, right at every slope,
     several times the plate's cost).  Under force control ε is not known before solving,
-    and neither FEM is safe there without it (the shell from the flat sheet under F = 0.0127
-    on the small preset lands on three lobes after 103 iterations, 274 s): an OptionError
-    asks for the model by name."""
+    and the rule has nothing else to go by: an OptionError asks for the model by name.
+    Either model can be named there: both start force control from the developable
+    one-lobe cone (:meth:`dcone_fem.solve.PlatePath.follow`) and land on the one-lobe
+    d-cone that displacement control finds at the ε they reach (small preset, F = the tip
+    force at ε = 0.15: the shell on mesh 2.0 in 25 Newton iterations, the plate on mesh
+    1.4 in 27, both at that ε within 4·10⁻⁹; from the flat sheet they had ended on two
+    and three lobes); which of them is right at the slope reached is known only after solving."""
     if scene.eps is None:
         raise OptionError("auto chooses the FEM by ε = d/R, which force control (F) does not fix before "
-                          "solving: name it (fem for the FvK plate, shell for the Koiter shell)")
+                          "solving: name it (fem for the FvK plate, within 2 % of the shell for ε ≤ "
+                          f"{FVK_MAX_EPS:g}; shell for the Koiter shell, right at every ε; both start "
+                          "force control from the developable one-lobe cone)")
     if scene.eps <= FVK_MAX_EPS:
         return "fem", (f"ε = {scene.eps:g} ≤ {FVK_MAX_EPS:g}: the FvK plate's tip force is within 2 % of "
                        "the geometrically exact shell's there, at a fraction of its cost")

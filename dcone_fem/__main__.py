@@ -21,7 +21,6 @@ from lattice.cli import (ContinuationBar, EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, ad
                          add_result_outputs, add_scene_arguments, add_solve_arguments, command,
                          report_result, scene_from_args)
 from lattice.files import SaveError, StepWriter
-from lattice.scene import OptionError
 
 from .mesh import MeshError
 from .solve import DEFAULT_MESH_SIZE, solve
@@ -57,30 +56,52 @@ def build_parser() -> argparse.ArgumentParser:
                    help="first state: a length-preserving one-lobe cone, or the flat sheet "
                         "with the lattice's one-lobe seed")
     p.add_argument("--from", dest="from_dir", metavar="DIR",
-                   help="restart from fem.npz/fem.json in DIR (same scene, another mesh): "
-                        "transfer its dofs and solve at the full load")
+                   help="restart from the save in DIR (same scene and theory, another mesh: fem.npz/fem.json, "
+                        "or shell.npz/shell.json with --theory shell): transfer its dofs to this mesh (the "
+                        "shell's Argyris values, gradients and second derivatives at the vertices, normal "
+                        "derivatives at the edge midpoints) and solve at the full load; a half-sheet save "
+                        "may start a --full solve (its mirror image)")
     add_solve_arguments(p, "--from")
     add_result_outputs(add_output_arguments(p, json_help="print the summary as JSON"), "fem")
     return p
 
 
-def _restart(where, scene, force: bool):
-    """The FEM save in ``where`` to restart ``scene`` from on another mesh: refused (a
-    SaveError naming it) when damaged, not certified (unless ``force``), without dofs,
-    or of another scene."""
+#: the saves ``--from`` reads, by model (their file stem), and what a restart needs of
+#: their diagnostics: the mesh they were solved on
+_RESTART_KEYS = {"fem": ("mesh_size", "element"), "shell": ("mesh_size", "tip_size", "rim_size")}
+_THEORY_OF = {"fem": ("an FvK plate's", "--theory fvk"), "shell": ("a Koiter shell's", "--theory shell")}
+
+
+def _restart(where, scene, force: bool, model: str = "fem"):
+    """The save of ``model`` (``fem``: the FvK plate, ``shell``: the Koiter shell) in
+    ``where`` to restart ``scene`` from on another mesh: refused (a SaveError naming
+    it) when the folder is missing, holds only another theory's save, is damaged, not
+    certified (unless ``force``), without dofs or the mesh they live on, or of another
+    scene."""
+    from pathlib import Path
+
     from lattice.result import load_state
-    prev = load_state(where, "fem", force)
-    if prev.model != "fem" or prev.state is None:
-        raise SaveError(f"{where}/fem.npz holds no dofs to restart from")
+    d = Path(where)
+    if not d.is_dir():
+        raise SaveError(f"--from {where}: no such directory")
+    others = [m for m in _RESTART_KEYS if m != model and (d / f"{m}.json").is_file()]
+    if not (d / f"{model}.json").is_file() and others:
+        (there, flag), (here, _) = _THEORY_OF[others[0]], _THEORY_OF[model]
+        raise SaveError(f"the save in {where} is {there} ({others[0]}.json, {flag}), not {here}: --from "
+                        f"restarts the same theory on another mesh (here from {model}.npz/{model}.json)")
+    prev = load_state(where, model, force)
+    if prev.model != model or prev.state is None:
+        raise SaveError(f"{where}/{model}.npz holds no dofs to restart from")
     if prev.scene != scene:
         a, b = prev.scene.to_dict(), scene.to_dict()
         diff = ", ".join(f"{k} {a.get(k)!r} there, {b.get(k)!r} here" for k in sorted(set(a) | set(b))
                          if a.get(k) != b.get(k))
         raise SaveError(f"the save in {where} is of another scene ({diff}): --from "
                         "restarts the same scene on another mesh")
-    for k in ("mesh_size", "element"):
+    for k in _RESTART_KEYS[model]:
         if k not in prev.diagnostics:
-            raise SaveError(f"{where}/fem.json lacks {k!r}: not a saved FEM result")
+            raise SaveError(f"{where}/{model}.json lacks {k!r}: not a saved "
+                            f"{'FEM' if model == 'fem' else model} result")
     return prev
 
 
@@ -89,13 +110,13 @@ def _solve_shell(args, scene):
     result and step writer."""
     from .shell_solve import DEFAULT_MESH_SIZE as SHELL_MESH_SIZE
     from .shell_solve import solve as shell_solve
-    if args.from_dir:
-        raise OptionError("--from restarts from an FvK plate save; it is not available with --theory shell")
+    initial = _restart(args.from_dir, scene, args.force, "shell") if args.from_dir else None
     steps = StepWriter(args.steps, scene, "shell") if args.steps else None
     with ContinuationBar(args, "shell") as bar:
         res = shell_solve(scene, mesh_size=args.mesh_size or SHELL_MESH_SIZE, max_time=args.max_time,
                           start=args.start, tip_size=args.tip_size, rim_size=args.rim_size,
-                          progress=bar.progress, on_state=steps, allow_large=args.allow_large, half=args.half)
+                          progress=bar.progress, on_state=steps, allow_large=args.allow_large, initial=initial,
+                          half=args.half if args.half is not None or initial is None else initial.half)
     return res, steps
 
 

@@ -44,11 +44,34 @@ What is the plate's, reused
   predictor (:func:`lattice.protocol.tangent_step`) from the last certificate's factor,
   the plate's rescaled cone or the secant where there is none; Newton is the shared
   one with the plate's shift policy (:class:`dcone_fem.newton.ConvexDiagonalShift`)
-  handed the shell's convexified Hessian.  ``start="flat"`` (and force control) start
-  from the flat sheet lifted by ξ with a cone-shaped push and the lattice's one-lobe
-  seed, as the plate.
+  handed the shell's convexified Hessian.  Force control starts as the plate's
+  (:meth:`dcone_fem.solve.PlatePath.follow`): the displacement-controlled path to
+  ε₀ = ``eps_start`` from that cone, then the tip force from its reaction F₀ up (or
+  down) to F.  Measured at F = the tip force of ε: on the scene Rp 10, R 6, J 0.003,
+  mesh 1.0 (ε = 0.1) one lobe in 20 Newton iterations, that ε within 2·10⁻¹⁴; on the
+  small preset, mesh 2.0 (ε = 0.15, F = 0.0127) one lobe in 25, within 4·10⁻⁹.  From the
+  flat sheet the same solves ended on two lobes (144 and 141 iterations).
+  ``start="flat"`` starts from the flat sheet lifted by ξ with a cone-shaped push and
+  the lattice's one-lobe seed, as the plate.
 * **Certificate and warnings**: :meth:`lattice.protocol.PathEnd.verdict` (criterion,
   force balance, rim held, full load; lobes ≠ 1, pierced).
+* **Mesh-refinement restart** (``solve(initial=...)``; ``python -m dcone_fem --theory
+  shell --from DIR``, a ``shell.*`` save): as the plate's, an equilibrium of the same
+  scene on another mesh is moved to this one and Newton starts from it at the full load,
+  without continuation.  :func:`dcone_fem.shell_transfer.transfer` evaluates the
+  source's Argyris fields exactly — values, first and second derivatives at the
+  destination's vertices, normal derivatives at its edge midpoints — so every quintic
+  transfers exactly; the source mesh is rebuilt from the result's ``mesh_size``,
+  ``tip_size``, ``rim_size`` and ``half`` (all in every shell save), a half-sheet
+  result extends to a whole-sheet solve by its mirror image (u₁, w even, u₂ odd).  An
+  FvK plate's result, one of another scene, or one whose dofs are not of the mesh it
+  names is refused.  Measured on the scene Rp 10, R 6, J 0.003, ε 0.1 (mirror half):
+  from mesh 1.0 (15 iterations, F = 2.39671·10⁻²) to 0.7, 3 Newton iterations (2.5–4.6 s)
+  against 16 for the solve from the developable start (10–13 s; load ≈ 5), the same tip force
+  2.39649·10⁻² to 1·10⁻¹³.  Restarted on the whole sheet (mesh 1.0, the half mesh and
+  its image, where the mirrored state is an equilibrium to 2·10⁻¹³) the symmetric
+  state is not a minimum: Newton leaves it (123 iterations) for a lobe at azimuth
+  0.51 ≈ π/6, between two hexagon corners, with F = 2.3789·10⁻².
 
 Unknowns.  Newton works on the Argyris dofs scaled to lengths (a derivative dof of
 order k times h^k, :meth:`dcone_fem.shell.ShellSpace.dof_scales`): the step cap 0.5 a
@@ -94,7 +117,7 @@ import numpy as np
 
 from lattice.logs import tagged
 from lattice.minimize import Criterion
-from lattice.protocol import Assessment, PathState, follow_load, seed_state
+from lattice.protocol import Assessment, PathState, seed_state
 from lattice.resources import check_size, fem_vertices
 from lattice.result import SolveResult
 from lattice.rim import rim_energy, rim_gradient
@@ -190,10 +213,11 @@ class ShellProblem(MeshProblem):
         self.sampler = SurfaceSampler(self.space, self.surface_refine)
         self.surface_mirror = Mirror(self.sampler.reference, self.sampler.triangles) if self.half else None
 
-    def energy(self, lam: float) -> ShellEnergy:
-        """The energy at load fraction ``lam`` (tip held at −λd, or force λF)."""
-        sc = self.scene
-        fixed, force = held_load(self, lam)
+    def energy(self, lam: float, load: Scene | None = None) -> ShellEnergy:
+        """The energy at load fraction ``lam`` (tip held at −λd, or force λF) of the load
+        of ``load`` (default the problem's scene; :func:`dcone_fem.solve.held_load`)."""
+        sc = self.scene if load is None else load
+        fixed, force = held_load(self, lam, load)
         e = ShellEnergy(self.space, self.material, fixed=fixed, tip_force=force, rim=self.rim,
                         pattern=self._pattern.get(sc.control), dof_scale=self.dof_scale)
         self._pattern[sc.control] = e.pattern
@@ -594,19 +618,31 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE,
           start: str = "developable", eps_start: float = 0.05, half: bool | None = None,
           tip_size: float | None = None, rim_size: float | None = None, on_state=None,
           allow_large: bool = False, predictor: str = "tangent", tip_dofs: str = "free",
-          surface_refine: int | None = None) -> SolveResult:
+          surface_refine: int | None = None, initial: SolveResult | None = None) -> SolveResult:
     """Load the Koiter shell to the scene's ε (or F) and certify the result.
 
     The options are those of :func:`dcone_fem.solve.solve` (mesh family, criteria,
     steps, seed, start, half/whole sheet, progress, step writer, memory check,
-    predictor) less ``element`` and ``initial``, plus ``tip_dofs`` (module docstring).
+    predictor) less ``element``, plus ``tip_dofs`` (module docstring).
+
+    ``initial``: a shell equilibrium (``model="shell"``) of the same scene on another
+    mesh, e.g. a coarser one: its Argyris dofs are transferred to this mesh
+    (:func:`dcone_fem.shell_transfer.restart_state`: the source field's values, first and
+    second derivatives at the vertices, its normal derivative at the edge midpoints)
+    and Newton starts from them at the full load (a mesh-refinement restart; no
+    continuation, ``start`` unused).  A half-sheet result may start a whole-sheet solve
+    (its mirror extension); a whole-sheet one restricts to the half.  An FvK plate's
+    result, one without dofs or of another scene is an OptionError.
     """
+    from .shell_transfer import check_initial, restart_state
     t0 = time.perf_counter()
     _check_options(mesh_size=mesh_size, d_eps=d_eps, d_eps_max=d_eps_max, balance_rtol=balance_rtol,
                    eps_start=eps_start, seed=seed, max_time=max_time, tip_size=tip_size,
                    rim_size=rim_size, start=start, predictor=predictor)
     if tip_dofs not in TIP_DOFS:
         raise OptionError(f"tip_dofs must be one of {', '.join(TIP_DOFS)}, got {tip_dofs!r}")
+    if initial is not None:
+        check_initial(initial, scene)
     if problem is None:
         check_size(int(MEMORY_FACTOR * fem_vertices(scene, min(mesh_size, rim_size or mesh_size))),
                    f"the shell mesh of Rp = {scene.Rp:g}, mesh size {mesh_size:g}", allow_large)
@@ -619,13 +655,16 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE,
                                                           tip_dofs=tip_dofs, surface_refine=surface_refine)
     sc = scene
     target = sc.eps if sc.control == "displacement" else sc.F
-    developable = start == "developable" and sc.control == "displacement" and bool(target)
-    lp = ShellPath(pb, seed, developable=developable, predictor=predictor)
+    developable = start == "developable" and bool(target)
+    U_init = None if initial is None else restart_state(initial, pb)
+    lp = ShellPath(pb, seed, developable=developable and U_init is None, U_init=U_init, predictor=predictor)
     lp.set_steps(d_eps, d_eps_max)
-    path = PathState(np.zeros(pb.space.n), buckled=developable)
-    if developable:
+    path = PathState(np.zeros(pb.space.n), buckled=developable or U_init is not None)
+    if U_init is not None:
+        lp.dlam = 1.0
+    elif developable and sc.control == "displacement":
         lp.dlam = min(1.0, eps_start / target)
-    end = follow_load(lp, path, crit, step_crit, max_time, progress, on_state, t0)
+    end = lp.follow(path, crit, step_crit, max_time, progress, on_state, t0, eps_start)
     Un = end.a.state
     criterion = crit.describe() + f", force balance <= {balance_rtol:g}"
     if pb.half:

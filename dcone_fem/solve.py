@@ -15,6 +15,16 @@ Fixed dofs: u(0) = 0 (the pusher sits on the axis), the tangential u₂ of the h
 vertex on +x (removes the rotation about z, a symmetry of the scene), and w(0) = −λd
 under displacement control.  Under force control w(0) is free and loaded by λF.
 
+Force control starts where displacement control does (``start="developable"``,
+:meth:`PlatePath.follow`): the displacement-controlled path to ε₀ = ``eps_start`` from
+the developable one-lobe cone; its equilibrium, whose tip reaction is F₀, is one under
+the tip force F₀ too (the energies differ only in whether w(0) is held or loaded), and
+the force goes on from λ₀ = F₀/F up to F (or down, where F₀ > F).  On the scene
+Rp 10, R 6, J 0.003, mesh 1.0, at F = the tip force of ε = 0.1, it reaches that ε within
+1.4·10⁻⁶ and one lobe in 22 Newton iterations; on the small preset (mesh 1.4, ε = 0.15)
+within 6·10⁻¹² in 27.  From the flat sheet (``start="flat"``) the same solves ended on
+two lobes (135 iterations) and three (54).
+
 ``half=True`` (the default whenever the buckle azimuth is 0 or π) solves the mirror
 half y >= 0 (:mod:`dcone_fem.symmetry`): u₂ = 0 and
 ∂w/∂n = 0 on the mirror line, u₁(0) = 0; energies and forces are reported for the full
@@ -32,7 +42,8 @@ import time
 import numpy as np
 
 from lattice.minimize import Criterion, Objective
-from lattice.protocol import PREDICTORS, Assessment, LoadPath, PathState, follow_load, seed_state, tangent_step
+from lattice.protocol import (PREDICTORS, Assessment, LoadPath, PathEnd, PathState, follow_load, seed_state,
+                              tangent_step)
 from lattice.rim import contact_pattern, pierced
 from lattice.resources import check_size, fem_vertices
 from lattice.scene import OptionError, Scene, check_option
@@ -63,12 +74,14 @@ SLOPE_WARN = 0.3
 DEFAULT_MESH_SIZE = 1.4
 
 
-def held_load(pb, lam: float) -> tuple[dict, float]:
+def held_load(pb, lam: float, load: Scene | None = None) -> tuple[dict, float]:
     """The held dofs and the tip force of the problem ``pb`` (its ``scene``,
-    ``fixed_base``, ``tip_w``, ``copies``) at load fraction ``lam``: under displacement
-    control the tip's w held at −λd and no force; under force control the force λF (the
-    half sheet carries half of it)."""
-    sc = pb.scene
+    ``fixed_base``, ``tip_w``, ``copies``) at load fraction ``lam`` of the load of
+    ``load`` (default ``pb.scene``; another load of the same sheet, such as the
+    displacement-controlled start of a force-controlled path, :meth:`PlatePath.follow`):
+    under displacement control the tip's w held at −λd and no force; under force control
+    the force λF (the half sheet carries half of it)."""
+    sc = pb.scene if load is None else load
     fixed = dict(pb.fixed_base)
     if sc.control == "displacement":
         fixed[pb.tip_w] = -lam * sc.d
@@ -124,10 +137,11 @@ class DconeProblem(MeshProblem):
         self.tip_w = int(sp_.vw[tip])
         self._pattern = {}
 
-    def energy(self, lam: float) -> PlateEnergy:
-        """The energy at load fraction ``lam`` (tip held at −λd, or force λF)."""
-        fixed, force = held_load(self, lam)
-        key = self.scene.control
+    def energy(self, lam: float, load: Scene | None = None) -> PlateEnergy:
+        """The energy at load fraction ``lam`` (tip held at −λd, or force λF) of the load
+        of ``load`` (default the problem's scene; :func:`held_load`)."""
+        fixed, force = held_load(self, lam, load)
+        key = (self.scene if load is None else load).control
         e = PlateEnergy(self.space, self.material, rim=self.rim, fixed=fixed, tip_force=force,
                         pattern=self._pattern.get(key))
         self._pattern[key] = e.pattern
@@ -266,31 +280,91 @@ class PlatePath(LoadPath):
     """The plate's loading path (:mod:`lattice.protocol`): its energy per load step, its
     predictors (a developable cone or the transferred ``U_init`` first, then the cone
     rescaled or the secant; a cone-shaped push with the one-lobe seed from the flat
-    sheet), Newton with the convexified shift, and its assessment of a step."""
+    sheet), Newton with the convexified shift, and its assessment of a step; under
+    force control, the developable start through displacement control (:meth:`follow`).
+
+    ``scene``: the load the path applies to the problem's sheet (default the problem's
+    own scene); another load of the same sheet (every field but ε and F equal) is the
+    displacement-controlled start of a force-controlled path."""
 
     grow_below = 8
 
     def __init__(self, pb: DconeProblem, seed: float, developable: bool, U_init=None,
-                 predictor: str = "tangent"):
-        self.pb, self.scene, self.seed = pb, pb.scene, seed
+                 predictor: str = "tangent", scene: Scene | None = None):
+        if scene is not None and scene.replace(F=1.0) != pb.scene.replace(F=1.0):
+            raise ValueError("a load path's scene must be the problem's sheet (only ε or F may differ)")
+        self.pb, self.scene, self.seed = pb, pb.scene if scene is None else scene, seed
         self.developable, self.U_init, self.predictor = developable, U_init, predictor
         self.last = None          # (energy, minimiser result) of the last equilibrium
+        self.eps_steps = None     # (d_eps, d_eps_max) of set_steps, for a displacement start
+
+    def set_steps(self, d_eps: float, d_eps_max: float) -> None:
+        """The protocol's steps (:meth:`lattice.protocol.LoadPath.set_steps`); ``d_eps`` and
+        ``d_eps_max`` are also kept for the displacement-controlled start of a
+        force-controlled path (:meth:`follow`)."""
+        super().set_steps(d_eps, d_eps_max)
+        self.eps_steps = (d_eps, d_eps_max)
 
     def energy(self, lam: float, final: bool):
-        return self.pb.energy(lam)
+        return self.pb.energy(lam, self.scene)
+
+    def follow(self, path: PathState, crit: Criterion, step_crit: Criterion, max_time: float = math.inf,
+               progress=None, on_state=None, t0: float | None = None, eps_start: float = 0.05) -> PathEnd:
+        """Follow the load from ``path`` (:func:`lattice.protocol.follow_load`, its
+        arguments).  Under force control with the developable start (``developable``),
+        the path begins as displacement control does at ε₀ = ``eps_start``: the same
+        sheet's displacement-controlled path to ε₀ (the developable one-lobe cone at ε₀;
+        where that step fails, the shorter steps of ``d_eps``/``d_eps_max``), solved to
+        ``step_crit``.  Its end, an equilibrium with the tip held, whose reaction is the
+        tip force F₀, is also an equilibrium with the tip loaded by F₀ (the two energies
+        differ only in whether the tip's w is held or loaded), so it starts the
+        force-controlled path at λ₀ = F₀/F, from which the force rises to F or, where
+        F₀ > F, falls to it (:func:`lattice.protocol.toward_full`).  The start's records
+        carry their ε and, as load fraction, their tip force over F; the counts and
+        warnings are those of both parts.  A start that does not reach ε₀ ends the path
+        there (its load fraction F_tip/F, so the verdict says where it stopped)."""
+        sc = self.scene
+        if not (self.developable and sc.control == "force"):
+            return follow_load(self, path, crit, step_crit, max_time, progress, on_state, t0)
+        t0 = time.perf_counter() if t0 is None else t0
+        first = type(self)(self.pb, self.seed, developable=True, predictor=self.predictor,
+                           scene=sc.replace(eps=eps_start))
+        first.step_max_time, first.on_iteration = self.step_max_time, self.on_iteration
+        if self.eps_steps is not None:
+            first.set_steps(*self.eps_steps)
+        first.dlam = 1.0
+
+        def relabel(rec):
+            rec["load_fraction"] = rec["tip_force"] / sc.F
+            return rec
+        e1 = follow_load(first, path, step_crit, step_crit, max_time,
+                         None if progress is None else (lambda rec: progress(relabel(rec))),
+                         None if on_state is None else (lambda rec, sheet: on_state(relabel(rec), sheet)), t0)
+        for rec in e1.steps:
+            relabel(rec)
+        lam0 = e1.a.tip_force / sc.F
+        if not (e1.complete and e1.r.converged and not e1.a.pierced):
+            return PathEnd(e1.r, e1.energy, e1.a, lam0, e1.steps, e1.totals, e1.warnings)
+        # the flat sheet as the equilibrium before it: predict() rescales the cone
+        e2 = follow_load(self, PathState(e1.a.state, lam0, np.zeros_like(e1.a.state), 0.0, buckled=True),
+                         crit, step_crit, max_time, progress, on_state, t0)
+        return PathEnd(e2.r, e2.energy, e2.a, e2.lam, e1.steps + e2.steps,
+                       {k: e1.totals[k] + e2.totals[k] for k in e2.totals}, e1.warnings + e2.warnings)
 
     def predict(self, path: PathState, lam_new: float, energy) -> np.ndarray:
         pb, sc, U, lam = self.pb, self.scene, path.X, path.lam
         q0 = None
         if self.predictor == "tangent" and lam > 0.0 and self.last is not None:
             e, r = self.last
-            q0 = tangent_step(r, lambda l: pb.energy(l).fun_grad(r.q)[1], lam, lam_new)
+            q0 = tangent_step(r, lambda l: pb.energy(l, sc).fun_grad(r.q)[1], lam, lam_new)
         if q0 is not None:
             U0 = self.last[0].full(q0)
         elif self.developable and path.lam_prev == 0.0 and lam > 0.0:
             # the last equilibrium came straight from the developable start: a secant
-            # through the flat sheet would double its u (which goes as ε², not ε)
-            U0 = pb.scale_cone(U, lam * sc.d, lam_new * sc.d, sc.xi)
+            # through the flat sheet would double its u (which goes as ε², not ε); its
+            # depth scaled with the load (under force control: as if ε ∝ F)
+            depth = -U[pb.tip_w]
+            U0 = pb.scale_cone(U, depth, depth * lam_new / lam, sc.xi)
         elif path.secant(lam_new) is not None:
             U0 = path.secant(lam_new)
         elif self.U_init is not None and lam == 0.0:
@@ -388,11 +462,13 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
         ``"morley-full"`` (the same on the exact 6-point rule, which locks: tip force
         and stretching converge slowly from above).
     start : {"developable", "flat"}
-        ``"developable"`` (displacement control only): the first step is a
-        length-preserving one-lobe cone at ε = min(ε, ``eps_start``) lifted by ξ
-        (:meth:`DconeProblem.developable_cone`), then continuation.  ``"flat"``: the
-        lattice's protocol, the flat sheet lifted by ξ with the one-lobe seed until a
-        lobe forms (on the canonical scene it ended in a three-lobe state).
+        ``"developable"``: the first step is a length-preserving one-lobe cone at
+        ε = min(ε, ``eps_start``) lifted by ξ (:meth:`DconeProblem.developable_cone`),
+        then continuation; under force control the cone at ε₀ = ``eps_start``, its
+        equilibrium's tip force F₀ then raised (or lowered) to F (module docstring,
+        :meth:`PlatePath.follow`).  ``"flat"``: the lattice's protocol, the flat sheet
+        lifted by ξ with the one-lobe seed until a lobe forms (on the canonical scene it
+        ended in a three-lobe state; under force control on the small preset too).
     initial : SolveResult, optional
         An equilibrium of the same scene on another mesh: its dofs are transferred
         (:func:`dcone_fem.space.prolong`) and Newton starts from them at the full load
@@ -421,16 +497,16 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
                                                           rim_size=rim_size)
     sc = scene
     target = sc.eps if sc.control == "displacement" else sc.F
-    developable = start == "developable" and sc.control == "displacement" and bool(target)
+    developable = start == "developable" and bool(target)
     U_init = None if initial is None else _transferred(initial, pb)
     lp = PlatePath(pb, seed, developable=developable and U_init is None, U_init=U_init, predictor=predictor)
     lp.set_steps(d_eps, d_eps_max)
     path = PathState(np.zeros(pb.space.n), buckled=developable or U_init is not None)
     if U_init is not None:
         lp.dlam = 1.0
-    elif developable:
+    elif developable and sc.control == "displacement":
         lp.dlam = min(1.0, eps_start / target)
-    end = follow_load(lp, path, crit, step_crit, max_time, progress, on_state, t0)
+    end = lp.follow(path, crit, step_crit, max_time, progress, on_state, t0, eps_start)
     slope = pb.max_slope(end.a.state)
     extra = []
     if slope > SLOPE_WARN:

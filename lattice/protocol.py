@@ -1,7 +1,8 @@
 """The solver protocol every model follows: one continuation driver, shared by all.
 
 A model is solved by loading its sheet quasi-statically into the rim: the load fraction
-λ rises from the flat sheet (λ = 0) to the scene's ε or F (λ = 1) in steps, each step
+λ rises from the flat sheet (λ = 0) to the scene's ε or F (λ = 1) in steps (or falls to
+it, from a start beyond the full load: :func:`toward_full`), each step
 started from a predictor and minimised by one of :mod:`lattice.minimize`'s methods (the
 one Newton, with the model's shift policy) under a criterion; a step that fails is
 halved, a quickly converged one lets the next grow by 1.5×, a rim that gives way ends
@@ -62,7 +63,7 @@ from .scene import Scene
 log = logging.getLogger(__name__)
 
 __all__ = ["LoadPath", "PathState", "Assessment", "PathEnd", "follow_load", "seed_state", "LAM_END",
-           "tangent_step", "Linearisation", "PREDICTORS"]
+           "tangent_step", "toward_full", "Linearisation", "PREDICTORS"]
 
 #: load-step predictors: the Euler step along the path's tangent from the last factor,
 #: or the secant through the last two equilibria
@@ -72,6 +73,15 @@ PREDICTORS = ("tangent", "secant")
 LAM_END = 1e-12
 #: the smallest step (in ε, or in F's units) before a failing path gives up
 MIN_STEP = 1e-4
+
+
+def toward_full(lam: float, dlam: float) -> float:
+    """The load fraction one step ``dlam`` from ``lam`` toward the full load 1, not past
+    it: up from below (a path from the flat sheet), down from above (a path whose start
+    lies beyond the full load: a force-controlled path started from a displacement-
+    controlled equilibrium whose tip force exceeds F, :meth:`dcone_fem.solve.PlatePath.follow`)."""
+    gap = 1.0 - lam
+    return 1.0 if abs(gap) <= dlam else lam + math.copysign(dlam, gap)
 
 
 def seed_state(X: np.ndarray, scene: Scene, amplitude: float, width: float = 0.6) -> np.ndarray:
@@ -122,7 +132,7 @@ class PathState:
     def secant(self, lam_new: float) -> np.ndarray | None:
         """The secant through the last two equilibria, evaluated at ``lam_new`` (None
         while there is only one)."""
-        if self.X_prev is None or self.lam_prev is None or not self.lam > self.lam_prev:
+        if self.X_prev is None or self.lam_prev is None or self.lam == self.lam_prev:
             return None
         return self.X + (self.X - self.X_prev) * ((lam_new - self.lam) / (self.lam - self.lam_prev))
 
@@ -228,7 +238,7 @@ class PathEnd:
 
     @property
     def complete(self) -> bool:
-        return self.lam >= 1.0 - LAM_END
+        return abs(1.0 - self.lam) <= LAM_END
 
     def verdict(self, balance: float, balance_rtol: float, extra_warnings=()) -> tuple[bool, str]:
         """(converged, message): converged when the last minimisation passed its
@@ -271,9 +281,9 @@ def follow_load(lp: LoadPath, path: PathState, crit: Criterion, step_crit: Crite
     steps, warnings = [], []
     totals = {"it": 0, "fev": 0, "hev": 0, "fac": 0}
     end = None
-    while path.lam < 1.0 - LAM_END or end is None:
-        lam = min(1.0, path.lam + dlam) if target else 1.0
-        final = lam >= 1.0 - LAM_END
+    while abs(1.0 - path.lam) > LAM_END or end is None:
+        lam = toward_full(path.lam, dlam) if target else 1.0
+        final = abs(1.0 - lam) <= LAM_END
         energy = lp.energy(lam, final)
         obj, q0, context = lp.objective(energy, lp.predict(path, lam, energy))
         remaining = max_time - (time.perf_counter() - t0)
