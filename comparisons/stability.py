@@ -10,6 +10,10 @@ whole map runs in minutes; ``--preset``/scene options change it).  Regimes:
                   (:func:`core_curvature_check`), against the solver's warning.
 ``fvk``           FvK's departure from the lattice as ε grows (0.05 … 0.35): opening angle
                   and tip force of both models, the FEM's max|∇w| and its slope warning.
+``shell``         the Koiter shell in the thin limit: R/h up at fixed ε, each thickness on
+                  a ladder of meshes: its mesh error (and locking's excess stretching), its
+                  rim layer and core against the element sizes, and its state against the
+                  lattice's.
 ``rim``           the rim potential too soft (the sheet passes through it: ``pierced``) and
                   unresolved by a coarse FEM mesh at the rim (:func:`rim_resolution`).
 ``minimiser``     nonlinear CG stalling at small J (not certified within a cap), and a
@@ -47,7 +51,7 @@ from .plots.stability import plot_regime
 
 log = logging.getLogger(__name__)
 
-__all__ = ["probe_core", "probe_fvk", "probe_rim", "probe_minimiser", "probe_continuation", "REGIMES", "run",
+__all__ = ["probe_core", "probe_fvk", "probe_shell", "shell_thresholds", "probe_rim", "probe_minimiser", "probe_continuation", "REGIMES", "run",
            "format_regime", "main"]
 
 
@@ -353,6 +357,144 @@ def probe_minimiser(scene: Scene, quick: bool = False, cap: float | None = None,
                            "result.lobes != 1 with a warning"}
 
 
+#: wall-time cap of one shell solve in the ``shell`` regime (s): a thin sheet's
+#: continuation that wanders between states is a row that did not converge, not a hang
+SHELL_CAP = 400.0
+
+
+def _shell_cell(sc: Scene, s: float, lat) -> dict:
+    """One (h, mesh) cell of :func:`probe_shell`: the Koiter shell at mesh size ``s``,
+    against the lattice equilibrium ``lat`` of the same scene."""
+    from .measures.core_size import CoreSizeError, core_size
+    rim = math.sqrt(sc.h * sc.R)
+    row = {"h": sc.h, "R_over_h": sc.R / sc.h, "mesh_size": s, "rim_layer": rim, "rim_layer_per_element": rim / s}
+    try:
+        rs, ts = _solve("shell", sc, mesh_size=s, max_time=SHELL_CAP)
+    except Exception as e:  # noqa: BLE001 - a failed shell is a cell of the map
+        row["shell_error"] = f"{type(e).__name__}: {e}"
+        return row
+    surf = Surface.from_result(rs, model="shell")
+    try:
+        rc = core_size(surf).R_c
+    except (CoreSizeError, ValueError, np.linalg.LinAlgError):
+        rc = math.nan
+    tip = rs.diagnostics.get("tip_size") or s / 4.0
+    a_s, a_l = _angle(rs, "shell")["opening_angle_deg"], _angle(lat, "lattice")["opening_angle_deg"]
+    row.update({"converged": rs.converged, "lobes": rs.lobes, "lattice_lobes": lat.lobes,
+                "tip_force": rs.tip_force, "energy": rs.energy["total"], "angle": a_s, "stretch_over_bend": rs.energy["stretch"] / rs.energy["bend"],
+                "R_c": rc, "tip_element_over_R_c": tip / rc if rc > 0 else math.nan,
+                "F_ratio_lattice": rs.tip_force / lat.tip_force,
+                "d_angle_lattice": None if a_s is None or a_l is None else a_s - a_l,
+                "iterations": rs.iterations, "time_s": ts})
+    row["same_state_as_lattice"] = bool(rs.converged and lat.converged and rs.lobes == lat.lobes == 1)
+    return row
+
+
+def _one_step(sc: Scene, cont: dict) -> dict:
+    """The shell at the mesh of ``cont`` (a continuation's cell of :func:`probe_shell`)
+    in one Newton solve from the exact developable cone at the full ε: its lobes and
+    energy against the continuation's.  Where the two differ the continuation has landed
+    on one of two states, and the lower energy says which is the minimum."""
+    try:
+        r, t = _solve("shell", sc, mesh_size=cont["mesh_size"], max_time=SHELL_CAP, eps_start=sc.eps)
+    except Exception as e:  # noqa: BLE001
+        return {"one_step_error": f"{type(e).__name__}: {e}"}
+    return {"one_step_converged": r.converged, "one_step_lobes": r.lobes,
+            "one_step_energy_rel": r.energy["total"] / cont["energy"] - 1.0, "one_step_time_s": t}
+
+
+def probe_shell(scene: Scene, quick: bool = False, hs=None, meshes=None) -> dict:
+    """The Koiter shell in the thin limit: a thickness ladder (R/h up) at the scene's ε,
+    each thickness on a ladder of mesh sizes, against the shell's finest mesh and the
+    lattice.  Where does the shell fail?
+
+    * **mesh / locking**: its tip force moves by more than 2 % (or its angle by more than
+      3°) from mesh s to the finest mesh.  Membrane locking would show as a coarse mesh
+      too stiff, with excess stretching energy (``stretch_excess``: its stretching/bending
+      energy ratio over the finest mesh's, minus one) growing as h falls at fixed s.
+    * **thin limit**: the rim's boundary layer √(hR) and the core R_c (measured,
+      :func:`comparisons.measures.core_size.core_size`) shrink below the rim and tip
+      elements (``rim_layer_per_element``, ``tip_element_over_R_c``).
+    * **another state**: the continuation lands on more lobes than the lattice's; at the
+      finest mesh one Newton solve from the developable cone at the full ε
+      (:func:`_one_step`) says whether the continuation's state is the lower of the two.
+    """
+    if hs is None:
+        hs = (scene.h, scene.h / 2.0) if quick else (0.3, 0.2, 0.155, 0.1, 0.07)
+    if meshes is None:
+        meshes = (2.0, 1.4) if quick else (2.0, 1.4, 1.0)
+    meshes = sorted(meshes, reverse=True)
+    rows = []
+    for h in hs:
+        sc = scene.replace(h=h)
+        lat, _ = _lattice(sc)
+        cells = [_shell_cell(sc, s, lat) for s in meshes]
+        fine = next((c for c in reversed(cells) if c.get("converged")), None)
+        if fine is not None:
+            fine.update(_one_step(sc, fine))
+        for c in cells:
+            if fine is None or "shell_error" in c:
+                continue
+            c["d_F_vs_finest"] = c["tip_force"] / fine["tip_force"] - 1.0
+            c["d_angle_vs_finest"] = (None if c["angle"] is None or fine["angle"] is None
+                                      else c["angle"] - fine["angle"])
+            c["stretch_excess"] = c["stretch_over_bend"] / fine["stretch_over_bend"] - 1.0
+            c["same_state_as_finest"] = bool(c["converged"] and c["lobes"] == fine["lobes"])
+        rows += cells
+    thr, txt = shell_thresholds(rows, meshes)
+    return {"regime": "shell", "title": "Koiter shell (FEM): thin limit, mesh and locking", "scene": scene.to_dict(),
+            "rows": rows, "x": "R_over_h", "y": ["d_F_vs_finest", "stretch_excess", "F_ratio_lattice"],
+            "meshes": list(meshes),
+            "threshold": {**thr, "text": "; ".join(txt)},
+            "detected_by": "result.lobes and converged (every result); the mesh ladder's ΔF and "
+                           "stretching-energy excess (not in the solver: a single solve cannot see its own "
+                           "mesh error); the lattice's own limit is the core regime's |C|·a"}
+
+
+def shell_thresholds(rows: list[dict], meshes) -> tuple[dict, list[str]]:
+    """The ``shell`` regime's thresholds from its rows (:func:`probe_shell`): per coarser
+    mesh, the smallest R/h from which it moves more than 2 % in F, 3° in the angle or
+    changes state against the finest mesh (``R_over_h_mesh_<s>``, None: not on the
+    ladder); the range of the stretching excess; the states unlike the lattice's; and
+    the R/h from which the finest shell's F departs from the lattice's by 3 %."""
+    meshes = sorted(meshes, reverse=True)
+    done = [r for r in rows if "shell_error" not in r]
+    txt, thr = [], {}
+    for s in meshes[:-1]:
+        sub = sorted([r for r in done if r["mesh_size"] == s and "d_F_vs_finest" in r], key=lambda r: r["R_over_h"])
+        bad = [r for r in sub if not r["same_state_as_finest"] or abs(r["d_F_vs_finest"]) > 0.02
+               or abs(_nan(r["d_angle_vs_finest"])) > 3.0]
+        worst = max((abs(r["d_F_vs_finest"]) for r in sub), default=math.nan)
+        thr[f"R_over_h_mesh_{s:g}"] = bad[0]["R_over_h"] if bad else None
+        if not sub:
+            txt.append(f"mesh {s:g}: no certified comparison with mesh {meshes[-1]:g}")
+            continue
+        txt.append(f"mesh {s:g} against {meshes[-1]:g}: " + (
+            f"moves > 2 % in F, > 3° or changes state from R/h ≈ {bad[0]['R_over_h']:.0f}" if bad
+            else f"within 2 % in F and 3° at every R/h (largest |ΔF| {100 * worst:.2g} %)"))
+    exc = [r["stretch_excess"] for r in done if "stretch_excess" in r and r["mesh_size"] != meshes[-1]]
+    if exc:
+        txt.append(f"locking (excess stretching): the coarser meshes' stretching/bending energy ratio "
+                   f"differs from the finest's by {100 * min(exc):+.2g} … {100 * max(exc):+.2g} %")
+    other = sorted({(r["R_over_h"], r["lobes"], r["lattice_lobes"]) for r in done
+                    if r["mesh_size"] == meshes[-1] and not r["same_state_as_lattice"]})
+    if other:
+        txt.append("not the one-lobe d-cone in both models (shell/lattice lobes) at R/h ≈ "
+                   + ", ".join(f"{x:.0f} ({ls}/{ll})" for x, ls, ll in other))
+    split = [r for r in done if r.get("one_step_converged") and r["one_step_lobes"] != r["lobes"]]
+    if split:
+        txt.append("continuation and one solve from the developable cone at the full ε part: " + ", ".join(
+            f"R/h ≈ {r['R_over_h']:.0f}: {r['lobes']} against {r['one_step_lobes']} lobes, the latter's energy "
+            f"{100 * r['one_step_energy_rel']:+.2g} %" for r in split))
+    same = sorted([r for r in done if r["mesh_size"] == meshes[-1] and r["same_state_as_lattice"]],
+                  key=lambda r: r["R_over_h"])
+    cross = first_crossing([r["R_over_h"] for r in same], [abs(r["F_ratio_lattice"] - 1.0) for r in same], 0.03)
+    thr["R_over_h_shell_force_3pct"] = cross
+    if same:
+        txt.append("|F_shell/F_lattice − 1| > 3 %: " + ("not on the ladder" if cross is None else f"from R/h ≈ {cross:.0f}"))
+    return thr, txt
+
+
 def probe_continuation(scene: Scene, quick: bool = False, epss=None) -> dict:
     """Newton in one load step (d_eps = ε) against quasi-static continuation."""
     if epss is None:
@@ -385,8 +527,8 @@ def probe_continuation(scene: Scene, quick: bool = False, epss=None) -> dict:
                            "that lands elsewhere is seen against the continuation path's)"}
 
 
-REGIMES = {"core": probe_core, "fvk": probe_fvk, "rim": probe_rim, "minimiser": probe_minimiser,
-           "continuation": probe_continuation}
+REGIMES = {"core": probe_core, "fvk": probe_fvk, "shell": probe_shell, "rim": probe_rim,
+           "minimiser": probe_minimiser, "continuation": probe_continuation}
 
 
 # ------------------------------------------------------------------ output

@@ -122,6 +122,32 @@ def test_continuation_regime_one_step_from_the_axisymmetric_push_lands_elsewhere
     assert "differs from continuation" in rep["threshold"]["text"]
 
 
+
+def _shell_row(R_over_h, s, dF, lobes=1, lattice_lobes=1, F_ratio=1.01, excess=0.0):
+    return {"R_over_h": R_over_h, "mesh_size": s, "converged": True, "lobes": lobes, "lattice_lobes": lattice_lobes,
+            "d_F_vs_finest": dF, "d_angle_vs_finest": 0.0, "stretch_excess": excess,
+            "same_state_as_finest": True, "same_state_as_lattice": lobes == lattice_lobes == 1,
+            "F_ratio_lattice": F_ratio}
+
+
+def test_shell_thresholds_find_the_mesh_that_locks_and_the_state_unlike_the_lattice():
+    # mesh 3 stiffens as the sheet thins (the signature of locking); mesh 2 stays put;
+    # the thinnest sheet lands on three lobes where the lattice has one
+    rows = []
+    for x, dF3, f_ratio in ((50.0, 0.004, 1.01), (100.0, 0.012, 1.02), (200.0, 0.05, 1.05)):
+        rows += [_shell_row(x, 3.0, dF3, excess=10 * dF3), _shell_row(x, 2.0, 0.001), _shell_row(x, 1.0, 0.0, F_ratio=f_ratio)]
+    rows.append({**_shell_row(400.0, 1.0, 0.0, lobes=3), "one_step_converged": True, "one_step_lobes": 1,
+                 "one_step_energy_rel": -0.014})
+    thr, txt = st.shell_thresholds(rows, (1.0, 3.0, 2.0))
+    assert thr["R_over_h_mesh_3"] == 200.0 and thr["R_over_h_mesh_2"] is None
+    # |F/F_lattice - 1| passes 3 % between R/h = 100 (2 %) and 200 (5 %): interpolated
+    assert thr["R_over_h_shell_force_3pct"] == pytest.approx(100.0 + 100.0 / 3.0)
+    text = "; ".join(txt)
+    assert "mesh 3 against 1: moves > 2 %" in text and "mesh 2 against 1: within 2 %" in text
+    assert "400 (3/1)" in text and "+50 %" in text
+    assert "R/h ≈ 400: 3 against 1 lobes, the latter's energy -1.4 %" in text
+
+
 # ------------------------------------------------------------------ slow: the map
 @pytest.mark.slow
 def test_fvk_regime_on_the_small_preset(tmp_path):
@@ -135,6 +161,21 @@ def test_fvk_regime_on_the_small_preset(tmp_path):
     assert all(b > a for a, b in zip(slopes, slopes[1:]))
     assert rep["threshold"]["text"]
     plot_regime(rep, tmp_path)
+
+
+def test_shell_regime_on_the_small_preset_is_mesh_converged_and_close_to_the_lattice(tmp_path):
+    rep = st.probe_shell(SMALL, hs=(SMALL.h,), meshes=(2.0, 1.4))
+    coarse, fine = sorted(rep["rows"], key=lambda r: -r["mesh_size"])
+    assert fine["converged"] and coarse["converged"] and fine["lobes"] == coarse["lobes"] == 1
+    assert fine["d_F_vs_finest"] == 0.0
+    # R/h = 84 on Argyris quintics: mesh 2 within 1 % of mesh 1.4, no excess stretching
+    # to speak of, the shell within 5 % of the lattice, and one solve from the
+    # developable cone at the full ε reaches the continuation's state
+    assert abs(coarse["d_F_vs_finest"]) < 0.01 and abs(coarse["stretch_excess"]) < 0.05
+    assert abs(fine["F_ratio_lattice"] - 1.0) < 0.05
+    assert rep["threshold"]["R_over_h_mesh_2"] is None
+    assert fine["one_step_lobes"] == 1 and abs(fine["one_step_energy_rel"]) < 1e-8
+    assert plot_regime(rep, tmp_path).endswith("stability_shell.png")
 
 
 @pytest.mark.slow

@@ -20,6 +20,7 @@ __all__ = ["plot_regime", "REGIME_MODELS"]
 REGIME_MODELS = {"core": ("spring lattice", "spring lattice"),
                  "fvk": ("spring lattice, FEM (FvK plate) and FEM (Koiter shell)",
                          "FEM (FvK plate, Koiter shell) against the spring lattice"),
+                 "shell": ("FEM (Koiter shell): mesh ladder", "FEM (Koiter shell) against the spring lattice"),
                  "rim": ("spring lattice", "FEM (FvK plate)"),
                  "minimiser": ("spring lattice, nonlinear CG", "spring lattice and FEM (FvK plate)"),
                  "continuation": ("spring lattice, Newton", "spring lattice, Newton")}
@@ -133,8 +134,55 @@ def _draw_continuation(axes, rows, rep) -> dict:
     return {}
 
 
+def _draw_shell(axes, rows, rep) -> dict:
+    meshes = rep.get("meshes") or sorted({r["mesh_size"] for r in rows}, reverse=True)
+    finest = meshes[-1]
+    tw = axes[0].twinx()
+    for i, s in enumerate(meshes):
+        sub = sorted([r for r in rows if r["mesh_size"] == s], key=lambda r: r["R_over_h"])
+        x = [r["R_over_h"] for r in sub]
+        if s != finest:
+            axes[0].plot(x, [100 * r.get("d_F_vs_finest", np.nan) for r in sub], "o-", color=f"C{i}",
+                         label=f"tip force, mesh {s:g} against {finest:g} [%]")
+            axes[0].plot(x, [100 * r.get("stretch_excess", np.nan) for r in sub], "s--", color=f"C{i}", mfc="none",
+                         label=f"stretching/bending energy, mesh {s:g} against {finest:g} [%]")
+            tw.plot(x, [np.nan if r.get("d_angle_vs_finest") is None else r["d_angle_vs_finest"] for r in sub],
+                    "^:", color=f"C{i}", label=f"opening angle, mesh {s:g} − {finest:g} [°]")
+            moved = [r for r in sub if not r.get("same_state_as_finest", True)]
+            if moved:
+                axes[0].plot([r["R_over_h"] for r in moved], [100 * r.get("d_F_vs_finest", 0.0) for r in moved],
+                             "rx", ms=10, label="another state than the finest mesh's")
+        axes[1].plot(x, [r["F_ratio_lattice"] for r in sub], "D-" if s == finest else "o:", color=f"C{i}",
+                     label=f"F_shell / F_lattice, shell mesh {s:g}")
+        for r in sub:
+            if s == finest and not r["same_state_as_lattice"]:
+                axes[1].annotate(f"shell {r['lobes']} lobes, lattice {r['lattice_lobes']}"
+                                 + (f";\none solve from the cone: {r['one_step_lobes']} lobe(s), "
+                                    f"E {100 * r['one_step_energy_rel']:+.1f} %" if r.get("one_step_converged") else ""),
+                                 (r["R_over_h"], r["F_ratio_lattice"]), textcoords="offset points", fontsize=7,
+                                 color="r", **(dict(xytext=(-10, -4), ha="right", va="top") if r is sub[-1]
+                                                else dict(xytext=(8, 10), ha="left", va="bottom")))
+    xs = [r["R_over_h"] for r in rows]
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.set_xlabel("R/h (dimensionless)")
+        if xs:
+            ax.set_xlim(min(xs) / 1.15, max(xs) * 1.15)
+            log_ticks(ax.xaxis, min(xs) / 1.15, max(xs) * 1.15)
+    axes[0].axhline(2.0, color="r", ls="--", lw=0.8, label="±2 % (F), ±3° (angle)")
+    axes[0].axhline(-2.0, color="r", ls="--", lw=0.8)
+    axes[0].set_ylim(-3.2, 3.2)
+    tw.set_ylim(-4.8, 4.8)          # ±3° at the same height as ±2 %
+    axes[0].set_ylabel("F, stretching: change from the finest mesh [%]")
+    tw.set_ylabel("angle: change from the finest mesh [°]")
+    axes[1].axhline(1.03, color="r", ls="--", lw=0.8, label="±3 %")
+    axes[1].axhline(0.97, color="r", ls="--", lw=0.8)
+    axes[1].set_ylabel("tip force ratio (dimensionless)")
+    axes[1].margins(y=0.12)
+    return {0: tw.get_legend_handles_labels()}
+
 #: each regime's two panels
-_DRAW = {"core": _draw_core, "fvk": _draw_fvk, "rim": _draw_rim, "minimiser": _draw_minimiser,
+_DRAW = {"core": _draw_core, "fvk": _draw_fvk, "shell": _draw_shell, "rim": _draw_rim, "minimiser": _draw_minimiser,
          "continuation": _draw_continuation}
 
 
