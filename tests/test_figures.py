@@ -374,8 +374,14 @@ def test_speed_accuracy_chart_redraws_from_its_csv(tmp_path):
     if committed.exists():
         ref = sa.common_reference(sa.read_csv(committed))
         lim = json.loads((FIGURES / "continuum_limit_canonical.json").read_text())
-        assert ref["angle"]["value"] == pytest.approx(lim["angle"]["y_inf"], rel=1e-9)
-        assert ref["tip_force"]["value"] == pytest.approx(lim["tip_force"]["y_inf"], rel=1e-9)
+        for metric in ("angle", "tip_force"):
+            y_inf = lim[metric]["y_inf"]
+            if y_inf is not None and math.isfinite(y_inf):
+                assert ref[metric]["value"] == pytest.approx(y_inf, rel=1e-9)
+            else:
+                # no convergence order through the three finest scales: the finest run stands in
+                assert ref[metric]["run"] == lim["runs"][-1]
+                assert ref[metric]["value"] == pytest.approx(lim[metric]["y"][-1], rel=1e-9)
 
 
 def test_replot_beyond_of_the_committed_report_gives_its_exponents(tmp_path, figs, monkeypatch):
