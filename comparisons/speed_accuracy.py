@@ -157,7 +157,9 @@ def ladder(quick: bool = False, elements=None, fem_meshes=None, scales=None, cap
         tols = {"newton": (1e-4, 1e-6, 1e-8, 1e-10), "lbfgs": (1e-4, 1e-6, 1e-8),
                 "cg": (1e-4, 1e-6, 1e-8)}
         fem_meshes = (3.0, 2.0, 1.5, 1.0) if fem_meshes is None else fem_meshes
-        scales = (1.25, 1.5) if scales is None else scales
+        # three finer spacings for the lattice's a → 0 limit (its angle scatters by 0.8°
+        # over these: a fourth spacing tells scatter from convergence)
+        scales = (1.25, 1.5, 1.75) if scales is None else scales
     runs = []
     for method, ts in tols.items():
         for t in ts:
@@ -716,9 +718,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cap", type=float, default=None, help="wall-time cap (s) of one CG/L-BFGS run")
     p.add_argument("--fem-meshes", default=None, help="comma-separated FEM mesh sizes")
     p.add_argument("--scales", default=None, help="comma-separated lattice continuum-limit scales")
-    p.add_argument("--models", default="lattice,fem",
+    p.add_argument("--models", default="lattice,fem,shell",
                    help="comma-separated, of lattice, fem (the FvK plate), shell (the Koiter shell); "
-                        "default lattice,fem")
+                        "default all three")
     p.add_argument("--half", action="store_true", help="mirror half-domain for every run")
     p.add_argument("--full", action="store_true", help="whole sheet for every run")
     p.add_argument("--fresh", action="store_true", help="recompute runs stored in DIR/runs")

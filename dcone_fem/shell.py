@@ -46,8 +46,10 @@ Discretisation: Argyris (C¹ quintic) for all three components of φ
   inextensional deformations; it fades quickly with the polynomial degree.  The
   interpolant of an exact isometry (cylinder, cone) carries a membrane energy 10⁻¹⁰ of
   its bending energy on the test meshes, so the space holds inextensional states to
-  high accuracy.  Not yet measured: locking in the thin limit of the d-cone itself
-  (h/R → 0, the stability map's column).  The quadrature (``intorder``, default 8: 16 points, exact for the
+  high accuracy.  In the d-cone's thin limit (the stability map's ``shell`` regime,
+  small preset, R/h = 43 … 186 at ε = 0.15, meshes 2, 1.4 and 1) the tip force moves by
+  at most 0.02 % and the stretching/bending energy ratio by 0.04 % from mesh 2 to 1:
+  no locking there.  The quadrature (``intorder``, default 8: 16 points, exact for the
   quadratic-in-∇u membrane stiffness and the linear bending stiffness) integrates the
   nonlinear terms to within the discretisation error; it is not a reduced rule.
 * **What scikit-fem supports.**  scikit-fem 12 ships ``ElementTriArgyris``, but as an
