@@ -23,6 +23,7 @@ from lattice.cli import (ContinuationBar, EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, ad
 from lattice.files import SaveError, StepWriter
 
 from .mesh import MeshError
+from .shell_transfer import RESTART_KEYS as SHELL_RESTART_KEYS
 from .solve import DEFAULT_MESH_SIZE, solve
 from .space import ELEMENTS
 
@@ -68,7 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 #: the saves ``--from`` reads, by model (their file stem), and what a restart needs of
 #: their diagnostics: the mesh they were solved on
-_RESTART_KEYS = {"fem": ("mesh_size", "element"), "shell": ("mesh_size", "tip_size", "rim_size")}
+_RESTART_KEYS = {"fem": ("mesh_size", "element"), "shell": SHELL_RESTART_KEYS}
 _THEORY_OF = {"fem": ("an FvK plate's", "--theory fvk"), "shell": ("a Koiter shell's", "--theory shell")}
 
 
