@@ -294,7 +294,9 @@ def test_stability_titles_are_whole_and_every_axis_is_labelled(tmp_path, figs):
         assert "R = 13" in title
         assert max(len(line) for line in fig._suptitle.get_text().split("\n")) <= 130
         for ax in fig.axes:
-            assert ax.get_xlabel() or name == "minimiser", name
+            # a twin axis (a second y scale) shares its x axis, and its label, with its panel
+            twins = ax.get_shared_x_axes().get_siblings(ax)
+            assert any(a.get_xlabel() for a in twins) or name == "minimiser", name
             assert ax.get_ylabel(), name
         assert any(ax.get_title() for ax in fig.axes)
 
