@@ -362,9 +362,9 @@ def probe_minimiser(scene: Scene, quick: bool = False, cap: float | None = None,
 SHELL_CAP = 400.0
 
 
-def _shell_cell(sc: Scene, s: float, lat) -> dict:
+def _shell_cell(sc: Scene, s: float, lat, a_l) -> dict:
     """One (h, mesh) cell of :func:`probe_shell`: the Koiter shell at mesh size ``s``,
-    against the lattice equilibrium ``lat`` of the same scene."""
+    against the lattice equilibrium ``lat`` of the same scene (its opening angle ``a_l``)."""
     from .measures.core_size import CoreSizeError, core_size
     rim = math.sqrt(sc.h * sc.R)
     row = {"h": sc.h, "R_over_h": sc.R / sc.h, "mesh_size": s, "rim_layer": rim, "rim_layer_per_element": rim / s}
@@ -379,7 +379,7 @@ def _shell_cell(sc: Scene, s: float, lat) -> dict:
     except (CoreSizeError, ValueError, np.linalg.LinAlgError):
         rc = math.nan
     tip = rs.diagnostics.get("tip_size") or s / 4.0
-    a_s, a_l = _angle(rs, "shell")["opening_angle_deg"], _angle(lat, "lattice")["opening_angle_deg"]
+    a_s = _angle(rs, "shell")["opening_angle_deg"]
     row.update({"converged": rs.converged, "lobes": rs.lobes, "lattice_lobes": lat.lobes,
                 "tip_force": rs.tip_force, "energy": rs.energy["total"], "angle": a_s, "stretch_over_bend": rs.energy["stretch"] / rs.energy["bend"],
                 "R_c": rc, "tip_element_over_R_c": tip / rc if rc > 0 else math.nan,
@@ -428,7 +428,8 @@ def probe_shell(scene: Scene, quick: bool = False, hs=None, meshes=None) -> dict
     for h in hs:
         sc = scene.replace(h=h)
         lat, _ = _lattice(sc)
-        cells = [_shell_cell(sc, s, lat) for s in meshes]
+        a_l = _angle(lat, "lattice")["opening_angle_deg"]
+        cells = [_shell_cell(sc, s, lat, a_l) for s in meshes]
         fine = next((c for c in reversed(cells) if c.get("converged")), None)
         if fine is not None:
             fine.update(_one_step(sc, fine))

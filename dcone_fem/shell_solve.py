@@ -117,7 +117,7 @@ import numpy as np
 
 from lattice.logs import tagged
 from lattice.minimize import Criterion
-from lattice.protocol import Assessment, PathState, seed_state
+from lattice.protocol import Assessment, seed_state
 from lattice.resources import check_size, fem_vertices
 from lattice.result import SolveResult
 from lattice.rim import rim_energy, rim_gradient
@@ -653,18 +653,9 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE,
     pb = problem if problem is not None else ShellProblem(scene, mesh_size, material, half=half,
                                                           tip_size=tip_size, rim_size=rim_size,
                                                           tip_dofs=tip_dofs, surface_refine=surface_refine)
-    sc = scene
-    target = sc.eps if sc.control == "displacement" else sc.F
-    developable = start == "developable" and bool(target)
     U_init = None if initial is None else restart_state(initial, pb)
-    lp = ShellPath(pb, seed, developable=developable and U_init is None, U_init=U_init, predictor=predictor)
-    lp.set_steps(d_eps, d_eps_max)
-    path = PathState(np.zeros(pb.space.n), buckled=developable or U_init is not None)
-    if U_init is not None:
-        lp.dlam = 1.0
-    elif developable and sc.control == "displacement":
-        lp.dlam = min(1.0, eps_start / target)
-    end = lp.follow(path, crit, step_crit, max_time, progress, on_state, t0, eps_start)
+    lp, end = ShellPath.run(pb, scene, seed, start, U_init, predictor, d_eps, d_eps_max, eps_start, crit,
+                            step_crit, max_time, progress, on_state, t0)
     Un = end.a.state
     criterion = crit.describe() + f", force balance <= {balance_rtol:g}"
     if pb.half:

@@ -298,6 +298,27 @@ class PlatePath(LoadPath):
         self.last = None          # (energy, minimiser result) of the last equilibrium
         self.eps_steps = None     # (d_eps, d_eps_max) of set_steps, for a displacement start
 
+    @classmethod
+    def run(cls, pb, scene: Scene, seed: float, start: str, U_init, predictor: str, d_eps: float,
+            d_eps_max: float, eps_start: float, crit: Criterion, step_crit: Criterion, max_time: float,
+            progress, on_state, t0: float):
+        """This class's path on the problem ``pb`` (the plate's, or a subclass's: the
+        shell's), built and followed as every FEM solve does (:meth:`follow`): from the
+        developable cone (``start="developable"``, its first step at ε = min(ε,
+        ``eps_start``) under displacement control), from the transferred dofs ``U_init`` at
+        the full load (a mesh-refinement restart), or from the flat sheet; returns (the
+        path, its :class:`lattice.protocol.PathEnd`)."""
+        target = scene.eps if scene.control == "displacement" else scene.F
+        developable = start == "developable" and bool(target)
+        lp = cls(pb, seed, developable=developable and U_init is None, U_init=U_init, predictor=predictor)
+        lp.set_steps(d_eps, d_eps_max)
+        path = PathState(np.zeros(pb.space.n), buckled=developable or U_init is not None)
+        if U_init is not None:
+            lp.dlam = 1.0
+        elif developable and scene.control == "displacement":
+            lp.dlam = min(1.0, eps_start / target)
+        return lp, lp.follow(path, crit, step_crit, max_time, progress, on_state, t0, eps_start)
+
     def set_steps(self, d_eps: float, d_eps_max: float) -> None:
         """The protocol's steps (:meth:`lattice.protocol.LoadPath.set_steps`); ``d_eps`` and
         ``d_eps_max`` are also kept for the displacement-controlled start of a
@@ -495,18 +516,9 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
     pb = problem if problem is not None else DconeProblem(scene, mesh_size, element, material,
                                                           half=half, tip_size=tip_size,
                                                           rim_size=rim_size)
-    sc = scene
-    target = sc.eps if sc.control == "displacement" else sc.F
-    developable = start == "developable" and bool(target)
     U_init = None if initial is None else _transferred(initial, pb)
-    lp = PlatePath(pb, seed, developable=developable and U_init is None, U_init=U_init, predictor=predictor)
-    lp.set_steps(d_eps, d_eps_max)
-    path = PathState(np.zeros(pb.space.n), buckled=developable or U_init is not None)
-    if U_init is not None:
-        lp.dlam = 1.0
-    elif developable and sc.control == "displacement":
-        lp.dlam = min(1.0, eps_start / target)
-    end = lp.follow(path, crit, step_crit, max_time, progress, on_state, t0, eps_start)
+    lp, end = PlatePath.run(pb, scene, seed, start, U_init, predictor, d_eps, d_eps_max, eps_start, crit,
+                            step_crit, max_time, progress, on_state, t0)
     slope = pb.max_slope(end.a.state)
     extra = []
     if slope > SLOPE_WARN:
