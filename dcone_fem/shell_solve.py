@@ -39,7 +39,8 @@ What is the plate's, reused
   (the tests check it is an equilibrium there with the reported numbers).
 * **Continuation** (:class:`ShellPath`, the protocol's hooks): the first step from the
   flat sheet is the lattice's exact isometric one-lobe cone
-  (:func:`lattice.solve.developable_state`) at ε = min(ε, ``eps_start``), put into the
+  (:func:`lattice.solve.developable_state`) at ε = min(ε, ``eps_start``) (default
+  :data:`EPS_START` = 0.10, where the shell's equilibrium is still near that isometry), put into the
   Argyris space (:meth:`ShellProblem.developable_cone`); then the Euler-tangent
   predictor (:func:`lattice.protocol.tangent_step`) from the last certificate's factor,
   the plate's rescaled cone or the secant where there is none; Newton is the shared
@@ -47,7 +48,7 @@ What is the plate's, reused
   handed the shell's convexified Hessian.  Force control starts as the plate's
   (:meth:`dcone_fem.solve.PlatePath.follow`): the displacement-controlled path to
   ε₀ = ``eps_start`` from that cone, then the tip force from its reaction F₀ up (or
-  down) to F.  Measured at F = the tip force of ε: on the scene Rp 10, R 6, J 0.003,
+  down) to F.  Measured at F = the tip force of ε, from ε₀ = 0.05: on the scene Rp 10, R 6, J 0.003,
   mesh 1.0 (ε = 0.1) one lobe in 20 Newton iterations, that ε within 2·10⁻¹⁴; on the
   small preset, mesh 2.0 (ε = 0.15, F = 0.0127) one lobe in 25, within 4·10⁻⁹.  From the
   flat sheet the same solves ended on two lobes (144 and 141 iterations).
@@ -131,13 +132,25 @@ from .symmetry import Mirror, on_mirror_line
 
 log = logging.getLogger(__name__)
 
-__all__ = ["DEFAULT_MESH_SIZE", "MEMORY_FACTOR", "TIP_DOFS", "ShellPath", "ShellProblem",
+__all__ = ["DEFAULT_MESH_SIZE", "EPS_START", "MEMORY_FACTOR", "TIP_DOFS", "ShellPath", "ShellProblem",
            "SurfaceSampler", "default_refine", "mirror_state", "polar_to_cartesian", "solve"]
 
 #: the default mesh size (:func:`dcone_fem.mesh.spec_for_scene`; module docstring)
 DEFAULT_MESH_SIZE = 2.0
 #: what the tip vertex's derivative dofs do (module docstring)
 TIP_DOFS = ("free", "held")
+#: the ε of the first step, the developable cone (module docstring, Continuation): twice the
+#: plate's (:func:`dcone_fem.solve.solve`), because that cone is an exact isometry, so
+#: the shell's exact membrane strain vanishes on it and its equilibrium at ε = 0.10 is
+#: near it, where the plate's FvK strain does not.  Measured on ten scenes (the canonical
+#: sheet at ε = 0.10, 0.15, 0.20, 0.25 and at J = 0.006; the small preset at 0.10, 0.15,
+#: 0.25 and at J = 0.0003; Rp 12, R 8 at 0.12 on mesh 1.0): 192 Newton iterations
+#: against 356 from ε = 0.05 (canonical 20 against 24), the same state to 1e-11 in energy
+#: on eight; on the other two the start at 0.05 ended on two lobes (Rp 12: 0.14 % lower)
+#: and three (J = 0.0003: 1.0 % higher) where this start and the lattice have one.  The
+#: plate keeps 0.05: from the cone at 0.075 its canonical first step takes 24 iterations
+#: against 15.
+EPS_START = 0.10
 #: the shell's memory against the plate's estimate (lattice.resources, per vertex of the
 #: whole sheet): the canonical half solve peaks at 0.48 GB (mesh 2.0) and 0.67 GB (1.4),
 #: the plate's estimate for the whole sheet being 0.46 and 0.68 GB; ×4 also covers the
@@ -615,7 +628,7 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE,
           d_eps: float = 0.01, d_eps_max: float = 0.04, seed: float = 0.2,
           max_time: float = math.inf, balance_rtol: float = 1e-5, progress=None,
           problem: ShellProblem | None = None, material: Material | None = None,
-          start: str = "developable", eps_start: float = 0.05, half: bool | None = None,
+          start: str = "developable", eps_start: float = EPS_START, half: bool | None = None,
           tip_size: float | None = None, rim_size: float | None = None, on_state=None,
           allow_large: bool = False, predictor: str = "tangent", tip_dofs: str = "free",
           surface_refine: int | None = None, initial: SolveResult | None = None) -> SolveResult:
@@ -623,7 +636,8 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE,
 
     The options are those of :func:`dcone_fem.solve.solve` (mesh family, criteria,
     steps, seed, start, half/whole sheet, progress, step writer, memory check,
-    predictor) less ``element``, plus ``tip_dofs`` (module docstring).
+    predictor) less ``element``, plus ``tip_dofs`` (module docstring); ``eps_start``
+    defaults to :data:`EPS_START`, 0.10 (the plate's 0.05).
 
     ``initial``: a shell equilibrium (``model="shell"``) of the same scene on another
     mesh, e.g. a coarser one: its Argyris dofs are transferred to this mesh

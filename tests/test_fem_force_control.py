@@ -20,7 +20,7 @@ shell = importlib.import_module("dcone_fem.shell_solve")
 # the smallest scene with a single-lobe d-cone (tests/test_shell_solve.py); mesh 1.0 = R/6
 TINY = Scene(Rp=10.0, R=6.0, J=0.003, eps=0.1)
 MESH = 1.0
-EPS_START = 0.05          # the solvers' default eps_start: the start's ε₀
+EPS_START = 0.05          # the plate's default eps_start: the start's ε₀
 #: the same state: ε and elastic energy within this (relative) of the displacement solve's
 #: (measured: plate 1.4e-6 and 1.3e-6, shell 2e-14; both below the certificate's force
 #: tolerance 1e-8 over the tip stiffness, ~1e-6 of ε)
@@ -134,6 +134,7 @@ def test_toward_full():
 @pytest.mark.slow
 def test_shell_force_control_reaches_the_displacement_state():
     # measured (2 cores, other jobs running): 7-23 s displacement, 8-28 s force
-    disp, force = pair(shell, TINY)
+    # from the plate's ε₀ (the shell's own default, 0.10, is this scene's ε: no force path left)
+    disp, force = pair(shell, TINY, eps_start=EPS_START)
     check_same_state(disp, force)
     check_path(force, rising=True)

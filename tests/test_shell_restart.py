@@ -142,8 +142,9 @@ def test_a_coarse_equilibrium_restarts_on_a_finer_mesh(coarse, fine_direct):
     assert r.converged and r.message == "certified equilibrium", r.message
     assert r.lobes == 1 and r.half and r.diagnostics["mesh_size"] == FINE
     assert len(r.steps) == 1 and r.steps[0]["eps"] == pytest.approx(TINY.eps)     # no continuation
-    # measured 3 Newton iterations against 16 for the continuation from flat
-    assert r.iterations <= d.iterations / 3
+    # measured 3 Newton iterations against 7 for the direct solve from the developable
+    # cone at this scene's ε (16 when that start was at ε = 0.05 and continued)
+    assert r.iterations <= d.iterations / 2
     # the finer mesh's own equilibrium (not the coarse one's numbers): the same tip force
     # as its direct solve within the certificate's force balance, measured 1e-13
     assert abs(r.tip_force - d.tip_force) <= 1e-5 * d.tip_force

@@ -27,7 +27,9 @@ def tiny(tmp_path_factory):
     from lattice.files import StepWriter
     pb = ShellProblem(TINY, MESH, half=True)
     steps = StepWriter(tmp_path_factory.mktemp("steps"), TINY, "shell")
-    r = solve(TINY, problem=pb, on_state=steps)
+    # from the plate's ε₀ = 0.05 (the shell's default start is at this scene's ε): the
+    # path has steps at ε = 0.05 and 0.10, as the plate's, for the comparison with it
+    r = solve(TINY, problem=pb, on_state=steps, eps_start=0.05)
     _WRITERS["tiny"] = steps
     return pb, r
 
