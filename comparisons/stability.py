@@ -588,7 +588,8 @@ def run(scene: Scene, regimes=None, quick: bool = False, out_dir=None, progress=
     def done(n, rep):
         if out_dir is not None:
             Path(out_dir).mkdir(parents=True, exist_ok=True)
-            rep["png"] = plot_regime(rep, out_dir)
+            # the figure's name, beside stability.json (a path would tie the JSON to this machine)
+            rep["png"] = Path(plot_regime(rep, out_dir)).name
         out[n] = rep
         if progress:
             progress(rep)
