@@ -36,7 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plan", choices=("full", "quick", "shell"), default=None,
                    help="the report's plan: full (the lattice on the canonical sheet, default), quick (the "
                         "lattice on the small sheet), shell (the Koiter shell's plan alone, the same analysis: "
-                        "60 scenes, about 30 s each)")
+                        "60 scenes, about 10 s of solver CPU each)")
     p.add_argument("--out", help="report folder (default paper_out, paper_quick or paper_shell)")
     p.add_argument("--scheduler", help="address of an existing dask scheduler")
     p.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
@@ -53,7 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--shell", action="store_true",
                    help="also the same analysis on the geometrically exact Koiter shell, at every eps of "
                         "the lattice's plan, where the FvK plate is outside its range (60 scenes of the "
-                        "canonical sheet, about 30 s each)")
+                        "canonical sheet, about 10 s of solver CPU each)")
     p.add_argument("--retry-failed", action="store_true",
                    help="solve again the scenes stored as not converged (after a solver fix)")
     p.add_argument("--reproduce", action="store_true",
