@@ -157,3 +157,36 @@ def test_mesh_checks_give_the_two_point_exponent_and_its_shift():
     # the shell's checks are its plan's thickest and thinnest sheets at the hysteresis ε, on mesh 1.0
     assert {c.scenes[0].h for c, _ in plans.SHELL_CHECKS} == {min(plans.SHELL.h_values), max(plans.SHELL.h_values)}
     assert all(c.model == "shell" and c.settings["mesh_size"] == 1.0 for c, _ in plans.SHELL_CHECKS)
+
+
+def test_a_part_not_solved_is_carried_from_the_earlier_report_marked_as_such(tmp_path):
+    first, second = tmp_path / "first", tmp_path / "second"
+    assert cli.main(["--quick", "--analyse-only", "--fem-fine", "--out", str(first)]) == 0
+    old = (first / "report.md").read_text()
+    head = "## The same analysis on the FEM, the refined mesh"
+    assert old.count(head) == 1
+    # this run does not solve the refined FEM plan: its section comes from the first report
+    assert cli.main(["--quick", "--analyse-only", "--out", str(second), "--carry", str(first / "report.md")]) == 0
+    text = (second / "report.md").read_text()
+    assert text.count(head) == 1
+    section = text[text.index(head):].split("\n## ")[0]
+    assert "Carried unchanged from the earlier report" in section and "--fem-fine solves them again" in section
+    assert old[old.index(head):].split("\n## ")[0].split("\n", 1)[1].strip() in section
+    # in its part's place: before the timing, and the timing says what was carried
+    assert text.index(head) < text.index("## Timing")
+    assert '"carried_from_an_earlier_report": [\n  "fem_fine"\n ]' in text
+    # a run that solves the part writes its own section, nothing carried
+    assert cli.main(["--quick", "--analyse-only", "--fem-fine", "--out", str(second),
+                     "--carry", str(first / "report.md")]) == 0
+    text = (second / "report.md").read_text()
+    assert text.count(head) == 1 and "Carried unchanged" not in text
+
+
+def test_carry_refuses_what_is_not_a_report_before_solving(tmp_path, capsys):
+    other = tmp_path / "notes.md"
+    other.write_text("# notes\n")
+    for bad in (tmp_path / "missing.md", other):
+        assert cli.main(["--quick", "--out", str(tmp_path / "out"), "--carry", str(bad)]) == 2
+        err = capsys.readouterr().err
+        assert f"--carry {bad}" in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()

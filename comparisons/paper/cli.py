@@ -25,7 +25,7 @@ from .plans import (BEYOND, BEYOND_FEM, BEYOND_FEM_CHECKS, BEYOND_FEM_FINE, BEYO
                     BEYOND_LARGE, FEM_FINE, FEM_FINE_CHECKS, FEM_FULL, FEM_QUICK, FULL, QUICK, SHELL, SHELL_CHECKS,
                     all_chains,
                     beyond_chains, plan_chains, unique_keys)
-from .report import write_report
+from .report import carried_sections, write_report
 
 __all__ = ["build_parser", "main"]
 
@@ -54,6 +54,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also the same analysis on the geometrically exact Koiter shell, at every eps of "
                         "the lattice's plan, where the FvK plate is outside its range (60 scenes of the "
                         "canonical sheet, about 10 s of solver CPU each)")
+    p.add_argument("--carry", metavar="REPORT",
+                   help="an earlier report.md of this command: the sections of the parts this run does not "
+                        "solve (--fem-fine, --beyond, ...) are copied from it, each marked as carried, with "
+                        "what solving it cost then (their figures must already be in --out)")
     p.add_argument("--retry-failed", action="store_true",
                    help="solve again the scenes stored as not converged (after a solver fix)")
     p.add_argument("--reproduce", action="store_true",
@@ -191,10 +195,26 @@ def _timing(ns, rep, parts: dict, todo: list, store: Store, times: tuple) -> dic
             "stored_cost": {name: stored_cost(all_chains(c), store) for name, (_, c, _) in parts.items()}}
 
 
+def _carried(ns, parts: dict) -> dict:
+    """The sections ``--carry`` copies (read before anything is solved, so a bad path
+    costs nothing)."""
+    if not ns.carry:
+        return {}
+    path = Path(ns.carry)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise OptionError(f"--carry {ns.carry}: cannot read it as a report ({getattr(e, 'strerror', None) or e})")
+    if not text.startswith("# d-cone core size and force equation"):
+        raise OptionError(f"--carry {ns.carry}: not a report.md written by python -m comparisons.paper")
+    return carried_sections(text, set(parts))
+
+
 def _main(ns) -> int:
     out = Path(ns.out or {"full": "paper_out", "quick": "paper_quick", "shell": "paper_shell"}[_plan_name(ns)])
-    out.mkdir(parents=True, exist_ok=True)
     parts = _parts(ns)
+    carried = _carried(ns, parts)
+    out.mkdir(parents=True, exist_ok=True)
     if ns.beyond or "fem" in parts:
         (out / "fem").mkdir(exist_ok=True)
     if ns.fem_fine:
@@ -209,8 +229,10 @@ def _main(ns) -> int:
     report = _analyse(parts, store, out)
     t2, c2 = time.perf_counter(), time.process_time()
     timing = _timing(ns, rep, parts, todo, store, (t0, t1, c1, t2, c2))
+    if carried:
+        timing["carried_from_an_earlier_report"] = sorted(carried)
     (out / "timing.json").write_text(json.dumps(timing, indent=1))
-    write_report(report, timing, out)
+    write_report(report, timing, out, carried)
     if ns.json:
         print(json.dumps({"report": str(out / "report.md"), "summary": rep.summary(), "timing": timing},
                          indent=1))

@@ -12,7 +12,61 @@ import numpy as np
 from ..measures.core_size import theory_scale
 from ..models import FVK_MAX_EPS
 
-__all__ = ["write_report"]
+__all__ = ["write_report", "carried_sections", "CARRIABLE"]
+
+#: the parts whose sections a report can carry from an earlier one (:func:`carried_sections`):
+#: the headings their sections start with in :func:`write_report`, and the option that
+#: solves them again
+CARRIABLE = {
+    "fem": (("## The same analysis on the FEM, the default mesh",), "--fem"),
+    "shell": (("## The same analysis on the FEM, the Koiter shell",), "--shell"),
+    "fem_fine": (("## The same analysis on the FEM, the refined mesh",), "--fem-fine"),
+    "beyond": (("## Past the literature, lattice: R = ",), "--beyond"),
+    "beyond_large": (("## Past the literature, lattice on the larger sheet",
+                      "## Past the literature, lattice: the two sheets"), "--beyond"),
+    "beyond_fem": (("## Past the literature, FEM: ",), "--beyond"),
+    "beyond_fem_fine": (("## Past the literature, FEM on refined meshes",), "--beyond"),
+}
+
+
+def carried_sections(old_report: str, solved) -> dict:
+    """The sections of an earlier report's text ``old_report`` that belong to parts this
+    run does not solve (not in ``solved``; :data:`CARRIABLE`), each ``{part: lines}``
+    with a note under its heading saying it is carried unchanged and what solving it
+    again cost in that run (the earlier report's timing).  The figures such a section
+    names are those already in the report's folder."""
+    sections, cur = [], None
+    for line in old_report.split("\n"):
+        if line.startswith("## "):
+            cur = [line]
+            sections.append(cur)
+        elif cur is not None:
+            cur.append(line)
+    cost = {}
+    timing = next((sec for sec in sections if sec[0] == "## Timing"), None)
+    if timing is not None:
+        body = "\n".join(timing[1:]).split("```")
+        try:
+            cost = json.loads(body[1]).get("stored_cost", {}) if len(body) > 2 else {}
+        except ValueError:
+            cost = {}
+    out = {}
+    for part, (heads, option) in CARRIABLE.items():
+        if part in solved:
+            continue
+        mine = [sec for sec in sections if sec[0].startswith(heads)]
+        if not mine:
+            continue
+        cpu = cost.get(part, {}).get("solver_cpu_s")
+        note = (f"*Carried unchanged from the earlier report this one replaces: this run did not solve "
+                f"this part, and its equilibria are not kept ({option} solves them again"
+                + (f": {cpu:,.0f} s of solver CPU in that run" if isinstance(cpu, (int, float)) else "")
+                + ").*")
+        lines = []
+        for sec in mine:
+            lines += [sec[0], "", note] + sec[1:]
+        out[part] = lines
+    return out
 
 def _size_section(s: dict) -> list[str]:
     L = [f"## Past the literature, lattice: the two sheets (R = {s['R_small']:g} and {s['R_large']:g}) "
@@ -106,7 +160,11 @@ def _beyond_section(b: dict, title: str) -> list[str]:
     return L
 
 
-def write_report(report: dict, timing: dict, out: Path) -> None:
+def write_report(report: dict, timing: dict, out: Path, carried: dict | None = None) -> None:
+    """``out/report.md`` from the analysis ``report`` and the run's ``timing``;
+    ``carried``: sections of parts this run did not solve, from an earlier report
+    (:func:`carried_sections`), each in its part's place."""
+    carried = carried or {}
     L = [f"# d-cone core size and force equation ({report['plan']})", "",
          f"Base scene: {report['base']}.  {report['n_scenes']} equilibria stored of "
          f"{report.get('n_planned', '?')} planned "
@@ -134,6 +192,7 @@ def write_report(report: dict, timing: dict, out: Path) -> None:
                                ("shell", "shell", "the Koiter shell, mesh 2.0"),
                                ("fem_fine", "fem-fine", "the refined mesh: bulk s = 0.7, rim elements 0.25")):
         if name not in report:
+            L += carried.get(name, [])
             continue
         f = report[name]
         theory = (f"The geometrically exact Koiter shell, so at every ε of the lattice's plan (FvK's range ends "
@@ -161,6 +220,8 @@ def write_report(report: dict, timing: dict, out: Path) -> None:
         if name in report:
             b = report[name]
             L += _beyond_section(b, f"{title}: R = {b['R']:g}, Rp = {b['Rp']:g}, ε = 0.15")
+        else:
+            L += carried.get(name, [])
         if name == "beyond_large" and "lattice_size" in report:
             L += _size_section(report["lattice_size"])
     if report.get("rim_curvature"):
