@@ -85,6 +85,25 @@ def test_symmetric_path_reaches_the_same_minimum_as_the_whole_sheet_path(small):
     assert abs(small.buckle_azimuth) == pytest.approx(abs(w.buckle_azimuth), abs=1e-6)
 
 
+#: a sweep scene of the paper report's h chain at ε = 0.25 (thinnest sheet, h = 0.07)
+THIN_DEEP = Scene(J=0.0006125, eps=0.25)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "measured: on the canonical sheet at h = 0.07, eps = 0.25 the symmetric path ends on the mirror-symmetric "
+    "state E = 8.85605e-3, F = 1.399431e-3 (57 iterations, 20 s), which the whole sheet certifies as a minimum; "
+    "the whole-sheet path ends on the lobe turned 0.014 rad off the mirror, E = 8.80321e-3 (0.60 % lower), "
+    "F = 1.389844e-3 (216 iterations, 187 s). The paper report's full plan differs so on 46 of 162 scenes "
+    "(F 1-2.4 % higher at eps >= 0.15 on the thinner sheets)"))
+def test_symmetric_path_reaches_the_whole_sheet_path_s_state_on_a_thin_deep_scene():
+    r = solve(THIN_DEEP)
+    w = solve(THIN_DEEP, symmetric_path=False)
+    assert r.converged and w.converged
+    assert r.energy["total"] == pytest.approx(w.energy["total"], rel=1e-10)
+    assert r.tip_force == pytest.approx(w.tip_force, rel=1e-8)
+
+
 def test_symmetric_final_state_is_certified_on_the_whole_sheet_in_one_factorisation(monkeypatch):
     """Where the whole sheet's minimum is mirror-symmetric, the symmetric path solves
     every step on the half sheet and certifies the final state on the whole sheet with
