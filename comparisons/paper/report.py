@@ -68,6 +68,7 @@ def carried_sections(old_report: str, solved) -> dict:
         out[part] = lines
     return out
 
+
 def _size_section(s: dict) -> list[str]:
     L = [f"## Past the literature, lattice: the two sheets (R = {s['R_small']:g} and {s['R_large']:g}) "
          "carried to a fine lattice", "",
