@@ -140,7 +140,7 @@ DEFAULT_MESH_SIZE = 2.0
 #: what the tip vertex's derivative dofs do (module docstring)
 TIP_DOFS = ("free", "held")
 #: the ε of the first step, the developable cone (module docstring, Continuation): twice the
-#: plate's (:func:`dcone_fem.solve.solve`), because that cone is an exact isometry, so
+#: plate's (:data:`dcone_fem.solve.EPS_START`), because that cone is an exact isometry, so
 #: the shell's exact membrane strain vanishes on it and its equilibrium at ε = 0.10 is
 #: near it, where the plate's FvK strain does not.  Measured on ten scenes (the canonical
 #: sheet at ε = 0.10, 0.15, 0.20, 0.25 and at J = 0.006; the small preset at 0.10, 0.15,

@@ -60,13 +60,16 @@ from .symmetry import Mirror, check_buckle_azimuth, mirror_fixed_dofs, on_mirror
 log = logging.getLogger(__name__)
 
 __all__ = ["solve", "fem_result", "DconeProblem", "MeshProblem", "FINAL_CRITERION", "STEP_CRITERION", "SLOPE_WARN",
-           "DEFAULT_MESH_SIZE"]
+           "DEFAULT_MESH_SIZE", "EPS_START"]
 
 #: final state: largest gradient component (energy per dof unit) and Newton energy gap
 FINAL_CRITERION = Criterion(tol=1e-8, gap_rtol=1e-10, require_minimum=True)
 STEP_CRITERION = Criterion(tol=1e-6, gap_rtol=1e-7, require_minimum=False)
 #: FvK is a small-slope theory: warn when max|∇w| exceeds this
 SLOPE_WARN = 0.3
+#: the ε of the plate's first step, the developable cone (the shell's is
+#: :data:`dcone_fem.shell_solve.EPS_START`)
+EPS_START = 0.05
 #: the cheapest size of the mesh family (:func:`dcone_fem.mesh.spec_for_scene`) whose
 #: canonical opening angle moves < 1° and tip force < 1 % against the next finer mesh
 #: (refinement study 2.0, 1.4, 1.0, 0.7, 0.5: 97.85°, 97.60°, 97.17°, 96.48°, 96.85°;
@@ -330,7 +333,7 @@ class PlatePath(LoadPath):
         return self.pb.energy(lam, self.scene)
 
     def follow(self, path: PathState, crit: Criterion, step_crit: Criterion, max_time: float = math.inf,
-               progress=None, on_state=None, t0: float | None = None, eps_start: float = 0.05) -> PathEnd:
+               progress=None, on_state=None, t0: float | None = None, eps_start: float = EPS_START) -> PathEnd:
         """Follow the load from ``path`` (:func:`lattice.protocol.follow_load`, its
         arguments).  Under force control with the developable start (``developable``),
         the path begins as displacement control does at ε₀ = ``eps_start``: the same
@@ -457,7 +460,7 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE, element: str = "mo
           d_eps: float = 0.01, d_eps_max: float = 0.04, seed: float = 0.2,
           max_time: float = math.inf, balance_rtol: float = 1e-5, progress=None,
           problem: DconeProblem | None = None, material: Material | None = None,
-          start: str = "developable", eps_start: float = 0.05,
+          start: str = "developable", eps_start: float = EPS_START,
           initial: SolveResult | None = None, half: bool | None = None,
           tip_size: float | None = None, rim_size: float | None = None, on_state=None,
           allow_large: bool = False, predictor: str = "tangent") -> SolveResult:

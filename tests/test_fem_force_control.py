@@ -20,7 +20,7 @@ shell = importlib.import_module("dcone_fem.shell_solve")
 # the smallest scene with a single-lobe d-cone (tests/test_shell_solve.py); mesh 1.0 = R/6
 TINY = Scene(Rp=10.0, R=6.0, J=0.003, eps=0.1)
 MESH = 1.0
-EPS_START = 0.05          # the plate's default eps_start: the start's ε₀
+EPS_START = plate.EPS_START          # the plate's default eps_start (0.05): the start's ε₀
 #: the same state: ε and elastic energy within this (relative) of the displacement solve's
 #: (measured: plate 1.4e-6 and 1.3e-6, shell 2e-14; both below the certificate's force
 #: tolerance 1e-8 over the tip stiffness, ~1e-6 of ε)

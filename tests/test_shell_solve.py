@@ -29,7 +29,8 @@ def tiny(tmp_path_factory):
     steps = StepWriter(tmp_path_factory.mktemp("steps"), TINY, "shell")
     # from the plate's ε₀ = 0.05 (the shell's default start is at this scene's ε): the
     # path has steps at ε = 0.05 and 0.10, as the plate's, for the comparison with it
-    r = solve(TINY, problem=pb, on_state=steps, eps_start=0.05)
+    from dcone_fem.solve import EPS_START as PLATE_EPS_START
+    r = solve(TINY, problem=pb, on_state=steps, eps_start=PLATE_EPS_START)
     _WRITERS["tiny"] = steps
     return pb, r
 

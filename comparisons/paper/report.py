@@ -14,19 +14,26 @@ from ..models import FVK_MAX_EPS
 
 __all__ = ["write_report", "carried_sections", "CARRIABLE"]
 
+#: the FEM parts' sections in :func:`write_report`: (part, figure folder, the mesh its heading
+#: names); each part's option is named as its folder (``--fem``, ``--shell``, ``--fem-fine``)
+FEM_SECTIONS = (("fem", "fem", "the default mesh"),
+                ("shell", "shell", "the Koiter shell, mesh 2.0"),
+                ("fem_fine", "fem-fine", "the refined mesh: bulk s = 0.7, rim elements 0.25"))
+#: the past-the-literature parts' section titles in :func:`write_report`
+BEYOND_SECTIONS = (("beyond", "Past the literature, lattice"),
+                   ("beyond_large", "Past the literature, lattice on the larger sheet"),
+                   ("beyond_fem", "Past the literature, FEM"),
+                   ("beyond_fem_fine", "Past the literature, FEM on refined meshes (bulk s = 0.7, "
+                                       "rim elements 0.25)"))
+#: the title of :func:`_size_section`, which follows the larger sheet's section
+SIZE_TITLE = "Past the literature, lattice: the two sheets"
 #: the parts whose sections a report can carry from an earlier one (:func:`carried_sections`):
 #: the headings their sections start with in :func:`write_report`, and the option that
 #: solves them again
-CARRIABLE = {
-    "fem": (("## The same analysis on the FEM, the default mesh",), "--fem"),
-    "shell": (("## The same analysis on the FEM, the Koiter shell",), "--shell"),
-    "fem_fine": (("## The same analysis on the FEM, the refined mesh",), "--fem-fine"),
-    "beyond": (("## Past the literature, lattice: R = ",), "--beyond"),
-    "beyond_large": (("## Past the literature, lattice on the larger sheet",
-                      "## Past the literature, lattice: the two sheets"), "--beyond"),
-    "beyond_fem": (("## Past the literature, FEM: ",), "--beyond"),
-    "beyond_fem_fine": (("## Past the literature, FEM on refined meshes",), "--beyond"),
-}
+CARRIABLE = {**{name: ((f"## The same analysis on the FEM, {mesh} (",), f"--{folder}")
+                for name, folder, mesh in FEM_SECTIONS},
+             **{name: ((f"## {title}: R = ",) + ((f"## {SIZE_TITLE} (",) if name == "beyond_large" else ()),
+                       "--beyond") for name, title in BEYOND_SECTIONS}}
 
 
 def carried_sections(old_report: str, solved) -> dict:
@@ -70,7 +77,7 @@ def carried_sections(old_report: str, solved) -> dict:
 
 
 def _size_section(s: dict) -> list[str]:
-    L = [f"## Past the literature, lattice: the two sheets (R = {s['R_small']:g} and {s['R_large']:g}) "
+    L = [f"## {SIZE_TITLE} (R = {s['R_small']:g} and {s['R_large']:g}) "
          "carried to a fine lattice", "",
          "At equal R/h the continuum core is larger in lattice units on the larger sheet, so the two sheets' "
          "ratio R_c / h^{1/3}R^{2/3} differs by the lattice's discreteness alone.  Extrapolated as r∞ − c/R "
@@ -189,9 +196,7 @@ def write_report(report: dict, timing: dict, out: Path, carried: dict | None = N
         for m in report["minor_radius"]:
             L.append(f"| {m['h']:.4g} | {m['R_c']:.3f} | {m['radius']:.3f} | {m['radius_over_Rc']:.3f} |")
         L.append("")
-    for name, folder, mesh in (("fem", "fem", "the default mesh"),
-                               ("shell", "shell", "the Koiter shell, mesh 2.0"),
-                               ("fem_fine", "fem-fine", "the refined mesh: bulk s = 0.7, rim elements 0.25")):
+    for name, folder, mesh in FEM_SECTIONS:
         if name not in report:
             L += carried.get(name, [])
             continue
@@ -213,11 +218,7 @@ def write_report(report: dict, timing: dict, out: Path, carried: dict | None = N
                 L.append(f"| {q} | {_fmt(100 * m['median'], nd=1)} % | {_fmt(100 * m['min'], nd=1)} % | "
                          f"{_fmt(100 * m['max'], nd=1)} % | {m['n']} |")
             L.append("")
-    for name, title in (("beyond", "Past the literature, lattice"),
-                        ("beyond_large", "Past the literature, lattice on the larger sheet"),
-                        ("beyond_fem", "Past the literature, FEM"),
-                        ("beyond_fem_fine", "Past the literature, FEM on refined meshes (bulk s = 0.7, "
-                                            "rim elements 0.25)")):
+    for name, title in BEYOND_SECTIONS:
         if name in report:
             b = report[name]
             L += _beyond_section(b, f"{title}: R = {b['R']:g}, Rp = {b['Rp']:g}, ε = 0.15")

@@ -26,7 +26,6 @@ REGIME_MODELS = {"core": ("spring lattice", "spring lattice"),
                  "continuation": ("spring lattice, Newton", "spring lattice, Newton")}
 
 
-
 def _one_step_note(r: dict) -> str:
     """What one solve from the developable cone found beside the continuation (shell
     regime), for an annotation."""
@@ -36,6 +35,7 @@ def _one_step_note(r: dict) -> str:
     if n == r["lobes"] and abs(rel) < 1e-6:
         return ";\none solve from the cone: the same state"
     return f";\none solve from the cone: {n} lobe{'' if n == 1 else 's'}, E {100 * rel:+.1f} %"
+
 
 def _wrap_title(text: str, width: int = 130) -> str:
     return "\n".join(textwrap.fill(part, width) for part in text.split("\n"))
