@@ -390,17 +390,28 @@ def _shell_cell(sc: Scene, s: float, lat, a_l) -> dict:
     return row
 
 
-def _one_step(sc: Scene, cont: dict) -> dict:
-    """The shell at the mesh of ``cont`` (a continuation's cell of :func:`probe_shell`)
-    in one Newton solve from the exact developable cone at the full ε: its lobes and
-    energy against the continuation's.  Where the two differ the continuation has landed
-    on one of two states, and the lower energy says which is the minimum."""
+#: the ε of the shell's stepped comparison path (:func:`_other_start`)
+STEPPED_START = 0.10
+
+
+def _other_start(sc: Scene, cont: dict) -> dict:
+    """The shell at the mesh of ``cont`` (a cell of :func:`probe_shell`) from the other
+    start than its default: where that default is one Newton solve from the developable
+    cone at the full ε (ε ≤ :data:`dcone_fem.shell_solve.EPS_START`), the path that
+    steps up from the cone at :data:`STEPPED_START`; beyond, that one solve.  Its lobes
+    and energy against the default's: where the two differ the solve has landed on one
+    of two states, and the lower energy says which is the minimum."""
+    from dcone_fem.shell_solve import EPS_START
+    if sc.eps <= EPS_START:
+        es, label = STEPPED_START, f"from the cone at ε = {STEPPED_START:g} in steps"
+    else:
+        es, label = sc.eps, "one solve from the cone at the full ε"
     try:
-        r, t = _solve("shell", sc, mesh_size=cont["mesh_size"], max_time=SHELL_CAP, eps_start=sc.eps)
+        r, t = _solve("shell", sc, mesh_size=cont["mesh_size"], max_time=SHELL_CAP, eps_start=es)
     except Exception as e:  # noqa: BLE001
-        return {"one_step_error": f"{type(e).__name__}: {e}"}
-    return {"one_step_converged": r.converged, "one_step_lobes": r.lobes,
-            "one_step_energy_rel": r.energy["total"] / cont["energy"] - 1.0, "one_step_time_s": t}
+        return {"other_start": label, "other_start_error": f"{type(e).__name__}: {e}"}
+    return {"other_start": label, "other_converged": r.converged, "other_lobes": r.lobes,
+            "other_energy_rel": r.energy["total"] / cont["energy"] - 1.0, "other_time_s": t}
 
 
 def probe_shell(scene: Scene, quick: bool = False, hs=None, meshes=None) -> dict:
@@ -415,9 +426,9 @@ def probe_shell(scene: Scene, quick: bool = False, hs=None, meshes=None) -> dict
     * **thin limit**: the rim's boundary layer √(hR) and the core R_c (measured,
       :func:`comparisons.measures.core_size.core_size`) shrink below the rim and tip
       elements (``rim_layer_per_element``, ``tip_element_over_R_c``).
-    * **another state**: the continuation lands on more lobes than the lattice's; at the
-      finest mesh one Newton solve from the developable cone at the full ε
-      (:func:`_one_step`) says whether the continuation's state is the lower of the two.
+    * **another state**: the shell lands on more lobes than the lattice's; at the
+      finest mesh the shell from another start (:func:`_other_start`) says whether the
+      state depends on the path, and which of two states is the lower.
     """
     if hs is None:
         hs = (scene.h, scene.h / 2.0) if quick else (0.3, 0.2, 0.155, 0.1, 0.07)
@@ -432,7 +443,7 @@ def probe_shell(scene: Scene, quick: bool = False, hs=None, meshes=None) -> dict
         cells = [_shell_cell(sc, s, lat, a_l) for s in meshes]
         fine = next((c for c in reversed(cells) if c.get("converged")), None)
         if fine is not None:
-            fine.update(_one_step(sc, fine))
+            fine.update(_other_start(sc, fine))
         for c in cells:
             if fine is None or "shell_error" in c:
                 continue
@@ -482,11 +493,11 @@ def shell_thresholds(rows: list[dict], meshes) -> tuple[dict, list[str]]:
     if other:
         txt.append("not the one-lobe d-cone in both models (shell/lattice lobes) at R/h ≈ "
                    + ", ".join(f"{x:.0f} ({ls}/{ll})" for x, ls, ll in other))
-    split = [r for r in done if r.get("one_step_converged") and r["one_step_lobes"] != r["lobes"]]
+    split = [r for r in done if r.get("other_converged") and r["other_lobes"] != r["lobes"]]
     if split:
-        txt.append("continuation and one solve from the developable cone at the full ε part: " + ", ".join(
-            f"R/h ≈ {r['R_over_h']:.0f}: {r['lobes']} against {r['one_step_lobes']} lobes, the latter's energy "
-            f"{100 * r['one_step_energy_rel']:+.2g} %" for r in split))
+        txt.append("the default start and another part: " + ", ".join(
+            f"R/h ≈ {r['R_over_h']:.0f}: {r['lobes']} against {r['other_lobes']} lobes {r['other_start']}, "
+            f"the latter's energy {100 * r['other_energy_rel']:+.2g} %" for r in split))
     same = sorted([r for r in done if r["mesh_size"] == meshes[-1] and r["same_state_as_lattice"]],
                   key=lambda r: r["R_over_h"])
     cross = first_crossing([r["R_over_h"] for r in same], [abs(r["F_ratio_lattice"] - 1.0) for r in same], 0.03)

@@ -40,15 +40,16 @@ What is the plate's, reused
 * **Continuation** (:class:`ShellPath`, the protocol's hooks): the first step from the
   flat sheet is the lattice's exact isometric one-lobe cone
   (:func:`lattice.solve.developable_state`) at ε = min(ε, ``eps_start``) (default
-  :data:`EPS_START` = 0.10, where the shell's equilibrium is still near that isometry), put into the
+  :data:`EPS_START` = 0.25: the shell's equilibrium stays near that isometry, and one
+  Newton solve from it reaches the continuation's state), put into the
   Argyris space (:meth:`ShellProblem.developable_cone`); then the Euler-tangent
   predictor (:func:`lattice.protocol.tangent_step`) from the last certificate's factor,
   the plate's rescaled cone or the secant where there is none; Newton is the shared
   one with the plate's shift policy (:class:`dcone_fem.newton.ConvexDiagonalShift`)
   handed the shell's convexified Hessian.  Force control starts as the plate's
   (:meth:`dcone_fem.solve.PlatePath.follow`): the displacement-controlled path to
-  ε₀ = ``eps_start`` from that cone, then the tip force from its reaction F₀ up (or
-  down) to F.  Measured at F = the tip force of ε, from ε₀ = 0.05: on the scene Rp 10, R 6, J 0.003,
+  ε₀ = ``eps_start`` (default :data:`FORCE_EPS_START` = 0.10) from that cone, then the
+  tip force from its reaction F₀ up (or down) to F.  Measured at F = the tip force of ε, from ε₀ = 0.05: on the scene Rp 10, R 6, J 0.003,
   mesh 1.0 (ε = 0.1) one lobe in 20 Newton iterations, that ε within 2·10⁻¹⁴; on the
   small preset, mesh 2.0 (ε = 0.15, F = 0.0127) one lobe in 25, within 4·10⁻⁹.  From the
   flat sheet the same solves ended on two lobes (144 and 141 iterations).
@@ -132,25 +133,35 @@ from .symmetry import Mirror, on_mirror_line
 
 log = logging.getLogger(__name__)
 
-__all__ = ["DEFAULT_MESH_SIZE", "EPS_START", "MEMORY_FACTOR", "TIP_DOFS", "ShellPath", "ShellProblem",
+__all__ = ["DEFAULT_MESH_SIZE", "EPS_START", "FORCE_EPS_START", "MEMORY_FACTOR", "TIP_DOFS", "ShellPath", "ShellProblem",
            "SurfaceSampler", "default_refine", "mirror_state", "polar_to_cartesian", "solve"]
 
 #: the default mesh size (:func:`dcone_fem.mesh.spec_for_scene`; module docstring)
 DEFAULT_MESH_SIZE = 2.0
 #: what the tip vertex's derivative dofs do (module docstring)
 TIP_DOFS = ("free", "held")
-#: the ε of the first step, the developable cone (module docstring, Continuation): twice the
-#: plate's (:data:`dcone_fem.solve.EPS_START`), because that cone is an exact isometry, so
-#: the shell's exact membrane strain vanishes on it and its equilibrium at ε = 0.10 is
-#: near it, where the plate's FvK strain does not.  Measured on ten scenes (the canonical
-#: sheet at ε = 0.10, 0.15, 0.20, 0.25 and at J = 0.006; the small preset at 0.10, 0.15,
-#: 0.25 and at J = 0.0003; Rp 12, R 8 at 0.12 on mesh 1.0): 192 Newton iterations
-#: against 356 from ε = 0.05 (canonical 20 against 24), the same state to 1e-11 in energy
-#: on eight; on the other two the start at 0.05 ended on two lobes (Rp 12: 0.14 % lower)
-#: and three (J = 0.0003: 1.0 % higher) where this start and the lattice have one.  The
-#: plate keeps 0.05: from the cone at 0.075 its canonical first step takes 24 iterations
-#: against 15.
-EPS_START = 0.10
+#: the ε of the first step under displacement control, the developable cone at
+#: ε = min(ε, EPS_START) (module docstring, Continuation).  The cone is an exact isometry,
+#: so the shell's exact membrane strain vanishes on it and one Newton solve from it
+#: reaches the continuation's state.  Measured against the start at 0.10 (then the
+#: protocol's steps) on ten scenes: the canonical sheet at ε = 0.15, 0.20, 0.25 and at
+#: J = 0.006; the small preset at 0.15, 0.25 and at J = 0.0003; Rp 12, R 8 at 0.12 on
+#: mesh 1.0; and past 0.25, where the first step is at 0.25, the canonical sheet at 0.30
+#: and the small preset at 0.35.  The same state on every one (energy to 1e-11, the same
+#: lobes), in 195 Newton iterations against 243 (canonical: 17 against 20).  The plate
+#: keeps 0.05 (:data:`dcone_fem.solve.EPS_START`): from the cone at 0.075 its canonical
+#: first step already takes 24 iterations against 15.
+EPS_START = 0.25
+#: ε₀ of a force-controlled solve's start (the displacement path to ε₀, then the force,
+#: :meth:`dcone_fem.solve.PlatePath.follow`): small, so that the force rises to F.  From
+#: the cone at 0.25 the force falls to F instead, an unloading path, and costs more: on
+#: the small preset at the tip force of ε = 0.15 (F = 0.0127), 32 Newton iterations
+#: against 17 for the same state (ε within 1e-9).  Twice the plate's 0.05: from 0.10 the
+#: displacement path gained on ten scenes (192 Newton iterations against 356; the same
+#: state to 1e-11 on eight, and one lobe, as the lattice, on the other two, where the
+#: start at 0.05 ended on two lobes (Rp 12, R 8: 0.14 % lower) and on three (small preset
+#: at J = 0.0003: 1.0 % higher)).
+FORCE_EPS_START = 0.10
 #: the shell's memory against the plate's estimate (lattice.resources, per vertex of the
 #: whole sheet): the canonical half solve peaks at 0.48 GB (mesh 2.0) and 0.67 GB (1.4),
 #: the plate's estimate for the whole sheet being 0.46 and 0.68 GB; ×4 also covers the
@@ -628,7 +639,7 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE,
           d_eps: float = 0.01, d_eps_max: float = 0.04, seed: float = 0.2,
           max_time: float = math.inf, balance_rtol: float = 1e-5, progress=None,
           problem: ShellProblem | None = None, material: Material | None = None,
-          start: str = "developable", eps_start: float = EPS_START, half: bool | None = None,
+          start: str = "developable", eps_start: float | None = None, half: bool | None = None,
           tip_size: float | None = None, rim_size: float | None = None, on_state=None,
           allow_large: bool = False, predictor: str = "tangent", tip_dofs: str = "free",
           surface_refine: int | None = None, initial: SolveResult | None = None) -> SolveResult:
@@ -637,7 +648,9 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE,
     The options are those of :func:`dcone_fem.solve.solve` (mesh family, criteria,
     steps, seed, start, half/whole sheet, progress, step writer, memory check,
     predictor) less ``element``, plus ``tip_dofs`` (module docstring); ``eps_start``
-    defaults to :data:`EPS_START`, 0.10 (the plate's 0.05).
+    defaults to :data:`EPS_START`, 0.25, under displacement control (one step from the
+    developable cone up to there) and to :data:`FORCE_EPS_START`, 0.10, under force
+    control (the plate's is 0.05 for both).
 
     ``initial``: a shell equilibrium (``model="shell"``) of the same scene on another
     mesh, e.g. a coarser one: its Argyris dofs are transferred to this mesh
@@ -650,6 +663,8 @@ def solve(scene: Scene, mesh_size: float = DEFAULT_MESH_SIZE,
     """
     from .shell_transfer import check_initial, restart_state
     t0 = time.perf_counter()
+    if eps_start is None:
+        eps_start = EPS_START if scene.control == "displacement" else FORCE_EPS_START
     _check_options(mesh_size=mesh_size, d_eps=d_eps, d_eps_max=d_eps_max, balance_rtol=balance_rtol,
                    eps_start=eps_start, seed=seed, max_time=max_time, tip_size=tip_size,
                    rim_size=rim_size, start=start, predictor=predictor)

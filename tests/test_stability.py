@@ -136,8 +136,8 @@ def test_shell_thresholds_find_the_mesh_that_locks_and_the_state_unlike_the_latt
     rows = []
     for x, dF3, f_ratio in ((50.0, 0.004, 1.01), (100.0, 0.012, 1.02), (200.0, 0.05, 1.05)):
         rows += [_shell_row(x, 3.0, dF3, excess=10 * dF3), _shell_row(x, 2.0, 0.001), _shell_row(x, 1.0, 0.0, F_ratio=f_ratio)]
-    rows.append({**_shell_row(400.0, 1.0, 0.0, lobes=3), "one_step_converged": True, "one_step_lobes": 1,
-                 "one_step_energy_rel": -0.014})
+    rows.append({**_shell_row(400.0, 1.0, 0.0, lobes=3), "other_start": "from the cone at ε = 0.1 in steps",
+                 "other_converged": True, "other_lobes": 1, "other_energy_rel": -0.014})
     thr, txt = st.shell_thresholds(rows, (1.0, 3.0, 2.0))
     assert thr["R_over_h_mesh_3"] == 200.0 and thr["R_over_h_mesh_2"] is None
     # |F/F_lattice - 1| passes 3 % between R/h = 100 (2 %) and 200 (5 %): interpolated
@@ -145,7 +145,7 @@ def test_shell_thresholds_find_the_mesh_that_locks_and_the_state_unlike_the_latt
     text = "; ".join(txt)
     assert "mesh 3 against 1: moves > 2 %" in text and "mesh 2 against 1: within 2 %" in text
     assert "400 (3/1)" in text and "+50 %" in text
-    assert "R/h ≈ 400: 3 against 1 lobes, the latter's energy -1.4 %" in text
+    assert "R/h ≈ 400: 3 against 1 lobes from the cone at ε = 0.1 in steps, the latter's energy -1.4 %" in text
 
 
 # ------------------------------------------------------------------ slow: the map
@@ -170,11 +170,13 @@ def test_shell_regime_on_the_small_preset_is_mesh_converged_and_close_to_the_lat
     assert fine["d_F_vs_finest"] == 0.0
     # R/h = 84 on Argyris quintics: mesh 2 within 1 % of mesh 1.4, no excess stretching
     # to speak of, the shell within 5 % of the lattice, and one solve from the
-    # developable cone at the full ε reaches the continuation's state
+    # developable cone at the full ε (the default start) reaches the state of the path
+    # stepping up from the cone at 0.10
     assert abs(coarse["d_F_vs_finest"]) < 0.01 and abs(coarse["stretch_excess"]) < 0.05
     assert abs(fine["F_ratio_lattice"] - 1.0) < 0.05
     assert rep["threshold"]["R_over_h_mesh_2"] is None
-    assert fine["one_step_lobes"] == 1 and abs(fine["one_step_energy_rel"]) < 1e-8
+    assert fine["other_start"] == "from the cone at ε = 0.1 in steps"
+    assert fine["other_lobes"] == 1 and abs(fine["other_energy_rel"]) < 1e-8
     assert plot_regime(rep, tmp_path).endswith("stability_shell.png")
 
 

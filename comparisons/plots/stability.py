@@ -26,15 +26,15 @@ REGIME_MODELS = {"core": ("spring lattice", "spring lattice"),
                  "continuation": ("spring lattice, Newton", "spring lattice, Newton")}
 
 
-def _one_step_note(r: dict) -> str:
-    """What one solve from the developable cone found beside the continuation (shell
-    regime), for an annotation."""
-    if not r.get("one_step_converged"):
+def _other_start_note(r: dict) -> str:
+    """What the shell from another start found beside its default (shell regime,
+    :func:`comparisons.stability._other_start`), for an annotation."""
+    if not r.get("other_converged"):
         return ""
-    n, rel = r["one_step_lobes"], r["one_step_energy_rel"]
+    n, rel = r["other_lobes"], r["other_energy_rel"]
     if n == r["lobes"] and abs(rel) < 1e-6:
-        return ";\none solve from the cone: the same state"
-    return f";\none solve from the cone: {n} lobe{'' if n == 1 else 's'}, E {100 * rel:+.1f} %"
+        return f";\n{r['other_start']}: the same state"
+    return f";\n{r['other_start']}: {n} lobe{'' if n == 1 else 's'}, E {100 * rel:+.1f} %"
 
 
 def _wrap_title(text: str, width: int = 130) -> str:
@@ -167,7 +167,7 @@ def _draw_shell(axes, rows, rep) -> dict:
                      label=f"F_shell / F_lattice, shell mesh {s:g}")
         for r in sub:
             if s == finest and not r["same_state_as_lattice"]:
-                axes[1].annotate(f"lobes: shell {r['lobes']}, lattice {r['lattice_lobes']}" + _one_step_note(r),
+                axes[1].annotate(f"lobes: shell {r['lobes']}, lattice {r['lattice_lobes']}" + _other_start_note(r),
                                  (r["R_over_h"], r["F_ratio_lattice"]), textcoords="offset points", fontsize=7,
                                  color="r", **(dict(xytext=(-10, -4), ha="right", va="top") if r is sub[-1]
                                                 else dict(xytext=(8, -8), ha="left", va="top")))
