@@ -30,7 +30,7 @@ from ..sweep import Chain, chain_keys, continuation_chain
 
 __all__ = ["Plan", "FULL", "QUICK", "FEM_FULL", "FEM_QUICK", "FEM_FINE", "SHELL", "SHELL_CHECKS", "FEM_FINE_CHECKS", "BEYOND",
            "BEYOND_LARGE", "BEYOND_FEM", "BEYOND_FEM_CHECK", "BEYOND_FEM_CHECKS", "BEYOND_FEM_FINE",
-           "BEYOND_FEM_FINE_CHECKS", "EPS_FORCE", "EPS_HYSTERESIS", "fem_settings", "plan_chains",
+           "BEYOND_FEM_FINE_CHECKS", "EPS_FORCE", "EPS_HYSTERESIS", "WHOLE_SHEET_PATH", "fem_settings", "plan_chains",
            "beyond_chains", "chain_list", "all_chains", "unique_keys"]
 
 EPS_FORCE = (0.10, 0.15, 0.20, 0.25)
@@ -64,9 +64,20 @@ class Plan:
     tip_per_h: float | None = None
 
 
+#: the lattice's loading path for the sweeps: the quasi-static path of the whole sheet
+#: (``symmetric_path=False``), the lattice's physical protocol, for every chain's first
+#: scene (the rest continue on the whole sheet anyway).  The default symmetric path (load
+#: steps on the mirror half sheet, the final state on the whole) is 3x cheaper and reaches
+#: the same state on the canonical sheet at ε = 0.15, but on this plan's thin sheets it
+#: stays on the symmetric branch where the whole sheet leaves it and ends higher: at
+#: h = 0.07 by 0.37 % in energy at ε = 0.15 and 0.60 % at 0.25 (46 of the plan's 162
+#: scenes move through the chains; NOTES.md, "Where the symmetric path lands elsewhere")
+WHOLE_SHEET_PATH = {"symmetric_path": False}
+
+
 FULL = Plan("full", Scene(Rp=60.0, R=38.0, J=0.0013, eps=0.15),
             h_values=_geom(0.07, 0.15, 1.065), R_values=tuple(float(r) for r in range(26, 47, 2)),
-            Rp_values=(56.0, 60.0, 66.0, 72.0))
+            Rp_values=(56.0, 60.0, 66.0, 72.0), settings=dict(WHOLE_SHEET_PATH))
 
 
 QUICK = Plan("quick", Scene(Rp=30.0, R=19.0, J=0.003, eps=0.15),
