@@ -400,8 +400,11 @@ def _other_start(sc: Scene, cont: dict) -> dict:
     cone at the full ε (ε ≤ :data:`dcone_fem.shell_solve.EPS_START`), the path that
     steps up from the cone at :data:`STEPPED_START`; beyond, that one solve.  Its lobes
     and energy against the default's: where the two differ the solve has landed on one
-    of two states, and the lower energy says which is the minimum."""
+    of two states, and the lower energy says which is the minimum.  Nothing under force
+    control (no ε to start at)."""
     from dcone_fem.shell_solve import EPS_START
+    if sc.control != "displacement":
+        return {}
     if sc.eps <= EPS_START:
         es, label = STEPPED_START, f"from the cone at ε = {STEPPED_START:g} in steps"
     else:
