@@ -70,8 +70,8 @@ class Plan:
 #: steps on the mirror half sheet, the final state on the whole) is 3x cheaper and reaches
 #: the same state on the canonical sheet at ε = 0.15, but on this plan's thin sheets it
 #: stays on the symmetric branch where the whole sheet leaves it and ends higher: at
-#: h = 0.07 by 0.37 % in energy at ε = 0.15 and 0.60 % at 0.25 (46 of the plan's 162
-#: scenes move through the chains; NOTES.md, "Where the symmetric path lands elsewhere")
+#: h = 0.07 by 0.37 % in energy at ε = 0.15 and 0.60 % at 0.25 (NOTES.md, "Where the
+#: symmetric path lands elsewhere", also for what a rerun on this path gives)
 WHOLE_SHEET_PATH = {"symmetric_path": False}
 
 
