@@ -157,6 +157,28 @@ def ring_height(x: np.ndarray, R: float, nbins: int, band: float = 2.0) -> np.nd
     return np.where(n > 0, c0, np.nan)
 
 
+def _fill_empty_bins(h: np.ndarray) -> np.ndarray:
+    """The ring heights with each empty (NaN) bin given the height interpolated, along
+    the circle, between the nearest non-empty bins on either side.
+
+    A bin is empty where no point of the surface lies within the band about ρ = R.  At
+    the centre of a lobe lifted steeply (ε = 0.25 on a thick sheet) the sheet turns up
+    before it reaches the rim, so a run of bins there is empty between lifted ones and
+    is lifted; a stray empty bin of a coarse mesh takes its neighbours' state.  (Taken
+    as the lowest height, such a run split one lobe into two narrow ones.)"""
+    empty = np.isnan(h)
+    if not empty.any() or empty.all():
+        return h
+    n = len(h)
+    idx = np.flatnonzero(~empty)
+    # periodic interpolation: the known bins repeated one turn either side
+    xs = np.concatenate([idx - n, idx, idx + n])
+    ys = np.tile(h[idx], 3)
+    out = h.copy()
+    out[empty] = np.interp(np.flatnonzero(empty), xs, ys)
+    return out
+
+
 def contact_pattern(x: np.ndarray, R: float, a: float = 1.0, nbins: int | None = None,
                     rel_threshold: float = 0.25, min_lift: float = 1.0,
                     min_arc_bins: int = 4) -> ContactPattern:
@@ -165,7 +187,8 @@ def contact_pattern(x: np.ndarray, R: float, a: float = 1.0, nbins: int | None =
     ``centre``).
 
     The height h(θ) of the sheet over the ring is taken per bin (:func:`ring_height`,
-    ``nbins`` default :func:`ring_nbins`, band 2a; an empty bin counts as the lowest);
+    ``nbins`` default :func:`ring_nbins`, band 2a; an empty bin takes the height
+    interpolated between its nearest non-empty bins, :func:`_fill_empty_bins`);
     the contact height h_c is its 25th percentile.  A bin is lifted when h − h_c
     exceeds ``rel_threshold`` of the maximum of h − h_c; the lifted arcs are the runs of
     lifted bins on the circle.  The main arc is the one around the highest bin, its
@@ -179,7 +202,7 @@ def contact_pattern(x: np.ndarray, R: float, a: float = 1.0, nbins: int | None =
     h = ring_height(x, R, nbins, band=2.0 * a)
     if np.all(np.isnan(h)):
         return ContactPattern(-1, math.nan, math.nan, h, np.zeros(nbins, bool))
-    h = np.where(np.isnan(h), np.nanmin(h), h)
+    h = _fill_empty_bins(h)
     ex = h - np.percentile(h, 25)
     if not ex.max() > 0:
         return ContactPattern(0, math.nan, math.nan, h, np.ones(nbins, bool))

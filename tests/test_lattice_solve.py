@@ -10,7 +10,7 @@ import pytest
 
 from lattice.__main__ import main as lattice_main
 from lattice.minimize import Criterion
-from lattice.rim import contact_pattern
+from lattice.rim import contact_pattern, ring_height
 from lattice.scene import PRESETS, Scene
 from lattice.solve import developable_state, solve
 from lattice.sheet import hexagon_sheet
@@ -214,6 +214,25 @@ def test_contact_pattern_counts_lobes():
     cp = contact_pattern(ripple, 20.0)
     assert cp.lobes == 0 and math.isnan(cp.buckle_azimuth) and cp.lifted_width == 0.0
     assert cp.centre == pytest.approx(1.0, abs=0.02)
+
+
+def test_contact_pattern_reads_an_empty_lobe_centre_as_lifted():
+    """At the centre of a lobe lifted steeply (ε = 0.25 on a thick sheet) the sheet turns
+    up before it reaches the rim, so the ring bins there hold no point: they are part of
+    the lobe (taken as the lowest height, they split it into two narrow ones).  A stray
+    empty bin where the sheet rests takes its neighbours' state."""
+    th = np.linspace(-math.pi, math.pi, 4000, endpoint=False)
+    lift = 12.0 * np.clip(np.cos(th), 0.0, None) ** 2
+    x = np.stack([20 * np.cos(th), 20 * np.sin(th), 0.8 + lift], axis=1)
+    full = contact_pattern(x, 20.0)
+    assert full.lobes == 1
+    steep = contact_pattern(x[lift < 9.0], 20.0)          # the lobe's centre left empty
+    assert np.isnan(ring_height(x[lift < 9.0], 20.0, len(steep.height), 2.0)).sum() >= 5
+    assert steep.lobes == 1 and abs(steep.centre) < 0.02
+    # read against the interpolated (lower) maximum, the arc is two bins wider here
+    assert steep.lifted_width == pytest.approx(full.lifted_width, abs=3 * 2 * math.pi / len(full.height))
+    stray = contact_pattern(x[np.abs(th - 2.5) > 0.03], 20.0)   # one empty bin in contact
+    assert stray.lobes == 1 and stray.contact.sum() == full.contact.sum()
 
 
 def test_cli_writes_files_and_json(tmp_path, capsys):

@@ -82,6 +82,23 @@ def test_a_store_file_from_before_the_lattice_wrote_its_stress_is_migrated_on_re
     assert np.isfinite(Surface.from_result(back).fields["stress_xx"]).all()
 
 
+def test_a_stored_contact_pattern_is_read_again_from_the_state(tmp_path):
+    """The lobe count, lifted width and buckle azimuth are a measurement of the stored
+    state: a file written with another detector's count (two lobes where the state has
+    one) reads with the count the one detector gives now."""
+    import dataclasses
+    from lattice.rim import contact_pattern
+    from lattice.solve import solve
+    r = solve(TINY)
+    store = Store(tmp_path)
+    store.save("old", dataclasses.replace(r, lobes=2, lifted_width=0.4, buckle_azimuth=0.7), "lattice")
+    assert store.meta("old")["summary"]["lobes"] == 2
+    back = store.load("old")
+    cp = contact_pattern(r.positions, TINY.R, TINY.a)
+    assert back.lobes == cp.lobes == r.lobes == 1
+    assert back.lifted_width == cp.lifted_width and back.buckle_azimuth == cp.buckle_azimuth
+
+
 def test_interrupted_chain_resumes_and_rerun_computes_nothing(tmp_path, monkeypatch):
     chain = tiny_chain()
     ref = run_chain(chain, tmp_path / "ref")
