@@ -190,3 +190,25 @@ def test_carry_refuses_what_is_not_a_report_before_solving(tmp_path, capsys):
         err = capsys.readouterr().err
         assert f"--carry {bad}" in err and "Traceback" not in err
     assert not (tmp_path / "out").exists()
+
+
+def test_one_scene_in_two_states_is_listed_and_one_state_is_not():
+    """A scene solved on two chains is one state when the energies agree to the
+    certificate (1e-10) and two when they do not; the table lists only the latter,
+    with the spread of E and F."""
+    from comparisons.paper.analysis import repeated_scenes
+    from comparisons.paper.report import _repeated_section
+    base = {"h": 0.102, "R": 38.0, "Rp": 60.0, "eps": 0.25, "converged": True, "lobes": 1}
+    rows = [dict(base, key="a", chain="R", branch="up", E=1.762702e-2, F=2.90367e-3),
+            dict(base, key="b", chain="Rp", branch="up", E=1.771369e-2, F=2.93541e-3),
+            dict(base, eps=0.10, key="c", chain="R", branch="up", E=4.0988140e-3, F=1.62137e-3),
+            dict(base, eps=0.10, key="d", chain="Rp", branch="up", E=4.0988140e-3 * (1 + 1e-11), F=1.62137e-3),
+            dict(base, eps=0.15, key="e", chain="R", branch="up", E=7.75e-3, F=2.2e-3)]
+    rep = repeated_scenes(rows)
+    assert rep["n_repeated"] == 2 and rep["n_differ"] == 1
+    d = rep["differ"][0]
+    assert d["eps"] == 0.25 and [s["chain"] for s in d["solves"]] == ["R", "Rp"]
+    assert d["E_spread"] == pytest.approx(1.771369e-2 / 1.762702e-2 - 1) and d["F_spread"] > 0.01
+    text = "\n".join(_repeated_section(rep))
+    assert "One scene, two states" in text and "0.492 %" in text and "1.09 %" in text
+    assert _repeated_section(repeated_scenes(rows[2:])) == []

@@ -40,7 +40,7 @@ def measure_scene(store: Store, key: str) -> dict:
     rec = store.load(key)
     sc = rec.scene
     row = {"key": key, "h": sc.h, "R": sc.R, "Rp": sc.Rp, "eps": sc.eps, "F": rec.tip_force,
-           "converged": rec.converged, "lobes": rec.lobes,
+           "E": rec.energy["total"], "converged": rec.converged, "lobes": rec.lobes,
            "max_C_a_lattice": stored_record(rec).get("max_curvature_a", math.nan),
            "solve_wall_s": stored_record(rec).get("solve_wall_s", math.nan),
            "solve_cpu_s": stored_record(rec).get("solve_cpu_s", math.nan),
@@ -317,6 +317,37 @@ POINT_COLUMNS = ["chain", "index", "branch", "h", "R", "Rp", "eps", "F", "R_c", 
                  "lobes", "converged", "solve_wall_s", "solve_cpu_s", "key"]
 
 
+#: two solves of one scene whose energies differ by more than this (relative) are two
+#: states, not one state to the certificate's tolerance (1e-10)
+SAME_STATE_RTOL = 1e-6
+
+
+def repeated_scenes(flat: list[dict]) -> dict:
+    """The scenes a plan solves more than once (on two chains, or on a chain's way up
+    and down), certified each time: how many, and those whose solves end in different
+    states (energies apart by more than :data:`SAME_STATE_RTOL`), each with its solves'
+    energies and tip forces and their relative spread, largest first."""
+    groups: dict = {}
+    for r in flat:
+        if r["converged"]:
+            scene = tuple(float(f"{r[c]:.12g}") for c in ("h", "R", "Rp", "eps"))
+            groups.setdefault(scene, {})[r["key"]] = r
+    repeated = {sc: list(rs.values()) for sc, rs in groups.items() if len(rs) > 1}
+    differ = []
+    for (h, R, Rp, eps), rs in repeated.items():
+        E = [r["E"] for r in rs]
+        F = [r["F"] for r in rs]
+        spread = max(E) / min(E) - 1.0
+        if spread > SAME_STATE_RTOL:
+            differ.append({"h": h, "R": R, "Rp": Rp, "eps": eps, "E_spread": spread,
+                           "F_spread": max(F) / min(F) - 1.0,
+                           "solves": [{"chain": r["chain"], "branch": r["branch"], "E": r["E"], "F": r["F"],
+                                       "lobes": r["lobes"]} for r in sorted(rs, key=lambda r: r["E"])]})
+    differ.sort(key=lambda d: -d["E_spread"])
+    return {"n_repeated": len(repeated), "n_differ": len(differ), "differ": differ,
+            "same_state_rtol": SAME_STATE_RTOL}
+
+
 def analyse_plan(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
     """Measure every stored equilibrium and write the figures and tables."""
     rows = measure_chains(chains, store)
@@ -341,6 +372,7 @@ def analyse_plan(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
     report["n_planned"] = len(unique_keys(all_chains(chains)))
     report["n_unconverged"] = sum(not r["converged"] for r in flat)
     report["n_not_single_lobe"] = sum(r["lobes"] != 1 for r in flat)
+    report["repeated"] = repeated_scenes(flat)
     (out / "exponents.json").write_text(json.dumps(exps, indent=1, default=json_default))
     return report
 

@@ -168,6 +168,30 @@ def _beyond_section(b: dict, title: str) -> list[str]:
     return L
 
 
+#: at most this many of the scenes whose solves differ are listed
+MAX_REPEATED_ROWS = 12
+
+
+def _repeated_section(rep: dict | None) -> list[str]:
+    """The scenes solved more than once whose solves end in different certified states
+    (:func:`comparisons.paper.analysis.repeated_scenes`); nothing where no scene is."""
+    if not rep or not rep["n_differ"]:
+        return []
+    L = ["## One scene, two states", "",
+         f"{rep['n_repeated']} scenes are solved more than once (on two chains, or on a chain's way up and down); "
+         f"on {rep['n_differ']} of them the certified states differ (energies apart by more than "
+         f"{rep['same_state_rtol']:g}): each solve is a local minimum reached along its own history, and the fits "
+         "take each chain's own.", "",
+         "| h | R | Rp | ε | solves (chain, way: E, F) | E spread | F spread |", "|---|---|---|---|---|---|---|"]
+    for d in rep["differ"][:MAX_REPEATED_ROWS]:
+        solves = "; ".join(f"{s['chain']} {s['branch']}: {s['E']:.6e}, {s['F']:.5e}" for s in d["solves"])
+        L.append(f"| {d['h']:.4g} | {d['R']:g} | {d['Rp']:g} | {d['eps']:.2f} | {solves} | "
+                 f"{100 * d['E_spread']:.3f} % | {100 * d['F_spread']:.2f} % |")
+    if rep["n_differ"] > MAX_REPEATED_ROWS:
+        L.append(f"| … {rep['n_differ'] - MAX_REPEATED_ROWS} more | | | | | | |")
+    return L + [""]
+
+
 def write_report(report: dict, timing: dict, out: Path, carried: dict | None = None) -> None:
     """``out/report.md`` from the analysis ``report`` and the run's ``timing``;
     ``carried``: sections of parts this run did not solve, from an earlier report
@@ -189,6 +213,7 @@ def write_report(report: dict, timing: dict, out: Path, carried: dict | None = N
           "(1−λ)/p is this project's B/p with B ≡ 1 − λ, not the published study's B/p (its B is a normalisation, "
           "h²/(2G₁κε); `python -m comparisons.reproduce` gives that column).  Under λ = 0: p and q as listed.  "
           "Cerda et al. with λ = 0: q/p = 2, (1−λ)/p = 3.", ""]
+    L += _repeated_section(report.get("repeated"))
     if report.get("checks"):
         L += ["## Mesh checks", ""] + _checks_section(report)
     if "minor_radius" in report:
