@@ -87,7 +87,10 @@ def factor_spd(H: sp.csr_matrix, shift: float = 0.0) -> SPDFactor | None:
         key = (H.shape[0], H.nnz, H.indices.ctypes.data)
         hit = _symbolic.get(key)
         if hit is None:
-            f = analyze(H, ordering_method="nesdis")
+            # supernodal: an LLᵀ that raises on a non-positive pivot.  Left to choose,
+            # CHOLMOD takes a simplicial LDLᵀ for a very sparse factor (a sheet of a
+            # few hundred nodes), which factors an indefinite matrix without a word
+            f = analyze(H, ordering_method="nesdis", mode="supernodal")
             _symbolic.clear()
             # holding the indices keeps their address from being reused by another pattern
             _symbolic[key] = (f, H.indices)

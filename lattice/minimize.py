@@ -293,13 +293,21 @@ class IdentityShift:
         return 0.0 if mu <= 10.0 * self.mu_min and not rejected else mu
 
     def factor(self, H, q, keep, mu: float, count: list):
-        """(factor, μ, kind) of the matrix the step is solved with."""
+        """(factor, μ, kind) of the matrix the step is solved with.  After the first
+        failure, the shifts below a Lanczos bound on H's negative eigenvalue
+        (:class:`NegativeCurvatureBound`, tightened after each failure) are skipped: they cannot factor, so the μ
+        found, and with it the step, is the one the full tenfold ladder finds."""
+        probe = None
         while True:
             count[0] += 1
             F = factor_spd(H, mu)
             if F is not None:
                 return F, mu, "exact" if mu == 0.0 else "shifted"
+            probe = NegativeCurvatureBound(H) if probe is None else probe
+            floor = probe.extend()
             mu = max(10.0 * mu, self.mu_min)
+            while mu < floor and mu <= self.mu_max:
+                mu *= 10.0
             if mu > self.mu_max:
                 raise FloatingPointError(f"{UNBOUNDED} {self.mu_max:g}: energy is unbounded or NaN")
 
@@ -310,6 +318,50 @@ class IdentityShift:
         if uncut:
             return 0.0 if mu <= self.mu_min else mu / 10.0
         return max(4.0 * mu, self.mu_min)
+
+
+#: Lanczos steps a factorisation that failed adds to :class:`NegativeCurvatureBound`:
+#: about 30 ms on the canonical half sheet, where a factorisation takes 0.12-0.2 s
+LANCZOS_PROBE_STEPS = 100
+
+
+class NegativeCurvatureBound:
+    """A lower bound b ≥ 0 on −λ_min(H), tightened on demand: minus the smallest Ritz
+    value of the Lanczos steps taken so far (fixed start, so every run is the same)
+    where it is negative, else 0.  A Ritz value is never below the smallest eigenvalue
+    (to round-off), so H + μI cannot be positive definite for μ < b."""
+
+    def __init__(self, H):
+        self.H, n = H, H.shape[0]
+        v = _lanczos_start(n)
+        self.v, self.v_prev = v / np.linalg.norm(v), np.zeros(n)
+        self.alpha, self.beta, self.b = [], [], 0.0
+        self.done = False
+        self.bound = 0.0
+
+    def extend(self, steps: int = LANCZOS_PROBE_STEPS) -> float:
+        from scipy.linalg import eigh_tridiagonal
+        for _ in range(steps):
+            if self.done or len(self.alpha) >= self.H.shape[0]:
+                break
+            w = self.H @ self.v - self.b * self.v_prev
+            a = float(self.v @ w)
+            w -= a * self.v
+            b = float(np.linalg.norm(w))
+            if not (math.isfinite(a) and math.isfinite(b)):
+                self.done = True
+                return self.bound
+            self.alpha.append(a)
+            if b <= 1e-14 * max(1.0, abs(a)):      # an invariant subspace: exact
+                self.done = True
+                break
+            self.beta.append(b)
+            self.b, self.v_prev, self.v = b, self.v, w / b
+        if self.alpha:
+            theta = eigh_tridiagonal(np.array(self.alpha), np.array(self.beta[:len(self.alpha) - 1]),
+                                     eigvals_only=True, select="i", select_range=(0, 0))[0]
+            self.bound = max(self.bound, -float(theta))
+        return self.bound
 
 
 def _search(obj: Objective, q, E, g, p, fmax, kind, mu, alpha_floor, count, s=None):
