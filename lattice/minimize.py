@@ -293,10 +293,11 @@ class IdentityShift:
         return 0.0 if mu <= 10.0 * self.mu_min and not rejected else mu
 
     def factor(self, H, q, keep, mu: float, count: list):
-        """(factor, μ, kind) of the matrix the step is solved with.  After the first
-        failure, the shifts below a Lanczos bound on H's negative eigenvalue
-        (:class:`NegativeCurvatureBound`, tightened after each failure) are skipped: they cannot factor, so the μ
-        found, and with it the step, is the one the full tenfold ladder finds."""
+        """(factor, μ, kind) of the matrix the step is solved with.  After each failure
+        the shifts below a Lanczos bound on H's negative eigenvalue
+        (:class:`NegativeCurvatureBound`, tightened each time) are skipped: they
+        cannot factor, so the μ found, and with it the step, is the full tenfold
+        ladder's."""
         probe = None
         while True:
             count[0] += 1
