@@ -629,6 +629,14 @@ class ShellPath(PlatePath):
     Newton with the convexified shift, assessment) on the shell's problem, whose
     developable start is the exact isometric cone, and the shell's whole-sheet surface."""
 
+    #: the step cap, 2 a where the plate's is 0.5 a (:attr:`PlatePath.step_cap`): the
+    #: cap bound the shell's Newton steps along its soft modes (lobe width, crescent),
+    #: and at 2 a it takes 13 iterations against 17 on the canonical scene, 16 against
+    #: 26 at ε = 0.20, 8 against 16 at J = 0.006, the same states (energies to 3e-11)
+    #: on the thirteen scenes measured (NOTES.md).  The plate keeps 0.5 a: at 2 a its
+    #: thin small preset (J = 0.0003) lands on another state, 0.46 % higher.
+    step_cap = 2.0
+
     def surface(self, energy, a: Assessment) -> dict:
         return self.pb.whole_sheet(energy, a.state, a.extra.get("held"))
 

@@ -291,6 +291,9 @@ class PlatePath(LoadPath):
     displacement-controlled start of a force-controlled path."""
 
     grow_below = 8
+    #: Newton's step cap (``Objective.max_step``) in lattice spacings a: no coordinate
+    #: moves further in one step
+    step_cap = 0.5
 
     def __init__(self, pb: DconeProblem, seed: float, developable: bool, U_init=None,
                  predictor: str = "tangent", scene: Scene | None = None):
@@ -412,7 +415,7 @@ class PlatePath(LoadPath):
         def feasible(q):
             return not np.any(pierced(pb.vertices(energy.full(q)), R))
 
-        return (Objective(energy.fun_grad, energy.hessian, feasible, max_step=0.5 * self.scene.a,
+        return (Objective(energy.fun_grad, energy.hessian, feasible, max_step=self.step_cap * self.scene.a,
                           walls=energy.walls), energy.reduce(U0), None)
 
     def minimiser_options(self, energy) -> dict:
