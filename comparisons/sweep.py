@@ -79,7 +79,6 @@ import numpy as np
 from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_arguments, command, progress_bar)
 from lattice.files import SaveError, arrays_digest, atomic_write
 from lattice.result import SolveResult
-from lattice.rim import contact_pattern
 from lattice.scene import OptionError, Scene, SceneError
 
 from . import models
@@ -405,11 +404,7 @@ class Store:
                                                                arrays["triangles"], scene)
         summary = {**meta.get("summary", {}), **{k: meta[k] for k in _RECORD_KEYS if k in meta}}
         res = SolveResult.from_record(summary, arrays, scene, stem=meta["model"])
-        # the contact pattern is a measurement of the state, read again with the one
-        # detector as it is now (a store written before a fix to it reads as after)
-        cp = contact_pattern(res.positions, scene.R, scene.a)
-        return dataclasses.replace(res, fields=fields, lobes=cp.lobes, buckle_azimuth=cp.buckle_azimuth,
-                                   lifted_width=cp.lifted_width, diagnostics={**res.diagnostics, "store": meta})
+        return dataclasses.replace(res, fields=fields, diagnostics={**res.diagnostics, "store": meta})
 
     def delete(self, key: str) -> None:
         self.path(key).unlink(missing_ok=True)

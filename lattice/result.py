@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .files import check_restart, json_number, read_result_files, surface_grid, write_result_files
+from .rim import contact_pattern
 from .scene import Scene
 
 __all__ = ["SolveResult", "load_result", "load_state", "FIELD_PREFIX", "KINEMATICS"]
@@ -178,6 +179,9 @@ def _from_saved(d: dict) -> SolveResult:
                                                       "arrays_sha256"}
     keys = m.get("diagnostic_keys") or [k for k in m if k not in common]
     state = arr.get("state", arr.get("dofs"))
+    # the contact pattern is a measurement of the state, read again with the one detector
+    # as it is now (a file written before a fix to it reads as after)
+    cp = contact_pattern(arr["positions"], d["scene"].R, d["scene"].a)
     return SolveResult(
         model=m.get("model", d.get("stem", "")), scene=d["scene"], converged=bool(m.get("converged", False)),
         message=m.get("message", ""), criterion=m.get("criterion", ""), positions=arr["positions"],
@@ -185,8 +189,8 @@ def _from_saved(d: dict) -> SolveResult:
         tip_force=m.get("tip_force", nan), rim_force=arr.get("rim_force", np.zeros_like(arr["positions"])),
         max_force=_num(m.get("max_force")), energy_gap=_num(m.get("energy_gap")),
         hessian_pd=bool(m.get("hessian_pd", False)), min_eig=_num(m.get("min_eig")),
-        balance=_num(m.get("force_balance_rel")), lobes=int(m.get("lobes", -1)),
-        buckle_azimuth=_num(m.get("buckle_azimuth")), lifted_width=_num(m.get("lifted_width")),
+        balance=_num(m.get("force_balance_rel")), lobes=cp.lobes,
+        buckle_azimuth=cp.buckle_azimuth, lifted_width=cp.lifted_width,
         pierced=bool(m.get("pierced", False)), iterations=int(m.get("iterations", 0)),
         time_s=_num(m.get("time_s")), method=m.get("method", "newton"), eps=m.get("eps"),
         half=bool(m.get("half", False)),
