@@ -597,7 +597,7 @@ class EdgeCouple:
 class ShellPattern(ElementPattern):
     """CSR pattern of the shell Hessian on the free dofs (the shared
     :class:`lattice.sparse.ElementPattern` on the (E, 63) element dofs, with the same
-    arrays; ``keep`` and ``slot`` are derived from ``slots`` when first asked for)."""
+    arrays)."""
 
     def __init__(self, space: ShellSpace, free: np.ndarray):
         # the attributes of ElementPattern (one block), built without its sort of all
@@ -616,14 +616,6 @@ class ShellPattern(ElementPattern):
         self.indptr = indptr.astype(np.int32)
         self.nnz = int(indptr[-1])
         self.slots = [slots]
-
-    @cached_property
-    def keep(self) -> np.ndarray:
-        return np.flatnonzero(self.slots[0].ravel() >= 0)
-
-    @cached_property
-    def slot(self) -> np.ndarray:
-        return self.slots[0].ravel()[self.keep]
 
     def assemble(self, K: np.ndarray) -> sp.csr_matrix:
         return super().assemble([K])

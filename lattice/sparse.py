@@ -16,6 +16,8 @@ through a coordinate map (the lattice's mirror-symmetric reduction).
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -62,9 +64,9 @@ class ElementPattern:
             off, soff = off + E * m, soff + E * m * m
         vals = np.concatenate(vals)
         use = vals >= 0                                   # rows of fixed dofs hold no entry
-        indptr, indices, full, self.keep, self.slot = segment_pattern(
+        indptr, indices, full = segment_pattern(
             vals, vals[use], *(np.concatenate(a)[use] for a in (seg_src, seg_len, seg_dst)),
-            self.n, soff, compiled=self.compiled)
+            self.n, soff, compiled=self.compiled, split=False)
         self.nnz = int(indptr[-1])
         self.indices = indices.astype(np.int32)
         self.indptr = indptr.astype(np.int32)
@@ -79,6 +81,22 @@ class ElementPattern:
             return pattern
         return cls(*args, free)
 
+    @cached_property
+    def keep(self) -> np.ndarray:
+        """The local entries (all blocks flattened in order) with free row and column,
+        found from the slot maps when first asked for: only the bincount assembly needs
+        them, the compiled scatters do without (on the canonical lattice's whole sheet
+        they are 5.9 M entries, with ``slot``, 0.1-0.3 s of first-touch page faults)."""
+        return np.flatnonzero(self._slot_map() >= 0)
+
+    @cached_property
+    def slot(self) -> np.ndarray:
+        return self._slot_map()[self.keep]
+
+    def _slot_map(self) -> np.ndarray:
+        s = [b.ravel() for b in self.slots]
+        return s[0] if len(s) == 1 else np.concatenate(s)
+
     def matrix(self, data) -> sp.csr_matrix:
         """The (n × n) CSR matrix with this pattern and ``data``."""
         return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
@@ -90,7 +108,7 @@ class ElementPattern:
         return self.matrix(np.bincount(self.slot, vals[self.keep], self.nnz))
 
 
-def segment_pattern(vals, seg_row, seg_src, seg_len, seg_dst, n, n_slots, compiled=True):
+def segment_pattern(vals, seg_row, seg_src, seg_len, seg_dst, n, n_slots, compiled=True, split=True):
     """CSR structure of the sum of entries given as row segments, and where each lands.
 
     Segment s puts the entries (``seg_row[s]``, ``vals[seg_src[s] + t]``) for
@@ -99,7 +117,8 @@ def segment_pattern(vals, seg_row, seg_src, seg_len, seg_dst, n, n_slots, compil
     Returns (indptr, indices, full, keep, slot), int64: the CSR structure of the n × n
     pattern, columns sorted within rows; the data slot of every local entry (−1:
     dropped); the local entries kept and their slots (``full[keep]``).
-    ``compiled=False`` (or without numba): the same arrays from a sort of the keys."""
+    ``compiled=False`` (or without numba): the same arrays from a sort of the keys.
+    ``split=False``: only (indptr, indices, full)."""
     args = [np.ascontiguousarray(a, dtype=np.int64) for a in (vals, seg_row, seg_src, seg_len, seg_dst)]
     vals, seg_row, seg_src, seg_len, seg_dst = args
     if compiled and njit is not None:
@@ -109,6 +128,8 @@ def segment_pattern(vals, seg_row, seg_src, seg_len, seg_dst, n, n_slots, compil
         indices = np.empty(indptr[-1], np.int64)
         full = np.full(int(n_slots), -1, np.int64)
         _segment_fill_nb(vals, seg_src, seg_len, seg_dst, ptr, order, indptr, indices, full)
+        if not split:
+            return indptr, indices, full
         keep, slot = np.empty(n_keep, np.int64), np.empty(n_keep, np.int64)
         _split_nb(full, keep, slot)
         return indptr, indices, full, keep, slot
@@ -123,6 +144,8 @@ def segment_pattern(vals, seg_row, seg_src, seg_len, seg_dst, n, n_slots, compil
     full = np.full(int(n_slots), -1, np.int64)
     full[dst[use]] = inv.ravel()
     indptr = np.searchsorted(ukey // max(n, 1), np.arange(n + 1)).astype(np.int64)
+    if not split:
+        return indptr, (ukey % max(n, 1)).astype(np.int64), full
     keep = np.flatnonzero(full >= 0)
     return indptr, (ukey % max(n, 1)).astype(np.int64), full, keep, full[keep]
 
