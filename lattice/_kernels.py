@@ -198,3 +198,73 @@ def scatter_blocks(blocks, slots, data):
                 sl = slots[e, i * m + j]
                 if sl >= 0:
                     data[sl] += blocks[e, i, j]
+
+
+@njit(cache=True)
+def bond_gradient(X, bonds, k, a, g):
+    """Stretching energy (k/2)Σ(r − a)², its gradient added into g (N, 3): the formula
+    of :func:`lattice.energy.stretch_gradient`, one bond at a time."""
+    E = 0.0
+    for b in range(bonds.shape[0]):
+        i, j = bonds[b, 0], bonds[b, 1]
+        d0, d1, d2 = X[j, 0] - X[i, 0], X[j, 1] - X[i, 1], X[j, 2] - X[i, 2]
+        r = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        E += 0.5 * k * (r - a) * (r - a)
+        f = k * (r - a) / r
+        g[j, 0] += f * d0
+        g[j, 1] += f * d1
+        g[j, 2] += f * d2
+        g[i, 0] -= f * d0
+        g[i, 1] -= f * d1
+        g[i, 2] -= f * d2
+    return E
+
+
+@njit(cache=True)
+def hinge_gradient(X, hinges, J, g):
+    """Bending energy JΣ(1 − n₁·n₂), its gradient added into g (N, 3): the formula of
+    :func:`lattice.energy.bend_gradient`, one hinge at a time."""
+    E = 0.0
+    qp, up, pq, vq = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    m1, m2, g1, g2, t = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    uq, pu, qv, vp = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    for h in range(hinges.shape[0]):
+        p, q, u, v = hinges[h, 0], hinges[h, 1], hinges[h, 2], hinges[h, 3]
+        for c in range(3):
+            qp[c] = X[q, c] - X[p, c]
+            up[c] = X[u, c] - X[p, c]
+            pq[c] = -qp[c]
+            vq[c] = X[v, c] - X[q, c]
+            uq[c] = X[u, c] - X[q, c]
+            pu[c] = -up[c]
+            qv[c] = -vq[c]
+            vp[c] = X[v, c] - X[p, c]
+        _cross(qp, up, m1)          # triangle (p, q, u)
+        _cross(pq, vq, m2)          # triangle (q, p, v)
+        s1 = np.sqrt(m1[0] * m1[0] + m1[1] * m1[1] + m1[2] * m1[2])
+        s2 = np.sqrt(m2[0] * m2[0] + m2[1] * m2[1] + m2[2] * m2[2])
+        cth = (m1[0] * m2[0] + m1[1] * m2[1] + m1[2] * m2[2]) / (s1 * s2)
+        E += J * (1.0 - cth)
+        for c in range(3):
+            n1, n2 = m1[c] / s1, m2[c] / s2
+            g1[c] = -J * (n2 - cth * n1) / s1
+            g2[c] = -J * (n1 - cth * n2) / s2
+        _cross(g1, uq, t)
+        for c in range(3):
+            g[p, c] += t[c]
+        _cross(g2, qv, t)
+        for c in range(3):
+            g[p, c] += t[c]
+        _cross(g1, pu, t)
+        for c in range(3):
+            g[q, c] += t[c]
+        _cross(g2, vp, t)
+        for c in range(3):
+            g[q, c] += t[c]
+        _cross(g1, qp, t)
+        for c in range(3):
+            g[u, c] += t[c]
+        _cross(g2, pq, t)
+        for c in range(3):
+            g[v, c] += t[c]
+    return E

@@ -442,10 +442,16 @@ class LatticeEnergy:
     def gradient_full(self, X: np.ndarray):
         """Energy and gradient (N, 3) over all coordinates, fixed ones included."""
         s, sh = self.scene, self.sheet
-        Es, gs = stretch_gradient(X, sh.bonds, s.k, sh.a)
-        Eb, gb = bend_gradient(X, sh.hinges, s.J)
-        ur, gr = rim_gradient(X, s.R, s.Cp, s.xi)
-        g = gs + gb + gr
+        ur, g = rim_gradient(X, s.R, s.Cp, s.xi)
+        if _kernels is None:
+            Es, gs = stretch_gradient(X, sh.bonds, s.k, sh.a)
+            Eb, gb = bend_gradient(X, sh.hinges, s.J)
+            g = gs + gb + g
+        else:       # the same formulas compiled, added into the rim's gradient
+            g = np.ascontiguousarray(g, dtype=float)
+            X = np.ascontiguousarray(X, dtype=float)
+            Es = _kernels.bond_gradient(X, sh.bonds, float(s.k), float(sh.a), g)
+            Eb = _kernels.hinge_gradient(X, sh.hinges, float(s.J), g)
         E = Es + Eb + float(ur.sum())
         if self.force is not None:
             E += self.force * X[self.tip, 2]

@@ -170,6 +170,27 @@ def test_total_hessian_compiled_equals_reference_and_fd():
     assert np.max(np.abs(H - Hfd)) < 1e-6 * np.max(np.abs(H))
 
 
+def test_total_gradient_compiled_equals_reference():
+    """The compiled stretching and bending gradients (lattice._kernels) against the
+    vectorised reference formulas: the energy and every gradient entry to round-off,
+    on a sheet deformed well off flat and lifted onto the rim's range."""
+    sh = hexagon_sheet(6)
+    scene = Scene(Rp=6.0, R=3.5, J=0.01, eps=0.1, Cp=1e-3, xi=0.5)
+    X = _random_state(sh, amp=0.3, seed=3)
+    X[:, 2] += 0.6
+    en = LatticeEnergy(sh, scene)
+    E, g = en.gradient_full(X)
+    saved = EN._kernels
+    try:
+        EN._kernels = None
+        Eref, gref = en.gradient_full(X)
+    finally:
+        EN._kernels = saved
+    assert saved is not None
+    assert E == pytest.approx(Eref, rel=1e-13)
+    assert np.max(np.abs(g - gref)) < 1e-13 * np.max(np.abs(gref))
+
+
 def test_flat_sheet_and_rigid_motions_cost_nothing():
     sh = hexagon_sheet(6)
     X = sh.ref.copy()
