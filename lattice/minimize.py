@@ -88,6 +88,12 @@ class Criterion:
         check_option("gap_rtol", self.gap_rtol, allow_inf=True)     # inf: no Newton-gap test (CG)
         check_option("shift", self.shift, inclusive=True)
 
+    @property
+    def force_only(self) -> bool:
+        """Whether the force test alone decides (no gap test, no minimum required):
+        then a certificate needs no factorisation."""
+        return not self.require_minimum and not math.isfinite(self.gap_rtol)
+
     def describe(self) -> str:
         s = (f"max|force| <= {self.tol:g} k*a, Newton energy gap 0.5 g^T H^-1 g <= "
              f"{self.gap_rtol:g} |E|")
@@ -182,6 +188,9 @@ def certify(obj: Objective, q, E, g, crit: Criterion, held=None) -> Certificate:
     coordinates held at an energy step, left out of every test; a saddle's
     eigenvector is returned over all coordinates (zero on the held ones)."""
     import scipy.sparse.linalg as spla
+    if crit.force_only:
+        fmax = float(np.max(np.abs(g if held is None else g[~held])))
+        return Certificate(fmax <= crit.tol, fmax, math.nan, math.nan, False)
     H = obj.hessian(q)
     if held is not None and held.any():
         keep = ~held
@@ -502,8 +511,8 @@ def newton(obj: Objective, q0, crit: Criterion, max_iter=300, max_time=math.inf,
         fmax = _forces(g, held)
         if fmax <= crit.tol:
             cert, esc, tried = certify_or_escape(obj, q, E, g, crit, escapes < max_escapes, held)
-            counts["fac"][0] += 1
-            counts["hev"] += 1
+            counts["fac"][0] += not crit.force_only
+            counts["hev"] += not crit.force_only
             escapes += tried
             if cert.ok:
                 converged = True

@@ -164,10 +164,12 @@ class LatticePath(LoadPath):
         return energy
 
     def criterion(self, crit: Criterion, final: bool, energy: LatticeEnergy) -> Criterion:
-        """A symmetric path's final step on the half sheet needs no minimum test there:
-        :meth:`finish` certifies the whole sheet."""
+        """A symmetric path's final step on the half sheet needs only the force test
+        there: :meth:`finish` certifies the whole sheet, its energy gap (the same as the
+        half sheet's for a symmetric gradient) and its smallest eigenvalue, so a half
+        sheet's certificate would be a factorisation spent twice."""
         if final and energy.mirror and not self.half:
-            return replace(crit, require_minimum=False)
+            return replace(crit, require_minimum=False, gap_rtol=math.inf)
         return crit
 
     def finish(self, energy: LatticeEnergy, r, context, lam: float, crit: Criterion, max_time: float):
