@@ -511,14 +511,15 @@ def shell_thresholds(rows: list[dict], meshes) -> tuple[dict, list[str]]:
 
 
 def probe_continuation(scene: Scene, quick: bool = False, epss=None) -> dict:
-    """Newton in one load step (d_eps = ε) against quasi-static continuation."""
+    """Newton in one load step (the first step at ε) against quasi-static continuation
+    in steps of 0.05 from the developable cone at 0.05."""
     if epss is None:
         epss = (0.25,) if quick else (0.15, 0.25, 0.35)
     rows = []
     for eps in epss:
         sc = scene.replace(eps=eps)
-        rc, tc = _lattice(sc)
-        for name, kw in (("one step, developable start", {"d_eps": eps, "d_eps_max": eps}),
+        rc, tc = _lattice(sc, eps_start=0.05)
+        for name, kw in (("one step, developable start", {"eps_start": eps, "d_eps": eps, "d_eps_max": eps}),
                          ("one step, axisymmetric push (seed = 0)", {"d_eps": eps, "d_eps_max": eps, "seed": 0.0})):
             r1, t1 = _lattice(sc, **kw)
             dE = r1.energy["total"] / rc.energy["total"] - 1.0

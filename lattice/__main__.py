@@ -32,7 +32,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--tol", type=float, default=Criterion.tol, help="largest force allowed (k a)")
     s.add_argument("--gap-rtol", type=float, default=Criterion.gap_rtol,
                    help="largest Newton energy gap allowed, relative to |E|")
+    from .solve import EPS_START
     s.add_argument("--d-eps", type=float, default=0.05, help="continuation step in eps")
+    s.add_argument("--eps-start", type=float, default=EPS_START,
+                   help="eps of the first step from the flat sheet (the developable cone), "
+                        "under displacement control; the later steps are --d-eps")
     s.add_argument("--seed", type=float, default=0.2, help="one-lobe seed amplitude (a)")
     s.add_argument("--start", metavar="DIR", help="continue from the equilibrium saved in DIR")
     add_solve_arguments(s, "--start")
@@ -56,7 +60,7 @@ def _main(args) -> int:
         start = load_state(args.start, force=args.force)
     steps = StepWriter(args.steps, scene, "lattice") if args.steps else None
     with ContinuationBar(args, "lattice") as bar:
-        r = solve(scene, method=args.method, crit=crit, d_eps=args.d_eps, seed=args.seed,
+        r = solve(scene, method=args.method, crit=crit, d_eps=args.d_eps, eps_start=args.eps_start, seed=args.seed,
                   start=start, max_time=args.max_time, progress=bar.progress,
                   on_iteration=bar.on_iteration, half=args.half, on_state=steps,
                   allow_large=args.allow_large)

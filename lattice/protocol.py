@@ -28,7 +28,11 @@ What a model provides, as a subclass of :class:`LoadPath` (the protocol):
 
 Options every model's ``solve`` takes with the same meaning: ``crit``/``step_crit``
 (the criterion of the final state and of the intermediate steps), ``d_eps``/``d_eps_max``
-(first and largest step in ε; under force control 5 % and 20 % of F), ``seed`` (the
+(the load step and the largest step in ε; under force control 5 % and 20 % of F), ``eps_start``
+(the ε of the first step from the flat sheet under displacement control, where the
+sheet starts on the developable one-lobe cone: each model's measured default,
+:data:`lattice.solve.EPS_START`, :data:`dcone_fem.solve.EPS_START`,
+:data:`dcone_fem.shell_solve.EPS_START`), ``seed`` (the
 amplitude of the one-lobe seed at ρ = R, 0 to switch symmetry breaking off),
 ``max_time`` (wall-time cap of the path, s), ``balance_rtol`` (largest accepted
 |F_tip − ΣF_rim,z| / F_tip), ``predictor`` (:data:`PREDICTORS`), ``progress`` (called with
@@ -163,7 +167,9 @@ class LoadPath:
     """The protocol of a model's loading path (module docstring).  Subclasses set
     ``scene``, ``method``, the first and largest step ``dlam``/``dlam_max`` (in load
     fraction), ``grow_below`` (a step converged in at most this many iterations lets
-    the next grow) and ``step_max_time`` (s)."""
+    the next grow) and ``step_max_time`` (s); ``first_step`` (load fraction, optional):
+    a first step of its own length, after which the steps are ``dlam`` again (the
+    lattice's start on the developable cone at :data:`lattice.solve.EPS_START`)."""
 
     scene: Scene
     method: str = "newton"
@@ -171,6 +177,7 @@ class LoadPath:
     dlam: float = 0.05
     dlam_max: float = 0.05
     grow_below: int = 6
+    first_step: float | None = None
     step_max_time: float = math.inf
     on_iteration = None
 
@@ -277,8 +284,8 @@ def follow_load(lp: LoadPath, path: PathState, crit: Criterion, step_crit: Crite
     ``on_state(rec, sheet)`` are called after every step."""
     t0 = time.perf_counter() if t0 is None else t0
     target = lp.target
-    dlam = lp.dlam
-    steps, warnings = [], []
+    dlam = lp.first_step or lp.dlam
+    steps, warnings, accepted = [], [], 0
     totals = {"it": 0, "fev": 0, "hev": 0, "fac": 0}
     end = None
     while abs(1.0 - path.lam) > LAM_END or end is None:
@@ -320,6 +327,9 @@ def follow_load(lp: LoadPath, path: PathState, crit: Criterion, step_crit: Crite
         if not ok:
             break
         path.advance(a.state, lam, a.contact.lobes)
-        if r.iterations <= lp.grow_below:
+        accepted += 1
+        if lp.first_step and accepted == 1:
+            dlam = min(dlam, lp.dlam)         # after the first step of its own length
+        elif r.iterations <= lp.grow_below:
             dlam = min(dlam * 1.5, lp.dlam_max)
     return end

@@ -2,9 +2,10 @@
 breaking, and the certified result.
 
 The default protocol (as in the literature) starts from the flat sheet and raises the
-load in steps, each minimised from the last equilibrium.  The first step maps the flat
-sheet isometrically onto a one-lobe cone around the chosen buckle azimuth
-(:func:`developable_state`): that is the symmetry breaking.  Later steps start from the
+load in steps, each minimised from the last equilibrium.  The first step, to
+ε = min(ε, :data:`EPS_START`), maps the flat sheet isometrically onto a one-lobe cone
+around the chosen buckle azimuth (:func:`developable_state`): that is the symmetry
+breaking.  Later steps start from the
 secant extrapolation of the last two equilibria (tried and measured: extrapolations
 that keep lengths, by rescaling the cone or by carrying the relaxation over to a new
 developable cone, cost 4-6x more Newton iterations on the canonical scene).  A step
@@ -33,8 +34,21 @@ from .sheet import Sheet, hexagon_sheet
 
 log = logging.getLogger(__name__)
 
-__all__ = ["solve", "seed_state", "flat_state", "developable_state", "analyse", "STEP_CRITERION"]
+__all__ = ["solve", "seed_state", "flat_state", "developable_state", "analyse", "STEP_CRITERION", "EPS_START"]
 
+#: the ε of the first load step from the flat sheet under displacement control, where
+#: the sheet starts on the developable one-lobe cone (:func:`developable_state`): the
+#: first step is at ε = min(ε, EPS_START), the later ones ``d_eps`` (as the FEM's
+#: :data:`dcone_fem.solve.EPS_START` and :data:`dcone_fem.shell_solve.EPS_START`).
+#: Measured against the first step at 0.05 (NOTES.md "Benchmark"): the same states
+#: (energy to 1e-12 relative, the same lobe) on the canonical sheet at ε = 0.10 to 0.30
+#: and at J = 0.0005, R = 30, R = 45, Rp 40 R 25 (ε = 0.10 and 0.15), in fewer Newton
+#: iterations (canonical 26 with 26 factorisations against 26 with 30; J = 0.0005 38
+#: against 85 at ε = 0.10).  Not 0.15: one solve from the cone at ε = 0.15 lands on
+#: another single-lobe state at R = 30 (0.014 % higher in energy, F 0.5 % lower), and
+#: from 0.20 or 0.25 on the canonical sheet on lower ones than the loading path's
+#: (0.22 %, 0.49 %); the loading path is the protocol's answer.
+EPS_START = 0.10
 #: intermediate continuation steps are equilibria to this looser criterion
 STEP_CRITERION = Criterion(tol=1e-7, gap_rtol=1e-7, require_minimum=False)
 CURVATURE_WARN = 0.3   # max |C|·a above which the lattice is no continuum sheet
@@ -151,6 +165,12 @@ class LatticePath(LoadPath):
         self.pattern = None
         self.last = None          # (energy, minimiser result, template) of the last equilibrium
 
+    @property
+    def developable(self) -> bool:
+        """Whether the path's first step starts on the developable one-lobe cone (from
+        the flat sheet, under displacement control, with symmetry breaking on)."""
+        return self.fresh and self.scene.control == "displacement" and self.seed > 0
+
     def energy(self, lam: float, final: bool, whole: bool = False) -> LatticeEnergy:
         """The energy at load fraction λ: on the mirror half sheet with ``half``, and
         on a symmetric path unless ``whole`` (its final step too with Newton, which
@@ -192,7 +212,7 @@ class LatticePath(LoadPath):
         sc, X, lam = self.scene, path.X, path.lam
         X0 = self._tangent(lam, lam_new, energy) if self.predictor == "tangent" and lam > 0.0 else None
         X0 = path.secant(lam_new) if X0 is None else X0
-        if X0 is None and lam == 0.0 and self.fresh and sc.control == "displacement" and self.seed > 0:
+        if X0 is None and lam == 0.0 and self.developable:
             X0 = developable_state(self.sheet, sc, lam_new * sc.eps)
         elif X0 is None:
             dz = (lam_new - lam) * (sc.d if sc.control == "displacement" else 0.005 * sc.R)
@@ -276,13 +296,14 @@ def diagnostics(a: dict, n_fev: int, n_hev: int, n_factor: int) -> dict:
 
 
 def check_solver_options(method: str, d_eps: float, d_eps_max: float, seed: float, max_time: float,
-                         step_max_time: float, balance_rtol: float) -> None:
+                         step_max_time: float, balance_rtol: float, eps_start: float = EPS_START) -> None:
     """Refuse, before any work, an option that would hang, run backwards or mean nothing."""
     from .minimize import METHODS
     if method not in METHODS:
         raise OptionError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     check_option("d_eps", d_eps)
     check_option("d_eps_max", d_eps_max)
+    check_option("eps_start", eps_start)
     check_option("seed", seed, inclusive=True)
     check_option("max_time", max_time, allow_inf=True)
     check_option("step_max_time", step_max_time, allow_inf=True)
@@ -331,7 +352,7 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
           step_max_time: float = math.inf, balance_rtol: float = 1e-6, progress=None,
           sheet: Sheet | None = None, on_iteration=None, half: bool = False,
           symmetric_path: bool = True, on_state=None, allow_large: bool = False,
-          predictor: str = "tangent") -> SolveResult:
+          predictor: str = "tangent", eps_start: float = EPS_START) -> SolveResult:
     """Load the sheet quasi-statically to the scene's ε (or F) and certify the result.
 
     Options shared by every model (``crit``, ``step_crit``, ``d_eps``, ``d_eps_max``,
@@ -346,6 +367,10 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
         Continue from this equilibrium (same sheet and rim) instead of the flat sheet.
     step_max_time : float
         Wall-time cap (s) of one step.
+    eps_start : float
+        The ε of the first step from the flat sheet under displacement control, the
+        developable cone at ε = min(ε, ``eps_start``) (:data:`EPS_START`); the later
+        steps are ``d_eps``.
     on_iteration : callable, optional
         Passed to the minimiser: called with a dict (iteration, energy, largest force).
     symmetric_path : bool
@@ -360,7 +385,7 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
     """
     t0 = time.perf_counter()
     check_solver_options(method=method, d_eps=d_eps, d_eps_max=d_eps_max, seed=seed, max_time=max_time,
-                         step_max_time=step_max_time, balance_rtol=balance_rtol)
+                         step_max_time=step_max_time, balance_rtol=balance_rtol, eps_start=eps_start)
     if sheet is None:
         check_size(lattice_nodes(scene.Rp, scene.a), f"the lattice of Rp = {scene.Rp:g}, a = {scene.a:g}", allow_large)
         sheet = hexagon_sheet(scene.Rp, scene.a)
@@ -374,6 +399,8 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
                      symmetric_path=(symmetric_path and not half and start is None and seed > 0
                                      and scene.control == "displacement" and scene.buckle_azimuth == 0.0))
     lp.set_steps(d_eps, d_eps_max)
+    if lp.developable and scene.eps:
+        lp.first_step = min(1.0, eps_start / scene.eps)
     lp.step_max_time, lp.on_iteration = step_max_time, on_iteration
     if predictor == "tangent" and start is not None and 0.0 < path.lam < 1.0:
         lp.linearise_start(path, min(1.0, path.lam + lp.dlam))

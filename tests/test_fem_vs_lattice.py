@@ -34,7 +34,7 @@ def _forces(result):
 
 def _departures(scene):
     f = _forces(fem_solve(scene, half=True))
-    lat = _forces(lattice_solve(scene, half=True))
+    lat = _forces(lattice_solve(scene, half=True, eps_start=0.05))    # its path through 0.05 too
     return {e: f[e] / lat[e] - 1.0 for e in (0.05, 0.1, 0.15)}
 
 

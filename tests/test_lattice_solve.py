@@ -85,6 +85,23 @@ def test_symmetric_path_reaches_the_same_minimum_as_the_whole_sheet_path(small):
     assert abs(small.buckle_azimuth) == pytest.approx(abs(w.buckle_azimuth), abs=1e-6)
 
 
+def test_the_first_step_on_the_cone_at_eps_start_is_on_the_stepped_path():
+    """The first load step goes to ε = min(ε, eps_start) on the developable cone and the
+    later ones by d_eps: on the small preset at ε = 0.25 the path 0.10, 0.15, 0.20, 0.25 ends
+    on the state of the path in steps of 0.05 from the cone at 0.05 (energy to 1e-10,
+    the same lobe), with fewer factorisations; a start beyond ε is ε itself."""
+    sc = SMALL.replace(eps=0.25)
+    a, b = solve(sc), solve(sc, eps_start=0.05)
+    assert a.converged and b.converged and a.lobes == b.lobes == 1
+    assert [s["eps"] for s in a.steps] == pytest.approx([0.10, 0.15, 0.20, 0.25])
+    assert [s["eps"] for s in b.steps] == pytest.approx([0.05, 0.10, 0.15, 0.20, 0.25])
+    assert a.energy["total"] == pytest.approx(b.energy["total"], rel=1e-10)
+    assert a.tip_force == pytest.approx(b.tip_force, rel=1e-8)
+    assert a.diagnostics["n_factor"] < b.diagnostics["n_factor"]
+    c = solve(SMALL.replace(eps=0.12), eps_start=0.5)
+    assert c.converged and [s["eps"] for s in c.steps] == pytest.approx([0.12])
+
+
 #: a sweep scene of the paper report's h chain at ε = 0.25 (thinnest sheet, h = 0.07)
 THIN_DEEP = Scene(J=0.0006125, eps=0.25)
 
