@@ -64,7 +64,10 @@ def flat_state(sheet: Sheet) -> np.ndarray:
 #: 1.1 / 1.2 rad on the canonical scene 21/17/22/27, the small preset 13/13/13/15,
 #: J = 0.003 15/14/19/24, J = 0.0005 60/60/54/55, R = 30 23/16/21/27, R = 45 35/34/39/40,
 #: Rp = 40, R = 25 17/16/17/22: 1.0 has the fewest in total (170 against 184, 185 and
-#: 210 at 1.2, the small-slope theory's θ_c) and in every scene but the thinnest.
+#: 210 at 1.2, the small-slope theory's θ_c) and in every scene but the thinnest.  With
+#: the first step at ε = 0.10 (:data:`EPS_START`; half sheet, 0.8 / 0.9 / 1.0 / 1.1 /
+#: 1.2 rad): canonical 26/15/20/30/36, R = 30 36/20/19/27/33, J = 0.0005 51/50/37/51/61,
+#: small preset 12/11/11/13/16: 1.0 still the fewest in total (87 against 96 at 0.9).
 DEVELOPABLE_HALF_WIDTH = 1.0
 
 
