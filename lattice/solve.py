@@ -49,6 +49,14 @@ __all__ = ["solve", "seed_state", "flat_state", "developable_state", "analyse", 
 #: from 0.20 or 0.25 on the canonical sheet on lower ones than the loading path's
 #: (0.22 %, 0.49 %); the loading path is the protocol's answer.
 EPS_START = 0.10
+#: Newton iterations allowed to the symmetric path's whole-sheet finish (every other
+#: minimisation keeps Newton's 300).  Where the mirror-symmetric state is a saddle of the
+#: whole sheet, Newton turns the lobe off the mirror along the lattice's slow mode in
+#: full exact steps of 0.01-0.03 a: measured 146 (R = 45, ε = 0.10), 262 (J = 0.002,
+#: ε = 0.15) and about 290 (R = 30, ε = 0.10, 0.30 rad off the mirror: one run stopped
+#: at 300 iterations 5e-8 above the state another run certified), so 300 left such a
+#: scene to the round-off.
+FINISH_MAX_ITER = 1000
 #: intermediate continuation steps are equilibria to this looser criterion
 STEP_CRITERION = Criterion(tol=1e-7, gap_rtol=1e-7, require_minimum=False)
 CURVATURE_WARN = 0.3   # max |C|·a above which the lattice is no continuum sheet
@@ -204,8 +212,9 @@ class LatticePath(LoadPath):
             return energy, r, context
         whole = self.energy(lam, final=True, whole=True)
         obj, q0, ctx = self.objective(whole, energy.full(r.q, context[0]))
+        more = {"max_iter": FINISH_MAX_ITER} if self.method == "newton" else {}
         r2 = minimize(obj, q0, self.method, crit, max_time=max_time, callback=self.on_iteration,
-                      **self.minimiser_options(whole))
+                      **self.minimiser_options(whole), **more)
         return whole, r2.after(r), ctx
 
     def predict(self, path: PathState, lam_new: float, energy: LatticeEnergy) -> np.ndarray:

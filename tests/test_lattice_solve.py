@@ -102,6 +102,23 @@ def test_the_first_step_on_the_cone_at_eps_start_is_on_the_stepped_path():
     assert c.converged and [s["eps"] for s in c.steps] == pytest.approx([0.12])
 
 
+@pytest.mark.slow
+def test_a_lobe_turned_far_off_the_mirror_is_followed_to_a_certified_minimum():
+    """Canonical sheet at R = 30, ε = 0.10 (~5 min): the mirror-symmetric state is a
+    saddle of the whole sheet, and the finish turns the lobe 0.30 rad off the mirror
+    along the lattice's slow mode in about 290 Newton iterations (measured: one run
+    stopped at Newton's default 300, 5e-8 above the state another certified), then
+    certifies it: lower than the symmetric state, the same from either first step."""
+    sc = PRESETS["canonical"].replace(R=30.0, eps=0.10)
+    r = solve(sc)
+    assert r.converged and r.hessian_pd and r.lobes == 1, r.message
+    assert 0.25 < abs(r.buckle_azimuth) < 0.35
+    h = solve(sc, half=True)
+    assert h.converged and r.energy["total"] < h.energy["total"]
+    s = solve(sc, eps_start=0.05)        # the path in steps of 0.05 from the cone at 0.05
+    assert s.converged and r.energy["total"] == pytest.approx(s.energy["total"], rel=1e-10)
+
+
 #: a sweep scene of the paper report's h chain at ε = 0.25 (thinnest sheet, h = 0.07)
 THIN_DEEP = Scene(J=0.0006125, eps=0.25)
 

@@ -71,8 +71,11 @@ class Plan:
 #: the same state on the canonical sheet at ε = 0.15, but on this plan's thin sheets it
 #: stays on the symmetric branch where the whole sheet leaves it and ends higher: at
 #: h = 0.07 by 0.37 % in energy at ε = 0.15 and 0.60 % at 0.25 (NOTES.md, "Where the
-#: symmetric path lands elsewhere", also for what a rerun on this path gives)
-WHOLE_SHEET_PATH = {"symmetric_path": False}
+#: symmetric path lands elsewhere", also for what a rerun on this path gives).  Its first
+#: load step stays at ε = 0.05 (``eps_start``), the start the committed full report was
+#: solved from: the lattice's default first step at 0.10 (:data:`lattice.solve.EPS_START`)
+#: was measured to reach the same states on the symmetric path, not on this one
+WHOLE_SHEET_PATH = {"symmetric_path": False, "eps_start": 0.05}
 
 
 FULL = Plan("full", Scene(Rp=60.0, R=38.0, J=0.0013, eps=0.15),
