@@ -10,20 +10,20 @@ through the common surface (:func:`comparisons.measures.measurement.measure_mode
 =======================  ==========  =========================================================
 quantity                 tolerance   why this tolerance
 =======================  ==========  =========================================================
-opening angle (3 ways)   3°          issue 5 target; each model's own resolution is ±1–2°
+opening angle (3 ways)   3°          the cross-check's target; each model's own resolution is ±1–2°
 take-off azimuths        3° a side   the same 3°, from each model's own lifted centre
 lifted centre (lab)      3°          the buckle direction: the same 3° (mirror-folded)
-C·r/ε profiles           10 % peak   issue 5 target: RMS difference over θ at r = 20…50
+C·r/ε profiles           10 % peak   the cross-check's target: RMS difference over θ at r = 20…50
                                      (scaled by R/38 on other scenes), outside the core
-tip force                5 %         issue 5 target
-peak/uniform rim force   20 %        no issue target; the peak integrates a boundary layer
+tip force                5 %         the cross-check's target
+peak/uniform rim force   20 %        no stated target; the peak integrates a boundary layer
                                      resolved by a few bins of ≈ 2a, which the two contact
                                      discretisations (nodes, quadrature points) resolve
                                      differently
-σ_rr, σ_θθ exponents     0.15        issue 5 target (and issue 3's tolerance on each)
+σ_rr, σ_θθ exponents     0.15        the cross-check's target (and the stress measurement's tolerance on each)
 membrane force balance   0.03        both models leave the same bending shear O(κε/r) out
                                      of ∮σ_rr r sinβ dθ, so their ratios to F must agree to
-                                     issue 3's 3 % balance target at every sampled r
+                                     the stress measurement's 3 % balance target at every sampled r
 certificates             1e-5        each solver's own tip-versus-rim balance
 =======================  ==========  =========================================================
 
@@ -82,19 +82,19 @@ class Tolerance:
 
 
 TOLERANCES = {
-    "opening_angle": Tolerance(3.0, "abs", "deg", "issue 5 target; each model resolves its "
+    "opening_angle": Tolerance(3.0, "abs", "deg", "the cross-check's target; each model resolves its "
                                "take-off points to ±1–2° (angular bins)"),
     "takeoff": Tolerance(3.0, "abs", "deg", "the opening-angle target per side (θ from each "
                          "model's lifted centre), and for the lifted centre itself (lab frame)"),
-    "profile": Tolerance(0.10, "abs", "of peak", "issue 5 target: RMS of the C·r/ε difference "
+    "profile": Tolerance(0.10, "abs", "of peak", "the cross-check's target: RMS of the C·r/ε difference "
                          "over θ relative to the peak value, outside the core"),
-    "tip_force": Tolerance(0.05, "rel", "", "issue 5 target"),
-    "delta_ratio": Tolerance(0.20, "rel", "", "no issue target: the peak integrates a boundary "
+    "tip_force": Tolerance(0.05, "rel", "", "the cross-check's target"),
+    "delta_ratio": Tolerance(0.20, "rel", "", "no stated target: the peak integrates a boundary "
                              "layer a few 2a-bins wide, discretised as nodes (lattice) or "
                              "quadrature points (FEM)"),
-    "exponent": Tolerance(0.15, "abs", "", "issue 5 target (issue 3's tolerance on each exponent)"),
+    "exponent": Tolerance(0.15, "abs", "", "the cross-check's target (the stress measurement's tolerance on each exponent)"),
     "membrane_balance": Tolerance(0.03, "abs", "of F", "both models leave the bending shear "
-                                  "O(κε/r) out of the membrane balance; issue 3's 3 % balance target"),
+                                  "O(κε/r) out of the membrane balance; the stress measurement's 3 % balance target"),
     "certificate": Tolerance(1e-5, "abs", "of F", "the solvers' own tip-versus-rim balance "
                              "criterion (FEM 1e-5, lattice 1e-6)"),
 }

@@ -1,4 +1,4 @@
-"""Where each method stops being trustworthy: the failure regimes of issue 5, probed,
+"""Where each method stops being trustworthy: the failure regimes of the cross-check, probed,
 detected and tabulated.
 
 ``python -m comparisons.stability [--quick] [--out DIR] [--regimes a,b]`` runs on the

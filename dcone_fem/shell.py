@@ -1,5 +1,5 @@
 r"""The geometrically exact Kirchhoff–Love (Koiter) shell, initially flat: its discrete
-space and its energy with exact derivatives (issue 16, first piece: the energy only).
+space and its energy with exact derivatives.
 
 Model
 -----

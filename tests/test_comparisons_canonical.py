@@ -1,7 +1,7 @@
-"""The issue's targets on the canonical lattice d-cone (slow: minutes).
+"""The cross-check's targets on the canonical lattice d-cone (slow: minutes).
 
 Run with ``pytest -m slow tests/test_comparisons_canonical.py``.  These assert the
-physics the issue asks for; when the lattice lands in another state (e.g. two lobes)
+physics the targets ask for; when the lattice lands in another state (e.g. two lobes)
 they fail and say so, rather than being tuned to pass.
 """
 
@@ -37,7 +37,7 @@ def test_canonical_opening_angles_and_ratio(canonical):
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
-    "issue targets not met by the physics as measured: sigma_tt exponent -1.83 +- 0.03 "
+    "targets not met by the physics as measured: sigma_tt exponent -1.83 +- 0.03 "
     "(target -2 +- 0.15, over |theta| < 0.42 rad of the lifted arc), membrane force balance "
     "0.945..0.998 (target 3 %): the hinges carry the missing 0.5-5.4 % near the tip, see "
     "test_canonical_membrane_balance_is_the_spring_cut"))

@@ -1,10 +1,10 @@
-"""Lattice versus FEM on the same scene (issue 5), through :mod:`comparisons.crossmodel`.
+"""Lattice versus FEM on the same scene, through :mod:`comparisons.crossmodel`.
 
 Default suite: the comparison machinery on synthetic data, and the small preset
 (R/h = 84, the FvK plate at mesh 1.5) end to end.  Slow (``pytest -m slow
 tests/test_crossmodel.py``): the canonical scene and two others with different ε and R/h
 against the witness ``--witness auto`` chooses (all three past FvK's range: the Koiter
-shell, mesh 2.0, check mesh 2.8), each comparison at the issue's tolerance.  Where the
+shell, mesh 2.0, check mesh 2.8), each comparison at its stated tolerance.  Where the
 models disagree beyond it the test is a strict expected failure whose reason carries the
 measured values and the suspected cause; the tolerance is never widened.
 """
@@ -60,7 +60,7 @@ def test_tolerances_abs_and_rel():
         assert tol.reason and tol.value > 0, key
 
 
-def test_profile_radii_are_the_issues_on_the_canonical_scene():
+def test_profile_radii_are_the_cross_check_s_on_the_canonical_scene():
     assert profile_radii(PRESETS["canonical"]) == pytest.approx([20.0, 30.0, 40.0, 50.0])
     small = PRESETS["small"]
     radii = profile_radii(small)
@@ -205,7 +205,7 @@ def test_scene_certified_single_lobe(name):
             assert r["suspected_causes"], r["quantity"]
 
 
-# (scene, group) -> measured values and suspected cause, where the issue's target is not
+# (scene, group) -> measured values and suspected cause, where the cross-check's target is not
 # met against the witness --witness auto chooses (the Koiter shell at every slow scene:
 # mesh 2.0, its change from the check mesh 2.8 in brackets); lattice Newton 1e-10.  The
 # canonical scene meets every target (22 of 22: rim-force angle -1.46 deg, curvature
@@ -244,7 +244,7 @@ def _params():
 @pytest.mark.slow
 @pytest.mark.parametrize("name, group", _params())
 def test_scene_comparison(name, group):
-    """Every comparison of the group within the issue's tolerance."""
+    """Every comparison of the group within its stated tolerance."""
     rep = _report(name)
     prefix = group in ("takeoff", "profile", "membrane_balance")
     rows = [r["quantity"] for r in rep["comparisons"]

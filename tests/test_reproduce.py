@@ -31,7 +31,7 @@ def test_data_file_holds_every_published_number_once():
     for pid, n in PAPER["numbers"].items():
         assert isinstance(n["value"], float) and math.isfinite(n["value"]), pid
         assert n["err"] is None or n["err"] > 0, pid
-    # the numbers the issue quotes, as printed
+    # the published study's numbers, as printed
     assert _p("opening_force_deg")[0] == 127.0
     assert _p("peak_right_rad")[0] == 1.12 and _p("peak_left_rad")[0] == -1.09
     assert _p("Bp_eps0.10") == (0.547, 0.005)

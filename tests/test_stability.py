@@ -1,4 +1,4 @@
-"""The stability map (:mod:`comparisons.stability`): each failure regime of issue 5 is
+"""The stability map (:mod:`comparisons.stability`): each failure regime of the cross-check is
 detected and reported.
 
 The detectors are checked on exact surfaces (a cone, whose curvature is s/r and slope

@@ -31,7 +31,7 @@ __all__ = ["Measurement", "measure", "measure_model", "profile_radii", "lifted_s
 #: r-range of the curvature collapse, in units of R (the stress fits: stress.STRESS_FIT_RANGE)
 COLLAPSE_RANGE = (0.5, 0.9)
 BALANCE_RADII = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
-#: canonical radii of the C·r/ε profiles the models are compared on (issue 5: r = 20 … 50
+#: canonical radii of the C·r/ε profiles the models are compared on (the cross-check's: r = 20 … 50
 #: on R = 38), scaled by R/38 on other scenes (:func:`profile_radii`)
 CANONICAL_RADII = (20.0, 30.0, 40.0, 50.0)
 CANONICAL_R = 38.0
