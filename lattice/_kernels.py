@@ -221,12 +221,20 @@ def bond_gradient(X, bonds, k, a, g):
 
 
 @njit(cache=True)
+def _add_cross(a, b, g, node):
+    """g[node] += a × b."""
+    g[node, 0] += a[1] * b[2] - a[2] * b[1]
+    g[node, 1] += a[2] * b[0] - a[0] * b[2]
+    g[node, 2] += a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True)
 def hinge_gradient(X, hinges, J, g):
     """Bending energy JΣ(1 − n₁·n₂), its gradient added into g (N, 3): the formula of
     :func:`lattice.energy.bend_gradient`, one hinge at a time."""
     E = 0.0
     qp, up, pq, vq = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
-    m1, m2, g1, g2, t = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    m1, m2, g1, g2 = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
     uq, pu, qv, vp = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
     for h in range(hinges.shape[0]):
         p, q, u, v = hinges[h, 0], hinges[h, 1], hinges[h, 2], hinges[h, 3]
@@ -249,22 +257,11 @@ def hinge_gradient(X, hinges, J, g):
             n1, n2 = m1[c] / s1, m2[c] / s2
             g1[c] = -J * (n2 - cth * n1) / s1
             g2[c] = -J * (n1 - cth * n2) / s2
-        _cross(g1, uq, t)
-        for c in range(3):
-            g[p, c] += t[c]
-        _cross(g2, qv, t)
-        for c in range(3):
-            g[p, c] += t[c]
-        _cross(g1, pu, t)
-        for c in range(3):
-            g[q, c] += t[c]
-        _cross(g2, vp, t)
-        for c in range(3):
-            g[q, c] += t[c]
-        _cross(g1, qp, t)
-        for c in range(3):
-            g[u, c] += t[c]
-        _cross(g2, pq, t)
-        for c in range(3):
-            g[v, c] += t[c]
+        # ∂m/∂a = [c−b]_×, ∂m/∂b = [a−c]_×, ∂m/∂c = [b−a]_× for m = (b−a)×(c−a)
+        _add_cross(g1, uq, g, p)
+        _add_cross(g2, qv, g, p)
+        _add_cross(g1, pu, g, q)
+        _add_cross(g2, vp, g, q)
+        _add_cross(g1, qp, g, u)
+        _add_cross(g2, pq, g, v)
     return E
