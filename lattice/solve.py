@@ -41,8 +41,8 @@ __all__ = ["solve", "seed_state", "flat_state", "developable_state", "analyse", 
 #: first step is at ε = min(ε, EPS_START), the later ones ``d_eps`` (as the FEM's
 #: :data:`dcone_fem.solve.EPS_START` and :data:`dcone_fem.shell_solve.EPS_START`).
 #: Measured against the first step at 0.05 (NOTES.md "Benchmark"): the same states
-#: (energy to 1e-11 relative, the same lobe) on the canonical sheet at ε = 0.10, 0.15,
-#: 0.20, at R = 30, 34, 45, J = 0.0005, 0.002 and Rp 40 R 25 (ε = 0.10 and 0.15) and on
+#: (energy to 1e-11 relative, the same lobe) on the canonical sheet at ε = 0.10 to
+#: 0.30, at R = 30, 34, 45, J = 0.0005, 0.002 and Rp 40 R 25 (ε = 0.10 and 0.15) and on
 #: the small preset and two of its variants, in fewer Newton
 #: iterations (canonical 26 with 26 factorisations against 26 with 30; J = 0.0005 38
 #: against 85 at ε = 0.10).  Not 0.15: one solve from the cone at ε = 0.15 lands on
