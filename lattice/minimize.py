@@ -189,7 +189,7 @@ def certify(obj: Objective, q, E, g, crit: Criterion, held=None) -> Certificate:
     eigenvector is returned over all coordinates (zero on the held ones)."""
     import scipy.sparse.linalg as spla
     if crit.force_only:
-        fmax = float(np.max(np.abs(g if held is None else g[~held])))
+        fmax = _forces(g, held)
         return Certificate(fmax <= crit.tol, fmax, math.nan, math.nan, False)
     H = obj.hessian(q)
     if held is not None and held.any():
