@@ -11,8 +11,14 @@ the same run.  Not a test: timings depend on the machine and its load.
 tip (:mod:`lattice.lammps_peer`, the optional dependency group ``peer``) on the last
 step, from the start Newton's last step has: it checks that LAMMPS reaches Newton's
 energy to :data:`PEER_RTOL` relative and prints its time as a ratio to Newton's,
-measured in the same run (exit status 1 when the check fails).  ``--json`` prints every
-row, the peer's included.
+measured in the same run (exit status 1 when the check fails).  The last step ends in
+the state of Newton's whole path from the flat sheet, so the peer's time on it is also
+given against that path's: a lower bound on the whole path's ratio, since the peer would
+have the first steps to do as well.  ``--json`` prints every row, the peer's included.
+
+``--superlu`` also runs Newton's full path on the fallback factorisation, SuperLU
+(``DCONE_SPARSE=superlu``, :mod:`lattice.linsolve`), as the row ``newton-superlu``: the
+same iterates, so the same state, and its time as a ratio to CHOLMOD's in the same run.
 """
 
 from __future__ import annotations
@@ -33,9 +39,9 @@ PEERS = ("lammps",)
 PEER_RTOL = 1e-7
 
 
-def run_one(method: str, cap: float, tol: float, extra=()) -> dict:
+def run_one(method: str, cap: float, tol: float, extra=(), env=None) -> dict:
     return _run_json([sys.executable, "-m", "lattice", "--json", "-q", "--method", method,
-                      "--tol", str(tol), "--max-time", str(cap), *extra])
+                      "--tol", str(tol), "--max-time", str(cap), *extra], env)
 
 
 def run_peer(peer: str, start: str, cap: float, tol: float, extra=()) -> dict:
@@ -45,23 +51,34 @@ def run_peer(peer: str, start: str, cap: float, tol: float, extra=()) -> dict:
                       "--tol", str(tol), "--max-time", str(cap), *extra])
 
 
-def peer_check(row: dict, newton: dict) -> dict:
+def peer_check(row: dict, newton: dict, full: dict | None = None) -> dict:
     """The peer's energy against Newton's on the same step, and its time as a ratio (a
-    lower bound where the peer stopped unconverged, at its cap)."""
+    lower bound where the peer stopped unconverged, at its cap).  With ``full``, Newton's
+    row for the whole path from the flat sheet, which ends in the same state: the peer's
+    last step against Newton's whole path, a lower bound on the whole path's ratio (the
+    peer would have the first steps to do as well)."""
     e = row.get("energy", {}).get("total")
     ne = newton.get("energy", {}).get("total")
     rel = (e - ne) / abs(ne) if e is not None and ne else None
     ratio = row["time_s"] / newton["time_s"] if row.get("time_s") and newton.get("time_s") else None
     agrees = bool(rel is not None and abs(rel) <= PEER_RTOL)
-    return {"energy_rel_diff": rel, "energy_agrees": agrees, "energy_rtol": PEER_RTOL,
-            "time_ratio_to_newton": ratio, "ratio_is_lower_bound": not row.get("converged"),
-            "newton_time_s": newton.get("time_s"),
-            "ok": agrees and bool(row.get("converged"))}
+    out = {"energy_rel_diff": rel, "energy_agrees": agrees, "energy_rtol": PEER_RTOL,
+           "time_ratio_to_newton": ratio, "ratio_is_lower_bound": not row.get("converged"),
+           "newton_time_s": newton.get("time_s"),
+           "ok": agrees and bool(row.get("converged"))}
+    fe = (full or {}).get("energy", {}).get("total")
+    if full and full.get("converged") and full.get("time_s") and row.get("time_s") and fe and e is not None:
+        out.update({"newton_full_path_time_s": full["time_s"],
+                    "energy_rel_diff_to_full_path": (e - fe) / abs(fe),
+                    "time_ratio_to_newton_full_path": row["time_s"] / full["time_s"],
+                    "full_path_ratio_is_lower_bound": True})
+    return out
 
 
-def _run_json(cmd) -> dict:
+def _run_json(cmd, env=None) -> dict:
     t0 = time.perf_counter()
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                         env=None if env is None else {**os.environ, **env})
     out = p.stdout.read()
     _, status, usage = os.wait4(p.pid, 0)
     wall = time.perf_counter() - t0
@@ -105,6 +122,22 @@ def table(rows: dict, ref: str = "cg") -> str:
     return "\n".join(lines)
 
 
+#: how close the SuperLU row's energy must be to CHOLMOD's: the two factorisations give
+#: the same Newton steps to round-off, so the same certified state
+SUPERLU_RTOL = 1e-10
+
+
+def superlu_check(row: dict, cholmod: dict) -> dict:
+    """The SuperLU row's energy against CHOLMOD's, both certified, and its time ratio."""
+    e, ne = row.get("energy", {}).get("total"), cholmod.get("energy", {}).get("total")
+    rel = (e - ne) / abs(ne) if e is not None and ne else None
+    agrees = bool(rel is not None and abs(rel) <= SUPERLU_RTOL)
+    ratio = row["time_s"] / cholmod["time_s"] if row.get("time_s") and cholmod.get("time_s") else None
+    return {"energy_rel_diff": rel, "energy_agrees": agrees, "energy_rtol": SUPERLU_RTOL,
+            "time_ratio_to_cholmod": ratio,
+            "ok": agrees and bool(row.get("converged")) and bool(cholmod.get("converged"))}
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m lattice.bench", description=__doc__.split("\n")[0])
     p.add_argument("--methods", default=",".join(METHODS))
@@ -113,6 +146,9 @@ def main(argv=None) -> int:
     p.add_argument("--peer", choices=PEERS, action="append", default=[],
                    help="also run this peer's own minimiser on the last step (optional dependency: "
                         "pip install '.[peer]')")
+    p.add_argument("--superlu", action="store_true",
+                   help="also run newton's full path on SuperLU (DCONE_SPARSE=superlu), the fallback "
+                        "factorisation, timed against CHOLMOD's in the same run")
     p.add_argument("--json", action="store_true")
     args, extra = p.parse_known_args(argv)
     from .cli import run_main
@@ -131,10 +167,23 @@ def _main(args, extra) -> int:
     if "lammps" in peers:
         from .lammps_peer import import_lammps
         import_lammps()                  # not installed: the message and exit 2, before any work
+    from .linsolve import HAVE_CHOLMOD, SPARSE_ENV, backend
+    backend()                            # a bad DCONE_SPARSE: the message and exit 2, before any work
     rows = {}
     for m in methods:
         print(f"full path: {m} (cap {args.cap:g} s) ...", file=sys.stderr, flush=True)
         rows[m] = run_one(m, args.cap, args.tol, extra)
+    sparse = {}
+    if args.superlu:
+        if not HAVE_CHOLMOD or os.environ.get(SPARSE_ENV, "auto") == "superlu":
+            print("note: --superlu: every row already runs on SuperLU (CHOLMOD is not installed "
+                  "or DCONE_SPARSE=superlu)", file=sys.stderr)
+        else:
+            print(f"full path: newton on SuperLU (cap {args.cap:g} s) ...", file=sys.stderr, flush=True)
+            rows["newton-superlu"] = run_one("newton", args.cap, args.tol, extra, {SPARSE_ENV: "superlu"})
+            ref = rows.get("newton") or run_one("newton", args.cap, args.tol, extra)
+            rows.setdefault("newton", ref)
+            sparse = superlu_check(rows["newton-superlu"], ref)
     # the same state for every method: the last step from Newton's eps = 0.10 equilibrium
     with tempfile.TemporaryDirectory() as tmp:
         print("common start: newton to eps = 0.10 ...", file=sys.stderr, flush=True)
@@ -149,11 +198,12 @@ def _main(args, extra) -> int:
             name = f"{peer}-cg"
             print(f"last step: {name} (cap {args.cap:g} s) ...", file=sys.stderr, flush=True)
             last[name] = run_peer(peer, tmp, args.cap, args.tol, extra)
-            checks[name] = peer_check(last[name], last["newton"])
-    status = 0 if all(c["ok"] for c in checks.values()) else 1
+            checks[name] = peer_check(last[name], last["newton"], rows.get("newton"))
+    status = 0 if all(c["ok"] for c in checks.values()) and sparse.get("ok", True) else 1
     if args.json:
         print(json.dumps({"machine": machine(), "tol": args.tol, "cap_s": args.cap,
-                          "full_path": rows, "last_step": last, "peers": checks}, indent=1))
+                          "full_path": rows, "last_step": last, "peers": checks, "superlu": sparse},
+                         indent=1))
         return status
     print(f"{machine()}\ncriterion: largest force {args.tol:g} k a, energy gap 1e-10 |E|, "
           f"min eigenvalue > -1e-12 max|H_ii|, force balance 1e-6; cap {args.cap:g} s per method")
@@ -166,6 +216,15 @@ def _main(args, extra) -> int:
             e = r.get("energy", {}).get("total")
             de = f"; energy - newton's = {(e - ne) / abs(ne):+.2e} rel." if ne and e and m != "newton" else ""
             print(f"  {m}: {r.get('message')}{de}")
+    if sparse and sparse["energy_rel_diff"] is not None and sparse["time_ratio_to_cholmod"] is not None:
+        print(f"\nnewton on SuperLU against CHOLMOD, full path, same run: energy "
+              f"{sparse['energy_rel_diff']:+.2e} rel. ({'agrees' if sparse['energy_agrees'] else 'DISAGREES'} "
+              f"to {SUPERLU_RTOL:g}); time {rows['newton-superlu']['time_s']:.2f} s = "
+              f"{sparse['time_ratio_to_cholmod']:.2f} x CHOLMOD's {rows['newton']['time_s']:.2f} s; "
+              f"{rows['newton-superlu'].get('n_factor', '?')} factorisations; "
+              f"{'ok' if sparse['ok'] else 'CHECK FAILED'}")
+    elif sparse:
+        print(f"\nnewton on SuperLU: {rows['newton-superlu'].get('message')}; CHECK FAILED")
     for name, c in checks.items():
         r = last[name]
         rel, ratio = c["energy_rel_diff"], c["time_ratio_to_newton"]
@@ -175,6 +234,11 @@ def _main(args, extra) -> int:
               + (f"; time {r['time_s']:.2f} s {'>=' if c['ratio_is_lower_bound'] else '='} {ratio:.1f} x "
                  f"newton's {c['newton_time_s']:.2f} s" if ratio is not None else "")
               + f"; {r.get('iterations', '?')} iterations; {'ok' if c['ok'] else 'CHECK FAILED'}")
+        if "time_ratio_to_newton_full_path" in c:
+            print(f"{name}'s last step alone against newton's whole path from the flat sheet (the same "
+                  f"state, energy {c['energy_rel_diff_to_full_path']:+.2e} rel.): "
+                  f">= {c['time_ratio_to_newton_full_path']:.0f} x newton's {c['newton_full_path_time_s']:.2f} s "
+                  f"(a lower bound: {name} would have the first steps to do too)")
     return status
 
 

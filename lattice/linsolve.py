@@ -4,6 +4,10 @@ CHOLMOD (scikit-sparse) when it is installed: a supernodal Cholesky with the sym
 analysis done once per sparsity pattern and reused.  Otherwise SuperLU in symmetric
 mode without pivoting, whose U diagonal is the D of an LDLᵀ factorisation, so its
 signs give the inertia (Sylvester) — slower, but the same answers.
+
+``DCONE_SPARSE=superlu`` takes the fallback even where CHOLMOD is installed (to time it,
+or to rule CHOLMOD out); ``cholmod`` insists on CHOLMOD; ``auto`` (the default) takes
+CHOLMOD where it is installed.
 """
 
 from __future__ import annotations
@@ -23,7 +27,12 @@ try:  # pragma: no cover - depends on the machine
 except Exception:  # ImportError, or a broken shared library
     HAVE_CHOLMOD = False
 
-__all__ = ["SPDFactor", "factor_spd", "HAVE_CHOLMOD", "backend", "BLAS_THREADS", "limit_cholmod_blas"]
+__all__ = ["SPDFactor", "factor_spd", "HAVE_CHOLMOD", "backend", "BLAS_THREADS", "limit_cholmod_blas",
+           "BACKENDS", "SPARSE_ENV"]
+
+#: the environment variable that chooses the factorisation, and the values it takes
+SPARSE_ENV = "DCONE_SPARSE"
+BACKENDS = ("auto", "cholmod", "superlu")
 
 #: threads CHOLMOD's factorisations run on: its OpenMP loops and the BLAS of its
 #: supernodes (the system OpenBLAS; numpy's own BLAS is left alone by the library and
@@ -56,7 +65,18 @@ def limit_cholmod_blas(threads: int | None = None) -> list[str]:
 
 
 def backend() -> str:
-    return "cholmod" if HAVE_CHOLMOD else "superlu"
+    """The factorisation in use: "cholmod" or "superlu" (``$DCONE_SPARSE``, default auto:
+    CHOLMOD where it is installed).  An unknown value, or ``cholmod`` without CHOLMOD,
+    raises :class:`lattice.scene.OptionError` naming the variable and the value."""
+    want = os.environ.get(SPARSE_ENV, "auto").strip().lower() or "auto"
+    if want not in BACKENDS:
+        from .scene import OptionError
+        raise OptionError(f"{SPARSE_ENV}={os.environ.get(SPARSE_ENV)!r}: choose one of {', '.join(BACKENDS)}")
+    if want == "cholmod" and not HAVE_CHOLMOD:
+        from .scene import OptionError
+        raise OptionError(f"{SPARSE_ENV}=cholmod, but CHOLMOD (scikit-sparse) is not installed: "
+                          f"pip install '.[fast]', or leave {SPARSE_ENV} unset for SuperLU")
+    return "cholmod" if HAVE_CHOLMOD and want != "superlu" else "superlu"
 
 
 class SPDFactor:
@@ -79,7 +99,7 @@ def factor_spd(H: sp.csr_matrix, shift: float = 0.0) -> SPDFactor | None:
     H = sp.csr_matrix(H)
     # a symmetric CSR matrix is its own CSC transpose: no conversion needed
     H = sp.csc_matrix((H.data, H.indices, H.indptr), shape=H.shape)
-    if HAVE_CHOLMOD:
+    if backend() == "cholmod":
         global _limited
         if not _limited and BLAS_THREADS > 0:
             limit_cholmod_blas()

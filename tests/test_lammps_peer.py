@@ -153,6 +153,35 @@ def test_the_benchmark_prints_the_peer_row_its_check_and_the_ratio(monkeypatch, 
     assert bench.main(["--methods", "newton", "--peer", "lammps", "--preset", "small"]) == 1
     text = capsys.readouterr().out
     assert "lammps-cg against newton" in text and "DISAGREES" in text and "150.0 x newton's" in text
+    # with newton's whole path in the run: the peer's last step against it, a lower bound
+    assert "last step alone against newton's whole path" in text and ">= 150 x newton's 2.00 s" in text
+
+
+def test_the_benchmark_times_superlu_beside_cholmod_and_checks_its_state(monkeypatch, capsys):
+    """Wiring only (no solve): --superlu runs newton's full path once more with
+    DCONE_SPARSE=superlu, reports its time as a ratio and fails (status 1) when its
+    energy is not CHOLMOD's."""
+    from lattice import bench, linsolve
+    if not linsolve.HAVE_CHOLMOD:
+        pytest.skip("CHOLMOD not installed: every row already runs on SuperLU")
+    monkeypatch.delenv(linsolve.SPARSE_ENV, raising=False)
+    calls, energy = [], {"superlu": 1.0}
+
+    def fake_one(method, cap, tol, extra=(), env=None):
+        name = (env or {}).get(linsolve.SPARSE_ENV, "cholmod")
+        calls.append((method, name))
+        return {"converged": True, "time_s": 6.0 if name == "superlu" else 2.0, "n_fev": 3, "lobes": 1,
+                "energy": {"total": energy["superlu"] if name == "superlu" else 1.0}, "n_factor": 26}
+
+    monkeypatch.setattr(bench, "run_one", fake_one)
+    assert bench.main(["--methods", "newton", "--superlu", "--json", "--preset", "small"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert ("newton", "superlu") in calls and out["full_path"]["newton-superlu"]["time_s"] == 6.0
+    assert out["superlu"]["time_ratio_to_cholmod"] == 3.0 and out["superlu"]["ok"]
+    energy["superlu"] = 1.0 + 1e-8                              # outside 1e-10: the check fails
+    assert bench.main(["--methods", "newton", "--superlu", "--preset", "small"]) == 1
+    text = capsys.readouterr().out
+    assert "newton on SuperLU against CHOLMOD" in text and "DISAGREES" in text and "3.00 x CHOLMOD's" in text
 
 
 def test_the_compiled_rim_callback_is_the_rim_law():
