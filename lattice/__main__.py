@@ -42,12 +42,21 @@ def build_parser() -> argparse.ArgumentParser:
     add_solve_arguments(s, "--start")
     s.add_argument("--half", action="store_true",
                    help="mirror-symmetric half sheet (buckle on +x): half the linear algebra")
+    s.add_argument("--whole-sheet-path", action="store_true",
+                   help="load the whole sheet at every step (the quasi-static path of the whole "
+                        "sheet, the paper sweeps' protocol) instead of the default symmetric path "
+                        "(the load steps on the mirror half sheet, the final state on the whole: "
+                        "about 3x cheaper, and on thin sheets it can end on the mirror-symmetric "
+                        "branch above the whole sheet's state); each step's half_sheet in the --out JSON says which")
     add_result_outputs(add_output_arguments(p), "lattice")
     return p
 
 
 def _main(args) -> int:
     scene = scene_from_args(args)
+    if args.half and args.whole_sheet_path:
+        raise OptionError("--half and --whole-sheet-path contradict each other: the first solves "
+                          "the mirror half sheet only, the second the whole sheet at every step")
     if args.half and scene.buckle_azimuth != 0.0:
         raise OptionError(f"--half solves the mirror half y >= 0 with the buckle on the mirror line "
                           f"(buckle azimuth 0), got --buckle-azimuth {scene.buckle_azimuth:g}")
@@ -63,7 +72,7 @@ def _main(args) -> int:
         r = solve(scene, method=args.method, crit=crit, d_eps=args.d_eps, eps_start=args.eps_start, seed=args.seed,
                   start=start, max_time=args.max_time, progress=bar.progress,
                   on_iteration=bar.on_iteration, half=args.half, on_state=steps,
-                  allow_large=args.allow_large)
+                  allow_large=args.allow_large, symmetric_path=not args.whole_sheet_path)
     out = report_result(r, args, steps)
     if not args.json:
         print(f"{'converged' if r.converged else 'NOT converged'}: {r.message}")

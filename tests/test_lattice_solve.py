@@ -334,3 +334,24 @@ def test_cholmod_s_blas_can_be_limited_without_touching_numpy_s():
     finally:
         for p in done:
             linsolve.limit_cholmod_blas(before[p])
+
+
+def test_the_command_loads_the_whole_sheet_at_every_step_when_asked(tmp_path, capsys):
+    """``--whole-sheet-path``: every load step on the whole sheet (the sweeps' protocol);
+    the default takes the load steps on the mirror half sheet.  On this tiny sheet both
+    end in the same certified state (energy to 1e-12); with --half it is refused by name."""
+    base = ["--Rp", "12", "--R", "8", "--J", "0.004", "--eps", "0.12", "--eps-start", "0.06", "-q"]
+    runs = {}
+    for name, extra in (("symmetric", []), ("whole", ["--whole-sheet-path"])):
+        out = tmp_path / name
+        assert lattice_main(base + extra + ["--out", str(out)]) == 0
+        runs[name] = json.loads((out / "lattice.json").read_text())
+    sym, whole = runs["symmetric"]["steps"], runs["whole"]["steps"]
+    assert len(sym) == len(whole) >= 2
+    assert all(s["half_sheet"] for s in sym[:-1]) and not sym[-1]["half_sheet"]   # the final on the whole
+    assert not any(s["half_sheet"] for s in whole)
+    assert runs["whole"]["energy"]["total"] == pytest.approx(runs["symmetric"]["energy"]["total"], rel=1e-12)
+    capsys.readouterr()
+    assert lattice_main(base + ["--half", "--whole-sheet-path"]) == 2
+    err = capsys.readouterr().err
+    assert "--half" in err and "--whole-sheet-path" in err and "Traceback" not in err
