@@ -167,7 +167,7 @@ def _main(args, extra) -> int:
     if "lammps" in peers:
         from .lammps_peer import import_lammps
         import_lammps()                  # not installed: the message and exit 2, before any work
-    from .linsolve import HAVE_CHOLMOD, SPARSE_ENV, backend
+    from .linsolve import SPARSE_ENV, backend
     backend()                            # a bad DCONE_SPARSE: the message and exit 2, before any work
     rows = {}
     for m in methods:
@@ -175,7 +175,7 @@ def _main(args, extra) -> int:
         rows[m] = run_one(m, args.cap, args.tol, extra)
     sparse = {}
     if args.superlu:
-        if not HAVE_CHOLMOD or os.environ.get(SPARSE_ENV, "auto") == "superlu":
+        if backend() == "superlu":
             print("note: --superlu: every row already runs on SuperLU (CHOLMOD is not installed "
                   "or DCONE_SPARSE=superlu)", file=sys.stderr)
         else:
