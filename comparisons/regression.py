@@ -108,6 +108,11 @@ def main(argv=None) -> int:
     c.add_argument("new")
     c.add_argument("--rtol", type=float, default=1e-9)
     ns = p.parse_args(argv)
+    from lattice.cli import run_main
+    return run_main(_run, ns)
+
+
+def _run(ns) -> int:
     if ns.cmd == "record":
         cases = CASES + (CANONICAL if ns.canonical else [])
         if ns.only:

@@ -261,8 +261,12 @@ def main(argv=None) -> int:
         if len(set(v)) < 2:
             p.error(f"argument --{opt.replace('_', '-')}: a rate needs at least two different values, "
                     f"got {' '.join(map(str, v))}")
-    from lattice.cli import setup_logging
+    from lattice.cli import run_main, setup_logging
     setup_logging(args)
+    return run_main(_run, args)
+
+
+def _run(args) -> int:
     rows = []
     if args.only in (None, "plate"):
         rows += run_checks(tuple(args.mesh_sizes), args.large_mesh_size)

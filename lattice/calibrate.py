@@ -580,8 +580,12 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("-v", "--verbose", action="store_true", help="log the measurement")
     args = ap.parse_args(argv)
-    from .cli import setup_logging
+    from .cli import run_main, setup_logging
     setup_logging(args)
+    return run_main(_print_report, args)
+
+
+def _print_report(args) -> int:
     rep = report()
     if args.json:
         print(json.dumps(rep, indent=2))

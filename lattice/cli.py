@@ -227,6 +227,8 @@ def run_main(body, args, bad_input: tuple = ()) -> int:
     included, is a bug and keeps its traceback.
     """
     try:
+        from .linsolve import check_environment
+        check_environment()          # DCONE_SPARSE, DCONE_BLAS_THREADS: refused before any work
         return int(body(args))
     except Exception as e:
         # the classes as of now: a module loaded by ``body`` (the FEM's mesh) counts

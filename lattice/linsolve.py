@@ -28,7 +28,7 @@ except Exception:  # ImportError, or a broken shared library
     HAVE_CHOLMOD = False
 
 __all__ = ["SPDFactor", "factor_spd", "HAVE_CHOLMOD", "backend", "BLAS_THREADS", "limit_cholmod_blas",
-           "BACKENDS", "SPARSE_ENV"]
+           "BACKENDS", "SPARSE_ENV", "BLAS_ENV", "check_environment"]
 
 #: the environment variable that chooses the factorisation, and the values it takes
 SPARSE_ENV = "DCONE_SPARSE"
@@ -42,7 +42,21 @@ BACKENDS = ("auto", "cholmod", "superlu")
 #: threads wait on each other for supernodes this small (half the run's CPU time was
 #: spent spinning).  The canonical lattice solve, idle machine: 13.7-14.9 s with the
 #: libraries' two threads, 9.6 s with one (the same 42 iterations, tip force to 1e-13).
-BLAS_THREADS = int(os.environ.get("DCONE_BLAS_THREADS", "1"))
+BLAS_ENV = "DCONE_BLAS_THREADS"
+
+
+def _threads_from_env() -> tuple[int, str | None]:
+    """(threads, the bad value or None): a value that is no whole number >= 0 leaves the
+    default, 1, and is refused by :func:`check_environment` when a command starts."""
+    raw = os.environ.get(BLAS_ENV, "1")
+    try:
+        n = int(raw)
+    except ValueError:
+        return 1, raw
+    return (n, None) if n >= 0 else (1, raw)
+
+
+BLAS_THREADS, _BAD_BLAS_THREADS = _threads_from_env()
 _limited = False
 
 
@@ -77,6 +91,17 @@ def backend() -> str:
         raise OptionError(f"{SPARSE_ENV}=cholmod, but CHOLMOD (scikit-sparse) is not installed: "
                           f"pip install '.[fast]', or leave {SPARSE_ENV} unset for SuperLU")
     return "cholmod" if HAVE_CHOLMOD and want != "superlu" else "superlu"
+
+
+def check_environment() -> None:
+    """Refuse, by name and value, a ``DCONE_SPARSE`` or ``DCONE_BLAS_THREADS`` the
+    factorisation cannot take (:class:`lattice.scene.OptionError`); every command calls
+    it before any work (:func:`lattice.cli.run_main`)."""
+    if _BAD_BLAS_THREADS is not None:
+        from .scene import OptionError
+        raise OptionError(f"{BLAS_ENV}={_BAD_BLAS_THREADS!r}: give a whole number of threads >= 0 "
+                          f"(0 leaves the libraries' own counts)")
+    backend()
 
 
 class SPDFactor:

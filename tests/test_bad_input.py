@@ -497,3 +497,45 @@ def test_the_benchmark_and_paraview_entry_points_refuse_bad_input_before_any_wor
     assert err.startswith("error:") and "Traceback" not in err
     assert all(w in err for w in words), err
     assert "full path" not in err               # refused before the first solve started
+
+
+@pytest.mark.parametrize("module, argv", [
+    ("lattice", ["--preset", "small", "-q"]),
+    ("dcone_fem", ["--preset", "small", "-q"]),
+    ("comparisons.opening_angle", ["--preset", "small"]),
+    ("lattice.calibrate", []),
+    ("dcone_fem.verify", ["--only", "plate"]),
+    ("lattice.bench", ["--methods", "newton"]),
+    ("comparisons.paper.cli", ["--quick", "--out", "OUT"]),
+])
+@pytest.mark.parametrize("variable, value", [("DCONE_SPARSE", "umfpack"), ("DCONE_BLAS_THREADS", "two")])
+def test_a_bad_solver_environment_is_refused_by_name_before_any_work(module, argv, variable, value,
+                                                                      monkeypatch, capsys, tmp_path):
+    """DCONE_SPARSE (the factorisation) and DCONE_BLAS_THREADS (its threads) are checked
+    when a command starts: exit 2, the variable and its value named, no traceback, and
+    no output folder made."""
+    import importlib
+    from lattice import linsolve
+    if variable == "DCONE_SPARSE":
+        monkeypatch.setenv(variable, value)
+    else:                                   # read when linsolve is imported: as it was then
+        monkeypatch.setattr(linsolve, "_BAD_BLAS_THREADS", value)
+    argv = [str(tmp_path / "out") if a == "OUT" else a for a in argv]
+    main = importlib.import_module(module if "." in module else module + ".__main__").main
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert f"{variable}={value!r}" in err and "Traceback" not in err, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_bad_thread_count_in_the_environment_does_not_break_the_import(tmp_path):
+    """DCONE_BLAS_THREADS is read when lattice.linsolve is imported: a bad value there
+    is a message at the command's start, not a traceback at the import."""
+    import os
+    import subprocess
+    import sys
+    env = {**os.environ, "DCONE_BLAS_THREADS": "-3"}
+    p = subprocess.run([sys.executable, "-m", "lattice", "--preset", "small", "-q"], env=env,
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2, p.stderr
+    assert "DCONE_BLAS_THREADS='-3'" in p.stderr and "Traceback" not in p.stderr
