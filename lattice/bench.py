@@ -107,7 +107,8 @@ def machine() -> str:
 
 def table(rows: dict, ref: str = "cg") -> str:
     t_ref = rows.get(ref, {}).get("time_s")
-    head = (f"{'method':9} {'converged':9} {'time_s':>8} {'x CG':>7} {'f+g evals':>9} {'energy':>18} "
+    w = max([9, *map(len, rows)])
+    head = (f"{'method':{w}} {'converged':9} {'time_s':>8} {'x CG':>7} {'f+g evals':>9} {'energy':>18} "
             f"{'tip_force':>12} {'max_force':>9} {'gap/E':>8} {'lobes':>5} {'peak_MB':>7}")
     lines = [head, "-" * len(head)]
     for m, r in rows.items():
@@ -115,7 +116,7 @@ def table(rows: dict, ref: str = "cg") -> str:
         gap = r.get("energy_gap")
         gap_rel = gap / abs(e) if gap is not None and e else float("nan")
         ratio = (r["time_s"] / t_ref) if t_ref and "time_s" in r else float("nan")
-        lines.append(f"{m:9} {str(r.get('converged')):9} {r.get('time_s', float('nan')):8.1f} "
+        lines.append(f"{m:{w}} {str(r.get('converged')):9} {r.get('time_s', float('nan')):8.1f} "
                      f"{ratio:7.3f} {r.get('n_fev', 0):9d} {e:18.12g} {r.get('tip_force', float('nan')):12.8g} "
                      f"{r.get('max_force', float('nan')):9.1e} {gap_rel:8.1e} {r.get('lobes', -9):5d} "
                      f"{r.get('peak_rss_mb', float('nan')):7.0f}")
