@@ -21,19 +21,6 @@ import scipy.sparse.linalg as spla
 
 log = logging.getLogger(__name__)
 
-try:  # pragma: no cover - depends on the machine
-    from sksparse.cholmod import CholmodNotPositiveDefiniteError, analyze
-    HAVE_CHOLMOD = True
-except Exception:  # ImportError, or a broken shared library
-    HAVE_CHOLMOD = False
-
-__all__ = ["SPDFactor", "factor_spd", "HAVE_CHOLMOD", "backend", "BLAS_THREADS", "limit_cholmod_blas",
-           "BACKENDS", "SPARSE_ENV", "BLAS_ENV", "check_environment"]
-
-#: the environment variable that chooses the factorisation, and the values it takes
-SPARSE_ENV = "DCONE_SPARSE"
-BACKENDS = ("auto", "cholmod", "superlu")
-
 #: threads CHOLMOD's factorisations run on: its OpenMP loops and the BLAS of its
 #: supernodes (the system OpenBLAS; numpy's own BLAS is left alone by the library and
 #: limited too by the project's commands, :func:`lattice.cli.command`); set at the first
@@ -58,6 +45,49 @@ def _threads_from_env() -> tuple[int, str | None]:
 
 BLAS_THREADS, _BAD_BLAS_THREADS = _threads_from_env()
 _limited = False
+
+#: CHOLMOD's supernodal factorisation (SuiteSparse 5, as Debian ships it) runs its OpenMP
+#: loops with ``num_threads(CHOLMOD_OMP_NUM_THREADS)``, a team of 4 compiled into the
+#: library, which neither ``omp_set_num_threads`` nor ``OMP_NUM_THREADS`` lowers.  On the
+#: 2-core machine that team's wake-ups cost more than the factorisations themselves
+#: (580,000 futex calls in one canonical lattice solve; its solver 8.2-8.4 s against
+#: 4.8 s with the team capped, the FvK plate 7.5 against 5.3 s, the shell 10.3 against
+#: 6.5 s, the same iterates to the bit).  Only ``OMP_THREAD_LIMIT`` caps it, and the
+#: OpenMP runtime reads it once, when it is loaded; so it is set here, before CHOLMOD is
+#: imported, to :data:`BLAS_THREADS` (child processes inherit it).  A value the user set
+#: is kept, and ``DCONE_BLAS_THREADS=0`` sets none.
+THREAD_LIMIT_ENV = "OMP_THREAD_LIMIT"
+
+
+def _openmp_loaded() -> bool | None:
+    """Whether an OpenMP runtime is already mapped into this process (None: unknown)."""
+    try:
+        with open("/proc/self/maps") as f:
+            return any("libgomp" in line or "libomp" in line or "libiomp" in line for line in f)
+    except OSError:
+        return None
+
+
+if BLAS_THREADS > 0 and THREAD_LIMIT_ENV not in os.environ:
+    if _openmp_loaded():     # too late for this process: its runtime has read the environment
+        log.info("%s=%d set too late for this process: an OpenMP runtime was loaded before "
+                 "lattice (import lattice first, or set %s yourself)", THREAD_LIMIT_ENV, BLAS_THREADS,
+                 THREAD_LIMIT_ENV)
+    os.environ[THREAD_LIMIT_ENV] = str(BLAS_THREADS)
+
+try:  # pragma: no cover - depends on the machine
+    from sksparse.cholmod import CholmodNotPositiveDefiniteError, analyze
+    HAVE_CHOLMOD = True
+except Exception:  # ImportError, or a broken shared library
+    HAVE_CHOLMOD = False
+
+__all__ = ["SPDFactor", "factor_spd", "HAVE_CHOLMOD", "backend", "BLAS_THREADS", "limit_cholmod_blas",
+           "BACKENDS", "SPARSE_ENV", "BLAS_ENV", "THREAD_LIMIT_ENV", "check_environment"]
+
+#: the environment variable that chooses the factorisation, and the values it takes
+SPARSE_ENV = "DCONE_SPARSE"
+BACKENDS = ("auto", "cholmod", "superlu")
+
 
 
 def limit_cholmod_blas(threads: int | None = None) -> list[str]:

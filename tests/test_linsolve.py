@@ -86,3 +86,43 @@ def test_cholmod_demanded_where_it_is_missing_is_refused(monkeypatch):
         linsolve.backend()
     monkeypatch.setenv(linsolve.SPARSE_ENV, "auto")
     assert linsolve.backend() == "superlu"
+
+
+_PROBE = """
+import json, os
+import lattice
+from lattice.scene import Scene
+from lattice.solve import solve
+before = len(os.listdir("/proc/self/task"))
+r = solve(Scene(Rp=20, R=13, J=0.003, eps=0.15))
+print(json.dumps({"new_threads": len(os.listdir("/proc/self/task")) - before,
+                  "limit": os.environ.get("OMP_THREAD_LIMIT"), "energy": r.energy["total"]}))
+"""
+
+
+def _probe(**env):
+    import json
+    import os
+    import subprocess
+    import sys
+    e = {k: v for k, v in os.environ.items() if k not in ("OMP_THREAD_LIMIT", "DCONE_BLAS_THREADS")}
+    p = subprocess.run([sys.executable, "-c", _PROBE], env={**e, **env}, capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 0, p.stderr
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.skipif(not linsolve.HAVE_CHOLMOD, reason="CHOLMOD not installed: no OpenMP team to cap")
+@pytest.mark.skipif(not __import__("os").path.isdir("/proc/self/task"), reason="needs Linux's /proc")
+def test_cholmods_openmp_team_is_capped_before_it_is_loaded():
+    """CHOLMOD's supernodal loops ask for a team of 4 OpenMP threads, compiled in; only
+    OMP_THREAD_LIMIT caps it, read once when the runtime loads.  Importing lattice sets it
+    to DCONE_BLAS_THREADS (default 1) first: a solve then starts no thread, where with
+    DCONE_BLAS_THREADS=0 (the libraries' own counts) it starts the team's three; a limit
+    the user set is kept.  The state is the same either way."""
+    capped, free, user = _probe(), _probe(DCONE_BLAS_THREADS="0"), _probe(OMP_THREAD_LIMIT="2")
+    assert capped["limit"] == "1" and capped["new_threads"] == 0
+    assert free["limit"] is None and free["new_threads"] >= 1
+    assert user["limit"] == "2" and user["new_threads"] <= 1
+    assert free["energy"] == pytest.approx(capped["energy"], rel=1e-12)
+    assert user["energy"] == pytest.approx(capped["energy"], rel=1e-12)
