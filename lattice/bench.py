@@ -57,22 +57,28 @@ def peer_check(row: dict, newton: dict, full: dict | None = None) -> dict:
     row for the whole path from the flat sheet, which ends in the same state: the peer's
     last step against Newton's whole path, a lower bound on the whole path's ratio (the
     peer would have the first steps to do as well)."""
-    e = row.get("energy", {}).get("total")
-    ne = newton.get("energy", {}).get("total")
-    rel = (e - ne) / abs(ne) if e is not None and ne else None
-    ratio = row["time_s"] / newton["time_s"] if row.get("time_s") and newton.get("time_s") else None
-    agrees = bool(rel is not None and abs(rel) <= PEER_RTOL)
+    rel, agrees, ratio = _against(row, newton, PEER_RTOL)
     out = {"energy_rel_diff": rel, "energy_agrees": agrees, "energy_rtol": PEER_RTOL,
            "time_ratio_to_newton": ratio, "ratio_is_lower_bound": not row.get("converged"),
            "newton_time_s": newton.get("time_s"),
            "ok": agrees and bool(row.get("converged"))}
-    fe = (full or {}).get("energy", {}).get("total")
-    if full and full.get("converged") and full.get("time_s") and row.get("time_s") and fe and e is not None:
-        out.update({"newton_full_path_time_s": full["time_s"],
-                    "energy_rel_diff_to_full_path": (e - fe) / abs(fe),
-                    "time_ratio_to_newton_full_path": row["time_s"] / full["time_s"],
-                    "full_path_ratio_is_lower_bound": True})
+    if full and full.get("converged"):
+        rel_full, _, ratio_full = _against(row, full, PEER_RTOL)
+        if rel_full is not None and ratio_full is not None:
+            out.update({"newton_full_path_time_s": full["time_s"],
+                        "energy_rel_diff_to_full_path": rel_full,
+                        "time_ratio_to_newton_full_path": ratio_full,
+                        "full_path_ratio_is_lower_bound": True})
     return out
+
+
+def _against(row: dict, ref: dict, rtol: float):
+    """(energy difference relative to ``ref``'s, whether it is within ``rtol``, time
+    ratio to ``ref``'s); None where a row lacks the number."""
+    e, ne = row.get("energy", {}).get("total"), ref.get("energy", {}).get("total")
+    rel = (e - ne) / abs(ne) if e is not None and ne else None
+    ratio = row["time_s"] / ref["time_s"] if row.get("time_s") and ref.get("time_s") else None
+    return rel, bool(rel is not None and abs(rel) <= rtol), ratio
 
 
 def _run_json(cmd, env=None) -> dict:
@@ -130,10 +136,7 @@ SUPERLU_RTOL = 1e-10
 
 def superlu_check(row: dict, cholmod: dict) -> dict:
     """The SuperLU row's energy against CHOLMOD's, both certified, and its time ratio."""
-    e, ne = row.get("energy", {}).get("total"), cholmod.get("energy", {}).get("total")
-    rel = (e - ne) / abs(ne) if e is not None and ne else None
-    agrees = bool(rel is not None and abs(rel) <= SUPERLU_RTOL)
-    ratio = row["time_s"] / cholmod["time_s"] if row.get("time_s") and cholmod.get("time_s") else None
+    rel, agrees, ratio = _against(row, cholmod, SUPERLU_RTOL)
     return {"energy_rel_diff": rel, "energy_agrees": agrees, "energy_rtol": SUPERLU_RTOL,
             "time_ratio_to_cholmod": ratio,
             "ok": agrees and bool(row.get("converged")) and bool(cholmod.get("converged"))}

@@ -19,6 +19,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .scene import OptionError
+
 log = logging.getLogger(__name__)
 
 #: threads CHOLMOD's factorisations run on: its OpenMP loops and the BLAS of its
@@ -89,7 +91,6 @@ SPARSE_ENV = "DCONE_SPARSE"
 BACKENDS = ("auto", "cholmod", "superlu")
 
 
-
 def limit_cholmod_blas(threads: int | None = None) -> list[str]:
     """Set the thread count of CHOLMOD's OpenMP runtime and of the BLAS libraries it
     loads (every BLAS in the process but the copies numpy and scipy ship) to
@@ -114,10 +115,8 @@ def backend() -> str:
     raises :class:`lattice.scene.OptionError` naming the variable and the value."""
     want = os.environ.get(SPARSE_ENV, "auto").strip().lower() or "auto"
     if want not in BACKENDS:
-        from .scene import OptionError
         raise OptionError(f"{SPARSE_ENV}={os.environ.get(SPARSE_ENV)!r}: choose one of {', '.join(BACKENDS)}")
     if want == "cholmod" and not HAVE_CHOLMOD:
-        from .scene import OptionError
         raise OptionError(f"{SPARSE_ENV}=cholmod, but CHOLMOD (scikit-sparse) is not installed: "
                           f"pip install '.[fast]', or leave {SPARSE_ENV} unset for SuperLU")
     return "cholmod" if HAVE_CHOLMOD and want != "superlu" else "superlu"
@@ -128,7 +127,6 @@ def check_environment() -> None:
     factorisation cannot take (:class:`lattice.scene.OptionError`); every command calls
     it before any work (:func:`lattice.cli.run_main`)."""
     if _BAD_BLAS_THREADS is not None:
-        from .scene import OptionError
         raise OptionError(f"{BLAS_ENV}={_BAD_BLAS_THREADS!r}: give a whole number of threads >= 0 "
                           f"(0 leaves the libraries' own counts)")
     backend()

@@ -172,7 +172,11 @@ class LatticePath(LoadPath):
     def __init__(self, scene: Scene, sheet: Sheet, method: str, seed: float, fresh: bool,
                  half: bool, symmetric_path: bool, predictor: str = "tangent"):
         self.scene, self.sheet, self.method, self.seed = scene, sheet, method, seed
-        self.fresh, self.half, self.symmetric_path = fresh, half, symmetric_path
+        self.fresh, self.half = fresh, half
+        # a symmetric path needs a mirror-symmetric loading: the developable start with
+        # the buckle on the mirror line y = 0, and the whole sheet to finish on
+        self.symmetric_path = (symmetric_path and not half and self.developable
+                               and scene.buckle_azimuth == 0.0)
         self.predictor = predictor
         self.pattern = None
         self.last = None          # (energy, minimiser result, template) of the last equilibrium
@@ -409,8 +413,7 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
     if predictor not in PREDICTORS:
         raise OptionError(f"predictor must be one of {', '.join(PREDICTORS)}, got {predictor!r}")
     lp = LatticePath(scene, sheet, method=method, seed=seed, fresh=start is None, half=half, predictor=predictor,
-                     symmetric_path=(symmetric_path and not half and start is None and seed > 0
-                                     and scene.control == "displacement" and scene.buckle_azimuth == 0.0))
+                     symmetric_path=symmetric_path)
     lp.set_steps(d_eps, d_eps_max)
     if lp.developable and scene.eps:
         lp.first_step = min(1.0, eps_start / scene.eps)
