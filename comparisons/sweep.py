@@ -487,14 +487,14 @@ def run_chain(chain: Chain, store_dir, retry_failed: bool = False, on_solved=Non
     ``"skipped"``: after a failure or a locked scene), ``converged``, ``time_s``,
     ``cpu_s``.  ``on_solved(index, record)`` is called after each computed scene.
     """
-    from threadpoolctl import threadpool_limits
+    from lattice.resources import one_thread
 
     store = Store(store_dir)
     keys = chain_keys(chain)
     out: list[dict] = []
     prev = None           # loaded previous equilibrium (None: not loaded / flat start)
     failed = False
-    with threadpool_limits(1):
+    with one_thread():
         for i, (scene, key) in enumerate(zip(chain.scenes, keys)):
             rec = {"chain": chain.name, "index": i, "key": key}
             if failed:

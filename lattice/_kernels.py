@@ -58,8 +58,11 @@ def bond_hessian_scatter(X, bonds, k, a, slots, data):
                         data[sl] += sg * v
 
 
-@njit(cache=True)
-def hinge_hessian_scatter(X, hinges, J, slots, data):
+@njit(cache=True, nogil=True)
+def hinge_hessian_scatter(X, hinges, J, slots, data, idx):
+    """The hinges ``idx`` (in that order) added into ``data``; without the GIL, so two
+    threads can each add a part whose slots the other does not touch
+    (:attr:`lattice.energy.HessianPattern.hinge_parts`)."""
     P = np.empty(3)
     Q = np.empty(3)
     U = np.empty(3)
@@ -84,7 +87,7 @@ def hinge_hessian_scatter(X, hinges, J, slots, data):
     H = np.empty((12, 12))
     S = np.empty((3, 3))
     tmp = np.empty(3)
-    for h in range(hinges.shape[0]):
+    for h in idx:
         p, q, u, v = hinges[h, 0], hinges[h, 1], hinges[h, 2], hinges[h, 3]
         for c in range(3):
             P[c] = X[p, c]

@@ -20,6 +20,7 @@ import math
 import numpy as np
 import scipy.sparse as sp
 
+from .resources import run_pair
 from .rim import rim_energy, rim_gradient, rim_hessian, rim_step
 from .scene import OptionError, Scene
 from .sparse import ElementPattern
@@ -231,6 +232,16 @@ class HessianPattern(ElementPattern):
         super().__init__(blocks, free)
         self.slots_bonds, self.slots_hinges, self.slots_nodes = self.slots
         self.mirror = None
+        # the hinges in three parts: all four nodes above the mirror line y = 0, all
+        # below it, and the rest.  The first two add into rows of disjoint node sets, so
+        # into disjoint slots: they are assembled at the same time on two threads, then
+        # the third (5 % of the hinges on the canonical sheet); the same sums in the same
+        # order whatever the thread count
+        y = sheet.ref[sheet.hinges, 1]
+        side = np.where(y.min(axis=1) > 0.0, 0, np.where(y.max(axis=1) < 0.0, 1, 2))
+        order = np.argsort(side, kind="stable").astype(np.int64)
+        cut = np.searchsorted(side[order], [1, 2])
+        self.hinge_parts = (order[:cut[0]], order[cut[0]:cut[1]], order[cut[1]:])
 
 
 def mirror_partners(sheet: Sheet) -> np.ndarray:
@@ -482,7 +493,10 @@ class LatticeEnergy:
             return self._reduce_hessian(H) if self.mirror else H
         data = np.zeros(pt.nnz)
         _kernels.bond_hessian_scatter(X, sh.bonds, float(s.k), float(sh.a), pt.slots_bonds, data)
-        _kernels.hinge_hessian_scatter(X, sh.hinges, float(s.J), pt.slots_hinges, data)
+        J, above, below, rest = float(s.J), *pt.hinge_parts
+        run_pair(lambda: _kernels.hinge_hessian_scatter(X, sh.hinges, J, pt.slots_hinges, data, above),
+                 lambda: _kernels.hinge_hessian_scatter(X, sh.hinges, J, pt.slots_hinges, data, below))
+        _kernels.hinge_hessian_scatter(X, sh.hinges, J, pt.slots_hinges, data, rest)
         act = np.flatnonzero(X[:, 2] > 0)
         _kernels.scatter_blocks(rim_hessian(X[act], s.R, s.Cp, s.xi), pt.slots_nodes[act], data)
         H = pt.matrix(data)

@@ -124,8 +124,12 @@ def backend() -> str:
 
 def check_environment() -> None:
     """Refuse, by name and value, a ``DCONE_SPARSE`` or ``DCONE_BLAS_THREADS`` the
-    factorisation cannot take (:class:`lattice.scene.OptionError`); every command calls
-    it before any work (:func:`lattice.cli.run_main`)."""
+    factorisation cannot take, or a ``DCONE_ASSEMBLY_THREADS`` the Hessian assembly
+    cannot (:func:`lattice.resources.assembly_threads`), with
+    :class:`lattice.scene.OptionError`; every command calls it before any work
+    (:func:`lattice.cli.run_main`)."""
+    from .resources import assembly_threads
+    assembly_threads()
     if _BAD_BLAS_THREADS is not None:
         raise OptionError(f"{BLAS_ENV}={_BAD_BLAS_THREADS!r}: give a whole number of threads >= 0 "
                           f"(0 leaves the libraries' own counts)")

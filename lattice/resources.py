@@ -1,5 +1,6 @@
 """How much memory a scene will need, checked before anything is built; and the one way
-jobs share the machine's cores (:func:`map_processes`).
+jobs share the machine's cores (:func:`map_processes`, :func:`one_thread`,
+:func:`run_pair`).
 
 Measured peak resident memory of one solve on this kind of machine (Python, numpy,
 scipy, CHOLMOD loaded): the lattice 229 MB at 1,261 nodes and 384 MB at 4,921
@@ -17,7 +18,7 @@ import os
 from .scene import OptionError
 
 __all__ = ["estimate_bytes", "available_bytes", "check_size", "lattice_nodes", "BASE_BYTES", "BYTES_PER_NODE",
-           "map_processes"]
+           "map_processes", "one_thread", "run_pair", "assembly_threads", "ASSEMBLY_ENV"]
 
 BASE_BYTES = 250e6
 BYTES_PER_NODE = 50e3
@@ -63,10 +64,79 @@ def fem_vertices(scene, mesh_size: float) -> int:
     return int(1.8 * area / mesh_size ** 2)
 
 
+#: how many threads the lattice's Hessian assembly runs on: 1 or 2 (``DCONE_ASSEMBLY_THREADS``;
+#: default 2 where this process may run on two cores or more, else 1).  The assembly is
+#: split into the same parts whatever the count (:func:`run_pair`), so the Hessian is the
+#: same to the bit on one thread or two.
+ASSEMBLY_ENV = "DCONE_ASSEMBLY_THREADS"
+
+#: set by :func:`one_thread` for the jobs that share the cores between processes
+_ONE_THREAD = [False]
+
+
+def assembly_threads() -> int:
+    """Threads of the Hessian assembly (:data:`ASSEMBLY_ENV`); a value that is not 1 or 2
+    raises :class:`lattice.scene.OptionError` naming the variable and the value (every
+    command checks it before any work: :func:`lattice.linsolve.check_environment`)."""
+    raw = os.environ.get(ASSEMBLY_ENV)
+    if raw is None or raw.strip() == "":
+        n = 2 if _cores() >= 2 else 1
+    elif raw.strip() in ("1", "2"):
+        n = int(raw)
+    else:
+        raise OptionError(f"{ASSEMBLY_ENV}={raw!r}: give 1 or 2 (threads of the Hessian assembly)")
+    return 1 if _ONE_THREAD[0] else n
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+_POOL: list = [None, None]      # (executor, pid it was made in)
+
+
+def run_pair(first, second) -> None:
+    """``first()`` and ``second()``, at the same time on two threads when
+    :func:`assembly_threads` is 2 (``second`` on a worker thread; both must release the
+    GIL to gain, as the compiled kernels do), else one after the other.  They must write
+    to disjoint memory: then the outcome does not depend on the thread count."""
+    if assembly_threads() < 2:
+        first()
+        second()
+        return
+    from concurrent.futures import ThreadPoolExecutor
+    if _POOL[0] is None or _POOL[1] != os.getpid():      # a pool does not survive a fork
+        _POOL[0], _POOL[1] = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dcone-assembly"), os.getpid()
+    fut = _POOL[0].submit(second)
+    try:
+        first()
+    finally:
+        fut.result()
+
+
+class one_thread:
+    """Context manager: every BLAS and OpenMP pool of this process on one thread, and
+    the Hessian assembly too, for jobs that share the machine's cores between processes
+    (:func:`map_processes`, the sweeps' chains)."""
+
+    def __enter__(self):
+        from threadpoolctl import threadpool_limits
+        self._limits = threadpool_limits(1)
+        self._before, _ONE_THREAD[0] = _ONE_THREAD[0], True
+        return self
+
+    def __exit__(self, *exc):
+        _ONE_THREAD[0] = self._before
+        self._limits.restore_original_limits()
+        return False
+
+
 def _one_thread_call(fn, args):
-    """``fn(*args)`` with every BLAS and OpenMP pool of this process on one thread."""
-    from threadpoolctl import threadpool_limits
-    with threadpool_limits(1):
+    """``fn(*args)`` on one thread (:class:`one_thread`)."""
+    with one_thread():
         return fn(*args)
 
 

@@ -508,15 +508,16 @@ def test_the_benchmark_and_paraview_entry_points_refuse_bad_input_before_any_wor
     ("lattice.bench", ["--methods", "newton"]),
     ("comparisons.paper.cli", ["--quick", "--out", "OUT"]),
 ])
-@pytest.mark.parametrize("variable, value", [("DCONE_SPARSE", "umfpack"), ("DCONE_BLAS_THREADS", "two")])
+@pytest.mark.parametrize("variable, value", [("DCONE_SPARSE", "umfpack"), ("DCONE_BLAS_THREADS", "two"),
+                                             ("DCONE_ASSEMBLY_THREADS", "4")])
 def test_a_bad_solver_environment_is_refused_by_name_before_any_work(module, argv, variable, value,
                                                                       monkeypatch, capsys, tmp_path):
-    """DCONE_SPARSE (the factorisation) and DCONE_BLAS_THREADS (its threads) are checked
-    when a command starts: exit 2, the variable and its value named, no traceback, and
-    no output folder made."""
+    """DCONE_SPARSE (the factorisation), DCONE_BLAS_THREADS (its threads) and
+    DCONE_ASSEMBLY_THREADS (the Hessian assembly's) are checked when a command starts:
+    exit 2, the variable and its value named, no traceback, and no output folder made."""
     import importlib
     from lattice import linsolve
-    if variable == "DCONE_SPARSE":
+    if variable != "DCONE_BLAS_THREADS":
         monkeypatch.setenv(variable, value)
     else:                                   # read when linsolve is imported: as it was then
         monkeypatch.setattr(linsolve, "_BAD_BLAS_THREADS", value)

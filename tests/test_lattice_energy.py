@@ -170,6 +170,37 @@ def test_total_hessian_compiled_equals_reference_and_fd():
     assert np.max(np.abs(H - Hfd)) < 1e-6 * np.max(np.abs(H))
 
 
+def test_hessian_assembly_on_two_threads_is_the_same_to_the_bit(monkeypatch):
+    """The hinges are assembled in three parts (all nodes above the mirror line, all
+    below, the rest), the first two at the same time on two threads: they must add into
+    disjoint slots of the CSR data, cover every hinge once, and give the same Hessian to
+    the bit on one thread or two, equal to the reference formulas to round-off."""
+    sh = hexagon_sheet(8)
+    scene = Scene(Rp=8.0, R=5.0, J=0.01, eps=0.1, Cp=1e-3, xi=0.5)
+    X = _random_state(sh, amp=0.3, seed=11)
+    X[:, 2] += 0.6
+    en = LatticeEnergy(sh, scene)
+    pt = en.pattern
+    above, below, rest = pt.hinge_parts
+    assert len(above) == len(below) > 2 * len(rest) > 0         # the rest: 19 % here, 5 % on the canonical sheet
+    assert np.array_equal(np.sort(np.concatenate(pt.hinge_parts)), np.arange(len(sh.hinges)))
+    slots = [set(pt.slots_hinges[part].ravel().tolist()) - {-1} for part in (above, below)]
+    assert not slots[0] & slots[1]
+    q = en.reduce(X)
+    H = {}
+    for n in ("1", "2"):
+        monkeypatch.setenv("DCONE_ASSEMBLY_THREADS", n)
+        H[n] = en.hessian(q, X)
+    assert np.array_equal(H["1"].data, H["2"].data)
+    saved = EN._kernels
+    try:
+        EN._kernels = None
+        Href = en.hessian(q, X).toarray()
+    finally:
+        EN._kernels = saved
+    assert np.max(np.abs(H["2"].toarray() - Href)) < 1e-13 * np.max(np.abs(Href))
+
+
 def test_total_gradient_compiled_equals_reference():
     """The compiled stretching and bending gradients (lattice._kernels) against the
     vectorised reference formulas: the energy and every gradient entry to round-off,

@@ -105,7 +105,9 @@ def _probe(**env):
     import os
     import subprocess
     import sys
+    # the Hessian assembly on one thread: the threads counted are CHOLMOD's alone
     e = {k: v for k, v in os.environ.items() if k not in ("OMP_THREAD_LIMIT", "DCONE_BLAS_THREADS")}
+    e["DCONE_ASSEMBLY_THREADS"] = "1"
     p = subprocess.run([sys.executable, "-c", _PROBE], env={**e, **env}, capture_output=True, text=True,
                        timeout=300)
     assert p.returncode == 0, p.stderr
