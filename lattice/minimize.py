@@ -182,6 +182,15 @@ def _hessian_scale(H) -> float:
     return max(1.0, float(np.max(np.abs(H.diagonal()))))
 
 
+#: Lanczos vectors of the certificate's shift-invert iteration.  ARPACK's default (20)
+#: builds 20 before it first tests convergence; the smallest eigenvalue of a d-cone's
+#: Hessian, inverted, stands far above the rest, so 8 reach the same value (to the
+#: tolerance 1e-8) in 9 solves instead of 21 (0.11 s against 0.22 s on the canonical
+#: whole sheet, λ_min = 4.26388429e-10 both ways); a clustered spectrum only restarts
+#: more often
+CERTIFY_NCV = 8
+
+
 def certify(obj: Objective, q, E, g, crit: Criterion, held=None) -> Certificate:
     """The certificate of ``crit`` at q: one factorisation, plus a few shift-invert
     Lanczos iterations on it when a minimum is required.  ``held`` (bool mask): the
@@ -222,7 +231,7 @@ def certify(obj: Objective, q, E, g, crit: Criterion, held=None) -> Certificate:
         op = spla.LinearOperator(H.shape, matvec=F, dtype=float)
         try:
             w, v = spla.eigsh(H, k=1, sigma=-crit.shift, which="LM", OPinv=op, tol=1e-8,
-                              maxiter=200, v0=_lanczos_start(H.shape[0]))
+                              maxiter=200, v0=_lanczos_start(H.shape[0]), ncv=CERTIFY_NCV)
             lam, vec = float(w[0]), v[:, 0]
         except spla.ArpackNoConvergence:
             lam = math.nan

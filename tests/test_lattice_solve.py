@@ -312,6 +312,28 @@ def test_certificate_tells_a_flat_mode_from_a_saddle():
     assert abs(saddle.eigvec[3]) == pytest.approx(1.0, abs=1e-6)
 
 
+def test_certificates_smallest_eigenvalue_is_exact_with_few_lanczos_vectors():
+    """The certificate's shift-invert Lanczos keeps only CERTIFY_NCV vectors: on a chain
+    Laplacian (λ_min = 2 − 2cos(π/(n+1)), known) it finds λ_min to 1e-8, and below a
+    cluster of three eigenvalues 1e-6 apart (relative) it still returns the smallest."""
+    import scipy.sparse as sps
+    from lattice.minimize import CERTIFY_NCV, Objective, certify
+    assert CERTIFY_NCV < 20                 # fewer than ARPACK's default
+
+    def cert(A):
+        obj = Objective(lambda q: (0.5 * q @ (A @ q), A @ q), lambda q: A)
+        n = A.shape[0]
+        return certify(obj, np.zeros(n), 0.0, np.zeros(n), Criterion())
+    n = 3000
+    lap = sps.diags([-np.ones(n - 1), 2.0 * np.ones(n), -np.ones(n - 1)], [-1, 0, 1]).tocsr()
+    c = cert(lap)
+    assert c.ok and c.pd and c.min_eig == pytest.approx(2 - 2 * math.cos(math.pi / (n + 1)), rel=1e-8)
+    cluster = sps.block_diag([sps.diags([1.000002e-7, 1e-7, 1.000001e-7]), lap]).tocsr()
+    c = cert(cluster)
+    assert c.pd and c.min_eig == pytest.approx(1e-7, rel=1e-8)
+    assert abs(c.eigvec[1]) == pytest.approx(1.0, abs=1e-3)
+
+
 def test_cholmod_s_blas_can_be_limited_without_touching_numpy_s():
     """lattice.linsolve.limit_cholmod_blas (DCONE_BLAS_THREADS, default 1) sets the
     OpenMP runtime and the BLAS that CHOLMOD runs on and leaves numpy's own BLAS."""
