@@ -16,6 +16,11 @@ the state of Newton's whole path from the flat sheet, so the peer's time on it i
 given against that path's: a lower bound on the whole path's ratio, since the peer would
 have the first steps to do as well.  ``--json`` prints every row, the peer's included.
 
+``--repeat N`` runs every method's full path N times: on a shared host one run's time can
+be a third above another's for the same iterates, so the table gives the fastest run (its
+solver and wall time) and the text and ``--json`` every run's, with their medians and
+whether every run reached the same state (exit status 1 when not).
+
 ``--superlu`` also runs Newton's full path on the fallback factorisation, SuperLU
 (``DCONE_SPARSE=superlu``, :mod:`lattice.linsolve`), as the row ``newton-superlu``: the
 same iterates, so the same state, and its time as a ratio to CHOLMOD's in the same run.
@@ -97,6 +102,30 @@ def _run_json(cmd, env=None) -> dict:
     return res
 
 
+#: how close repeated runs' energies must be: the same code on the same scene gives the
+#: same iterates, so the same state to the bit; this only allows for round-off
+REPEAT_RTOL = 1e-12
+
+
+def repeated(runs: list) -> dict:
+    """The fastest (solver time) of repeated runs of one method's full path, with every
+    run's solver and wall times, their medians, and whether all reached its state."""
+    import statistics
+    best = dict(min(runs, key=lambda r: r.get("time_s", float("inf"))))
+    if len(runs) == 1:
+        return best
+    times = [r.get("time_s", float("nan")) for r in runs]
+    walls = [r.get("wall_s", float("nan")) for r in runs]
+    e0 = best.get("energy", {}).get("total")
+    same = e0 is not None and all(
+        r.get("converged") == best.get("converged") and r.get("energy", {}).get("total") is not None
+        and abs(r["energy"]["total"] - e0) <= REPEAT_RTOL * abs(e0) for r in runs)
+    best["repeats"] = {"n": len(runs), "time_s": times, "wall_s": walls,
+                       "time_s_median": statistics.median(times), "wall_s_median": statistics.median(walls),
+                       "same_state": bool(same), "energy_rtol": REPEAT_RTOL}
+    return best
+
+
 def machine() -> str:
     cpu = platform.processor() or platform.machine()
     try:
@@ -114,7 +143,7 @@ def machine() -> str:
 def table(rows: dict, ref: str = "cg") -> str:
     t_ref = rows.get(ref, {}).get("time_s")
     w = max([9, *map(len, rows)])
-    head = (f"{'method':{w}} {'converged':9} {'time_s':>8} {'x CG':>7} {'f+g evals':>9} {'energy':>18} "
+    head = (f"{'method':{w}} {'converged':9} {'time_s':>8} {'wall_s':>7} {'x CG':>7} {'f+g evals':>9} {'energy':>18} "
             f"{'tip_force':>12} {'max_force':>9} {'gap/E':>8} {'lobes':>5} {'peak_MB':>7}")
     lines = [head, "-" * len(head)]
     for m, r in rows.items():
@@ -123,7 +152,7 @@ def table(rows: dict, ref: str = "cg") -> str:
         gap_rel = gap / abs(e) if gap is not None and e else float("nan")
         ratio = (r["time_s"] / t_ref) if t_ref and "time_s" in r else float("nan")
         lines.append(f"{m:{w}} {str(r.get('converged')):9} {r.get('time_s', float('nan')):8.1f} "
-                     f"{ratio:7.3f} {r.get('n_fev', 0):9d} {e:18.12g} {r.get('tip_force', float('nan')):12.8g} "
+                     f"{r.get('wall_s', float('nan')):7.1f} {ratio:7.3f} {r.get('n_fev', 0):9d} {e:18.12g} {r.get('tip_force', float('nan')):12.8g} "
                      f"{r.get('max_force', float('nan')):9.1e} {gap_rel:8.1e} {r.get('lobes', -9):5d} "
                      f"{r.get('peak_rss_mb', float('nan')):7.0f}")
     return "\n".join(lines)
@@ -153,6 +182,9 @@ def main(argv=None) -> int:
     p.add_argument("--superlu", action="store_true",
                    help="also run newton's full path on SuperLU (DCONE_SPARSE=superlu), the fallback "
                         "factorisation, timed against CHOLMOD's in the same run")
+    p.add_argument("--repeat", type=int, default=1, metavar="N",
+                   help="run each method's full path N times (a shared host's times vary): the table "
+                        "gives the fastest run, the text and --json every run's times (default 1)")
     p.add_argument("--json", action="store_true")
     args, extra = p.parse_known_args(argv)
     from .cli import run_main
@@ -163,6 +195,8 @@ def _main(args, extra) -> int:
     from .scene import OptionError, check_option
     check_option("cap", args.cap)
     check_option("tol", args.tol)
+    if args.repeat < 1:
+        raise OptionError(f"--repeat must be a whole number >= 1, not {args.repeat}")
     methods = args.methods.split(",")
     bad = [m for m in methods if m not in METHODS]
     if bad:
@@ -175,8 +209,12 @@ def _main(args, extra) -> int:
     backend()                            # a bad DCONE_SPARSE: the message and exit 2, before any work
     rows = {}
     for m in methods:
-        print(f"full path: {m} (cap {args.cap:g} s) ...", file=sys.stderr, flush=True)
-        rows[m] = run_one(m, args.cap, args.tol, extra)
+        runs = []
+        for i in range(args.repeat):
+            note = f", run {i + 1} of {args.repeat}" if args.repeat > 1 else ""
+            print(f"full path: {m} (cap {args.cap:g} s{note}) ...", file=sys.stderr, flush=True)
+            runs.append(run_one(m, args.cap, args.tol, extra))
+        rows[m] = repeated(runs)
     sparse = {}
     if args.superlu:
         if backend() == "superlu":
@@ -203,7 +241,8 @@ def _main(args, extra) -> int:
             print(f"last step: {name} (cap {args.cap:g} s) ...", file=sys.stderr, flush=True)
             last[name] = run_peer(peer, tmp, args.cap, args.tol, extra)
             checks[name] = peer_check(last[name], last["newton"], rows.get("newton"))
-    status = 0 if all(c["ok"] for c in checks.values()) and sparse.get("ok", True) else 1
+    same = all(r.get("repeats", {}).get("same_state", True) for r in rows.values())
+    status = 0 if all(c["ok"] for c in checks.values()) and sparse.get("ok", True) and same else 1
     if args.json:
         print(json.dumps({"machine": machine(), "tol": args.tol, "cap_s": args.cap,
                           "full_path": rows, "last_step": last, "peers": checks, "superlu": sparse},
@@ -220,6 +259,12 @@ def _main(args, extra) -> int:
             e = r.get("energy", {}).get("total")
             de = f"; energy - newton's = {(e - ne) / abs(ne):+.2e} rel." if ne and e and m != "newton" else ""
             print(f"  {m}: {r.get('message')}{de}")
+            rep = r.get("repeats")
+            if rep:
+                print(f"  {m}: {rep['n']} runs, solver {min(rep['time_s']):.2f}-{max(rep['time_s']):.2f} s "
+                      f"(median {rep['time_s_median']:.2f}), wall {min(rep['wall_s']):.2f}-"
+                      f"{max(rep['wall_s']):.2f} s (median {rep['wall_s_median']:.2f}); "
+                      + ("the same state in every run" if rep["same_state"] else "RUNS DISAGREE on the state"))
     if sparse and sparse["energy_rel_diff"] is not None and sparse["time_ratio_to_cholmod"] is not None:
         print(f"\nnewton on SuperLU against CHOLMOD, full path, same run: energy "
               f"{sparse['energy_rel_diff']:+.2e} rel. ({'agrees' if sparse['energy_agrees'] else 'DISAGREES'} "

@@ -184,6 +184,38 @@ def test_the_benchmark_times_superlu_beside_cholmod_and_checks_its_state(monkeyp
     assert "newton on SuperLU against CHOLMOD" in text and "DISAGREES" in text and "3.00 x CHOLMOD's" in text
 
 
+def test_the_benchmark_repeats_a_full_path_and_reports_every_runs_time(monkeypatch, capsys):
+    """Wiring only (no solve): --repeat N runs each method's full path N times; the row is
+    the fastest run, with every run's solver and wall time and their medians; runs that
+    reach different states are exit status 1; --repeat 0 is refused by name."""
+    from lattice import bench
+    times = iter([5.0, 3.0, 4.0, 9.0, 9.0, 9.0])
+    energy = {"total": 1.0}
+
+    def fake_one(method, cap, tol, extra=(), env=None):
+        t = next(times, 2.0)
+        return {"converged": True, "time_s": t, "wall_s": t + 1.0, "energy": dict(energy), "n_fev": 3, "lobes": 1}
+
+    monkeypatch.setattr(bench, "run_one", fake_one)
+    assert bench.main(["--methods", "newton", "--repeat", "3", "--json", "--preset", "small"]) == 0
+    row = json.loads(capsys.readouterr().out)["full_path"]["newton"]
+    assert row["time_s"] == 3.0 and row["wall_s"] == 4.0
+    rep = row["repeats"]
+    assert rep["n"] == 3 and rep["time_s"] == [5.0, 3.0, 4.0] and rep["wall_s"] == [6.0, 4.0, 5.0]
+    assert rep["time_s_median"] == 4.0 and rep["wall_s_median"] == 5.0 and rep["same_state"]
+    runs = iter([1.0, 1.0 + 1e-9])
+
+    def drifting(method, cap, tol, extra=(), env=None):
+        return {"converged": True, "time_s": 2.0, "wall_s": 3.0, "energy": {"total": next(runs, 1.0)},
+                "n_fev": 3, "lobes": 1}
+
+    monkeypatch.setattr(bench, "run_one", drifting)
+    assert bench.main(["--methods", "newton", "--repeat", "2", "--preset", "small"]) == 1
+    assert "RUNS DISAGREE" in capsys.readouterr().out
+    assert bench.main(["--methods", "newton", "--repeat", "0"]) == 2
+    assert "--repeat" in capsys.readouterr().err
+
+
 def test_the_compiled_rim_callback_is_the_rim_law():
     """The callback's kernel against lattice.rim.rim_gradient, on both sides of the rim
     plane, on the axis and on the ring (no LAMMPS needed)."""
