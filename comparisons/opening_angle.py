@@ -24,7 +24,6 @@ import json
 import logging
 import math
 import os
-import sys
 import time
 from pathlib import Path
 
@@ -284,4 +283,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from lattice.cli import exit_now
+    exit_now(main())      # no teardown of the modules (lattice.cli.exit_now)

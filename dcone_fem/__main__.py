@@ -15,7 +15,6 @@ lines.  Exit status 0 when converged and certified, 1 when not, 2 on bad input.
 from __future__ import annotations
 
 import argparse
-import sys
 
 from lattice.cli import (ContinuationBar, EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_arguments,
                          add_result_outputs, add_scene_arguments, add_solve_arguments, command,
@@ -152,4 +151,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from lattice.cli import exit_now
+    exit_now(main())      # no teardown of the modules (lattice.cli.exit_now)

@@ -13,7 +13,6 @@ continuation step.  Exit status 0 when converged and certified, 1 when not, 2 on
 from __future__ import annotations
 
 import argparse
-import sys
 
 from .cli import (ContinuationBar, EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_arguments,
                   add_result_outputs, add_scene_arguments, add_solve_arguments, command, report_result,
@@ -98,4 +97,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from .cli import exit_now
+    exit_now(main())      # no teardown of the modules (lattice.cli.exit_now)

@@ -239,6 +239,27 @@ def run_main(body, args, bad_input: tuple = ()) -> int:
         return EXIT_BAD_INPUT
 
 
+def exit_now(status) -> None:
+    """``sys.exit(status)`` for a command run as a script (``python -m ...``), without
+    the interpreter's teardown of its modules, which measured 0.2 s with scipy loaded and
+    0.45 s with numba's compiled kernels as well: a tenth of a canonical lattice solve's
+    wall time, spent freeing memory the system frees anyway.  The exit handlers still run
+    (logging's flush, temporary folders' removal among them) and the standard streams are
+    flushed; then ``os._exit``.  Only for the ``__main__`` block: a caller of ``main()``
+    in the same process (the tests) keeps its interpreter."""
+    import atexit
+    code = status if isinstance(status, int) else (0 if status is None else 1)
+    try:
+        atexit._run_exitfuncs()
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except Exception:       # a closed pipe: nothing more can be said
+                pass
+        os._exit(code)
+
+
 def command(build_parser, body, argv=None, bad_input: tuple = ()) -> int:
     """A command's ``main``: parse ``argv`` with ``build_parser()``, set up logging from
     its ``-q``/``-v`` options, and :func:`run_main` ``body`` on the parsed options, with

@@ -254,3 +254,29 @@ def test_every_project_error_class_named_for_the_clis_exists():
     for module, name in PROJECT_ERRORS:
         cls = getattr(importlib.import_module(module), name)
         assert issubclass(cls, Exception), (module, name)
+
+
+def test_a_command_run_as_a_script_exits_without_teardown_but_loses_nothing(tmp_path):
+    """lattice.cli.exit_now ends ``python -m lattice`` with os._exit after the exit
+    handlers and a flush: the exit status is the command's (0 certified, 2 bad input),
+    the JSON on a pipe is whole, the files of --out are complete, and a handler the
+    command registered with atexit still ran."""
+    import subprocess
+    import sys
+    import numpy as np
+    out = tmp_path / "out"
+    marker = tmp_path / "atexit.txt"
+    code = ("import atexit, sys\n"
+            f"atexit.register(lambda: open({str(marker)!r}, 'w').write('ran'))\n"
+            "sys.argv = ['lattice'] + sys.argv[1:]\n"
+            "import runpy; runpy.run_module('lattice', run_name='__main__')\n")
+    p = subprocess.run([sys.executable, "-c", code, "--preset", "small", "-q", "--json", "--out", str(out)],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["converged"] is True
+    assert marker.read_text() == "ran"
+    assert json.loads((out / "lattice.json").read_text())["converged"] is True
+    assert np.load(out / "lattice.npz")["positions"].shape[1] == 3
+    p = subprocess.run([sys.executable, "-m", "lattice", "--preset", "small", "-q", "--eps", "-1"],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and p.stderr.startswith("error:") and "eps" in p.stderr
