@@ -36,22 +36,22 @@ def _local_B(Bu, Bw, e, q, B):
             B[6 + k, 12 + i] = Bw[e, q, k, i]
 
 
-@njit(cache=True)
-def plate_element_hessians(Bu, Bw, dx, Hm, Hb, Hr, use_rim, mem, bend, rim):
-    """K (E, 18, 18) = Σ_q Bᵀ H B dx.
+@njit(cache=True, nogil=True)
+def plate_element_hessians(Bu, Bw, dx, Hm, Hb, Hr, use_rim, mem, bend, rim, K, e0, e1):
+    """K[e] (18, 18) = Σ_q Bᵀ H B dx for the elements e0 ≤ e < e1, added into K (E, 18, 18),
+    without the GIL: two threads can each fill their own range of elements.
 
     Hm (E, Q, 6, 6): membrane Hessian on the quantities ``mem``; Hb (3, 3): the constant
     bending Hessian on ``bend``; Hr (E, Q, 3, 3): the rim Hessian on ``rim``, added on
     elements with ``use_rim[e]``."""
-    ne, nq = dx.shape
-    K = np.zeros((ne, 18, 18))
+    nq = dx.shape[1]
     B = np.empty((12, 18))
     H = np.zeros((12, 12))
     T = np.empty((12, 18))
     # the dof block (0, 6, 12) and its row range of B
     lo = np.array([0, 3, 6])
     hi = np.array([3, 6, 12])
-    for e in range(ne):
+    for e in range(e0, e1):
         for q in range(nq):
             _local_B(Bu, Bw, e, q, B)
             w = dx[e, q]
@@ -87,7 +87,6 @@ def plate_element_hessians(Bu, Bw, dx, Hm, Hb, Hr, use_rim, mem, bend, rim):
         for i in range(18):
             for j in range(i):
                 K[e, i, j] = K[e, j, i]
-    return K
 
 
 @njit(cache=True)

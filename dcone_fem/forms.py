@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lattice.resources import run_pair
 from lattice.rim import rim_energy, rim_gradient, rim_hessian, rim_step
 
 from . import _kernels
@@ -351,9 +352,14 @@ class PlateEnergy(HeldDofsEnergy):
         sp_ = self.space
         Hm, Hb, Hr = self._hessian_pieces(sp_.quantities(U), convex)
         use_rim = sp_.rim_std if Hr is not None else np.zeros(len(sp_.dx), dtype=bool)
-        K = plate_element_hessians(sp_.Bu, sp_.Bw, sp_.dx, Hm, Hb,
-                                   Hr if Hr is not None else np.zeros((1, 1, 3, 3)), use_rim,
-                                   _kernels._MEM, _kernels._BEND, _kernels._RIM)
+        ne = len(sp_.dx)
+        K = np.zeros((ne, 18, 18))
+        args = (sp_.Bu, sp_.Bw, sp_.dx, Hm, Hb, Hr if Hr is not None else np.zeros((1, 1, 3, 3)), use_rim,
+                _kernels._MEM, _kernels._BEND, _kernels._RIM, K)
+        # the two halves of the elements on two threads (lattice.resources.run_pair): each
+        # fills only its own element matrices, so K is the same on one thread or two
+        run_pair(lambda: plate_element_hessians(*args, 0, ne // 2),
+                 lambda: plate_element_hessians(*args, ne // 2, ne))
         if self.rim is not None and len(sp_.rim_elems):
             K[sp_.rim_elems] += self._rim_band(U, 2, convex)
         return K

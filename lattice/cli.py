@@ -246,8 +246,12 @@ def exit_now(status) -> None:
     wall time, spent freeing memory the system frees anyway.  The exit handlers still run
     (logging's flush, temporary folders' removal among them) and the standard streams are
     flushed; then ``os._exit``.  Only for the ``__main__`` block: a caller of ``main()``
-    in the same process (the tests) keeps its interpreter."""
+    in the same process (the tests) keeps its interpreter.  Under a profiler or a tracer
+    (``python -m cProfile -m lattice``, a debugger), which write their output after the
+    module returns, it is plain ``sys.exit``."""
     import atexit
+    if sys.getprofile() is not None or sys.gettrace() is not None:
+        sys.exit(status)
     code = status if isinstance(status, int) else (0 if status is None else 1)
     try:
         atexit._run_exitfuncs()

@@ -106,6 +106,25 @@ def test_compiled_element_hessians_equal_the_numpy_reference(space, convex):
     assert np.abs(K - K.transpose(0, 2, 1)).max() <= 1e-14 * np.abs(K).max()
 
 
+@pytest.mark.parametrize("convex", [False, True])
+def test_element_hessians_on_two_threads_are_the_same_to_the_bit(space, convex, monkeypatch):
+    """The element matrices are computed in two halves of the elements at once
+    (DCONE_ASSEMBLY_THREADS=2, lattice.resources.run_pair): each half fills only its own,
+    so the result is the one thread's to the bit, every element filled."""
+    mat = Material(kappa=0.01, kappa_G=-0.012, Yh=1.2, nu=1 / 3)
+    rim = RimLaw(R=0.6, Cp=1e-3, xi=0.2, area_per_node=np.sqrt(3) / 2)
+    en = PlateEnergy(space, mat, rim=rim)
+    rng = np.random.default_rng(5)
+    U = 0.05 * rng.normal(size=space.n)
+    U[space.vw] += 0.05
+    K = {}
+    for n in ("1", "2"):
+        monkeypatch.setenv("DCONE_ASSEMBLY_THREADS", n)
+        K[n] = en.element_hessians(U, convex)
+    assert np.array_equal(K["1"], K["2"])
+    assert np.all(np.abs(K["2"]).reshape(len(K["2"]), -1).max(axis=1) > 0)
+
+
 def _isometric_bending_stretch(mesh, element):
     """min over u of the stretching energy, relative to the bending energy, with w held
     at the cylinder w = x²/2 — an exact isometry (u₁ = −x³/6 makes the FvK strain
