@@ -280,3 +280,16 @@ def test_a_command_run_as_a_script_exits_without_teardown_but_loses_nothing(tmp_
     p = subprocess.run([sys.executable, "-m", "lattice", "--preset", "small", "-q", "--eps", "-1"],
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 2 and p.stderr.startswith("error:") and "eps" in p.stderr
+
+
+def test_a_command_under_a_profiler_still_leaves_its_profile(tmp_path):
+    """Under ``python -m cProfile`` (which writes after the module returns) exit_now is
+    plain sys.exit: the profile is written and the status is the command's."""
+    import pstats
+    import subprocess
+    import sys
+    prof = tmp_path / "run.prof"
+    p = subprocess.run([sys.executable, "-m", "cProfile", "-o", str(prof), "-m", "lattice", "--preset", "small",
+                        "-q"], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert pstats.Stats(str(prof)).total_calls > 1000
