@@ -64,10 +64,10 @@ def fem_vertices(scene, mesh_size: float) -> int:
     return int(1.8 * area / mesh_size ** 2)
 
 
-#: how many threads the lattice's Hessian assembly runs on: 1 or 2 (``DCONE_ASSEMBLY_THREADS``;
-#: default 2 where this process may run on two cores or more, else 1).  The assembly is
-#: split into the same parts whatever the count (:func:`run_pair`), so the Hessian is the
-#: same to the bit on one thread or two.
+#: how many threads the Hessian assembly runs on (the lattice's hinges, the FvK plate's
+#: element matrices): 1 or 2 (``DCONE_ASSEMBLY_THREADS``; default 2 where this process may
+#: run on two cores or more, else 1).  The assembly is split into the same parts whatever
+#: the count (:func:`run_pair`), so the Hessian is the same to the bit on one thread or two.
 ASSEMBLY_ENV = "DCONE_ASSEMBLY_THREADS"
 
 #: set by :func:`one_thread` for the jobs that share the cores between processes
