@@ -90,16 +90,21 @@ def test_convexified_hessian_is_positive_semidefinite_part(space):
     assert lo_exact < 0 < lo_conv + 1e-12
 
 
+def _rim_energy_and_state(space, seed):
+    """A plate energy with the rim law on, and a random state lifted onto the rim's range."""
+    mat = Material(kappa=0.01, kappa_G=-0.012, Yh=1.2, nu=1 / 3)
+    rim = RimLaw(R=0.6, Cp=1e-3, xi=0.2, area_per_node=np.sqrt(3) / 2)
+    en = PlateEnergy(space, mat, rim=rim)
+    U = 0.05 * np.random.default_rng(seed).normal(size=space.n)
+    U[space.vw] += 0.05
+    return en, U
+
+
 @pytest.mark.parametrize("convex", [False, True])
 def test_compiled_element_hessians_equal_the_numpy_reference(space, convex):
     # the kernel exploits the block structure of the element tables; the reference builds
     # the full (E, Q, 12, 12) per-point Hessian (standard and rim-band quadrature both)
-    mat = Material(kappa=0.01, kappa_G=-0.012, Yh=1.2, nu=1 / 3)
-    rim = RimLaw(R=0.6, Cp=1e-3, xi=0.2, area_per_node=np.sqrt(3) / 2)
-    en = PlateEnergy(space, mat, rim=rim)
-    rng = np.random.default_rng(2)
-    U = 0.05 * rng.normal(size=space.n)
-    U[space.vw] += 0.05
+    en, U = _rim_energy_and_state(space, seed=2)
     K = en.element_hessians(U, convex)
     K_ref = en._element_hessians_reference(U, convex)
     assert np.abs(K - K_ref).max() <= 1e-13 * np.abs(K_ref).max()
@@ -111,12 +116,7 @@ def test_element_hessians_on_two_threads_are_the_same_to_the_bit(space, convex, 
     """The element matrices are computed in two halves of the elements at once
     (DCONE_ASSEMBLY_THREADS=2, lattice.resources.run_pair): each half fills only its own,
     so the result is the one thread's to the bit, every element filled."""
-    mat = Material(kappa=0.01, kappa_G=-0.012, Yh=1.2, nu=1 / 3)
-    rim = RimLaw(R=0.6, Cp=1e-3, xi=0.2, area_per_node=np.sqrt(3) / 2)
-    en = PlateEnergy(space, mat, rim=rim)
-    rng = np.random.default_rng(5)
-    U = 0.05 * rng.normal(size=space.n)
-    U[space.vw] += 0.05
+    en, U = _rim_energy_and_state(space, seed=5)
     K = {}
     for n in ("1", "2"):
         monkeypatch.setenv("DCONE_ASSEMBLY_THREADS", n)

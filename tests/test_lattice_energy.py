@@ -145,6 +145,16 @@ def test_local_hessians_match_fd_of_gradient(term):
     assert np.max(np.abs(H - Hfd)) < 1e-6 * np.max(np.abs(H))
 
 
+def _without_kernels(fn):
+    """``fn()`` with the compiled kernels off: the vectorised reference formulas."""
+    saved = EN._kernels
+    try:
+        EN._kernels = None
+        return fn()
+    finally:
+        EN._kernels = saved
+
+
 def test_total_hessian_compiled_equals_reference_and_fd():
     sh = hexagon_sheet(4)
     scene = Scene(Rp=4.0, R=2.2, J=0.01, eps=0.1, Cp=1e-3, xi=0.5)
@@ -153,12 +163,7 @@ def test_total_hessian_compiled_equals_reference_and_fd():
     en = LatticeEnergy(sh, scene)
     q = en.reduce(X)
     H = en.hessian(q, X).toarray()
-    saved = EN._kernels
-    try:
-        EN._kernels = None
-        Href = en.hessian(q, X).toarray()
-    finally:
-        EN._kernels = saved
+    Href = _without_kernels(lambda: en.hessian(q, X).toarray())
     assert np.max(np.abs(H - Href)) < 1e-13 * np.max(np.abs(H))
     h = 1e-6
     Hfd = np.zeros_like(H)
@@ -192,12 +197,7 @@ def test_hessian_assembly_on_two_threads_is_the_same_to_the_bit(monkeypatch):
         monkeypatch.setenv("DCONE_ASSEMBLY_THREADS", n)
         H[n] = en.hessian(q, X)
     assert np.array_equal(H["1"].data, H["2"].data)
-    saved = EN._kernels
-    try:
-        EN._kernels = None
-        Href = en.hessian(q, X).toarray()
-    finally:
-        EN._kernels = saved
+    Href = _without_kernels(lambda: en.hessian(q, X).toarray())
     assert np.max(np.abs(H["2"].toarray() - Href)) < 1e-13 * np.max(np.abs(Href))
 
 
@@ -211,13 +211,8 @@ def test_total_gradient_compiled_equals_reference():
     X[:, 2] += 0.6
     en = LatticeEnergy(sh, scene)
     E, g = en.gradient_full(X)
-    saved = EN._kernels
-    try:
-        EN._kernels = None
-        Eref, gref = en.gradient_full(X)
-    finally:
-        EN._kernels = saved
-    assert saved is not None
+    assert EN._kernels is not None
+    Eref, gref = _without_kernels(lambda: en.gradient_full(X))
     assert E == pytest.approx(Eref, rel=1e-13)
     assert np.max(np.abs(g - gref)) < 1e-13 * np.max(np.abs(gref))
 
