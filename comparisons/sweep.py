@@ -600,7 +600,7 @@ def _run_on_dask(pending: list, store: Store, scheduler, n_workers: int, retry_f
     """Run the ``pending`` chains (sorted, highest priority first) on dask.distributed: a
     LocalCluster of ``n_workers`` (``scheduler`` None) or the scheduler at that address;
     ``tell(last)`` is called as the store changes.  Returns ``{chain name: records}``."""
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client, LocalCluster, wait
     cluster = None
     if scheduler is None:
         cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
@@ -635,7 +635,13 @@ def _run_on_dask(pending: list, store: Store, scheduler, n_workers: int, retry_f
                 out[futs[f].name] = f.result()   # re-raises a worker's error
             last = tell(last)
             if remaining and not ready:
-                time.sleep(poll)
+                # back as soon as a chain ends (its worker is idle until the next is
+                # submitted; polling every ``poll`` s cost a second per chain), at most
+                # ``poll`` s later to say the progress
+                try:
+                    wait(list(remaining), timeout=poll, return_when="FIRST_COMPLETED")
+                except TimeoutError:        # dask's is the built-in one
+                    pass
     finally:
         client.close()
         if cluster is not None:
