@@ -116,10 +116,7 @@ def repeated(runs: list) -> dict:
         return best
     times = [r.get("time_s", float("nan")) for r in runs]
     walls = [r.get("wall_s", float("nan")) for r in runs]
-    e0 = best.get("energy", {}).get("total")
-    same = e0 is not None and all(
-        r.get("converged") == best.get("converged") and r.get("energy", {}).get("total") is not None
-        and abs(r["energy"]["total"] - e0) <= REPEAT_RTOL * abs(e0) for r in runs)
+    same = all(r.get("converged") == best.get("converged") and _against(r, best, REPEAT_RTOL)[1] for r in runs)
     best["repeats"] = {"n": len(runs), "time_s": times, "wall_s": walls,
                        "time_s_median": statistics.median(times), "wall_s_median": statistics.median(walls),
                        "same_state": bool(same), "energy_rtol": REPEAT_RTOL}
@@ -205,8 +202,7 @@ def _main(args, extra) -> int:
     if "lammps" in peers:
         from .lammps_peer import import_lammps
         import_lammps()                  # not installed: the message and exit 2, before any work
-    from .linsolve import SPARSE_ENV, backend
-    backend()                            # a bad DCONE_SPARSE: the message and exit 2, before any work
+    from .linsolve import SPARSE_ENV, backend    # a bad DCONE_SPARSE was refused by run_main
     rows = {}
     for m in methods:
         runs = []
