@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import copy
 import math
+import threading
 
 import numpy as np
 import scipy.sparse as sp
@@ -242,6 +243,34 @@ class HessianPattern(ElementPattern):
         order = np.argsort(side, kind="stable").astype(np.int64)
         cut = np.searchsorted(side[order], [1, 2])
         self.hinge_parts = (order[:cut[0]], order[cut[0]:cut[1]], order[cut[1]:])
+
+    #: the last pattern built or reused on each thread, with its sheet: a chain of solves
+    #: on one sheet (a sweep's worker, one scene after another) builds its pattern, its
+    #: mirror map and CHOLMOD's symbolic analysis (keyed by the pattern's arrays) once
+    #: instead of once a solve.  Per thread, so that two threads never share a factor.
+    #: On the quick report's 2,791-node sheet that is 22 ms of pattern and 36 ms of
+    #: analysis a scene; on the canonical sheet 0.26 s, 0.19 s and 0.34 s.
+    _last = threading.local()
+
+    @classmethod
+    def reuse(cls, pattern, free: np.ndarray, sheet: Sheet) -> "HessianPattern":
+        """``pattern``, or without one the last pattern of this thread where it was built
+        for the same sheet (the same bonds, hinges and reference positions), when it has
+        the same free coordinates; else a new one."""
+        if pattern is None:
+            last = getattr(cls._last, "entry", None)
+            if last is not None and _same_sheet(last[0], sheet):
+                pattern = last[1]
+        pattern = super().reuse(pattern, free, sheet)
+        cls._last.entry = (sheet, pattern)
+        return pattern
+
+
+def _same_sheet(a: Sheet, b: Sheet) -> bool:
+    """Whether two sheets have the same topology and reference positions (a pattern and
+    its mirror map depend on nothing else)."""
+    return a is b or (a.n_nodes == b.n_nodes and np.array_equal(a.bonds, b.bonds)
+                      and np.array_equal(a.hinges, b.hinges) and np.array_equal(a.ref, b.ref))
 
 
 def mirror_partners(sheet: Sheet) -> np.ndarray:

@@ -128,3 +128,32 @@ def test_segment_pattern_empty():
         indptr, indices, full, keep, slot = segment_pattern(z, z, z, z, z, 3, 2, compiled=compiled)
         assert list(indptr) == [0, 0, 0, 0] and len(indices) == len(keep) == len(slot) == 0
         assert list(full) == [-1, -1]
+
+
+def test_pattern_is_kept_between_energies_of_one_sheet():
+    """A new energy on the same sheet (another solve of a chain) takes this thread's last
+    pattern, with its mirror map; another sheet, the same topology at other reference
+    positions, another set of free coordinates or another thread builds its own."""
+    import threading
+    from dataclasses import replace
+
+    s1 = hexagon_sheet(SCENE.Rp, SCENE.a)
+    e1 = LatticeEnergy(s1, SCENE, mirror=True)
+    e2 = LatticeEnergy(hexagon_sheet(SCENE.Rp, SCENE.a), SCENE)        # an equal sheet, built again
+    assert e2.pattern is e1.pattern and e2.pattern.mirror is e1.pattern.mirror
+    moved = replace(s1, ref=s1.ref * 1.01)                            # same bonds and hinges
+    assert LatticeEnergy(moved, SCENE).pattern is not e1.pattern
+    other = hexagon_sheet(SCENE.Rp + 1.0, SCENE.a)
+    assert LatticeEnergy(other, SCENE).pattern is not e1.pattern
+    back = LatticeEnergy(s1, SCENE)
+    forced = LatticeEnergy(s1, SCENE, force=1e-3)                    # the tip's z is free too
+    assert forced.pattern is not back.pattern and forced.n == back.n + 1
+    seen = []
+    t = threading.Thread(target=lambda: seen.append(LatticeEnergy(s1, SCENE, force=1e-3).pattern))
+    t.start()
+    t.join()
+    assert seen[0] is not forced.pattern
+    # the kept pattern is the one a fresh build gives
+    fresh = HessianPattern(s1, back.free)
+    for name in ("indptr", "indices"):
+        np.testing.assert_array_equal(getattr(fresh, name), getattr(back.pattern, name))
