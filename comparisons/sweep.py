@@ -218,6 +218,9 @@ class Store:
         self.root = Path(root)
         self.root.mkdir(parents=True, exist_ok=True)
         self._verified: set[str] = set()
+        # the result :meth:`has` read to check a file, kept for one :meth:`load` of it
+        # (the report's analysis asks has(), then loads: one read instead of two)
+        self._checked: tuple | None = None
         self.lock_max_age_s = float(lock_max_age_s)
         # temporaries of a writer that was killed mid-write (atomic_write's ".<key>.*.npz")
         remove_stale_temps(self.root, ".*.npz")
@@ -333,14 +336,23 @@ class Store:
         if not self.path(key).exists():
             return False
         try:
-            self.load(key)
+            result = self.load(key)
         except SaveError as e:
             bad = self.root / "damaged"
             bad.mkdir(exist_ok=True)
             os.replace(self.path(key), bad / self.path(key).name)
             log.warning("%s; moved to %s, it will be recomputed", e, bad)
             return False
+        self._checked = (key, self._file_stamp(key), result)
         return True
+
+    def _file_stamp(self, key: str):
+        """(modification time, size) of the stored file, or None where it is gone."""
+        try:
+            st = self.path(key).stat()
+        except OSError:
+            return None
+        return st.st_mtime_ns, st.st_size
 
     def keys(self) -> set[str]:
         return {p.stem for p in self.root.glob("*.npz") if not p.name.startswith(".")}
@@ -383,6 +395,9 @@ class Store:
     def load(self, key: str) -> SolveResult:
         """The result stored under ``key`` (its store record in ``diagnostics['store']``,
         :func:`stored_record`); a damaged file is a SaveError naming it."""
+        checked, self._checked = self._checked, None
+        if checked is not None and checked[0] == key and checked[1] == self._file_stamp(key):
+            return checked[2]          # the file has() just read and checked, unchanged
         path = self.path(key)
         try:
             with np.load(path) as z:

@@ -67,6 +67,31 @@ def test_store_round_trip_and_continuation_from_file(tmp_path):
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]   # no temp files left
 
 
+def test_has_then_load_reads_the_file_once_unless_it_changed(tmp_path, monkeypatch):
+    from lattice.solve import solve
+    r = solve(TINY)
+    store = Store(tmp_path)
+    store.save("k0", r, "lattice")
+    reads = []
+    real = np.load
+    monkeypatch.setattr(sw.np, "load", lambda *a, **k: reads.append(a[0]) or real(*a, **k))
+    fresh = Store(tmp_path)
+    assert fresh.has("k0") and len(reads) == 1
+    back = fresh.load("k0")
+    assert len(reads) == 1                                       # has() read and checked it
+    np.testing.assert_array_equal(back.positions, r.positions)
+    assert fresh.load("k0") is not back and len(reads) == 2     # kept for one load only
+    # a file written again between has() and load() is read again
+    other = Store(tmp_path)
+    assert other.has("k0") and len(reads) == 3
+    moved = r.positions.copy()
+    moved[0, 2] += 1e-3
+    import dataclasses
+    store.save("k0", dataclasses.replace(r, positions=moved), "lattice")
+    os.utime(store.path("k0"), ns=(time.time_ns(), time.time_ns() + 10 ** 9))
+    assert other.load("k0").positions[0, 2] == moved[0, 2] and len(reads) == 4
+
+
 def test_a_store_file_from_before_the_lattice_wrote_its_stress_is_migrated_on_read(tmp_path):
     """Older lattice files have no stress fields: reading one computes them from the
     stored state, equal to what the solver writes now, and nothing is recomputed."""
