@@ -77,7 +77,7 @@ from pathlib import Path
 import numpy as np
 
 from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_arguments, command, progress_bar)
-from lattice.files import SaveError, arrays_digest, atomic_write
+from lattice.files import SaveError, arrays_digest, atomic_write, write_npz
 from lattice.result import SolveResult
 from lattice.scene import OptionError, Scene, SceneError
 
@@ -382,7 +382,7 @@ class Store:
         meta["arrays_sha256"] = arrays_digest(arrays)
         arrays["meta"] = np.array(_canonical(meta))
         path = self.path(key)
-        atomic_write(path, lambda p: np.savez_compressed(p, **arrays), suffix=".npz")
+        atomic_write(path, lambda p: write_npz(p, arrays), suffix=".npz")
         return path
 
     def meta(self, key: str) -> dict:

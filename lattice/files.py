@@ -35,7 +35,7 @@ import numpy as np
 from .scene import Scene
 
 __all__ = ["json_number", "json_default", "surface_grid", "write_result_files", "read_result_files", "atomic_write",
-           "remove_stale_temps", "TEMP_MAX_AGE_S",
+           "write_npz", "remove_stale_temps", "TEMP_MAX_AGE_S",
            "write_pvd", "save_vtu", "SaveError", "check_restart", "arrays_digest", "StepWriter", "POINT_FIELDS", "CELL_FIELDS", "UNITS"]
 
 #: point data of every ``.vtu``: name -> meaning (lattice units: length a, force k a)
@@ -101,6 +101,24 @@ def atomic_write(path: Path, write, suffix=""):
     finally:
         with contextlib.suppress(FileNotFoundError):
             os.remove(tmp)
+
+
+#: zlib level of the ``.npz`` files written: 1 rather than numpy's 6.  The float arrays
+#: of an equilibrium hardly compress (0.73-0.88), so level 6 spends twice the time for
+#: 2 % less: 37 against 18 ms for the quick report's 2,791-node states (454 against
+#: 462 kB), about 2.6 s of its 138 saves.  Any reader of ``.npz`` reads them.
+NPZ_LEVEL = 1
+
+
+def write_npz(path, arrays: Mapping) -> None:
+    """Write ``arrays`` (name → array) to ``path`` as numpy's compressed ``.npz`` (what
+    ``np.load`` reads), at zlib level :data:`NPZ_LEVEL`."""
+    import zipfile
+    with zipfile.ZipFile(path, mode="w", compression=zipfile.ZIP_DEFLATED, compresslevel=NPZ_LEVEL,
+                         allowZip64=True) as z:
+        for name, a in arrays.items():
+            with z.open(f"{name}.npy", "w", force_zip64=True) as f:
+                np.lib.format.write_array(f, np.asanyarray(a), allow_pickle=False)
 
 
 def remove_stale_temps(directory, pattern: str, max_age_s: float = TEMP_MAX_AGE_S) -> list[str]:
@@ -227,7 +245,7 @@ def write_result_files(out_dir, stem: str, arrays: dict, meta: dict, grid) -> di
     remove_stale_temps(out, f".{stem}.*")       # of an earlier writer that was killed
     meta = {**meta, "arrays_sha256": arrays_digest(arrays)}
     paths = {"npz": out / f"{stem}.npz", "json": out / f"{stem}.json", "vtu": out / f"{stem}.vtu"}
-    atomic_write(paths["npz"], lambda p: np.savez_compressed(p, **arrays), suffix=".npz")
+    atomic_write(paths["npz"], lambda p: write_npz(p, arrays), suffix=".npz")
     atomic_write(paths["json"], lambda p: Path(p).write_text(json.dumps(meta, indent=1, default=json_default)))
     atomic_write(paths["vtu"], lambda p: save_vtu(grid, p), suffix=".vtu")
     return {k: str(v) for k, v in paths.items()}

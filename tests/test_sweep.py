@@ -92,6 +92,23 @@ def test_has_then_load_reads_the_file_once_unless_it_changed(tmp_path, monkeypat
     assert other.load("k0").positions[0, 2] == moved[0, 2] and len(reads) == 4
 
 
+def test_npz_files_are_written_at_the_fast_zlib_level_and_read_back_exactly(tmp_path):
+    import zipfile
+    from lattice.files import NPZ_LEVEL, write_npz
+    rng = np.random.default_rng(1)
+    arrays = {"positions": rng.normal(size=(50, 3)), "triangles": np.arange(30, dtype=np.int64).reshape(10, 3),
+              "meta": np.array('{"key": "k"}'), "empty": np.zeros((0, 3))}
+    write_npz(tmp_path / "a.npz", arrays)
+    with np.load(tmp_path / "a.npz") as z:
+        assert sorted(z.files) == sorted(arrays)
+        for k, v in arrays.items():
+            assert z[k].dtype == v.dtype
+            np.testing.assert_array_equal(z[k], v)
+    with zipfile.ZipFile(tmp_path / "a.npz") as z:
+        assert all(i.compress_type == zipfile.ZIP_DEFLATED for i in z.infolist())
+        assert NPZ_LEVEL == 1 and z.getinfo("triangles.npy").compress_size < z.getinfo("triangles.npy").file_size
+
+
 def test_a_store_file_from_before_the_lattice_wrote_its_stress_is_migrated_on_read(tmp_path):
     """Older lattice files have no stress fields: reading one computes them from the
     stored state, equal to what the solver writes now, and nothing is recomputed."""
