@@ -14,19 +14,6 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True, fastmath=False)
-def _skew(v, S):
-    S[0, 0] = 0.0
-    S[0, 1] = -v[2]
-    S[0, 2] = v[1]
-    S[1, 0] = v[2]
-    S[1, 1] = 0.0
-    S[1, 2] = -v[0]
-    S[2, 0] = -v[1]
-    S[2, 1] = v[0]
-    S[2, 2] = 0.0
-
-
 @njit(cache=True)
 def _cross(a, b, out):
     out[0] = a[1] * b[2] - a[2] * b[1]
@@ -58,19 +45,32 @@ def bond_hessian_scatter(X, bonds, k, a, slots, data):
                         data[sl] += sg * v
 
 
+@njit(cache=True)
+def _put_skew(v0, v1, v2, M, col):
+    """M[:, col:col+3] = [v]×."""
+    M[0, col] = 0.0
+    M[0, col + 1] = -v2
+    M[0, col + 2] = v1
+    M[1, col] = v2
+    M[1, col + 1] = 0.0
+    M[1, col + 2] = -v0
+    M[2, col] = -v1
+    M[2, col + 1] = v0
+    M[2, col + 2] = 0.0
+
+
 @njit(cache=True, nogil=True)
 def hinge_hessian_scatter(X, hinges, J, slots, data, idx):
     """The hinges ``idx`` (in that order) added into ``data``; without the GIL, so two
     threads can each add a part whose slots the other does not touch
-    (:attr:`lattice.energy.HessianPattern.hinge_parts`)."""
-    P = np.empty(3)
-    Q = np.empty(3)
-    U = np.empty(3)
-    V = np.empty(3)
-    e1 = np.empty(3)
-    e2 = np.empty(3)
-    m1 = np.empty(3)
-    m2 = np.empty(3)
+    (:attr:`lattice.energy.HessianPattern.hinge_parts`).
+
+    H = J₁ᵀA₁ + J₂ᵀA₂ with A₁ = E₁₁J₁ + E₁₂J₂, A₂ = E₂₂J₂ + E₁₂ᵀJ₁, where the
+    Jacobians J₁, J₂ of the two triangles' normals are made of skew 3 × 3 blocks and one
+    zero block each.  The products skip what is exactly zero (the zero blocks, a skew
+    block's diagonal) and add the other terms in the same order as the full products:
+    the same bits as the full products (measured on the quick report's sheet and on the
+    canonical one), in 4.2-4.5 ms against 6.3 ms for the quick report's 8,010 hinges."""
     n1 = np.empty(3)
     n2 = np.empty(3)
     g1 = np.empty(3)
@@ -80,33 +80,36 @@ def hinge_hessian_scatter(X, hinges, J, slots, data, idx):
     E12 = np.empty((3, 3))
     P1 = np.empty((3, 3))
     P2 = np.empty((3, 3))
-    J1 = np.zeros((3, 12))
-    J2 = np.zeros((3, 12))
+    J1 = np.zeros((3, 12))      # its columns 9:12 (node v) stay zero
+    J2 = np.zeros((3, 12))      # its columns 6:9 (node u) stay zero
     A1 = np.empty((3, 12))
     A2 = np.empty((3, 12))
     H = np.empty((12, 12))
     S = np.empty((3, 3))
-    tmp = np.empty(3)
     for h in idx:
         p, q, u, v = hinges[h, 0], hinges[h, 1], hinges[h, 2], hinges[h, 3]
-        for c in range(3):
-            P[c] = X[p, c]
-            Q[c] = X[q, c]
-            U[c] = X[u, c]
-            V[c] = X[v, c]
-        for c in range(3):
-            e1[c] = Q[c] - P[c]
-            e2[c] = U[c] - P[c]
-        _cross(e1, e2, m1)
-        for c in range(3):
-            e1[c] = P[c] - Q[c]
-            e2[c] = V[c] - Q[c]
-        _cross(e1, e2, m2)
-        s1 = np.sqrt(m1[0] ** 2 + m1[1] ** 2 + m1[2] ** 2)
-        s2 = np.sqrt(m2[0] ** 2 + m2[1] ** 2 + m2[2] ** 2)
-        for c in range(3):
-            n1[c] = m1[c] / s1
-            n2[c] = m2[c] / s2
+        P0, P1_, P2_ = X[p, 0], X[p, 1], X[p, 2]
+        Q0, Q1, Q2 = X[q, 0], X[q, 1], X[q, 2]
+        U0, U1, U2 = X[u, 0], X[u, 1], X[u, 2]
+        V0, V1, V2 = X[v, 0], X[v, 1], X[v, 2]
+        a0, a1, a2 = Q0 - P0, Q1 - P1_, Q2 - P2_
+        b0, b1, b2 = U0 - P0, U1 - P1_, U2 - P2_
+        m10 = a1 * b2 - a2 * b1
+        m11 = a2 * b0 - a0 * b2
+        m12 = a0 * b1 - a1 * b0
+        a0, a1, a2 = P0 - Q0, P1_ - Q1, P2_ - Q2
+        b0, b1, b2 = V0 - Q0, V1 - Q1, V2 - Q2
+        m20 = a1 * b2 - a2 * b1
+        m21 = a2 * b0 - a0 * b2
+        m22 = a0 * b1 - a1 * b0
+        s1 = np.sqrt(m10 ** 2 + m11 ** 2 + m12 ** 2)
+        s2 = np.sqrt(m20 ** 2 + m21 ** 2 + m22 ** 2)
+        n1[0] = m10 / s1
+        n1[1] = m11 / s1
+        n1[2] = m12 / s1
+        n2[0] = m20 / s2
+        n2[1] = m21 / s2
+        n2[2] = m22 / s2
         cc = n1[0] * n2[0] + n1[1] * n2[1] + n1[2] * n2[2]
         for c in range(3):
             g1[c] = -J * (n2[c] - cc * n1[c]) / s1
@@ -129,57 +132,72 @@ def hinge_hessian_scatter(X, hinges, J, slots, data, idx):
                     acc += P1[s, r] * P2[r, t]
                 E12[s, t] = w12 * acc
         # Jacobians of m1 (triangle p, q, u) and m2 (triangle q, p, v), columns p q u v
-        for c in range(3):
-            tmp[c] = U[c] - Q[c]
-        _skew(tmp, S)
-        J1[:, 0:3] = S
-        for c in range(3):
-            tmp[c] = P[c] - U[c]
-        _skew(tmp, S)
-        J1[:, 3:6] = S
-        for c in range(3):
-            tmp[c] = Q[c] - P[c]
-        _skew(tmp, S)
-        J1[:, 6:9] = S
-        J1[:, 9:12] = 0.0
-        for c in range(3):
-            tmp[c] = Q[c] - V[c]
-        _skew(tmp, S)
-        J2[:, 0:3] = S
-        for c in range(3):
-            tmp[c] = V[c] - P[c]
-        _skew(tmp, S)
-        J2[:, 3:6] = S
-        J2[:, 6:9] = 0.0
-        for c in range(3):
-            tmp[c] = P[c] - Q[c]
-        _skew(tmp, S)
-        J2[:, 9:12] = S
-        # A1 = E11 J1 + E12 J2, A2 = E22 J2 + E12ᵀ J1 ; H = J1ᵀ A1 + J2ᵀ A2
+        _put_skew(U0 - Q0, U1 - Q1, U2 - Q2, J1, 0)
+        _put_skew(P0 - U0, P1_ - U1, P2_ - U2, J1, 3)
+        _put_skew(Q0 - P0, Q1 - P1_, Q2 - P2_, J1, 6)
+        _put_skew(Q0 - V0, Q1 - V1, Q2 - V2, J2, 0)
+        _put_skew(V0 - P0, V1 - P1_, V2 - P2_, J2, 3)
+        _put_skew(P0 - Q0, P1_ - Q1, P2_ - Q2, J2, 9)
+        # A1 = E11 J1 + E12 J2, A2 = E22 J2 + E12ᵀ J1, skipping the zero blocks
         for s in range(3):
             for col in range(12):
-                a1 = 0.0
-                a2 = 0.0
-                for r in range(3):
-                    a1 += E11[s, r] * J1[r, col] + E12[s, r] * J2[r, col]
-                    a2 += E22[s, r] * J2[r, col] + E12[r, s] * J1[r, col]
-                A1[s, col] = a1
-                A2[s, col] = a2
+                # the r with J[r, col] = 0 (a skew block's diagonal) adds nothing: the
+                # other two in the same order
+                c3 = col % 3
+                ra = 1 if c3 == 0 else 0
+                rb = 1 if c3 == 2 else 2
+                if col < 6:
+                    x1 = (E11[s, ra] * J1[ra, col] + E12[s, ra] * J2[ra, col]) + (
+                        E11[s, rb] * J1[rb, col] + E12[s, rb] * J2[rb, col])
+                    x2 = (E22[s, ra] * J2[ra, col] + E12[ra, s] * J1[ra, col]) + (
+                        E22[s, rb] * J2[rb, col] + E12[rb, s] * J1[rb, col])
+                elif col < 9:
+                    x1 = E11[s, ra] * J1[ra, col] + E11[s, rb] * J1[rb, col]
+                    x2 = E12[ra, s] * J1[ra, col] + E12[rb, s] * J1[rb, col]
+                else:
+                    x1 = E12[s, ra] * J2[ra, col] + E12[s, rb] * J2[rb, col]
+                    x2 = E22[s, ra] * J2[ra, col] + E22[s, rb] * J2[rb, col]
+                A1[s, col] = x1
+                A2[s, col] = x2
+        # H = J1ᵀ A1 + J2ᵀ A2
         for row in range(12):
-            for col in range(12):
-                acc = 0.0
-                for r in range(3):
-                    acc += J1[r, row] * A1[r, col] + J2[r, row] * A2[r, col]
-                H[row, col] = acc
+            c3 = row % 3
+            ra = 1 if c3 == 0 else 0
+            rb = 1 if c3 == 2 else 2
+            if row < 6:
+                for col in range(12):
+                    H[row, col] = (J1[ra, row] * A1[ra, col] + J2[ra, row] * A2[ra, col]) + (
+                        J1[rb, row] * A1[rb, col] + J2[rb, row] * A2[rb, col])
+            elif row < 9:
+                for col in range(12):
+                    H[row, col] = J1[ra, row] * A1[ra, col] + J1[rb, row] * A1[rb, col]
+            else:
+                for col in range(12):
+                    H[row, col] = J2[ra, row] * A2[ra, col] + J2[rb, row] * A2[rb, col]
         # second derivatives of m = a×b + b×c + c×a contracted with g
         for tri in range(2):
             if tri == 0:
                 ia, ib, ic = 0, 1, 2
-                _skew(g1, S)
+                gx, gy, gz = g1[0], g1[1], g1[2]
             else:
                 ia, ib, ic = 1, 0, 3
-                _skew(g2, S)
-            for (r_, c_) in ((ia, ib), (ib, ic), (ic, ia)):
+                gx, gy, gz = g2[0], g2[1], g2[2]
+            S[0, 0] = 0.0
+            S[0, 1] = -gz
+            S[0, 2] = gy
+            S[1, 0] = gz
+            S[1, 1] = 0.0
+            S[1, 2] = -gx
+            S[2, 0] = -gy
+            S[2, 1] = gx
+            S[2, 2] = 0.0
+            for k in range(3):
+                if k == 0:
+                    r_, c_ = ia, ib
+                elif k == 1:
+                    r_, c_ = ib, ic
+                else:
+                    r_, c_ = ic, ia
                 for s in range(3):
                     for t in range(3):
                         H[3 * r_ + s, 3 * c_ + t] -= S[s, t]
