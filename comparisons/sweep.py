@@ -565,11 +565,13 @@ def run_chain(chain: Chain, store_dir, retry_failed: bool = False, on_solved=Non
 
 @dataclass
 class SweepReport:
-    """What a sweep did: per-scene records, counts and times."""
+    """What a sweep did: per-scene records, counts and times; ``then``: by chain name,
+    what :func:`run_sweep`'s ``then`` gave for each chain it ran."""
 
     records: list
     wall_s: float
     cpu_s: float                    # CPU time of the solves (summed over workers)
+    then: dict = field(default_factory=dict)
 
     def count(self, status: str) -> int:
         return sum(r["status"] == status for r in self.records)
@@ -610,11 +612,33 @@ def _progress_counts(chains, keys, store: Store) -> tuple[int, int, str]:
     return done, total, ", ".join(parts)
 
 
+def _chain_task(chain: Chain, store_dir, retry_failed: bool, then):
+    """A chain's task, where it runs: (:func:`run_chain`'s records, :func:`_chain_then`)."""
+    return run_chain(chain, store_dir, retry_failed), _chain_then(chain, store_dir, then)
+
+
+def _chain_then(chain: Chain, store_dir, then):
+    """``then(chain, store_dir)`` on one thread, like the chain (None without ``then``);
+    an error in it is logged and gives None: the chain's equilibria are stored whatever
+    it does, and the caller does that work itself."""
+    if then is None:
+        return None
+    from lattice.resources import one_thread
+    try:
+        with one_thread():
+            return then(chain, store_dir)
+    except Exception as e:  # noqa: BLE001 - the caller does the work itself instead
+        log.warning("chain %s: what follows it failed (%s: %s); left to the caller", chain.name,
+                    type(e).__name__, e)
+        return None
+
+
 def _run_on_dask(pending: list, store: Store, scheduler, n_workers: int, retry_failed: bool, prio, tell,
-                 poll: float) -> dict:
+                 poll: float, then=None) -> dict:
     """Run the ``pending`` chains (sorted, highest priority first) on dask.distributed: a
     LocalCluster of ``n_workers`` (``scheduler`` None) or the scheduler at that address;
-    ``tell(last)`` is called as the store changes.  Returns ``{chain name: records}``."""
+    ``tell(last)`` is called as the store changes.  Returns ``{chain name: (records,
+    then's value)}`` (:func:`_chain_task`)."""
     from dask.distributed import Client, LocalCluster, wait
     cluster = None
     if scheduler is None:
@@ -638,7 +662,7 @@ def _run_on_dask(pending: list, store: Store, scheduler, n_workers: int, retry_f
             room = max(1, sum(client.nthreads().values())) - len(remaining)
             while queue and room > 0:
                 c = queue.pop(0)
-                f = client.submit(run_chain, c, str(store.root.resolve()), retry_failed,
+                f = client.submit(_chain_task, c, str(store.root.resolve()), retry_failed, then,
                                   pure=False, key=f"chain-{c.name}-{chain_keys(c)[-1][:8]}",
                                   priority=prio(c))
                 futs[f] = c
@@ -684,7 +708,7 @@ def _chain_todo(store: Store, keys: list, retry_failed: bool) -> bool:
 
 def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 2,
               retry_failed: bool = False, progress=None, poll: float = 2.0,
-              priority=None, on_stored=None) -> SweepReport:
+              priority=None, on_stored=None, then=None) -> SweepReport:
     """Run every chain (in parallel on dask.distributed, each chain sequential).
 
     Parameters
@@ -702,6 +726,12 @@ def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 
     priority : callable(Chain) -> number, optional
         Chains with higher values start first (default: the longest first, since a
         chain is sequential and the longest bounds the wall time).
+    then : callable(Chain, store_dir) -> object, optional
+        Run after each chain this sweep runs, where it ran (a worker), on one thread:
+        work on the chain's stored equilibria that would otherwise wait for the whole
+        sweep (the report's measurements, :func:`comparisons.paper.analysis.measure_chain`).
+        Picklable.  Its values are the report's ``then``, by chain name; a chain whose
+        ``then`` failed (logged) or that needed no solving has none.
     """
     chains = list(chains)
     _check_sweep(chains, scheduler, n_workers)
@@ -723,13 +753,19 @@ def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 
     pending = sorted((c for c, ks in zip(chains, keys) if _chain_todo(store, ks, retry_failed)),
                      key=lambda c: -prio(c))
     done_records = {c.name: None for c in chains}
+    after = {}
     if pending and scheduler == "serial":
         for c in pending:
             done_records[c.name] = run_chain(
                 c, store.root, retry_failed,
                 on_solved=lambda i, r: tell())
+            if then is not None:
+                after[c.name] = _chain_then(c, store.root, then)
     elif pending:
-        done_records.update(_run_on_dask(pending, store, scheduler, n_workers, retry_failed, prio, tell, poll))
+        ran = _run_on_dask(pending, store, scheduler, n_workers, retry_failed, prio, tell, poll, then)
+        for name, (recs, value) in ran.items():
+            done_records[name] = recs
+            after[name] = value
     records: list = []
     for c, ks in zip(chains, keys):
         recs = done_records[c.name]
@@ -738,7 +774,8 @@ def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 
                      "converged": store.meta(k)["converged"]} for i, k in enumerate(ks)]
         records.extend(recs)
     cpu = sum(r.get("cpu_s", 0.0) for r in records if r["status"] in ("computed", "failed"))
-    rep = SweepReport(records, time.perf_counter() - t0, cpu)
+    rep = SweepReport(records, time.perf_counter() - t0, cpu,
+                      {name: v for name, v in after.items() if v is not None})
     tell()
     say(rep.summary())
     return rep

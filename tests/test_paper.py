@@ -31,11 +31,17 @@ def test_fem_plan_runs_measures_and_scales(tmp_path):
     plan = plans.Plan("t", base, h_values=hs, R_values=(12.0, 13.0, 14.0), Rp_values=(20.0, 22.0, 24.0),
                       eps_force=(0.15,), eps_hysteresis=(0.15,), model="fem")
     ch = plans.plan_chains(plan)
-    rep = run_sweep(plans.all_chains(ch), tmp_path / "store", scheduler="serial")
+    rep = run_sweep(plans.all_chains(ch), tmp_path / "store", scheduler="serial", then=analysis.measure_chain)
     # the base scene is in both the R and the Rp sweep: one key, solved once
     assert rep.count("failed") == 0 and rep.count("computed") == 8
     store = Store(tmp_path / "store")
     rows = analysis.measure_chains(ch, store)
+    # the rows measured after each chain (as a sweep's workers do) are the analysis's own
+    measured = {k: r for v in rep.then.values() for k, r in v.items()}
+    assert len(measured) == 8
+    again = analysis.measure_chains(ch, Store(tmp_path / "store"), measured)
+    assert {g: [{k: str(v) for k, v in r.items()} for r in rs] for g, rs in again.items()} == \
+        {g: [{k: str(v) for k, v in r.items()} for r in rs] for g, rs in rows.items()}
     hrows = rows[("h", 0.15)]
     assert [r["h"] for r in hrows] == list(hs)
     assert all(r["converged"] and r["lobes"] == 1 for r in hrows)

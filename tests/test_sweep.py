@@ -189,14 +189,28 @@ def test_failure_is_stored_and_stops_the_chain(tmp_path, monkeypatch):
     assert again[0]["status"] == "stored" and again[1]["status"] == "skipped"
 
 
-def test_local_cluster_runs_chains_in_parallel(tmp_path):
+def _after_chain(chain, store_dir):
+    """run_sweep's ``then`` in the tests: where it ran and what it found stored; it fails
+    on the chain named R."""
+    if chain.name == "R":
+        raise RuntimeError("a measurement that fails")
+    return {"pid": os.getpid(), "stored": sorted(set(chain_keys(chain)) & Store(store_dir).keys())}
+
+
+def test_local_cluster_runs_chains_in_parallel(tmp_path, caplog):
     chains = [tiny_chain("h-up-down"), continuation_chain(TINY, "R", (5.0, 4.8), name="R", hysteresis=False)]
     lines = []
-    rep = run_sweep(chains, tmp_path, n_workers=2, progress=lines.append, poll=0.2)
+    rep = run_sweep(chains, tmp_path, n_workers=2, progress=lines.append, poll=0.2, then=_after_chain)
     assert rep.count("computed") == 5, rep.records
     assert any("total 5/5" in s for s in lines) and any("R 2/2" in s for s in lines)
     pids = {Store(tmp_path).meta(k)["pid"] for c in chains for k in chain_keys(c)}
     assert os.getpid() not in pids                  # solved on the workers
+    # ``then`` ran on the chain's worker after all its scenes were stored; the one that
+    # failed has no value, and its chain's equilibria are stored all the same
+    assert set(rep.then) == {"h-up-down"}
+    assert rep.then["h-up-down"]["pid"] in pids
+    assert rep.then["h-up-down"]["stored"] == sorted(chain_keys(chains[0]))
+    assert Store(tmp_path).keys() >= set(chain_keys(chains[1]))
     rep2 = run_sweep(chains, tmp_path, n_workers=2)
     assert rep2.computed == 0
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from lattice import fits
-from lattice.files import json_default
+from lattice.files import SaveError, json_default
 from lattice.fits import richardson
 from lattice.scene import Scene
 
@@ -31,7 +31,7 @@ from .plans import (BEYOND_FEM_CHECKS, BEYOND_FEM_FINE_CHECKS, FEM_FINE, FEM_FIN
 
 log = logging.getLogger(__name__)
 
-__all__ = ["measure_scene", "rim_curvature", "stored_cost", "measure_chains", "mesh_change", "combine",
+__all__ = ["measure_scene", "measure_chain", "rim_curvature", "stored_cost", "measure_chains", "mesh_change", "combine",
            "field_power_law", "power_law", "rim_table", "rp_series", "force_analyses", "analyse_plan",
            "analyse_beyond", "mesh_limit", "size_extrapolation", "fine_checks", "exponent_shift"]
 
@@ -96,12 +96,16 @@ def stored_cost(chains, store: Store) -> dict:
     time however many workers run: on n workers the sweep takes at least
     max(longest chain, total / n))."""
     seen, cpu, wall, longest = set(), 0.0, 0.0, 0.0
+    have = store.keys()          # the files (their metadata is all this reads: no check of the arrays)
     for c in chains:
         c_cpu = 0.0
         for k in chain_keys(c):
-            if not store.has(k):
+            if k not in have:
                 break
-            m = store.meta(k)
+            try:
+                m = store.meta(k)
+            except SaveError:
+                break
             c_cpu += m.get("solve_cpu_s", 0.0)
             if k not in seen:
                 seen.add(k)
@@ -112,8 +116,19 @@ def stored_cost(chains, store: Store) -> dict:
             "longest_chain_cpu_s": round(longest, 1)}
 
 
-def measure_chains(chains: dict, store: Store) -> dict:
-    """Per chain, the measured rows in chain order with the direction of travel."""
+def measure_chain(chain, store_dir) -> dict:
+    """:func:`measure_scene` of every stored scene of ``chain``, by key: what a sweep's
+    worker measures as soon as it has solved the chain (:func:`comparisons.sweep.run_sweep`'s
+    ``then``), beside the other worker's solves, instead of the analysis measuring every
+    scene after the sweep, one after another."""
+    store = Store(store_dir)
+    return {k: measure_scene(store, k) for k in chain_keys(chain) if store.has(k)}
+
+
+def measure_chains(chains: dict, store: Store, measured: dict | None = None) -> dict:
+    """Per chain, the measured rows in chain order with the direction of travel;
+    ``measured``: rows already measured (:func:`measure_chain`), by key."""
+    measured = measured or {}
     out = {}
     for group, d in chains.items():
         for label, entry in d.items():
@@ -123,9 +138,12 @@ def measure_chains(chains: dict, store: Store) -> dict:
             names = [c.name for c in cl for _ in c.scenes]
             rows = []
             for i, k in enumerate(keys):
-                if not store.has(k):
+                if k in measured:
+                    row = dict(measured[k])
+                elif store.has(k):
+                    row = measure_scene(store, k)
+                else:
                     continue
-                row = measure_scene(store, k)
                 sc = scenes[i]
                 v = {"h": sc.h, "R": sc.R, "Rp": sc.eps}[group]
                 first = [j for j, s in enumerate(scenes) if _val(s, group) == _val(sc, group)][0]
@@ -348,9 +366,10 @@ def repeated_scenes(flat: list[dict]) -> dict:
             "same_state_rtol": SAME_STATE_RTOL}
 
 
-def analyse_plan(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
-    """Measure every stored equilibrium and write the figures and tables."""
-    rows = measure_chains(chains, store)
+def analyse_plan(plan: Plan, chains: dict, store: Store, out: Path, measured: dict | None = None) -> dict:
+    """Measure every stored equilibrium (those of ``measured`` are, :func:`measure_chains`)
+    and write the figures and tables."""
+    rows = measure_chains(chains, store, measured)
     flat = [r for rs in rows.values() for r in rs]
     # the measured rows ride along for comparisons between plans (mesh_change)
     report = {"plan": plan.name, "model": plan.model, "base": plan.base.to_dict(), "measured": rows}
@@ -377,9 +396,9 @@ def analyse_plan(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
     return report
 
 
-def analyse_beyond(plan: Plan, chains: dict, store: Store, out: Path) -> dict:
+def analyse_beyond(plan: Plan, chains: dict, store: Store, out: Path, measured: dict | None = None) -> dict:
     """R_c against h at R/h = 1000 … 2000 and how large |C|·a gets."""
-    measured = measure_chains(chains, store)
+    measured = measure_chains(chains, store, measured)
     rows = measured[("h", 0.15)]
     x, y, _, fe, tot = combine(rows, "R_c", "R_c_err")
     fit = power_law(x, y, tot)

@@ -19,8 +19,8 @@ from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_argument
 from lattice.scene import OptionError
 
 from ..sweep import Store, run_sweep
-from .analysis import (analyse_beyond, analyse_plan, exponent_shift, fine_checks, mesh_change, size_extrapolation,
-                       stored_cost)
+from .analysis import (analyse_beyond, analyse_plan, exponent_shift, fine_checks, measure_chain, mesh_change,
+                       size_extrapolation, stored_cost)
 from .plans import (BEYOND, BEYOND_FEM, BEYOND_FEM_CHECKS, BEYOND_FEM_FINE, BEYOND_FEM_FINE_CHECKS,
                     BEYOND_LARGE, FEM_FINE, FEM_FINE_CHECKS, FEM_FULL, FEM_QUICK, FULL, QUICK, SHELL, SHELL_CHECKS,
                     all_chains,
@@ -146,37 +146,38 @@ def _sweep(ns, parts: dict, todo: list, store: Store):
     with sweep_bar(ns, desc=f"paper sweep ({plan.name})") as on_stored:
         return run_sweep(todo, store.root, scheduler="serial" if ns.serial else ns.scheduler,
                          n_workers=ns.workers, on_stored=on_stored,
-                         priority=_priority(parts), retry_failed=ns.retry_failed)
+                         priority=_priority(parts), retry_failed=ns.retry_failed, then=measure_chain)
 
 
-def _analyse(parts: dict, store: Store, out: Path) -> dict:
+def _analyse(parts: dict, store: Store, out: Path, measured: dict | None = None) -> dict:
     """Every part analysed into ``out`` (the FEM's into ``out/fem``, ``out/fem-fine``,
-    ``out/shell``)."""
+    ``out/shell``); ``measured``: the rows the sweep's workers measured, by key."""
     plan, chains, _ = parts["main"]
-    report = analyse_plan(plan, chains, store, out)
+    m = measured or {}
+    report = analyse_plan(plan, chains, store, out, m)
     if "fem" in parts:
         fem_plan, fem_chains, _ = parts["fem"]
-        report["fem"] = analyse_plan(fem_plan, fem_chains, store, out / "fem")
+        report["fem"] = analyse_plan(fem_plan, fem_chains, store, out / "fem", m)
     if "shell" in parts:
-        report["shell"] = analyse_plan(SHELL, parts["shell"][1], store, out / "shell")
+        report["shell"] = analyse_plan(SHELL, parts["shell"][1], store, out / "shell", m)
     if "shell_checks" in parts:
         # the shell's mesh checks, in the shell's section (the main one under --plan shell)
         shell = report if plan is SHELL else report["shell"]
         shell["checks"] = checks = fine_checks(store, SHELL_CHECKS, SHELL)
         shell["exponent_shift"] = exponent_shift(checks)
     if "fem_fine" in parts:
-        report["fem_fine"] = analyse_plan(FEM_FINE, parts["fem_fine"][1], store, out / "fem-fine")
+        report["fem_fine"] = analyse_plan(FEM_FINE, parts["fem_fine"][1], store, out / "fem-fine", m)
         report["fem_fine"]["checks"] = fine_checks(store)
         if "fem" in parts and parts["fem"][0] is FEM_FULL:
             report["fem_fine"]["mesh_change"] = mesh_change(report["fem"]["measured"],
                                                             report["fem_fine"]["measured"])
     if "beyond" in parts:
-        report["beyond"] = analyse_beyond(BEYOND, parts["beyond"][1], store, out)
-        report["beyond_large"] = analyse_beyond(BEYOND_LARGE, parts["beyond_large"][1], store, out)
+        report["beyond"] = analyse_beyond(BEYOND, parts["beyond"][1], store, out, m)
+        report["beyond_large"] = analyse_beyond(BEYOND_LARGE, parts["beyond_large"][1], store, out, m)
         report["lattice_size"] = size_extrapolation(report["beyond"], report["beyond_large"])
-        report["beyond_fem"] = analyse_beyond(BEYOND_FEM, parts["beyond_fem"][1], store, out / "fem")
+        report["beyond_fem"] = analyse_beyond(BEYOND_FEM, parts["beyond_fem"][1], store, out / "fem", m)
         report["beyond_fem_fine"] = analyse_beyond(BEYOND_FEM_FINE, parts["beyond_fem_fine"][1], store,
-                                                   out / "fem")
+                                                   out / "fem", m)
     return report
 
 
@@ -191,7 +192,7 @@ def _timing(ns, rep, parts: dict, todo: list, store: Store, times: tuple) -> dic
             "analysis_cpu_s": round(c2 - c1, 1), "total_wall_s": round(t2 - t0, 1),
             "workers": "serial" if ns.serial else (ns.scheduler or f"LocalCluster({ns.workers})"),
             "analyse_only": bool(ns.analyse_only),
-            "stored_of_planned": f"{sum(store.has(k) for k in unique_keys(todo))}/{len(unique_keys(todo))}",
+            "stored_of_planned": f"{len(store.keys() & set(unique_keys(todo)))}/{len(unique_keys(todo))}",
             "stored_cost": {name: stored_cost(all_chains(c), store) for name, (_, c, _) in parts.items()}}
 
 
@@ -226,7 +227,7 @@ def _main(ns) -> int:
     t0 = time.perf_counter()
     rep = _sweep(ns, parts, todo, store)
     t1, c1 = time.perf_counter(), time.process_time()
-    report = _analyse(parts, store, out)
+    report = _analyse(parts, store, out, {k: row for rows in rep.then.values() for k, row in rows.items()})
     t2, c2 = time.perf_counter(), time.process_time()
     timing = _timing(ns, rep, parts, todo, store, (t0, t1, c1, t2, c2))
     if carried:
