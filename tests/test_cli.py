@@ -282,6 +282,23 @@ def test_a_command_run_as_a_script_exits_without_teardown_but_loses_nothing(tmp_
     assert p.returncode == 2 and p.stderr.startswith("error:") and "eps" in p.stderr
 
 
+def test_the_report_command_run_as_a_script_leaves_its_whole_report(tmp_path):
+    """``python -m comparisons.paper`` ends through exit_now too: its report, timing and
+    JSON summary are whole, and a bad option is exit 2."""
+    import subprocess
+    import sys
+    p = subprocess.run([sys.executable, "-m", "comparisons.paper", "--quick", "--analyse-only", "--json",
+                        "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    summary = json.loads(p.stdout)
+    assert summary["timing"]["stored_of_planned"].startswith("0/")
+    assert (tmp_path / "report.md").read_text().startswith("# d-cone core size")
+    assert json.loads((tmp_path / "timing.json").read_text()) == summary["timing"]
+    p = subprocess.run([sys.executable, "-m", "comparisons.paper", "--quick", "--workers", "0", "--out",
+                        str(tmp_path / "bad")], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and "--workers" in p.stderr and "Traceback" not in p.stderr
+
+
 def test_a_command_under_a_profiler_still_leaves_its_profile(tmp_path):
     """Under ``python -m cProfile`` (which writes after the module returns) exit_now is
     plain sys.exit: the profile is written and the status is the command's."""

@@ -1,5 +1,7 @@
 """``python -m comparisons.paper``: the sweep report (:mod:`comparisons.paper.cli`)."""
 
+from lattice.cli import exit_now
+
 from .cli import main
 
-raise SystemExit(main())
+exit_now(main())      # no teardown of the modules (lattice.cli.exit_now)
