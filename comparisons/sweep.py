@@ -612,11 +612,6 @@ def _progress_counts(chains, keys, store: Store) -> tuple[int, int, str]:
     return done, total, ", ".join(parts)
 
 
-def _chain_task(chain: Chain, store_dir, retry_failed: bool, then):
-    """A chain's task, where it runs: (:func:`run_chain`'s records, :func:`_chain_then`)."""
-    return run_chain(chain, store_dir, retry_failed), _chain_then(chain, store_dir, then)
-
-
 def _chain_then(chain: Chain, store_dir, then):
     """``then(chain, store_dir)`` on one thread, like the chain (None without ``then``);
     an error in it is logged and gives None: the chain's equilibria are stored whatever
@@ -638,7 +633,10 @@ def _run_on_dask(pending: list, store: Store, scheduler, n_workers: int, retry_f
     """Run the ``pending`` chains (sorted, highest priority first) on dask.distributed: a
     LocalCluster of ``n_workers`` (``scheduler`` None) or the scheduler at that address;
     ``tell(last)`` is called as the store changes.  Returns ``{chain name: (records,
-    then's value)}`` (:func:`_chain_task`)."""
+    then's value)}``.  ``then`` (:func:`_chain_then`) runs as a task of its own once
+    every chain has been handed out: on a worker whose last chain is done while the
+    others still solve theirs (on the quick report the workers' last chains end up to
+    5 s apart), not in the middle of the sweep."""
     from dask.distributed import Client, LocalCluster, wait
     cluster = None
     if scheduler is None:
@@ -647,7 +645,8 @@ def _run_on_dask(pending: list, store: Store, scheduler, n_workers: int, retry_f
         client = Client(cluster)
     else:
         client = Client(scheduler)
-    out = {}
+    out, values = {}, {}
+    root = str(store.root.resolve())
     try:
         # Chains go to dask only as threads free up, highest priority first.  Submitted
         # all at once, dask does not keep the order: it queues large task groups on the
@@ -655,14 +654,15 @@ def _run_on_dask(pending: list, store: Store, scheduler, n_workers: int, retry_f
         # run ahead of the queued ones whatever their priority (a full-plan run did its
         # one-scene FEM chains, priority 3000, after the lattice's ε = 0.20 chains, 0).
         queue = list(pending)            # sorted, highest priority first
-        futs = {}
+        futs, thens = {}, {}
+        solved = []                      # chains done whose ``then`` is not yet submitted
         last = ""
         remaining = set()
         while queue or remaining:
             room = max(1, sum(client.nthreads().values())) - len(remaining)
             while queue and room > 0:
                 c = queue.pop(0)
-                f = client.submit(_chain_task, c, str(store.root.resolve()), retry_failed, then,
+                f = client.submit(run_chain, c, root, retry_failed,
                                   pure=False, key=f"chain-{c.name}-{chain_keys(c)[-1][:8]}",
                                   priority=prio(c))
                 futs[f] = c
@@ -671,7 +671,20 @@ def _run_on_dask(pending: list, store: Store, scheduler, n_workers: int, retry_f
             ready = [f for f in remaining if f.done()]
             for f in ready:
                 remaining.discard(f)
+                if f in thens:
+                    values[thens[f]] = _then_value(f, thens[f])
+                    continue
                 out[futs[f].name] = f.result()   # re-raises a worker's error
+                if then is not None:
+                    solved.append(futs[f])
+            if not queue:
+                # every chain handed out: what follows each goes to whichever worker is free
+                for c in solved:
+                    tf = client.submit(_chain_then, c, root, then, pure=False,
+                                       key=f"then-{c.name}-{chain_keys(c)[-1][:8]}", priority=-10 ** 6)
+                    thens[tf] = c.name
+                    remaining.add(tf)
+                solved = []
             last = tell(last)
             if remaining and not ready:
                 # back as soon as a chain ends (its worker is idle until the next is
@@ -685,7 +698,18 @@ def _run_on_dask(pending: list, store: Store, scheduler, n_workers: int, retry_f
         client.close()
         if cluster is not None:
             cluster.close()
-    return out
+    return {name: (recs, values.get(name)) for name, recs in out.items()}
+
+
+def _then_value(future, name: str):
+    """A ``then`` task's value; None where its worker failed (logged: the chain's
+    equilibria are stored, and the caller does that work itself)."""
+    try:
+        return future.result()
+    except Exception as e:  # noqa: BLE001
+        log.warning("chain %s: what follows it failed on its worker (%s: %s); left to the caller", name,
+                    type(e).__name__, e)
+        return None
 
 
 def _check_sweep(chains: list, scheduler, n_workers) -> None:
@@ -727,11 +751,14 @@ def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 
         Chains with higher values start first (default: the longest first, since a
         chain is sequential and the longest bounds the wall time).
     then : callable(Chain, store_dir) -> object, optional
-        Run after each chain this sweep runs, where it ran (a worker), on one thread:
-        work on the chain's stored equilibria that would otherwise wait for the whole
-        sweep (the report's measurements, :func:`comparisons.paper.analysis.measure_chain`).
-        Picklable.  Its values are the report's ``then``, by chain name; a chain whose
-        ``then`` failed (logged) or that needed no solving has none.
+        Run for each chain this sweep solves, on one thread, once the chain is done:
+        work on its stored equilibria that would otherwise wait for the whole sweep (the
+        report's measurements, :func:`comparisons.paper.analysis.measure_chain`).  On
+        dask it is a task of its own, started once every chain has been handed out, so
+        a worker whose chains are done does it while another still solves
+        (:func:`_run_on_dask`); serially, after each chain.  Picklable.  Its values are
+        the report's ``then``, by chain name; a chain whose ``then`` failed (logged) or
+        that needed no solving has none.
     """
     chains = list(chains)
     _check_sweep(chains, scheduler, n_workers)

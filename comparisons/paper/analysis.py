@@ -118,9 +118,9 @@ def stored_cost(chains, store: Store) -> dict:
 
 def measure_chain(chain, store_dir) -> dict:
     """:func:`measure_scene` of every stored scene of ``chain``, by key: what a sweep's
-    worker measures as soon as it has solved the chain (:func:`comparisons.sweep.run_sweep`'s
-    ``then``), beside the other worker's solves, instead of the analysis measuring every
-    scene after the sweep, one after another."""
+    worker measures once its chains are solved while another worker still solves
+    (:func:`comparisons.sweep.run_sweep`'s ``then``), instead of the analysis measuring
+    every scene after the sweep, one after another."""
     store = Store(store_dir)
     return {k: measure_scene(store, k) for k in chain_keys(chain) if store.has(k)}
 

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from lattice.cli import (EXIT_CERTIFIED, EXIT_NOT_CERTIFIED, add_output_arguments, run_main,
                          setup_logging)
+from lattice.resources import lattice_nodes
 from lattice.scene import OptionError
 
 from ..sweep import Store, run_sweep
@@ -121,19 +122,26 @@ def _priority(parts: dict):
     """The order the sweep starts chains in: the FEM and past-the-literature chains (few,
     each the only source of its part of the report), then the lattice's R_c chains (h and
     R, up and down at the hysteresis ε: the core-size scaling), then the Rp chains, then
-    the other ε's (force table only).  On the full plan the Rp chains' ε = 0.25 steps are
+    the other ε's (force table only); within each, the costlier first (scenes × nodes).  On the full plan the Rp chains' ε = 0.25 steps are
     the costliest solves (several step halvings), so they must not hold both workers
     before the core-size chains have run."""
     plan, chains, _ = parts["main"]
     rp = {c.name for c in all_chains({"Rp": chains["Rp"]})}
     special = {c.name: p for _, group, p in parts.values() if p is not None for c in all_chains(group)}
 
+    def size(c):
+        # within a class, the costlier first (scenes × nodes, in 1e5): the last chains
+        # handed out are then the cheap ones, and the workers end close together (the
+        # quick report's Rp chains in plan order put Rp = 44, 16 s, last: its workers
+        # ended 7 s apart)
+        return len(c.scenes) * lattice_nodes(c.scenes[0].Rp, c.scenes[0].a) / 1e5
+
     def priority(c):
         if c.name in special:
             return special[c.name] + len(c.scenes)
         if c.name in rp:
-            return 1000 + len(c.scenes)
-        return (2000 if c.scenes[0].eps in plan.eps_hysteresis else 0) + len(c.scenes)
+            return 1000 + size(c)
+        return (2000 if c.scenes[0].eps in plan.eps_hysteresis else 0) + size(c)
     return priority
 
 
