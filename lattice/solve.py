@@ -21,7 +21,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .energy import LatticeEnergy, triangle_fields
+from .energy import LatticeEnergy, mirror_partners, triangle_fields
 from .logs import tagged
 from .minimize import Criterion, Objective, minimize
 from .protocol import (PREDICTORS, Assessment, Linearisation, LoadPath, PathState, follow_load, seed_state,
@@ -61,6 +61,18 @@ FINISH_MAX_ITER = 1000
 #: intermediate continuation steps are equilibria to this looser criterion
 STEP_CRITERION = Criterion(tol=1e-7, gap_rtol=1e-7, require_minimum=False)
 CURVATURE_WARN = 0.3   # max |C|·a above which the lattice is no continuum sheet
+
+
+#: a start state is mirror-symmetric (y → −y) where every node lies within this distance
+#: (in a) of its partner's image: the quick report's symmetric continued states are so to
+#: 1e-13 to 6e-11 a (the solver's tolerance), its asymmetric ones are off by 1e-6 a or more
+SYMMETRIC_START_TOL = 1e-9
+
+
+def mirror_symmetric(X: np.ndarray, sheet: Sheet, tol: float = SYMMETRIC_START_TOL) -> bool:
+    """Whether the positions X (N, 3) are their own mirror image under y → −y to ``tol`` a."""
+    part = mirror_partners(sheet)
+    return bool(np.max(np.abs(X - X[part] * (1.0, -1.0, 1.0))) <= tol * sheet.a)
 
 
 def flat_state(sheet: Sheet) -> np.ndarray:
@@ -170,13 +182,16 @@ class LatticePath(LoadPath):
     predictors (module docstring) and its assessment of a step."""
 
     def __init__(self, scene: Scene, sheet: Sheet, method: str, seed: float, fresh: bool,
-                 half: bool, symmetric_path: bool, predictor: str = "tangent"):
+                 half: bool, symmetric_path: bool, predictor: str = "tangent",
+                 symmetric_start: bool = False):
         self.scene, self.sheet, self.method, self.seed = scene, sheet, method, seed
         self.fresh, self.half = fresh, half
         # a symmetric path needs a mirror-symmetric loading: the developable start with
-        # the buckle on the mirror line y = 0, and the whole sheet to finish on
-        self.symmetric_path = (symmetric_path and not half and self.developable
-                               and scene.buckle_azimuth == 0.0)
+        # the buckle on the mirror line y = 0, or a mirror-symmetric start state under
+        # displacement control, and the whole sheet to finish on
+        self.symmetric_path = (symmetric_path and not half and (
+            (self.developable and scene.buckle_azimuth == 0.0)
+            or (symmetric_start and not fresh and scene.control == "displacement")))
         self.predictor = predictor
         self.pattern = None
         self.last = None          # (energy, minimiser result, template) of the last equilibrium
@@ -392,7 +407,8 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
         Passed to the minimiser: called with a dict (iteration, energy, largest force).
     symmetric_path : bool
         Solve the load steps of a mirror-symmetric loading (displacement control,
-        buckle on +x, from the flat sheet) on the half sheet, and then continue the
+        buckle on +x, from the flat sheet, or continued from a ``start`` that is its own
+        mirror image, :func:`mirror_symmetric`) on the half sheet, and then continue the
         final state on the whole sheet.  The seed and the predictors are symmetric and
         intermediate steps accept any equilibrium, so this is the path the whole sheet
         follows too (the same states to round-off on the canonical scene), at half the
@@ -413,7 +429,9 @@ def solve(scene: Scene, method: str = "newton", crit: Criterion = Criterion(),
     if predictor not in PREDICTORS:
         raise OptionError(f"predictor must be one of {', '.join(PREDICTORS)}, got {predictor!r}")
     lp = LatticePath(scene, sheet, method=method, seed=seed, fresh=start is None, half=half, predictor=predictor,
-                     symmetric_path=symmetric_path)
+                     symmetric_path=symmetric_path,
+                     symmetric_start=(start is not None and symmetric_path and not half
+                                      and mirror_symmetric(path.X, sheet)))
     lp.set_steps(d_eps, d_eps_max)
     if lp.developable and scene.eps:
         lp.first_step = min(1.0, eps_start / scene.eps)

@@ -161,6 +161,54 @@ def test_symmetric_final_state_is_certified_on_the_whole_sheet_in_one_factorisat
     assert r.tip_force == pytest.approx(w.tip_force, rel=1e-9)
 
 
+def test_mirror_symmetric_starts_are_told_from_asymmetric_ones():
+    from lattice.solve import SYMMETRIC_START_TOL, flat_state, mirror_symmetric
+    sheet = hexagon_sheet(TINY.Rp)
+    X = developable_state(sheet, TINY, TINY.eps)          # the buckle on the mirror line
+    assert mirror_symmetric(flat_state(sheet), sheet) and mirror_symmetric(X, sheet)
+    bump = X.copy()
+    bump[sheet.node_at(3, 2), 2] += 0.5 * SYMMETRIC_START_TOL     # a node off the line
+    assert mirror_symmetric(bump, sheet)
+    bump[sheet.node_at(3, 2), 2] += 2.0 * SYMMETRIC_START_TOL
+    assert not mirror_symmetric(bump, sheet)
+    turned = X @ np.array([[np.cos(0.1), np.sin(0.1), 0], [-np.sin(0.1), np.cos(0.1), 0], [0, 0, 1]])
+    assert not mirror_symmetric(turned, sheet)
+
+
+def test_a_continued_solve_from_a_symmetric_state_takes_the_half_sheet_to_the_same_minimum(monkeypatch):
+    """A solve continued from a mirror-symmetric equilibrium (a sweep's next h) solves on
+    the half sheet and certifies on the whole sheet: the same minimum as continuing on the
+    whole sheet (to the solver's tolerance), fewer whole-sheet factorisations; from an
+    asymmetric start the whole sheet throughout."""
+    import lattice.minimize as minimize_module
+    start = solve(TINY)
+    nxt = TINY.replace(h=TINY.h * 1.05)
+    sizes, factor = [], minimize_module.factor_spd
+
+    def counted(H, shift=0.0):
+        sizes.append(H.shape[0])
+        return factor(H, shift)
+
+    monkeypatch.setattr(minimize_module, "factor_spd", counted)
+    n_whole = 3 * hexagon_sheet(TINY.Rp).n_nodes - 4
+    half = solve(nxt, start=start)
+    on_half = [n for n in sizes if n < n_whole]
+    assert half.converged and half.hessian_pd and on_half and sizes.count(n_whole) <= 2, sizes
+    sizes.clear()
+    whole = solve(nxt, start=start, symmetric_path=False)
+    assert all(n == n_whole for n in sizes) and whole.converged
+    assert half.energy["total"] == pytest.approx(whole.energy["total"], rel=1e-12)
+    assert half.tip_force == pytest.approx(whole.tip_force, rel=1e-8)
+    np.testing.assert_allclose(half.positions, whole.positions, atol=1e-7)
+    # a start turned off the mirror is continued on the whole sheet
+    from dataclasses import replace
+    c, s_ = np.cos(0.05), np.sin(0.05)
+    turned = replace(start, positions=start.positions @ np.array([[c, s_, 0], [-s_, c, 0], [0, 0, 1]]))
+    sizes.clear()
+    solve(nxt, start=turned)
+    assert all(n == n_whole for n in sizes)
+
+
 def test_a_solve_is_reproducible_to_the_bit(small):
     """Every step is deterministic, the Lanczos start of the saddle test included: the
     same scene gives the same positions on the same machine and BLAS thread count, so
