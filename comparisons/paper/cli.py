@@ -122,9 +122,9 @@ def _priority(parts: dict):
     """The order the sweep starts chains in: the FEM and past-the-literature chains (few,
     each the only source of its part of the report), then the lattice's R_c chains (h and
     R, up and down at the hysteresis ε: the core-size scaling), then the Rp chains, then
-    the other ε's (force table only); within each, the costlier first (scenes × nodes).  On the full plan the Rp chains' ε = 0.25 steps are
-    the costliest solves (several step halvings), so they must not hold both workers
-    before the core-size chains have run."""
+    the other ε's (force table only); within each, the costlier first (scenes × nodes).
+    On the full plan the Rp chains' ε = 0.25 steps are the costliest solves (several step
+    halvings), so they must not hold both workers before the core-size chains have run."""
     plan, chains, _ = parts["main"]
     rp = {c.name for c in all_chains({"Rp": chains["Rp"]})}
     special = {c.name: p for _, group, p in parts.values() if p is not None for c in all_chains(group)}
