@@ -786,8 +786,7 @@ def run_sweep(chains, store_dir, scheduler: str | None = None, n_workers: int = 
             done_records[c.name] = run_chain(
                 c, store.root, retry_failed,
                 on_solved=lambda i, r: tell())
-            if then is not None:
-                after[c.name] = _chain_then(c, store.root, then)
+            after[c.name] = _chain_then(c, store.root, then)      # None without ``then``
     elif pending:
         ran = _run_on_dask(pending, store, scheduler, n_workers, retry_failed, prio, tell, poll, then)
         for name, (recs, value) in ran.items():
