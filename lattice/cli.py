@@ -271,11 +271,12 @@ def command(build_parser, body, argv=None, bad_input: tuple = ()) -> int:
     measured fastest on the 2-core machine; ``DCONE_BLAS_THREADS=0`` leaves the
     libraries' own counts)."""
     from threadpoolctl import threadpool_limits
-    from .linsolve import BLAS_THREADS
+    from .linsolve import BLAS_THREADS, cap_cholmod_threads
     args = build_parser().parse_args(argv)
     setup_logging(args)
     if BLAS_THREADS <= 0:
         return run_main(body, args, bad_input)
+    cap_cholmod_threads()     # before the limits below, which restore what they found
     with threadpool_limits(limits=BLAS_THREADS, user_api="blas"):
         return run_main(body, args, bad_input)
 

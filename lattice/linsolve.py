@@ -83,7 +83,7 @@ try:  # pragma: no cover - depends on the machine
 except Exception:  # ImportError, or a broken shared library
     HAVE_CHOLMOD = False
 
-__all__ = ["SPDFactor", "factor_spd", "HAVE_CHOLMOD", "backend", "BLAS_THREADS", "limit_cholmod_blas",
+__all__ = ["SPDFactor", "factor_spd", "HAVE_CHOLMOD", "backend", "BLAS_THREADS", "limit_cholmod_blas", "cap_cholmod_threads",
            "BACKENDS", "SPARSE_ENV", "BLAS_ENV", "THREAD_LIMIT_ENV", "check_environment"]
 
 #: the environment variable that chooses the factorisation, and the values it takes
@@ -94,8 +94,8 @@ BACKENDS = ("auto", "cholmod", "superlu")
 def limit_cholmod_blas(threads: int | None = None) -> list[str]:
     """Set the thread count of CHOLMOD's OpenMP runtime and of the BLAS libraries it
     loads (every BLAS in the process but the copies numpy and scipy ship) to
-    ``threads`` (default :data:`BLAS_THREADS`); returns the libraries set.  Done once, on
-    the first factorisation."""
+    ``threads`` (default :data:`BLAS_THREADS`); returns the libraries set.  Done once
+    (:func:`cap_cholmod_threads`)."""
     from threadpoolctl import ThreadpoolController
     n = BLAS_THREADS if threads is None else int(threads)
     done = []
@@ -107,6 +107,20 @@ def limit_cholmod_blas(threads: int | None = None) -> list[str]:
         done.append(path)
     log.debug("CHOLMOD's OpenMP and BLAS limited to %d thread(s): %s", n, ", ".join(done) or "none found")
     return done
+
+
+def cap_cholmod_threads() -> None:
+    """Set CHOLMOD's libraries to :data:`BLAS_THREADS` threads (:func:`limit_cholmod_blas`),
+    once per process: at the first factorisation, and before that by every context that
+    limits the threads and restores them when it ends (:func:`lattice.cli.command`,
+    :class:`lattice.resources.one_thread`), so that the counts it restores are the capped
+    ones.  A cap first set inside such a context was undone at its end: CHOLMOD's
+    OpenBLAS went back to two threads for the rest of the process (a command run in the
+    same process as later solves, the tests: other bits, and slower)."""
+    global _limited
+    if not _limited and BLAS_THREADS > 0 and HAVE_CHOLMOD:
+        limit_cholmod_blas()
+        _limited = True
 
 
 def backend() -> str:
@@ -157,10 +171,7 @@ def factor_spd(H: sp.csr_matrix, shift: float = 0.0) -> SPDFactor | None:
     # a symmetric CSR matrix is its own CSC transpose: no conversion needed
     H = sp.csc_matrix((H.data, H.indices, H.indptr), shape=H.shape)
     if backend() == "cholmod":
-        global _limited
-        if not _limited and BLAS_THREADS > 0:
-            limit_cholmod_blas()
-            _limited = True
+        cap_cholmod_threads()
         key = (H.shape[0], H.nnz, H.indices.ctypes.data)
         hit = _symbolic.get(key)
         if hit is None:

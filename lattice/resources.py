@@ -124,6 +124,8 @@ class one_thread:
 
     def __enter__(self):
         from threadpoolctl import threadpool_limits
+        from .linsolve import cap_cholmod_threads
+        cap_cholmod_threads()     # before the limits, which restore what they found
         self._limits = threadpool_limits(1)
         self._before, _ONE_THREAD[0] = _ONE_THREAD[0], True
         return self

@@ -406,6 +406,40 @@ def test_cholmod_s_blas_can_be_limited_without_touching_numpy_s():
             linsolve.limit_cholmod_blas(before[p])
 
 
+@pytest.mark.parametrize("context", ["one_thread", "command"])
+def test_cholmod_s_thread_cap_outlives_a_context_that_restores_the_threads(context, monkeypatch):
+    """The cap is set once per process: set first inside a context that limits the threads
+    and restores them (a command run in the process, one_thread), it was undone at the
+    context's end, and CHOLMOD's OpenBLAS ran on two threads for the rest of the process
+    (other bits: a command run before the models' report of test_models changed it)."""
+    import scipy.sparse as sps
+    from threadpoolctl import threadpool_info
+    from lattice import linsolve
+    from lattice.__main__ import build_parser
+    from lattice.cli import command
+    from lattice.resources import one_thread
+    if not linsolve.HAVE_CHOLMOD or linsolve.BLAS_THREADS <= 0:
+        pytest.skip("CHOLMOD not installed, or DCONE_BLAS_THREADS=0: no cap to keep")
+
+    def counts():
+        return {i["filepath"]: i["num_threads"] for i in threadpool_info() if i["user_api"] in ("blas", "openmp")}
+    before = counts()
+    done = linsolve.limit_cholmod_blas(2)            # as a fresh process finds them
+    monkeypatch.setattr(linsolve, "_limited", False)
+    lap = sps.diags([-np.ones(99), 2.0 * np.ones(100), -np.ones(99)], [-1, 0, 1]).tocsr()
+    try:
+        if context == "one_thread":
+            with one_thread():
+                assert linsolve.factor_spd(lap) is not None
+        else:
+            assert command(build_parser, lambda args: 0 if linsolve.factor_spd(lap) else 1, ["-q"]) == 0
+        after = counts()
+        assert all(after[p] == linsolve.BLAS_THREADS for p in done), {p: after[p] for p in done}
+    finally:
+        for p in done:
+            linsolve.limit_cholmod_blas(before[p])
+
+
 def test_the_command_loads_the_whole_sheet_at_every_step_when_asked(tmp_path, capsys):
     """``--whole-sheet-path``: every load step on the whole sheet (the sweeps' protocol);
     the default takes the load steps on the mirror half sheet.  On this tiny sheet both
