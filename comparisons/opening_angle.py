@@ -8,8 +8,9 @@ lattice,auto``, the default: the lattice and the FEM the scene needs, the FvK pl
 at small ε and the Koiter shell beyond, :func:`comparisons.models.choose_fem`; or any
 registered model by name), print JSON (``--json``), write pictures of the solved scene (``--plot
 DIR``; ``--plot-eps-series`` also solves the scene at ε = 0.10, 0.15, 0.20 for the ε → 0
-figure, and says so first) and ParaView files (``--vtk DIR``); the models are solved at
-once in separate processes (``--jobs``, default 2).  Exit status 0 when every
+figure, and says so first) and ParaView files (``--vtk DIR``); the models are solved
+at once (``--jobs``, default 2: the FEM in this process, the lattice in a fresh one,
+:func:`lattice.resources.map_processes`).  Exit status 0 when every
 model converged, 1 when one did not, 2 on bad input.
 
 The CLI is a thin layer over :func:`comparisons.measures.measurement.measure` (one surface
@@ -127,8 +128,9 @@ def run(scene: Scene, models=("lattice",), keep=False, jobs: int = 1) -> dict:
     for name, why in chosen:
         if why is not None:
             log.info("%s: %s", registry.get(name).label, why)
-    # at once in fresh one-threaded processes: two models on the 2-core machine take the
-    # longer one's time (they know the registry's models, not ones registered at run time)
+    # at once, one thread each: two models on the 2-core machine take the longer one's
+    # time.  The last (the FEM) runs here, the others in fresh processes, which know the
+    # registry's models, not ones registered at run time
     solved = map_processes(_solve_one, [(scene, name) for name, _ in chosen], int(jobs))
     for (name, why), (res, surf, error, seconds) in zip(chosen, solved):
         if error is not None:

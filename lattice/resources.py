@@ -142,20 +142,56 @@ def _one_thread_call(fn, args):
         return fn(*args)
 
 
+def _exit_at_once():
+    """A worker's initializer: when the worker is told to stop, it leaves at once
+    (``os._exit``) without tearing its modules down; that teardown, numba's and scipy's,
+    took 0.25-0.6 s a worker, and the pool's shutdown waits for it.  Nothing is lost:
+    the worker has sent its results, and multiprocessing flushes its standard streams
+    before the interpreter's exit handlers run."""
+    import atexit
+    atexit.register(os._exit, 0)     # registered last, so run first: before any teardown
+
+
 def map_processes(fn, calls, jobs: int, on_done=None) -> list:
-    """``[fn(*args) for args in calls]``, ``jobs`` of them at once, each in a fresh
-    process on one thread (so two jobs share the 2-core machine's cores); in order,
-    with ``on_done(i, result)`` called as each finishes.  ``fn`` must be importable.
-    The processes are spawned, not forked: a fork of a process whose OpenMP or BLAS
-    threads have run can deadlock.  One job, or one call, runs here."""
+    """``[fn(*args) for args in calls]``, ``jobs`` of them at once, each on one thread (so
+    two jobs share the 2-core machine's cores); in order, with ``on_done(i, result)``
+    called in this thread as each finishes.  ``fn`` must be importable.
+
+    Where every call has a job of its own (``len(calls) <= jobs``), the last call runs in
+    this process, which has its imports already, while fresh processes run the others
+    (the main job: the shell here, the lattice in one process, 1.2 s sooner than two
+    processes); results of the others that came in meanwhile are handed to ``on_done``
+    when it is done.  Otherwise ``jobs`` fresh processes take the calls in turn.  The
+    processes are spawned, not forked: a fork of a process whose OpenMP or BLAS threads
+    have run can deadlock.  One job, or one call, runs here on every thread."""
     calls = list(calls)
     out = [None] * len(calls)
+
+    def done(i, value):
+        out[i] = value
+        if on_done is not None:
+            on_done(i, value)
     if jobs <= 1 or len(calls) <= 1:
         for i, args in enumerate(calls):
-            out[i] = fn(*args)
-            if on_done is not None:
-                on_done(i, out[i])
+            done(i, fn(*args))
         return out
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    here = len(calls) - 1 if len(calls) <= jobs else None
+    spawned = [i for i in range(len(calls)) if i != here]
+    pool = ProcessPoolExecutor(max_workers=min(jobs, len(spawned)), initializer=_exit_at_once,
+                               mp_context=multiprocessing.get_context("spawn"))
+    try:
+        futures = {pool.submit(_one_thread_call, fn, calls[i]): i for i in spawned}
+        if here is not None:
+            done(here, _one_thread_call(fn, calls[here]))
+        for f in as_completed(futures):
+            done(futures[f], f.result())
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+    return out
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
     with ProcessPoolExecutor(max_workers=min(jobs, len(calls)),
