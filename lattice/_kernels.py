@@ -210,6 +210,15 @@ def hinge_hessian_scatter(X, hinges, J, slots, data, idx):
 
 
 @njit(cache=True)
+def weighted_scatter(src, keep, slot, weight, data):
+    """data[slot[k]] += src[keep[k]]·weight[k] for k in order: the sums of
+    ``np.bincount(slot, src[keep] * weight)``, term for term (the mirror half sheet's
+    Hessian from the whole sheet's entries, :class:`lattice.energy._MirrorMap`)."""
+    for k in range(keep.shape[0]):
+        data[slot[k]] += src[keep[k]] * weight[k]
+
+
+@njit(cache=True)
 def scatter_blocks(blocks, slots, data):
     """Add dense local blocks (n, m, m) into the CSR data through their slots."""
     n, m = blocks.shape[0], blocks.shape[1]

@@ -239,10 +239,14 @@ class HessianPattern(ElementPattern):
         # the third (5 % of the hinges on the canonical sheet); the same sums in the same
         # order whatever the thread count
         y = sheet.ref[sheet.hinges, 1]
-        side = np.where(y.min(axis=1) > 0.0, 0, np.where(y.max(axis=1) < 0.0, 1, 2))
-        order = np.argsort(side, kind="stable").astype(np.int64)
-        cut = np.searchsorted(side[order], [1, 2])
-        self.hinge_parts = (order[:cut[0]], order[cut[0]:cut[1]], order[cut[1]:])
+        self.hinge_parts = _three_parts(y, 0.0)
+        # the mirror half sheet needs the hinges above the line and across it only (those
+        # below are the mirror images of those above, _MirrorMap): the ones above in the
+        # same three parts about the median x, the ones across the line last
+        above, _, across = self.hinge_parts
+        x = sheet.ref[sheet.hinges[above], 0]
+        left, right, middle = (above[p] for p in _three_parts(x, float(np.median(x.mean(axis=1)))))
+        self.half_hinge_parts = (left, right, np.concatenate([middle, across]))
 
     #: the last pattern built or reused on each thread, with its sheet: a chain of solves
     #: on one sheet (a sweep's worker, one scene after another) builds its pattern, its
@@ -266,6 +270,16 @@ class HessianPattern(ElementPattern):
         return pattern
 
 
+def _three_parts(c: np.ndarray, cut: float) -> tuple:
+    """The rows of ``c`` (one coordinate of each element's nodes) with every entry above
+    ``cut``, with every entry below it, and the rest: the first two have disjoint nodes,
+    so they add into disjoint slots of the Hessian (each part in the order given)."""
+    side = np.where(c.min(axis=1) > cut, 0, np.where(c.max(axis=1) < cut, 1, 2))
+    order = np.argsort(side, kind="stable").astype(np.int64)
+    b = np.searchsorted(side[order], [1, 2])
+    return order[:b[0]], order[b[0]:b[1]], order[b[1]:]
+
+
 def _same_sheet(a: Sheet, b: Sheet) -> bool:
     """Whether two sheets have the same topology and reference positions (a pattern and
     its mirror map depend on nothing else)."""
@@ -285,7 +299,15 @@ def mirror_partners(sheet: Sheet) -> np.ndarray:
 
 class _MirrorMap:
     """The ±1 map P from the mirror-symmetric coordinates q to the whole sheet's free
-    coordinates, and where each Hessian entry of the whole sheet lands in PᵀHP."""
+    coordinates, and where each Hessian entry of the whole sheet lands in PᵀHP.
+
+    At a symmetric state the whole sheet's Hessian is symmetric too: its block between
+    two nodes below the line is the mirror image of the block between their partners
+    above it (S H_uu S, S the sign flip of y).  So PᵀHP is summed without the
+    below-below entries, the above-above ones counted twice: the same matrix to
+    round-off, and the hinges with every node below the line need not be assembled at
+    all (:attr:`HessianPattern.half_hinge_parts`).  ``hkeep``: the whole sheet's entries
+    summed, ``hslot``: where each lands, ``hweight``: its weight."""
 
     def __init__(self, sheet: Sheet, free_all: np.ndarray, pattern: HessianPattern):
         self.partner = mirror_partners(sheet)
@@ -319,7 +341,11 @@ class _MirrorMap:
         self.gscale = self.sign / np.where(self.col >= 0, self.sqrtw[self.col], 1.0)
         rows = np.repeat(np.arange(pattern.n), np.diff(ip))[self.hkeep]
         cols = pattern.indices[self.hkeep]
-        self.hweight = (self.sign[rows] * self.sign[cols]) / (
+        upper = y[node] > tol
+        use = ~(lower[node[rows]] & lower[node[cols]])       # below-below: the image of above-above
+        rows, cols, self.hkeep, self.hslot = rows[use], cols[use], self.hkeep[use], self.hslot[use]
+        twice = np.where(upper[rows] & upper[cols], 2.0, 1.0)
+        self.hweight = twice * (self.sign[rows] * self.sign[cols]) / (
             self.sqrtw[self.col[rows]] * self.sqrtw[self.col[cols]])
         self.hindices = hindices.astype(np.int32)
         self.hindptr = hindptr.astype(np.int32)
@@ -409,7 +435,11 @@ class LatticeEnergy:
 
     def _reduce_hessian(self, H: sp.csr_matrix) -> sp.csr_matrix:
         m = self.pattern.mirror
-        data = np.bincount(m.hslot, H.data[m.hkeep] * m.hweight, len(m.hindices))
+        if _kernels is None:
+            data = np.bincount(m.hslot, H.data[m.hkeep] * m.hweight, len(m.hindices))
+        else:       # the same sums in the same order, without the (n,) temporaries
+            data = np.zeros(len(m.hindices))
+            _kernels.weighted_scatter(H.data, m.hkeep, m.hslot, m.hweight, data)
         return sp.csr_matrix((data, m.hindices, m.hindptr), shape=(m.n, m.n))
 
     # -- coordinates -----------------------------------------------------------------
@@ -522,9 +552,10 @@ class LatticeEnergy:
             return self._reduce_hessian(H) if self.mirror else H
         data = np.zeros(pt.nnz)
         _kernels.bond_hessian_scatter(X, sh.bonds, float(s.k), float(sh.a), pt.slots_bonds, data)
-        J, above, below, rest = float(s.J), *pt.hinge_parts
-        run_pair(lambda: _kernels.hinge_hessian_scatter(X, sh.hinges, J, pt.slots_hinges, data, above),
-                 lambda: _kernels.hinge_hessian_scatter(X, sh.hinges, J, pt.slots_hinges, data, below))
+        # the half sheet needs no hinge below the mirror line (_MirrorMap)
+        J, first, second, rest = float(s.J), *(pt.half_hinge_parts if self.mirror else pt.hinge_parts)
+        run_pair(lambda: _kernels.hinge_hessian_scatter(X, sh.hinges, J, pt.slots_hinges, data, first),
+                 lambda: _kernels.hinge_hessian_scatter(X, sh.hinges, J, pt.slots_hinges, data, second))
         _kernels.hinge_hessian_scatter(X, sh.hinges, J, pt.slots_hinges, data, rest)
         act = np.flatnonzero(X[:, 2] > 0)
         _kernels.scatter_blocks(rim_hessian(X[act], s.R, s.Cp, s.xi), pt.slots_nodes[act], data)

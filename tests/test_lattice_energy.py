@@ -201,6 +201,41 @@ def test_hessian_assembly_on_two_threads_is_the_same_to_the_bit(monkeypatch):
     assert np.max(np.abs(H["2"].toarray() - Href)) < 1e-13 * np.max(np.abs(Href))
 
 
+def test_half_sheet_hessian_assembles_no_hinge_below_the_line_on_two_threads_to_the_bit(monkeypatch):
+    """The mirror half sheet's hinges: those above the line in two parts with disjoint
+    slots (either side of the median x) and the rest, those across the line among them;
+    none below.  The same Hessian to the bit on one thread or two, and PᵀHP of the whole
+    sheet's Hessian to round-off."""
+    from lattice.solve import developable_state
+    sh = hexagon_sheet(8)
+    scene = Scene(Rp=8.0, R=5.0, J=0.01, eps=0.1, Cp=1e-3, xi=0.5)
+    en = LatticeEnergy(sh, scene, mirror=True)
+    pt = en.pattern
+    left, right, rest = pt.half_hinge_parts
+    above, below, across = pt.hinge_parts
+    assert len(left) == len(right) > 0
+    assert np.array_equal(np.sort(np.concatenate(pt.half_hinge_parts)), np.sort(np.concatenate([above, across])))
+    slots = [set(pt.slots_hinges[part].ravel().tolist()) - {-1} for part in (left, right)]
+    assert not slots[0] & slots[1]
+    X = developable_state(sh, scene, scene.eps)
+    q = en.reduce(X) + 0.01 * np.random.default_rng(5).standard_normal(en.n)
+    H = {}
+    for n in ("1", "2"):
+        monkeypatch.setenv("DCONE_ASSEMBLY_THREADS", n)
+        H[n] = en.hessian(q, X)
+    assert np.array_equal(H["1"].data, H["2"].data)
+    Xs = en.full(q, X)
+    whole = LatticeEnergy(sh, scene, tip_z=en.tip_z)
+    Hw = whole.hessian(whole.reduce(Xs), Xs).toarray()
+    P = np.zeros((whole.n, en.n))                   # the map q -> the whole sheet's coordinates
+    for j in range(en.n):
+        e = np.zeros(en.n)
+        e[j] = 1.0
+        P[:, j] = whole.reduce(en.full(q + e, X) - en.full(q, X) + Xs) - whole.reduce(Xs)
+    ref = P.T @ Hw @ P
+    assert np.max(np.abs(H["2"].toarray() - ref)) < 1e-13 * np.max(np.abs(ref))
+
+
 def test_total_gradient_compiled_equals_reference():
     """The compiled stretching and bending gradients (lattice._kernels) against the
     vectorised reference formulas: the energy and every gradient entry to round-off,

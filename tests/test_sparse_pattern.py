@@ -88,6 +88,10 @@ def test_lattice_pattern_is_the_coo_sum(sheet, mirror, monkeypatch):
 
 
 def test_mirror_map_is_the_coo_sum(sheet, monkeypatch):
+    """The reduced pattern is the COO sum of every entry the map sends to q; the entries
+    summed are those but the below-below ones (the images of the above-above ones at a
+    symmetric state, which count twice), and on a mirror-symmetric matrix the reduced
+    one is PᵀHP."""
     E = LatticeEnergy(sheet, SCENE, mirror=True)
     pt, m = E.pattern, E.pattern.mirror
     rows = np.repeat(np.arange(pt.n), np.diff(pt.indptr))
@@ -95,16 +99,44 @@ def test_mirror_map_is_the_coo_sum(sheet, monkeypatch):
     hkeep = np.flatnonzero((cr >= 0) & (cc >= 0))
     A, hslot = _reference(cr[hkeep], cc[hkeep], m.n)
     assert np.array_equal(m.hindices, A.indices) and np.array_equal(m.hindptr, A.indptr)
-    assert np.array_equal(m.hkeep, hkeep) and np.array_equal(m.hslot, hslot)
-    # the reduced Hessian of a random symmetric matrix on the pattern is PᵀHP
+    node = np.flatnonzero(E.free_all) // 3
+    y = sheet.ref[node, 1]
+    below = (y[rows[hkeep]] < -1e-9) & (y[pt.indices[hkeep]] < -1e-9)
+    assert 0.3 < below.mean() < 0.5
+    assert np.array_equal(m.hkeep, hkeep[~below]) and np.array_equal(m.hslot, hslot[~below])
+    # a random matrix on the pattern made mirror-symmetric: H = (K + M K Mᵀ)/2 with M the
+    # whole sheet's y → −y (partners swapped, y negated)
     rng = np.random.default_rng(2)
     K = [rng.standard_normal((len(d), d.shape[1], d.shape[1])) for d in _blocks(sheet)]
-    H = pt.assemble([k + k.transpose(0, 2, 1) for k in K])
+    Kd = pt.assemble([k + k.transpose(0, 2, 1) for k in K]).toarray()
+    coord = np.flatnonzero(E.free_all)
+    image = 3 * m.partner[coord // 3] + coord % 3
+    red = -np.ones(3 * sheet.n_nodes, dtype=np.int64)
+    red[coord] = np.arange(pt.n)
+    M = sp.csr_matrix((np.where(coord % 3 == 1, -1.0, 1.0), (red[image], np.arange(pt.n))), shape=(pt.n, pt.n))
+    Hd = 0.5 * (Kd + M @ Kd @ M.T)
+    H = pt.matrix(Hd[rows, pt.indices])
+    assert np.array_equal(H.toarray(), Hd)                  # it lives on the pattern
     live = np.flatnonzero(m.col >= 0)
     P = sp.csr_matrix((m.gscale[live], (live, m.col[live])), shape=(pt.n, m.n))
     assert np.allclose(E._reduce_hessian(H).toarray(), (P.T @ H @ P).toarray(), rtol=0, atol=1e-12)
+    # not on a matrix that is not symmetric: the below-below entries are not summed
+    Kn = pt.matrix(Kd[rows, pt.indices])
+    assert not np.allclose(E._reduce_hessian(Kn).toarray(), (P.T @ Kn @ P).toarray(), rtol=0, atol=1e-6)
     monkeypatch.setattr(ElementPattern, "compiled", False)
     _same(m, _MirrorMap(sheet, E.free_all, pt), MIRROR)
+
+
+def test_mirror_reduction_compiled_is_the_bincount_to_the_bit(sheet):
+    """The compiled sum of the reduced Hessian (lattice._kernels.weighted_scatter) adds
+    the same terms in the same order as numpy's bincount."""
+    from lattice import _kernels
+    E = LatticeEnergy(sheet, SCENE, mirror=True)
+    m = E.pattern.mirror
+    src = np.random.default_rng(4).standard_normal(E.pattern.nnz)
+    data = np.zeros(len(m.hindices))
+    _kernels.weighted_scatter(src, m.hkeep, m.hslot, m.hweight, data)
+    assert np.array_equal(data, np.bincount(m.hslot, src[m.hkeep] * m.hweight, len(m.hindices)))
 
 
 def test_generic_blocks_with_repeated_dofs(monkeypatch):

@@ -65,8 +65,10 @@ class Plan:
 
 
 #: the lattice's loading path for the sweeps: the quasi-static path of the whole sheet
-#: (``symmetric_path=False``), the lattice's physical protocol, for every chain's first
-#: scene (the rest continue on the whole sheet anyway).  The default symmetric path (load
+#: (``symmetric_path=False``), the lattice's physical protocol, for every scene of the
+#: plan's chains (a chain's settings go to each of its solves, so a scene continued from
+#: a mirror-symmetric state stays on the whole sheet too, where the default would take
+#: the half sheet: :func:`lattice.solve.solve`).  The default symmetric path (load
 #: steps on the mirror half sheet, the final state on the whole) is 3x cheaper and reaches
 #: the same state on the canonical sheet at ε = 0.15, but on this plan's thin sheets it
 #: stays on the symmetric branch where the whole sheet leaves it and ends higher: at
