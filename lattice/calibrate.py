@@ -468,17 +468,25 @@ class Calibration:
 
 
 @functools.lru_cache(maxsize=1)
-def measure() -> Calibration:
-    """Measure the dimensionless constants (k = J = a = 1) once; cached."""
+def _plate_measurements() -> tuple:
+    """What :func:`continuum_constants` needs, measured once (cached): the cylinders of
+    every orientation, the saddle and the uniaxial stress along a bond; the rest of
+    :func:`measure` (the sphere, the other load directions, the biaxial strain: checks
+    of isotropy, 0.13 s of the 0.16 s) only where asked for."""
     cyl = {name: cylinder_kappa(deg) for name, deg in ORIENTATIONS.items()}
     kap = {name: c["kappa"] for name, c in cyl.items()}
-    kappa = float(np.mean(list(kap.values())))
-    saddle = bending_coefficient("saddle")
+    return cyl, kap, float(np.mean(list(kap.values()))), bending_coefficient("saddle"), _uniaxial_moduli(0.0)
+
+
+@functools.lru_cache(maxsize=1)
+def measure() -> Calibration:
+    """Measure the dimensionless constants (k = J = a = 1) once; cached."""
+    cyl, kap, kappa, saddle, along = _plate_measurements()
     sphere = bending_coefficient("sphere")
     kappa_G = -saddle["value"]
     kappa_G_sphere = sphere["value"] - 2.0 * kappa
     loads = {"along_bond": 0.0, "perpendicular_to_bond": 90.0, "at_15deg": 15.0}
-    moduli = {name: _uniaxial_moduli(deg) for name, deg in loads.items()}
+    moduli = {name: (along if deg == 0.0 else _uniaxial_moduli(deg)) for name, deg in loads.items()}
     Yh, nu = moduli["along_bond"]
     B = _richardson(lambda t: (biaxial_density(t) + biaxial_density(-t)) / (2 * t ** 2), STRAIN)
     unc = {f"kappa_{n}": c["error"] for n, c in cyl.items()}
@@ -513,8 +521,8 @@ def continuum_constants(k: float = 1.0, J: float = 1.0, a: float = 1.0) -> dict:
     for name, v in (("k", k), ("J", J), ("a", a)):
         if not (math.isfinite(v) and v > 0):
             raise ValueError(f"{name} must be finite and > 0, got {v!r}")
-    c = measure()
-    return {"kappa": c.kappa * J, "kappa_G": c.kappa_G * J, "Yh": c.Yh * k, "nu": c.nu}
+    _, _, kappa, saddle, (Yh, nu) = _plate_measurements()      # measure()'s values, to the bit
+    return {"kappa": kappa * J, "kappa_G": float(-saddle["value"]) * J, "Yh": float(Yh) * k, "nu": float(nu)}
 
 
 def report() -> dict:

@@ -135,8 +135,9 @@ def test_uniaxial_relaxation_reaches_zero_stress():
 # --------------------------------------------------------------- the interface
 def test_scaling_and_validation(c):
     got = cal.continuum_constants(k=2.0, J=0.0013, a=0.5)
-    assert got == pytest.approx({"kappa": 0.0013 * c.kappa, "kappa_G": 0.0013 * c.kappa_G,
-                                 "Yh": 2.0 * c.Yh, "nu": c.nu}, rel=1e-14)
+    # the FEM's constants are the measured ones to the bit (taken from the part of the
+    # measurement they need, without the isotropy checks)
+    assert got == {"kappa": 0.0013 * c.kappa, "kappa_G": 0.0013 * c.kappa_G, "Yh": 2.0 * c.Yh, "nu": c.nu}
     assert cal.measure() is c                # measured once, cached
     with pytest.raises(ValueError, match="J must be"):
         cal.continuum_constants(J=-1.0)
