@@ -100,14 +100,17 @@ def theory_summary() -> dict:
 
 
 def _solve_one(scene: Scene, name: str):
-    """(result, surface, error, seconds) of one model; a failure is reported, not raised."""
+    """(result, surface, its measurements, error, seconds) of one model, measured where
+    it was solved (a worker that is done early measures while the other model still
+    solves); a failure is reported, not raised."""
     t0 = time.perf_counter()
     try:
         res, surf = solve_model(scene, name)
     except Exception as e:  # noqa: BLE001 - a failed model is reported, not fatal
         log.exception("model %s failed", name)
-        return None, None, f"{type(e).__name__}: {e}", time.perf_counter() - t0
-    return res, surf, None, time.perf_counter() - t0
+        return None, None, None, f"{type(e).__name__}: {e}", time.perf_counter() - t0
+    seconds = time.perf_counter() - t0
+    return res, surf, measure(surf).to_dict(), None, seconds
 
 
 def run(scene: Scene, models=("lattice",), keep=False, jobs: int = 1) -> dict:
@@ -132,11 +135,10 @@ def run(scene: Scene, models=("lattice",), keep=False, jobs: int = 1) -> dict:
     # time.  The last (the FEM) runs here, the others in fresh processes, which know the
     # registry's models, not ones registered at run time
     solved = map_processes(_solve_one, [(scene, name) for name, _ in chosen], int(jobs))
-    for (name, why), (res, surf, error, seconds) in zip(chosen, solved):
+    for (name, why), (res, surf, m, error, seconds) in zip(chosen, solved):
         if error is not None:
             report["models"][name] = {"error": error, "converged": False, "time_s": seconds}
             continue
-        m = measure(surf).to_dict()
         if m["time_s"] is None:
             m["time_s"] = seconds
         m["warnings"] = list(getattr(res, "warnings", []))
