@@ -89,12 +89,24 @@ def test_rim_regime_too_soft_a_rim_is_pierced_and_not_converged():
     assert soft["barrier_max_force"] < held["max_node_rim_force"] < held["barrier_max_force"]
 
 
+def _cg_row_says_why(row):
+    """CG does not certify this scene (alone, it stalls in its line search at the full
+    load after about 3 s); under a wall-time cap it stops where the host's speed lets it:
+    at the time limit short of the full load (this host, 1 s: load fraction 0.83), or,
+    faster, at the full load, timed out or stalled.  Either way the row says why, and
+    its energy is compared only at the full load."""
+    assert not row["cg_converged"]
+    if row["cg_load_fraction"] < 1.0:
+        assert "time limit" in row["cg_message"] and math.isnan(row["cg_energy_rel"])
+    else:
+        assert ("time limit" in row["cg_message"] or "stalled" in row["cg_message"]) and math.isfinite(row["cg_energy_rel"])
+
+
 def test_minimiser_regime_cg_stall_and_multi_lobe_landing_are_reported(tmp_path):
     rep = st.probe_minimiser(TINY, cap=1.0, js=(0.003,), with_fem=False)
     (row,) = rep["rows"]
     assert row["newton_converged"]
-    assert not row["cg_converged"] and "time limit" in row["cg_message"]
-    assert row["cg_load_fraction"] < 1.0 and math.isnan(row["cg_energy_rel"])
+    _cg_row_says_why(row)
     default, unseeded = rep["rows_lobes"]
     assert default["lobes"] == 1 and not default["warned"]
     # Without a seed the load path sits on the axisymmetric bifurcation and round-off
@@ -109,6 +121,16 @@ def test_minimiser_regime_cg_stall_and_multi_lobe_landing_are_reported(tmp_path)
         assert not unseeded["warned"] and abs(unseeded["energy_rel_to_default"]) < 1e-8
         assert rep["threshold"]["multi_lobe"] == []
     plot_regime(rep, tmp_path)
+
+
+def test_a_cg_row_that_reached_the_full_load_compares_its_energy():
+    """The other branch of the CG row, reached here without a cap (CG's line search
+    stalls at the full load after about 3 s): its energy is compared with Newton's."""
+    rep = st.probe_minimiser(TINY, cap=math.inf, js=(0.003,), with_fem=False)
+    (row,) = rep["rows"]
+    assert row["cg_load_fraction"] == 1.0 and "stalled" in row["cg_message"]
+    _cg_row_says_why(row)
+    assert row["cg_energy_rel"] > -1e-9        # not below Newton's certified minimum
 
 
 def test_continuation_regime_one_step_from_the_axisymmetric_push_lands_elsewhere():
