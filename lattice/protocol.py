@@ -277,6 +277,18 @@ def _record(lp: LoadPath, lam: float, r: MinimizeResult, a: Assessment, t0: floa
             "half_sheet": a.half_sheet, "time_s": time.perf_counter() - t0}
 
 
+def _name_the_cap(r: MinimizeResult, step_max_time: float, remaining: float, max_time: float) -> MinimizeResult:
+    """A step stopped by its time limit says which option set it: the path's
+    ``max_time`` (of which the step had what was left, perhaps nothing) or the step's
+    ``step_max_time``, not the seconds the step was given (a negative number where
+    the path's time was spent before the step began)."""
+    if not r.message.startswith("time limit"):
+        return r
+    from dataclasses import replace
+    cap = f"step_max_time = {step_max_time:g} s" if step_max_time <= remaining else f"max_time = {max_time:g} s"
+    return replace(r, message=f"time limit ({cap})")
+
+
 def follow_load(lp: LoadPath, path: PathState, crit: Criterion, step_crit: Criterion,
                 max_time: float = math.inf, progress=None, on_state=None, t0: float | None = None) -> PathEnd:
     """Raise the load from ``path`` to the full load (module docstring): the final step
@@ -297,6 +309,7 @@ def follow_load(lp: LoadPath, path: PathState, crit: Criterion, step_crit: Crite
         r = minimize(obj, q0, lp.method, lp.criterion(crit if final else step_crit, final, energy),
                      max_time=min(lp.step_max_time, remaining), callback=lp.on_iteration,
                      **lp.minimiser_options(energy))
+        r = _name_the_cap(r, lp.step_max_time, remaining, max_time)
         if final and r.converged:
             energy, r, context = lp.finish(energy, r, context, lam, crit,
                                            min(lp.step_max_time, max_time - (time.perf_counter() - t0)))

@@ -459,3 +459,13 @@ def test_the_command_loads_the_whole_sheet_at_every_step_when_asked(tmp_path, ca
     assert lattice_main(base + ["--half", "--whole-sheet-path"]) == 2
     err = capsys.readouterr().err
     assert "--half" in err and "--whole-sheet-path" in err and "Traceback" not in err
+
+
+def test_a_path_stopped_by_time_names_the_option_that_stopped_it():
+    """Out of time, the verdict names the cap, the path's max_time or the step's
+    step_max_time, not the seconds left for the last step (negative where the path's
+    time ran out before that step began)."""
+    r = solve(TINY, max_time=1e-9)
+    assert not r.converged and r.message.startswith("time limit (max_time = 1e-09 s)"), r.message
+    r = solve(TINY, step_max_time=1e-9)
+    assert not r.converged and r.message.startswith("time limit (step_max_time = 1e-09 s)"), r.message
