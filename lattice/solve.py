@@ -358,9 +358,25 @@ def _bracket_force(scene: Scene, sheet: Sheet, method, step_crit, d_eps, d_eps_m
             return prev
 
 
+def start_positions(start, scene: Scene) -> np.ndarray:
+    """A stored equilibrium's positions as the start of ``scene``: where the rim has
+    moved (R₀ → R), lowered by ε₀(R − R₀), ε₀ its slope.  A cone is scale-free: at the
+    slope ε₀ the sheet meets a rim of radius R at the height −ε₀R of its tip, so the
+    lowered state meets the new rim as the stored one met the old (its tip, held at
+    −ε₀R₀, goes to −ε₀R); only the core, where the cone is rounded on the scale of h,
+    and the lobe's azimuth are left to Newton.  Unlowered, the start had its tip moved
+    alone by the whole change of depth: the quick report's R chains at ε = 0.10 and
+    0.15 took 712 and 739 Newton iterations from it, 647 and 670 from the lowered one."""
+    X = np.array(start.positions, float)
+    R0 = float(start.scene.R) if getattr(start, "scene", None) is not None else scene.R
+    if R0 != scene.R and math.isfinite(start.eps):
+        X[:, 2] -= start.eps * (scene.R - R0)
+    return X
+
+
 def _start_path(start, sheet: Sheet, scene: Scene) -> PathState:
     """Where the path begins: the flat sheet, or ``start`` (an equilibrium of the same
-    sheet) at its load fraction of this scene."""
+    sheet, :func:`start_positions`) at its load fraction of this scene."""
     if start is None:
         return PathState(flat_state(sheet))
     if np.shape(start.positions) != (sheet.n_nodes, 3):
@@ -368,7 +384,7 @@ def _start_path(start, sheet: Sheet, scene: Scene) -> PathState:
                           f"(Rp = {scene.Rp:g}, a = {scene.a:g}) has {sheet.n_nodes}: it is a save of another sheet")
     lam = (start.eps / scene.eps if scene.control == "displacement" and scene.eps else
            (start.tip_force / scene.F if scene.F else 1.0))
-    path = PathState(np.array(start.positions, float), min(lam, 1.0), buckled=start.lobes >= 1)
+    path = PathState(start_positions(start, scene), min(lam, 1.0), buckled=start.lobes >= 1)
     if 0.0 < path.lam < 1.0:
         # a restart knows one equilibrium: the secant through it and the flat sheet
         # (canonical, eps 0.10 -> 0.15: 164 Newton iterations against 273 from the

@@ -469,3 +469,27 @@ def test_a_path_stopped_by_time_names_the_option_that_stopped_it():
     assert not r.converged and r.message.startswith("time limit (max_time = 1e-09 s)"), r.message
     r = solve(TINY, step_max_time=1e-9)
     assert not r.converged and r.message.startswith("time limit (step_max_time = 1e-09 s)"), r.message
+
+
+def test_a_start_from_another_rim_radius_is_lowered_with_its_cone(monkeypatch):
+    """A stored equilibrium continued to another rim radius (an R chain) starts lowered
+    by ε₀ΔR, the scale-free cone's move with its rim; at the same R it is the stored
+    state.  It reaches the state of a fresh solve of the new scene, in fewer Newton
+    iterations than from the state with its tip moved alone."""
+    import importlib
+    from lattice.solve import start_positions
+    solve_module = importlib.import_module("lattice.solve")
+    start = solve(TINY)
+    nxt = TINY.replace(R=9.0)
+    lowered = start_positions(start, nxt)
+    np.testing.assert_array_equal(lowered[:, :2], start.positions[:, :2])
+    np.testing.assert_allclose(lowered[:, 2], start.positions[:, 2] - start.eps * 1.0, rtol=0, atol=1e-15)
+    assert np.array_equal(start_positions(start, TINY.replace(h=TINY.h * 1.1)), start.positions)
+    a = solve(nxt, start=start)
+    monkeypatch.setattr(solve_module, "start_positions", lambda s, sc: np.array(s.positions, float))
+    b = solve(nxt, start=start)
+    fresh = solve(nxt)
+    assert a.converged and b.converged and fresh.converged
+    assert a.energy["total"] == pytest.approx(fresh.energy["total"], rel=1e-12)
+    assert a.buckle_azimuth == pytest.approx(fresh.buckle_azimuth, abs=1e-9)
+    assert a.iterations < b.iterations, (a.iterations, b.iterations)      # 9 against 11 here
