@@ -2,8 +2,9 @@
 
 A sweep is a list of :class:`Chain` s.  A chain is a list of scenes solved in sequence,
 each started from the equilibrium of the one before (``lattice.solve.solve(scene,
-start=previous)`` loads from the previous state to the scene's ε); the first is loaded
-from the flat sheet.  A hysteresis chain goes up through a list of parameter values and
+start=previous)`` loads from the previous state to the scene's ε, lowered with its cone
+where the rim radius changed, :func:`lattice.solve.start_positions`); the first is
+loaded from the flat sheet.  A hysteresis chain goes up through a list of parameter values and
 back down through the same values (:func:`continuation_chain`), so every value but the
 turning point has two equilibria reached from opposite sides.
 
