@@ -369,8 +369,9 @@ def start_positions(start, scene: Scene) -> np.ndarray:
     0.15 took 712 and 739 Newton iterations from it, 647 and 670 from the lowered one."""
     X = np.array(start.positions, float)
     R0 = float(start.scene.R) if getattr(start, "scene", None) is not None else scene.R
-    if R0 != scene.R and math.isfinite(start.eps):
-        X[:, 2] -= start.eps * (scene.R - R0)
+    eps0 = getattr(start, "eps", None)
+    if R0 != scene.R and eps0 is not None and math.isfinite(eps0):
+        X[:, 2] -= eps0 * (scene.R - R0)
     return X
 
 
