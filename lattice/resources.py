@@ -159,8 +159,8 @@ def map_processes(fn, calls, jobs: int, on_done=None) -> list:
 
     Where every call has a job of its own (``len(calls) <= jobs``), the last call runs in
     this process, which has its imports already, while fresh processes run the others
-    (the main job: the shell here, the lattice in one process, 1.2 s sooner than two
-    processes); results of the others that came in meanwhile are handed to ``on_done``
+    (the main job: the shell here, the lattice in one process, about 1 s sooner than
+    two processes); results of the others that came in meanwhile are handed to ``on_done``
     when it is done.  Otherwise ``jobs`` fresh processes take the calls in turn.  The
     processes are spawned, not forked: a fork of a process whose OpenMP or BLAS threads
     have run can deadlock.  One job, or one call, runs here on every thread."""
