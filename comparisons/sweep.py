@@ -262,8 +262,8 @@ class Store:
     def try_lock(self, key: str) -> tuple[str | None, dict | None]:
         """Claim the scene ``key`` for this process before solving it.
 
-        The lock is ``<key>.lock`` beside the result, created atomically
-        (``O_CREAT | O_EXCL``) with this host, pid and time.  Returns ``(token, None)``
+        The lock is ``<key>.lock`` beside the result, created atomically with its body,
+        this host, pid and time (:meth:`_create_lock`).  Returns ``(token, None)``
         when claimed (give the token to :meth:`unlock`), or ``(None, holder)`` when a
         live lock is held by another worker.  A stale lock (its pid no longer alive on
         this host, or older than ``lock_max_age_s``) is taken over with a warning."""
@@ -272,26 +272,48 @@ class Store:
         body = json.dumps({"host": socket.gethostname(), "pid": os.getpid(), "time": time.time(),
                            "token": token}).encode()
         for _ in range(3):
+            if not self._create_lock(path, body):
+                return token, None
+            holder = self.lock_holder(key)
+            if holder is None:
+                continue                     # released meanwhile: try again
+            why = self._stale(key, holder)
+            if why is None:
+                return None, holder
+            if why == "gone" or not self._take_over(key, holder, body):
+                continue
+            log.warning("stored result %s: took over the stale lock of pid %s on host %s (%s)",
+                        key, holder.get("pid", "?"), holder.get("host", "?"), why)
+            return token, None
+        return None, self.lock_holder(key) or {}
+
+    def _create_lock(self, path: Path, body: bytes) -> bool:
+        """Create the lock ``path`` with its ``body`` at once; True where it exists
+        already.  The body is written to a hidden file first and linked to the lock's
+        name (a link never replaces a file): a worker killed in between leaves no empty
+        lock, which a resumed sweep would have had to take for a live one for a minute (a
+        lock created empty and then written could be cut there).  Where the file system
+        has no hard links, the lock is created empty and written."""
+        tmp = self.root / f".{path.name}.{os.getpid()}.{time.time_ns()}"
+        tmp.write_bytes(body)
+        try:
+            os.link(tmp, path)
+            return False
+        except FileExistsError:
+            return True
+        except OSError:                  # no hard links here
             try:
                 fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
             except FileExistsError:
-                holder = self.lock_holder(key)
-                if holder is None:
-                    continue                     # released meanwhile: try again
-                why = self._stale(key, holder)
-                if why is None:
-                    return None, holder
-                if why == "gone" or not self._take_over(key, holder, body):
-                    continue
-                log.warning("stored result %s: took over the stale lock of pid %s on host %s (%s)",
-                            key, holder.get("pid", "?"), holder.get("host", "?"), why)
-                return token, None
+                return True
             try:
                 os.write(fd, body)
             finally:
                 os.close(fd)
-            return token, None
-        return None, self.lock_holder(key) or {}
+            return False
+        finally:
+            with contextlib.suppress(FileNotFoundError):
+                tmp.unlink()
 
     def _take_over(self, key: str, stale: dict, body: bytes) -> bool:
         """Replace the stale lock ``stale`` of ``key`` by ``body``; one worker at a time

@@ -1,5 +1,5 @@
-"""Two writers on one sweep store: a per-scene lock (``<key>.lock``, created with
-O_CREAT | O_EXCL, holding host, pid and time) keeps them from solving the same scene; a
+"""Two writers on one sweep store: a per-scene lock (``<key>.lock``, created at once
+with its body, host, pid and time) keeps them from solving the same scene; a
 stale lock is taken over; the lock goes once the result is stored or the solve failed.
 
 Nothing is solved here: the sweep's solve is replaced by a fake equilibrium of three
@@ -185,3 +185,30 @@ def test_the_command_line_counts_a_locked_scene_as_not_done(tmp_path, solves, ot
     assert sw.main([str(plan), "--store", str(store.root), "--serial", "--json", "-q"]) == 1
     out = json.loads(capsys.readouterr().out)
     assert out["locked"] == 1 and out["skipped"] == 1 and solves == []
+
+
+def test_a_lock_appears_with_its_body_so_a_kill_leaves_none_empty(tmp_path, monkeypatch):
+    """The lock is linked from a file already written: at no instant is it empty (a
+    worker killed between creating an empty lock and writing it left one that a resumed
+    sweep took for live for a minute, and skipped its scene).  A hidden file a kill left
+    before the link is no lock and no result."""
+    store = Store(tmp_path)
+    seen = []
+    real_link = os.link
+
+    def link(src, dst):
+        seen.append((json.loads(open(src).read())["pid"], os.path.exists(dst)))
+        return real_link(src, dst)
+    monkeypatch.setattr(os, "link", link)
+    token, holder = store.try_lock("k1")
+    assert token and holder is None and seen == [(os.getpid(), False)]
+    assert store.lock_holder("k1")["token"] == token
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]     # the hidden file is gone
+    # killed after writing the hidden file, before linking it
+    (tmp_path / f".k2.lock.{os.getpid()}.1").write_text("{}")
+    assert store.lock_holder("k2") is None and store.keys() == set()
+    token2, holder2 = store.try_lock("k2")
+    assert token2 and holder2 is None
+    # a second claim finds the live lock and its holder
+    monkeypatch.setattr(os, "link", real_link)
+    assert store.try_lock("k1") == (None, store.lock_holder("k1"))
