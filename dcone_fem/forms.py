@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lattice.resources import run_pair
-from lattice.rim import rim_energy, rim_gradient, rim_hessian, rim_step
+from lattice.rim import rim_energy, rim_gradient, rim_hessian, rim_hessian_psd, rim_step
 
 from . import _kernels
 from ._kernels import plate_element_hessians, rim_band_hessians
@@ -389,10 +389,9 @@ class PlateEnergy(HeldDofsEnergy):
         x = _deformed(Q, sp_.Xq).reshape(-1, 3)
         act = np.flatnonzero(x[:, 2] > 0)       # the rim law is zero below its plane
         Hr = np.zeros((len(x), 3, 3))
-        Hr[act] = rim_hessian(x[act], self.rim.R, self.rim.Cp, self.rim.xi) / self.rim.area_per_node
-        if convex and len(act):
-            lam, V = np.linalg.eigh(Hr[act])
-            Hr[act] = np.einsum("mij,mj,mkj->mik", V, np.maximum(lam, 0.0), V)
+        # convex: each point's rim Hessian by its positive semidefinite part
+        law = rim_hessian_psd if convex else rim_hessian
+        Hr[act] = law(x[act], self.rim.R, self.rim.Cp, self.rim.xi) / self.rim.area_per_node
         return Hm6, Hb3, Hr.reshape(Q.shape[:2] + (3, 3))
 
     def _element_hessians_reference(self, U: np.ndarray, convex: bool = False) -> np.ndarray:
@@ -443,10 +442,7 @@ class PlateEnergy(HeldDofsEnergy):
             return s * float(np.sum(Uq.reshape(shp) * dx)), loc
         act = np.flatnonzero(flat[:, 2] > 0)
         Hr = np.zeros((len(flat), 3, 3))
-        Hr[act] = rim_hessian(flat[act], rim.R, rim.Cp, rim.xi)
-        if convex and len(act):
-            lam, V = np.linalg.eigh(Hr[act])
-            Hr[act] = np.einsum("mij,mj,mkj->mik", V, np.maximum(lam, 0.0), V)
+        Hr[act] = (rim_hessian_psd if convex else rim_hessian)(flat[act], rim.R, rim.Cp, rim.xi)
         Hr = s * Hr.reshape(shp + (3, 3)) * dx[..., None, None]
         if not reference:
             return rim_band_hessians(sp_.Ru, sp_.Rw, Hr)

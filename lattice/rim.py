@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["rim_energy", "rim_gradient", "rim_hessian", "rim_step", "pierced", "ContactPattern",
+__all__ = ["rim_energy", "rim_gradient", "rim_hessian", "rim_hessian_psd", "rim_step", "pierced", "ContactPattern",
            "contact_pattern", "ring_height", "ring_nbins", "ring_bin_centres", "rim_barrier"]
 
 
@@ -66,6 +66,40 @@ def rim_hessian(x: np.ndarray, R: float, Cp: float, xi: float) -> np.ndarray:
     Hq[:, :2, :2] = 2.0 * (f[:, None, None] * np.eye(2) + g3[:, None, None] * xy[:, :, None] * xy[:, None, :])
     Hq[:, 2, 2] = 2.0
     return d2phi[:, None, None] * gq[:, :, None] * gq[:, None, :] + dphi[:, None, None] * Hq
+
+
+def rim_hessian_psd(x: np.ndarray, R: float, Cp: float, xi: float) -> np.ndarray:
+    """The positive semidefinite part of :func:`rim_hessian` per point (M, 3, 3): its
+    negative eigenvalues set to zero (the convexified Newton step's rim term), from the
+    law's own eigenvectors instead of a numerical eigensolver.  U = φ(q) with
+    q = (ρ − R)² + z², so H = φ''∇q∇qᵀ + φ'∇²q, ∇q = 2√q u and ∇²q = 2 in the plane of
+    e_ρ and e_z, 2(1 − R/ρ) along e_θ: the eigenvectors are u = ((ρ − R)e_ρ + z e_z)/√q,
+    w = (z e_ρ − (ρ − R)e_z)/√q and e_θ, with eigenvalues 4qφ'' + 2φ', 2φ' and
+    2φ'(1 − R/ρ).  Zero below the rim plane, like the law; on the axis (ρ = 0, where e_ρ
+    is not defined) the eigensolver's."""
+    x = np.asarray(x, dtype=float)
+    rho, q, act = _q_parts(x, R)
+    D = q ** 4 + xi ** 8
+    dphi = np.where(act, -4.0 * Cp * q ** 3 / D ** 2, 0.0)
+    d2phi = np.where(act, -12.0 * Cp * q ** 2 / D ** 2 + 32.0 * Cp * q ** 6 / D ** 3, 0.0)
+    axis = rho <= 1e-12 * max(R, 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        er = np.where(axis[:, None], np.array([1.0, 0.0]), x[:, :2] / rho[:, None])
+        sq = np.sqrt(np.where(act, q, 1.0))
+        f = np.where(axis, 0.0, 1.0 - R / rho)
+    zero = np.zeros(len(x))
+    e_r = np.column_stack([er, zero])
+    e_t = np.column_stack([-er[:, 1], er[:, 0], zero])
+    e_z = np.column_stack([zero, zero, np.ones(len(x))])
+    a, z = ((rho - R) / sq)[:, None], (x[:, 2] / sq)[:, None]
+    u, w = a * e_r + z * e_z, z * e_r - a * e_z
+    out = np.zeros((len(x), 3, 3))
+    for lam, v in ((4.0 * q * d2phi + 2.0 * dphi, u), (2.0 * dphi, w), (2.0 * dphi * f, e_t)):
+        out += np.maximum(lam, 0.0)[:, None, None] * v[:, :, None] * v[:, None, :]
+    if axis.any():
+        lam, V = np.linalg.eigh(rim_hessian(x[axis], R, Cp, xi))
+        out[axis] = np.einsum("mij,mj,mkj->mik", V, np.maximum(lam, 0.0), V)
+    return out
 
 
 def rim_step(x: np.ndarray, R: float, Cp: float, xi: float) -> np.ndarray:

@@ -11,7 +11,7 @@ import pytest
 from lattice import energy as EN
 from lattice.energy import (LatticeEnergy, bend_energy, bend_gradient, bend_hessian,
                             stretch_energy, stretch_gradient, stretch_hessian)
-from lattice.rim import rim_energy, rim_gradient, rim_hessian
+from lattice.rim import rim_energy, rim_gradient, rim_hessian, rim_hessian_psd
 from lattice.scene import Scene
 from lattice.sheet import hexagon_sheet
 
@@ -117,6 +117,31 @@ def test_rim_gradient_and_hessian_fd():
     # the law acts only on the sheet's side of the rim plane
     below = x * np.array([1, 1, -1])
     assert np.all(rim_energy(below, R, Cp, xi) == 0) and np.all(rim_gradient(below, R, Cp, xi)[1] == 0)
+
+
+def test_rim_hessian_psd_part_from_the_law_s_eigenvectors_is_the_eigensolver_s():
+    """The convexified rim term (each point's Hessian with its negative eigenvalues set
+    to zero) from the law's own eigenvectors: the eigensolver's to round-off, positive
+    semidefinite, the Hessian less only negative parts, zero below the rim plane; points
+    on the axis, where e_ρ is not defined, included."""
+    rng = np.random.default_rng(8)
+    R, Cp, xi = 10.0, 1e-5, 0.5
+    th = rng.uniform(0, 2 * np.pi, 400)
+    rho = R + rng.uniform(-2.0, 2.0, 400)
+    x = np.stack([rho * np.cos(th), rho * np.sin(th), rng.uniform(-0.5, 1.5, 400)], axis=1)
+    x = np.vstack([x, [[0.0, 0.0, 0.4], [3.0, -4.0, 1e-3]]])
+    H = rim_hessian(x, R, Cp, xi)
+    lam, V = np.linalg.eigh(H)
+    ref = np.einsum("mij,mj,mkj->mik", V, np.maximum(lam, 0.0), V)
+    P = rim_hessian_psd(x, R, Cp, xi)
+    scale = np.abs(H).max()
+    assert np.max(np.abs(P - ref)) < 1e-13 * scale
+    assert np.linalg.eigvalsh(P).min() > -1e-14 * scale
+    assert np.linalg.eigvalsh(H - P).max() < 1e-13 * scale     # only negative parts removed
+    # above the plane the law always has a negative eigenvalue, 2φ' along w: there is
+    # work to do at every point
+    assert np.all(lam[x[:, 2] > 0].min(axis=1) < 0)
+    assert np.all(P[x[:, 2] <= 0] == 0)
 
 
 @pytest.mark.parametrize("term", ["stretch", "bend"])
