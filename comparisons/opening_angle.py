@@ -132,8 +132,8 @@ def run(scene: Scene, models=("lattice",), keep=False, jobs: int = 1) -> dict:
         if why is not None:
             log.info("%s: %s", registry.get(name).label, why)
     # at once, one thread each: two models on the 2-core machine take the longer one's
-    # time.  The last (by default the FEM) runs here, the others in fresh processes, which know the
-    # registry's models, not ones registered at run time
+    # time.  The last (by default the FEM) runs here, the others in fresh processes,
+    # which know the registry's models, not ones registered at run time
     solved = map_processes(_solve_one, [(scene, name) for name, _ in chosen], int(jobs))
     for (name, why), (res, surf, m, error, seconds) in zip(chosen, solved):
         if error is not None:
