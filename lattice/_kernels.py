@@ -178,19 +178,10 @@ def hinge_hessian_scatter(X, hinges, J, slots, data, idx):
         for tri in range(2):
             if tri == 0:
                 ia, ib, ic = 0, 1, 2
-                gx, gy, gz = g1[0], g1[1], g1[2]
+                _put_skew(g1[0], g1[1], g1[2], S, 0)
             else:
                 ia, ib, ic = 1, 0, 3
-                gx, gy, gz = g2[0], g2[1], g2[2]
-            S[0, 0] = 0.0
-            S[0, 1] = -gz
-            S[0, 2] = gy
-            S[1, 0] = gz
-            S[1, 1] = 0.0
-            S[1, 2] = -gx
-            S[2, 0] = -gy
-            S[2, 1] = gx
-            S[2, 2] = 0.0
+                _put_skew(g2[0], g2[1], g2[2], S, 0)
             for k in range(3):
                 if k == 0:
                     r_, c_ = ia, ib

@@ -50,12 +50,18 @@ def rim_gradient(x: np.ndarray, R: float, Cp: float, xi: float):
     return U, dphi[:, None] * gq
 
 
-def rim_hessian(x: np.ndarray, R: float, Cp: float, xi: float) -> np.ndarray:
-    """Per-point Hessian d²U/dx² (M, 3, 3)."""
-    rho, q, act = _q_parts(x, R)
+def _phi_derivatives(q, act, Cp: float, xi: float):
+    """φ'(q) and φ''(q) of the law φ = Cp/(q⁴ + ξ⁸), zero where inactive."""
     D = q ** 4 + xi ** 8
     dphi = np.where(act, -4.0 * Cp * q ** 3 / D ** 2, 0.0)
     d2phi = np.where(act, -12.0 * Cp * q ** 2 / D ** 2 + 32.0 * Cp * q ** 6 / D ** 3, 0.0)
+    return dphi, d2phi
+
+
+def rim_hessian(x: np.ndarray, R: float, Cp: float, xi: float) -> np.ndarray:
+    """Per-point Hessian d²U/dx² (M, 3, 3)."""
+    rho, q, act = _q_parts(x, R)
+    dphi, d2phi = _phi_derivatives(q, act, Cp, xi)
     with np.errstate(divide="ignore", invalid="ignore"):
         safe = rho > 0
         f = np.where(safe, 1.0 - R / rho, 0.0)
@@ -79,9 +85,7 @@ def rim_hessian_psd(x: np.ndarray, R: float, Cp: float, xi: float) -> np.ndarray
     is not defined) the eigensolver's."""
     x = np.asarray(x, dtype=float)
     rho, q, act = _q_parts(x, R)
-    D = q ** 4 + xi ** 8
-    dphi = np.where(act, -4.0 * Cp * q ** 3 / D ** 2, 0.0)
-    d2phi = np.where(act, -12.0 * Cp * q ** 2 / D ** 2 + 32.0 * Cp * q ** 6 / D ** 3, 0.0)
+    dphi, d2phi = _phi_derivatives(q, act, Cp, xi)
     axis = rho <= 1e-12 * max(R, 1.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         er = np.where(axis[:, None], np.array([1.0, 0.0]), x[:, :2] / rho[:, None])

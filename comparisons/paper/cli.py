@@ -161,31 +161,30 @@ def _analyse(parts: dict, store: Store, out: Path, measured: dict | None = None)
     """Every part analysed into ``out`` (the FEM's into ``out/fem``, ``out/fem-fine``,
     ``out/shell``); ``measured``: the rows the sweep's workers measured, by key."""
     plan, chains, _ = parts["main"]
-    m = measured or {}
-    report = analyse_plan(plan, chains, store, out, m)
+    report = analyse_plan(plan, chains, store, out, measured)
     if "fem" in parts:
         fem_plan, fem_chains, _ = parts["fem"]
-        report["fem"] = analyse_plan(fem_plan, fem_chains, store, out / "fem", m)
+        report["fem"] = analyse_plan(fem_plan, fem_chains, store, out / "fem", measured)
     if "shell" in parts:
-        report["shell"] = analyse_plan(SHELL, parts["shell"][1], store, out / "shell", m)
+        report["shell"] = analyse_plan(SHELL, parts["shell"][1], store, out / "shell", measured)
     if "shell_checks" in parts:
         # the shell's mesh checks, in the shell's section (the main one under --plan shell)
         shell = report if plan is SHELL else report["shell"]
         shell["checks"] = checks = fine_checks(store, SHELL_CHECKS, SHELL)
         shell["exponent_shift"] = exponent_shift(checks)
     if "fem_fine" in parts:
-        report["fem_fine"] = analyse_plan(FEM_FINE, parts["fem_fine"][1], store, out / "fem-fine", m)
+        report["fem_fine"] = analyse_plan(FEM_FINE, parts["fem_fine"][1], store, out / "fem-fine", measured)
         report["fem_fine"]["checks"] = fine_checks(store)
         if "fem" in parts and parts["fem"][0] is FEM_FULL:
             report["fem_fine"]["mesh_change"] = mesh_change(report["fem"]["measured"],
                                                             report["fem_fine"]["measured"])
     if "beyond" in parts:
-        report["beyond"] = analyse_beyond(BEYOND, parts["beyond"][1], store, out, m)
-        report["beyond_large"] = analyse_beyond(BEYOND_LARGE, parts["beyond_large"][1], store, out, m)
+        report["beyond"] = analyse_beyond(BEYOND, parts["beyond"][1], store, out, measured)
+        report["beyond_large"] = analyse_beyond(BEYOND_LARGE, parts["beyond_large"][1], store, out, measured)
         report["lattice_size"] = size_extrapolation(report["beyond"], report["beyond_large"])
-        report["beyond_fem"] = analyse_beyond(BEYOND_FEM, parts["beyond_fem"][1], store, out / "fem", m)
+        report["beyond_fem"] = analyse_beyond(BEYOND_FEM, parts["beyond_fem"][1], store, out / "fem", measured)
         report["beyond_fem_fine"] = analyse_beyond(BEYOND_FEM_FINE, parts["beyond_fem_fine"][1], store,
-                                                   out / "fem", m)
+                                                   out / "fem", measured)
     return report
 
 
