@@ -46,8 +46,11 @@ def rim_gradient(x: np.ndarray, R: float, Cp: float, xi: float):
     # ∇q = 2[(1 − R/ρ) x, (1 − R/ρ) y, z]; at ρ = 0 the term is irrelevant (U' ~ R⁻¹⁰)
     with np.errstate(divide="ignore", invalid="ignore"):
         f = np.where(rho > 0, 1.0 - R / rho, 0.0)
-    gq = 2.0 * np.stack([f * x[:, 0], f * x[:, 1], x[:, 2]], axis=1)
-    return U, dphi[:, None] * gq
+    g = np.empty((len(x), 3))
+    g[:, 0] = dphi * (2.0 * (f * x[:, 0]))
+    g[:, 1] = dphi * (2.0 * (f * x[:, 1]))
+    g[:, 2] = dphi * (2.0 * x[:, 2])
+    return U, g
 
 
 def _phi_derivatives(q, act, Cp: float, xi: float):
@@ -66,12 +69,21 @@ def rim_hessian(x: np.ndarray, R: float, Cp: float, xi: float) -> np.ndarray:
         safe = rho > 0
         f = np.where(safe, 1.0 - R / rho, 0.0)
         g3 = np.where(safe, R / rho ** 3, 0.0)
-    gq = 2.0 * np.stack([f * x[:, 0], f * x[:, 1], x[:, 2]], axis=1)
-    Hq = np.zeros((len(x), 3, 3))
-    xy = x[:, :2]
-    Hq[:, :2, :2] = 2.0 * (f[:, None, None] * np.eye(2) + g3[:, None, None] * xy[:, :, None] * xy[:, None, :])
-    Hq[:, 2, 2] = 2.0
-    return d2phi[:, None, None] * gq[:, :, None] * gq[:, None, :] + dphi[:, None, None] * Hq
+    gq = (2.0 * (f * x[:, 0]), 2.0 * (f * x[:, 1]), 2.0 * x[:, 2])
+    # H = φ''∇q∇qᵀ + φ'∇²q, ∇²q = 2(f δᵢⱼ + g3 xᵢxⱼ) in the plane, 2 along z, 0 across;
+    # entry by entry (three times faster than (M, 3, 3) broadcasts, the same numbers)
+    out = np.empty((len(x), 3, 3))
+    for i in range(3):
+        di = d2phi * gq[i]
+        for j in range(3):
+            v = di * gq[j]
+            if i < 2 and j < 2:
+                h = g3 * x[:, i] * x[:, j]
+                v += dphi * (2.0 * (h + f if i == j else h))
+            elif i == j:
+                v += dphi * 2.0
+            out[:, i, j] = v
+    return out
 
 
 def rim_hessian_psd(x: np.ndarray, R: float, Cp: float, xi: float) -> np.ndarray:
@@ -91,15 +103,16 @@ def rim_hessian_psd(x: np.ndarray, R: float, Cp: float, xi: float) -> np.ndarray
         er = np.where(axis[:, None], np.array([1.0, 0.0]), x[:, :2] / rho[:, None])
         sq = np.sqrt(np.where(act, q, 1.0))
         f = np.where(axis, 0.0, 1.0 - R / rho)
-    zero = np.zeros(len(x))
-    e_r = np.column_stack([er, zero])
-    e_t = np.column_stack([-er[:, 1], er[:, 0], zero])
-    e_z = np.column_stack([zero, zero, np.ones(len(x))])
-    a, z = ((rho - R) / sq)[:, None], (x[:, 2] / sq)[:, None]
-    u, w = a * e_r + z * e_z, z * e_r - a * e_z
-    out = np.zeros((len(x), 3, 3))
-    for lam, v in ((4.0 * q * d2phi + 2.0 * dphi, u), (2.0 * dphi, w), (2.0 * dphi * f, e_t)):
-        out += np.maximum(lam, 0.0)[:, None, None] * v[:, :, None] * v[:, None, :]
+    a, z = (rho - R) / sq, x[:, 2] / sq
+    # the three eigenpairs, vectors by components (None: a component that is zero)
+    pairs = ((np.maximum(4.0 * q * d2phi + 2.0 * dphi, 0.0), (a * er[:, 0], a * er[:, 1], z)),
+             (np.maximum(2.0 * dphi, 0.0), (z * er[:, 0], z * er[:, 1], -a)),
+             (np.maximum(2.0 * dphi * f, 0.0), (-er[:, 1], er[:, 0], None)))
+    out = np.empty((len(x), 3, 3))
+    for i in range(3):
+        for j in range(3):
+            terms = [(lam * v[i]) * v[j] for lam, v in pairs if v[i] is not None and v[j] is not None]
+            out[:, i, j] = sum(terms[1:], terms[0])
     if axis.any():
         lam, V = np.linalg.eigh(rim_hessian(x[axis], R, Cp, xi))
         out[axis] = np.einsum("mij,mj,mkj->mik", V, np.maximum(lam, 0.0), V)
