@@ -27,6 +27,7 @@ gradient and Hessian with centred finite differences.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -240,6 +241,23 @@ class HeldDofsEnergy:
         raise NotImplementedError
 
 
+
+def _band_split(space, ne: int, m: int | None = None, times: dict | None = None) -> int:
+    """The element where the second assembly thread of :meth:`PlateEnergy.element_hessians`
+    starts, or, given the last call's split ``m`` and ``times``, record the next one.
+
+    The calling thread computes the rim band first, so it takes fewer of the plate's
+    elements: with the plate's cost per element r (both threads' times over ne) and the
+    band's b, the threads end together at m = (ne − b/r)/2.  Kept on the space (the
+    energy is made anew for every load step); the split moves only the time, never a
+    number of K."""
+    if times is None:
+        return getattr(space, "_hessian_split", ne // 2)
+    rate = (times["first"] + times["second"]) / ne
+    if rate > 0.0:
+        space._hessian_split = int(min(ne // 2, max(0, round(0.5 * (ne - times["band"] / rate)))))
+    return getattr(space, "_hessian_split", ne // 2)
+
 class PlateEnergy(HeldDofsEnergy):
     """Total energy of the plate on a :class:`PlateSpace` as a function of the free dofs.
 
@@ -356,12 +374,32 @@ class PlateEnergy(HeldDofsEnergy):
         K = np.zeros((ne, 18, 18))
         args = (sp_.Bu, sp_.Bw, sp_.dx, Hm, Hb, Hr if Hr is not None else np.zeros((1, 1, 3, 3)), use_rim,
                 _kernels._MEM, _kernels._BEND, _kernels._RIM, K)
-        # the two halves of the elements on two threads (lattice.resources.run_pair): each
-        # fills only its own element matrices, so K is the same on one thread or two
-        run_pair(lambda: plate_element_hessians(*args, 0, ne // 2),
-                 lambda: plate_element_hessians(*args, ne // 2, ne))
-        if self.rim is not None and len(sp_.rim_elems):
-            K[sp_.rim_elems] += self._rim_band(U, 2, convex)
+        band = self.rim is not None and len(sp_.rim_elems) > 0
+        # two threads (lattice.resources.run_pair): this one computes the rim band's
+        # matrices and then the elements [0, m), the other the elements [m, ne), m set
+        # from the last call's times so that both end together.  Each element matrix is
+        # filled by the same code whichever thread takes it, and the band is added after
+        # both, so K is the same on one thread or two and for every m.
+        m = _band_split(sp_, ne) if band else ne // 2
+        out, t = {}, {}
+
+        def first():
+            t0 = time.perf_counter()
+            if band:
+                out["band"] = self._rim_band(U, 2, convex)
+            t1 = time.perf_counter()
+            plate_element_hessians(*args, 0, m)
+            t["band"], t["first"] = t1 - t0, time.perf_counter() - t1
+
+        def second():
+            t0 = time.perf_counter()
+            plate_element_hessians(*args, m, ne)
+            t["second"] = time.perf_counter() - t0
+
+        run_pair(first, second)
+        if band:
+            K[sp_.rim_elems] += out["band"]
+            _band_split(sp_, ne, m, t)
         return K
 
     def _hessian_pieces(self, Q, convex):

@@ -115,14 +115,22 @@ def test_compiled_element_hessians_equal_the_numpy_reference(space, convex):
 def test_element_hessians_on_two_threads_are_the_same_to_the_bit(space, convex, monkeypatch):
     """The element matrices are computed in two halves of the elements at once
     (DCONE_ASSEMBLY_THREADS=2, lattice.resources.run_pair): each half fills only its own,
-    so the result is the one thread's to the bit, every element filled."""
+    so the result is the one thread's to the bit, every element filled.  The calling
+    thread computes the rim band first and then fewer elements, at a split set from the
+    last call's times: every split gives the same matrices."""
     en, U = _rim_energy_and_state(space, seed=5)
+    assert len(space.rim_elems) > 0
     K = {}
     for n in ("1", "2"):
         monkeypatch.setenv("DCONE_ASSEMBLY_THREADS", n)
         K[n] = en.element_hessians(U, convex)
     assert np.array_equal(K["1"], K["2"])
     assert np.all(np.abs(K["2"]).reshape(len(K["2"]), -1).max(axis=1) > 0)
+    ne = len(space.dx)
+    assert 0 <= space._hessian_split <= ne // 2          # recorded from the call's times
+    for m in (0, 1, ne // 3, ne // 2):
+        monkeypatch.setattr(space, "_hessian_split", m, raising=False)
+        assert np.array_equal(en.element_hessians(U, convex), K["1"])
 
 
 def _isometric_bending_stretch(mesh, element):
