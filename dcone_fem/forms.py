@@ -339,14 +339,11 @@ class PlateEnergy(HeldDofsEnergy):
             E += float(np.sum(Wd * dx))
             G += gd
         G *= dx[..., None]
-        loc = np.concatenate([np.einsum("eqki,eqk->ei", sp_.Bu, G[..., QU1]),
-                              np.einsum("eqki,eqk->ei", sp_.Bu, G[..., QU2]),
-                              np.einsum("eqki,eqk->ei", sp_.Bw, G[..., QW])], axis=1)
+        g = sp_.gather(G)
         if self.rim is not None and len(sp_.rim_elems):
             Er, gr = self._rim_band(U, 1)
             E += Er
-            loc[sp_.rim_elems] += gr
-        g = np.bincount(sp_.edofs.ravel(), loc.ravel(), minlength=sp_.n)
+            g += gr
         E += self.tip_force_load * U[self.tip_w]
         g[self.tip_w] += self.tip_force_load
         self.n_fev += 1
@@ -462,7 +459,7 @@ class PlateEnergy(HeldDofsEnergy):
 
     def _rim_band(self, U, order, convex=False, reference=False):
         """Rim term on the rim-band elements with their high-degree rule: the energy
-        (order 0), (energy, local gradients (Er, 18)) (order 1) or local Hessians
+        (order 0), (energy, its gradient on every dof) (order 1) or local Hessians
         (Er, 18, 18) (order 2)."""
         sp_, rim = self.space, self.rim
         x = sp_.rim_positions(U)
@@ -476,8 +473,7 @@ class PlateEnergy(HeldDofsEnergy):
         if order == 1:
             Uq, dU = rim_gradient(flat, rim.R, rim.Cp, rim.xi)
             G = s * dU.reshape(shp + (3,)) * dx[..., None]
-            loc = np.concatenate([np.einsum("eqi,eq->ei", B[a], G[..., a]) for a in range(3)], 1)
-            return s * float(np.sum(Uq.reshape(shp) * dx)), loc
+            return s * float(np.sum(Uq.reshape(shp) * dx)), sp_.rim_gather(G)
         act = np.flatnonzero(flat[:, 2] > 0)
         Hr = np.zeros((len(flat), 3, 3))
         Hr[act] = (rim_hessian_psd if convex else rim_hessian)(flat[act], rim.R, rim.Cp, rim.xi)

@@ -23,6 +23,8 @@ u component) and :attr:`Bw`.
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -145,17 +147,47 @@ class PlateSpace:
     # -- evaluation -------------------------------------------------------------------
     def quantities(self, U: np.ndarray) -> np.ndarray:
         """The twelve quantities Q at every quadrature point, shape (E, Q, 12)."""
-        loc = U[self.edofs]                                            # (E, 18)
-        return np.concatenate([np.einsum("eqki,ei->eqk", self.Bu, loc[:, 0:6]),
-                               np.einsum("eqki,ei->eqk", self.Bu, loc[:, 6:12]),
-                               np.einsum("eqki,ei->eqk", self.Bw, loc[:, 12:18])], axis=-1)
+        return (self._operators["std"][0] @ U).reshape(self.dx.shape + (NQ,))
+
+    def gather(self, G: np.ndarray) -> np.ndarray:
+        """The dof vector Σ_points Gᵀ ∂Q/∂U of per-point derivatives G (E, Q, 12) with
+        respect to the quantities (the transpose of :meth:`quantities`)."""
+        return self._operators["std"][1] @ G.reshape(-1)
 
     def rim_positions(self, U: np.ndarray) -> np.ndarray:
         """Deformed positions (X + u, w) at the rim-band quadrature points (Er, Qr, 3)."""
-        loc = U[self.edofs[self.rim_elems]]
-        return np.stack([self.rim_Xq[..., 0] + np.einsum("eqi,ei->eq", self.Ru, loc[:, 0:6]),
-                         self.rim_Xq[..., 1] + np.einsum("eqi,ei->eq", self.Ru, loc[:, 6:12]),
-                         np.einsum("eqi,ei->eq", self.Rw, loc[:, 12:18])], -1)
+        x = (self._operators["rim"][0] @ U).reshape(self.rim_dx.shape + (3,))
+        x[..., :2] += self.rim_Xq
+        return x
+
+    def rim_gather(self, G: np.ndarray) -> np.ndarray:
+        """The dof vector of per-point derivatives G (Er, Qr, 3) with respect to the
+        displacements (u₁, u₂, w) at the rim-band points."""
+        return self._operators["rim"][1] @ G.reshape(-1)
+
+    @cached_property
+    def _operators(self) -> dict:
+        """The element tables as sparse maps from the dofs to the point quantities, and
+        their transposes: ``std`` (E·Q·12, n) for :meth:`quantities`, ``rim``
+        (Er·Qr·3, n) for :meth:`rim_positions` — one sparse product where three
+        contractions and a bincount over the element dofs were."""
+        def build(tables, elems, nk):
+            E, Q = tables[0][0].shape[:2]
+            row0 = (np.arange(E)[:, None] * Q + np.arange(Q)[None, :]) * nk           # (E, Q)
+            r, c, v = [], [], []
+            for B, k0, d0 in tables:                                                # B (E, Q, k, 6)
+                k = B.shape[2]
+                r.append(np.broadcast_to(row0[:, :, None, None] + k0 + np.arange(k)[:, None], B.shape).ravel())
+                c.append(np.broadcast_to(self.edofs[elems][:, None, None, d0:d0 + 6], B.shape).ravel())
+                v.append(B.ravel())
+            A = sp.csr_matrix((np.concatenate(v), (np.concatenate(r), np.concatenate(c))),
+                              shape=(E * Q * nk, self.n))
+            return A, A.T.tocsr()
+        out = {"std": build(((self.Bu, 0, 0), (self.Bu, 3, 6), (self.Bw, 6, 12)), slice(None), NQ)}
+        if len(self.rim_elems):
+            out["rim"] = build(((self.Ru[:, :, None], 0, 0), (self.Ru[:, :, None], 1, 6),
+                                (self.Rw[:, :, None], 2, 12)), self.rim_elems, 3)
+        return out
 
     def vertex_positions(self, U: np.ndarray) -> np.ndarray:
         """Deformed vertex positions (X + u, w), shape (N, 3)."""
