@@ -241,10 +241,9 @@ class HeldDofsEnergy:
         raise NotImplementedError
 
 
-
-def _band_split(space, ne: int, m: int | None = None, times: dict | None = None) -> int:
+def _band_split(space, ne: int, times: dict | None = None) -> int:
     """The element where the second assembly thread of :meth:`PlateEnergy.element_hessians`
-    starts, or, given the last call's split ``m`` and ``times``, record the next one.
+    starts, or, given the last call's ``times``, record the next one.
 
     The calling thread computes the rim band first, so it takes fewer of the plate's
     elements: with the plate's cost per element r (both threads' times over ne) and the
@@ -257,6 +256,7 @@ def _band_split(space, ne: int, m: int | None = None, times: dict | None = None)
     if rate > 0.0:
         space._hessian_split = int(min(ne // 2, max(0, round(0.5 * (ne - times["band"] / rate)))))
     return getattr(space, "_hessian_split", ne // 2)
+
 
 class PlateEnergy(HeldDofsEnergy):
     """Total energy of the plate on a :class:`PlateSpace` as a function of the free dofs.
@@ -396,7 +396,7 @@ class PlateEnergy(HeldDofsEnergy):
         run_pair(first, second)
         if band:
             K[sp_.rim_elems] += out["band"]
-            _band_split(sp_, ne, m, t)
+            _band_split(sp_, ne, t)
         return K
 
     def _hessian_pieces(self, Q, convex):
@@ -469,7 +469,6 @@ class PlateEnergy(HeldDofsEnergy):
         dx = sp_.rim_dx
         if order == 0:
             return s * float(np.sum(rim_energy(flat, rim.R, rim.Cp, rim.xi).reshape(shp) * dx))
-        B = (sp_.Ru, sp_.Ru, sp_.Rw)
         if order == 1:
             Uq, dU = rim_gradient(flat, rim.R, rim.Cp, rim.xi)
             G = s * dU.reshape(shp + (3,)) * dx[..., None]
@@ -480,6 +479,7 @@ class PlateEnergy(HeldDofsEnergy):
         Hr = s * Hr.reshape(shp + (3, 3)) * dx[..., None, None]
         if not reference:
             return rim_band_hessians(sp_.Ru, sp_.Rw, Hr)
+        B = (sp_.Ru, sp_.Ru, sp_.Rw)
         K = np.zeros((shp[0], 18, 18))
         for a in range(3):
             for b in range(3):

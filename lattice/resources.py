@@ -192,14 +192,3 @@ def map_processes(fn, calls, jobs: int, on_done=None) -> list:
         raise
     pool.shutdown(wait=True)
     return out
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-    with ProcessPoolExecutor(max_workers=min(jobs, len(calls)),
-                             mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = {pool.submit(_one_thread_call, fn, args): i for i, args in enumerate(calls)}
-        for f in as_completed(futures):
-            i = futures[f]
-            out[i] = f.result()
-            if on_done is not None:
-                on_done(i, out[i])
-    return out
